@@ -1,0 +1,33 @@
+//! # spot-core
+//!
+//! Sub-pixel localisation of bright compact spots — LED markers on cooperative
+//! targets, laser spots, star-like points — in 8- and 16-bit camera frames.
+//!
+//! The crate implements two published methods and the baselines they compare
+//! against, and measures every one of them against the Cramér–Rao lower bound:
+//!
+//! | module | what |
+//! |---|---|
+//! | [`image`] | borrowed/owned `u8`/`u16` images with row stride, ROIs without copying |
+//! | [`geom`] | points, circles, **the coordinate convention** and the one back-transform |
+//! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
+//! | [`trace`] | optional record of intermediate products for the viewer |
+//! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//!
+//! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
+//! (see [`geom`]).
+#![warn(missing_docs)]
+
+pub mod error;
+pub mod geom;
+pub mod image;
+pub mod method;
+pub mod spot;
+pub mod trace;
+
+pub use error::Error;
+pub use geom::{Circle, Ellipse, Point, Transform};
+pub use image::{Frame, FrameView, Image, ImageView, Pixel, Rect};
+pub use method::{Locator, MethodKind};
+pub use spot::{Detections, Flags, Spot};
+pub use trace::Trace;

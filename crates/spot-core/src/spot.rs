@@ -1,0 +1,266 @@
+//! The one output type, [`Spot`], and the per-frame [`Detections`].
+
+use crate::geom::Point;
+use crate::image::Rect;
+use crate::method::MethodKind;
+
+/// Quality flags of a [`Spot`], a bit set.
+///
+/// ```
+/// use spot_core::spot::Flags;
+/// let f = Flags::SATURATED | Flags::BORDER;
+/// assert!(f.contains(Flags::SATURATED));
+/// assert_eq!(f.to_string(), "saturated|border");
+/// assert_eq!("saturated|border".parse::<Flags>().unwrap(), f);
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(transparent))]
+pub struct Flags(pub u32);
+
+impl Flags {
+    /// No flag set.
+    pub const NONE: Flags = Flags(0);
+    /// At least one pixel of the spot reached the saturation level.
+    pub const SATURATED: Flags = Flags(1 << 0);
+    /// The spot's support is cut by the image or ROI border.
+    pub const BORDER: Flags = Flags(1 << 1);
+    /// An iterative fit stopped before converging.
+    pub const NOT_CONVERGED: Flags = Flags(1 << 2);
+    /// The primary estimator failed its validity checks; a fallback estimate is reported.
+    pub const FALLBACK: Flags = Flags(1 << 3);
+    /// Too few samples (edge points, pixels) for a reliable estimate.
+    pub const FEW_SAMPLES: Flags = Flags(1 << 4);
+    /// The spot may be blended with a neighbour.
+    pub const CROWDED: Flags = Flags(1 << 5);
+    /// Found by a full-frame re-acquisition after the predicted ROI missed it.
+    pub const REACQUIRED: Flags = Flags(1 << 6);
+    /// A fixed-point signal saturated while measuring this spot.
+    pub const FIXED_POINT_CLIPPED: Flags = Flags(1 << 7);
+
+    const NAMES: [(Flags, &'static str); 8] = [
+        (Flags::SATURATED, "saturated"),
+        (Flags::BORDER, "border"),
+        (Flags::NOT_CONVERGED, "not_converged"),
+        (Flags::FALLBACK, "fallback"),
+        (Flags::FEW_SAMPLES, "few_samples"),
+        (Flags::CROWDED, "crowded"),
+        (Flags::REACQUIRED, "reacquired"),
+        (Flags::FIXED_POINT_CLIPPED, "fixed_point_clipped"),
+    ];
+
+    /// Whether every bit of `other` is set.
+    pub const fn contains(self, other: Flags) -> bool {
+        self.0 & other.0 == other.0
+    }
+
+    /// Whether no bit is set.
+    pub const fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+
+    /// Sets the bits of `other`.
+    pub fn insert(&mut self, other: Flags) {
+        self.0 |= other.0;
+    }
+
+    /// Sets the bits of `other` when `cond` holds.
+    pub fn set_if(&mut self, other: Flags, cond: bool) {
+        if cond {
+            self.insert(other);
+        }
+    }
+}
+
+impl std::ops::BitOr for Flags {
+    type Output = Flags;
+    fn bitor(self, o: Flags) -> Flags {
+        Flags(self.0 | o.0)
+    }
+}
+
+impl std::ops::BitOrAssign for Flags {
+    fn bitor_assign(&mut self, o: Flags) {
+        self.0 |= o.0;
+    }
+}
+
+impl std::fmt::Display for Flags {
+    /// `|`-separated names, empty for no flag.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut first = true;
+        for (flag, name) in Flags::NAMES {
+            if self.contains(flag) {
+                if !first {
+                    f.write_str("|")?;
+                }
+                f.write_str(name)?;
+                first = false;
+            }
+        }
+        Ok(())
+    }
+}
+
+impl std::str::FromStr for Flags {
+    type Err = crate::Error;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let mut flags = Flags::NONE;
+        for part in s.split('|').map(str::trim).filter(|p| !p.is_empty()) {
+            let found = Flags::NAMES.iter().find(|(_, n)| *n == part);
+            match found {
+                Some((flag, _)) => flags.insert(*flag),
+                None => {
+                    return Err(crate::Error::Parse {
+                        what: "flags".into(),
+                        line: 0,
+                        message: format!(
+                            "unknown flag `{part}`; valid flags: {}",
+                            Flags::NAMES.map(|(_, n)| n).join(", ")
+                        ),
+                    });
+                }
+            }
+        }
+        Ok(flags)
+    }
+}
+
+/// One located spot, the same type for every method.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Spot {
+    /// Index of the spot in its frame after sorting, or the stable track id when
+    /// a tracker produced it.
+    pub id: u32,
+    /// Centre column in frame pixels (pixel centres at integers, see [`crate::geom`]).
+    pub x: f64,
+    /// Centre row in frame pixels.
+    pub y: f64,
+    /// Size in pixels: the fitted circle's radius for edge methods, the Gaussian σ
+    /// for Gaussian models, the intensity-weighted RMS radius for centroids.
+    pub radius: f64,
+    /// Highest grey value of the spot's pixels above the local background.
+    pub peak: f64,
+    /// Sum of the spot's grey values above the local background.
+    pub flux: f64,
+    /// Estimated 1σ uncertainty of `x` in pixels, where the method can estimate it.
+    pub sigma_x: Option<f64>,
+    /// Estimated 1σ uncertainty of `y` in pixels.
+    pub sigma_y: Option<f64>,
+    /// Quality flags.
+    pub flags: Flags,
+    /// The method that produced the spot.
+    pub method: MethodKind,
+    /// Where a tracker predicted the spot before measuring it (not the measurement).
+    pub predicted: Option<Point>,
+    /// A tracker's filtered (smoothed) position, reported beside, never instead of,
+    /// the per-frame measurement in `x`, `y`.
+    pub filtered: Option<Point>,
+}
+
+impl Spot {
+    /// A spot at `(x, y)` with every other field empty.
+    pub fn new(x: f64, y: f64, method: MethodKind) -> Self {
+        Spot {
+            id: 0,
+            x,
+            y,
+            radius: f64::NAN,
+            peak: f64::NAN,
+            flux: f64::NAN,
+            sigma_x: None,
+            sigma_y: None,
+            flags: Flags::NONE,
+            method,
+            predicted: None,
+            filtered: None,
+        }
+    }
+
+    /// The centre as a point.
+    pub fn center(&self) -> Point {
+        Point::new(self.x, self.y)
+    }
+}
+
+/// The spots found in one frame, plus what the method knows about the frame.
+#[derive(Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Detections {
+    /// The spots, sorted by [`Detections::sort`].
+    pub spots: Vec<Spot>,
+    /// Frame width.
+    pub width: usize,
+    /// Frame height.
+    pub height: usize,
+    /// The region that was searched, when it was not the whole frame.
+    pub roi: Option<Rect>,
+    /// Whether a full-frame re-acquisition ran in this frame (trackers).
+    pub reacquired: bool,
+    /// Median background level estimated by the method, in grey values.
+    pub background: Option<f64>,
+    /// Robust per-pixel noise estimate, in grey values.
+    pub noise: Option<f64>,
+}
+
+impl Detections {
+    /// An empty result for a `width × height` frame.
+    pub fn empty(width: usize, height: usize) -> Self {
+        Detections {
+            width,
+            height,
+            ..Detections::default()
+        }
+    }
+
+    /// Sorts the spots in reading order of their centres (by `y`, then `x`) and
+    /// numbers them `0..n` in that order. Deterministic for any input order.
+    pub fn sort(&mut self) {
+        self.spots.sort_by(|a, b| {
+            a.y.total_cmp(&b.y)
+                .then(a.x.total_cmp(&b.x))
+                .then(a.radius.total_cmp(&b.radius))
+        });
+        for (i, s) in self.spots.iter_mut().enumerate() {
+            s.id = i as u32;
+        }
+    }
+
+    /// Number of spots.
+    pub fn len(&self) -> usize {
+        self.spots.len()
+    }
+
+    /// Whether no spot was found.
+    pub fn is_empty(&self) -> bool {
+        self.spots.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sort_is_order_independent() {
+        let mk = |x, y| Spot::new(x, y, MethodKind::Centroid);
+        let mut a = Detections::empty(10, 10);
+        a.spots = vec![mk(3.0, 2.0), mk(1.0, 2.0), mk(5.0, 0.5)];
+        let mut b = a.clone();
+        b.spots.reverse();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        assert_eq!(a.spots[0].y, 0.5);
+        assert_eq!(a.spots[1].x, 1.0);
+        assert_eq!(a.spots[2].id, 2);
+    }
+
+    #[test]
+    fn flags_parse_errors_name_valid_flags() {
+        let e = "saturated|bogus".parse::<Flags>().unwrap_err().to_string();
+        assert!(e.contains("bogus") && e.contains("not_converged"), "{e}");
+        assert_eq!("".parse::<Flags>().unwrap(), Flags::NONE);
+    }
+}

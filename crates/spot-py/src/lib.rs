@@ -1,0 +1,1 @@
+//! Python bindings for spot (filled in by the Python issue).

@@ -1,0 +1,1 @@
+//! The spot viewer (filled in by the viewer issue).

@@ -1,0 +1,2 @@
+//! Cross-crate integration tests: accuracy against the papers' claims, tracking
+//! scenarios, FPGA golden vectors, real-data checks.

@@ -21,6 +21,7 @@
 pub mod error;
 pub mod geom;
 pub mod image;
+pub mod math;
 pub mod method;
 pub mod spot;
 pub mod trace;

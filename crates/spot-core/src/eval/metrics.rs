@@ -1,0 +1,313 @@
+//! Accuracy metrics: bias, std and RMSE per axis and radially, RMSE over the
+//! Cramér–Rao bound, recall and precision, and the papers' own metrics.
+//!
+//! Every accuracy figure `spot` reports is a bias, a std **and** an RMSE against
+//! ground truth over random sub-pixel positions, and the ratio RMSE / CRLB —
+//! never a std alone (a biased estimator can have a tiny std; paper 2's Table 1
+//! is an example, see `../shared/papers/NOTES.md`).
+//!
+//! Conventions: std is the population standard deviation (divide by n), so that
+//! `rmse² = bias² + std²` holds exactly. The bound of a set of spots is the RMS
+//! of the per-spot bounds, `sqrt(mean(crlb²))`, so `rmse / crlb` compares mean
+//! squared error with mean minimum variance.
+
+use crate::eval::matching::match_points;
+use crate::geom::Point;
+
+/// Bias, standard deviation and RMSE of one coordinate's errors.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct AxisStats {
+    /// Mean signed error (estimate − truth), px.
+    pub bias: f64,
+    /// Population standard deviation of the error, px.
+    pub std: f64,
+    /// Root-mean-square error, px (`rmse² = bias² + std²`).
+    pub rmse: f64,
+}
+
+/// Error statistics of a set of matched estimates.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct ErrorStats {
+    /// Number of matched estimates.
+    pub n: usize,
+    /// x-axis statistics.
+    pub x: AxisStats,
+    /// y-axis statistics.
+    pub y: AxisStats,
+    /// Radial RMSE `sqrt(mean(dx² + dy²))`, px.
+    pub rmse_r: f64,
+    /// RMS of the per-spot Cramér–Rao bounds on x (NaN if unknown), px.
+    pub crlb_x: f64,
+    /// RMS of the per-spot Cramér–Rao bounds on y (NaN if unknown), px.
+    pub crlb_y: f64,
+    /// Paper 1 eq. (32) generalised to n spots: `|Σ (dx + dy)| / (2n)` — a bias
+    /// metric in which errors of opposite sign cancel (NOTES paper 1 item 10).
+    pub paper1_eq32: f64,
+}
+
+impl ErrorStats {
+    /// RMSE / CRLB on x.
+    pub fn ratio_x(&self) -> f64 {
+        self.x.rmse / self.crlb_x
+    }
+
+    /// RMSE / CRLB on y.
+    pub fn ratio_y(&self) -> f64 {
+        self.y.rmse / self.crlb_y
+    }
+
+    /// Radial RMSE over the radial bound `sqrt(crlb_x² + crlb_y²)`.
+    pub fn ratio(&self) -> f64 {
+        self.rmse_r / self.crlb_x.hypot(self.crlb_y)
+    }
+}
+
+/// Accumulates signed errors (and optional per-spot bounds) into [`ErrorStats`].
+///
+/// ```
+/// use spot_core::eval::metrics::ErrorAccumulator;
+/// let mut acc = ErrorAccumulator::default();
+/// acc.push(0.1, -0.2, Some((0.1, 0.1)));
+/// acc.push(-0.1, 0.2, Some((0.1, 0.1)));
+/// let s = acc.stats();
+/// assert_eq!(s.n, 2);
+/// assert!(s.x.bias.abs() < 1e-15 && (s.x.rmse - 0.1).abs() < 1e-15);
+/// assert!((s.ratio_y() - 2.0).abs() < 1e-12);
+/// ```
+#[derive(Clone, Debug, Default)]
+pub struct ErrorAccumulator {
+    dx: Vec<f64>,
+    dy: Vec<f64>,
+    crlb_sq_x: f64,
+    crlb_sq_y: f64,
+    crlb_n: usize,
+    crlb_missing: bool,
+}
+
+impl ErrorAccumulator {
+    /// Adds one estimate's signed error `(estimate − truth)` and its bound.
+    pub fn push(&mut self, dx: f64, dy: f64, crlb: Option<(f64, f64)>) {
+        self.dx.push(dx);
+        self.dy.push(dy);
+        match crlb {
+            Some((cx, cy)) if cx.is_finite() && cy.is_finite() => {
+                self.crlb_sq_x += cx * cx;
+                self.crlb_sq_y += cy * cy;
+                self.crlb_n += 1;
+            }
+            _ => self.crlb_missing = true,
+        }
+    }
+
+    /// Merges another accumulator into this one.
+    pub fn extend(&mut self, other: &ErrorAccumulator) {
+        self.dx.extend_from_slice(&other.dx);
+        self.dy.extend_from_slice(&other.dy);
+        self.crlb_sq_x += other.crlb_sq_x;
+        self.crlb_sq_y += other.crlb_sq_y;
+        self.crlb_n += other.crlb_n;
+        self.crlb_missing |= other.crlb_missing;
+    }
+
+    /// Number of errors accumulated.
+    pub fn len(&self) -> usize {
+        self.dx.len()
+    }
+
+    /// Whether nothing was accumulated.
+    pub fn is_empty(&self) -> bool {
+        self.dx.is_empty()
+    }
+
+    /// The statistics. NaN fields when empty; CRLB fields NaN unless every
+    /// estimate came with a finite bound.
+    pub fn stats(&self) -> ErrorStats {
+        let n = self.dx.len();
+        let (crlb_x, crlb_y) = if self.crlb_missing || self.crlb_n == 0 {
+            (f64::NAN, f64::NAN)
+        } else {
+            (
+                (self.crlb_sq_x / self.crlb_n as f64).sqrt(),
+                (self.crlb_sq_y / self.crlb_n as f64).sqrt(),
+            )
+        };
+        let sum_r2: f64 = self.dx.iter().zip(&self.dy).map(|(a, b)| a * a + b * b).sum();
+        let signed: f64 = self.dx.iter().chain(&self.dy).sum();
+        ErrorStats {
+            n,
+            x: axis_stats(&self.dx),
+            y: axis_stats(&self.dy),
+            rmse_r: (sum_r2 / n as f64).sqrt(),
+            crlb_x,
+            crlb_y,
+            paper1_eq32: signed.abs() / (2 * n) as f64,
+        }
+    }
+}
+
+/// Bias, std and RMSE of a list of signed errors (NaN for an empty list).
+pub fn axis_stats(errors: &[f64]) -> AxisStats {
+    let n = errors.len() as f64;
+    let bias = errors.iter().sum::<f64>() / n;
+    let var = errors.iter().map(|e| (e - bias) * (e - bias)).sum::<f64>() / n;
+    let ms = errors.iter().map(|e| e * e).sum::<f64>() / n;
+    AxisStats {
+        bias,
+        std: var.sqrt(),
+        rmse: ms.sqrt(),
+    }
+}
+
+/// Population standard deviation of a list (NaN when empty).
+pub fn std_dev(values: &[f64]) -> f64 {
+    axis_stats(values).std
+}
+
+/// Paper 1 eq. (34), the repeatability metric: for each spot, the standard
+/// deviations of its `u` and `v` coordinates over a static sequence, averaged
+/// over both axes and all spots: `Σ_i (σ_u,i + σ_v,i) / (2 · n_spots)`.
+///
+/// `tracks[i]` holds spot `i`'s positions over the frames.
+pub fn repeatability_eq34(tracks: &[Vec<Point>]) -> f64 {
+    let mut total = 0.0;
+    for t in tracks {
+        let xs: Vec<f64> = t.iter().map(|p| p.x).collect();
+        let ys: Vec<f64> = t.iter().map(|p| p.y).collect();
+        total += std_dev(&xs) + std_dev(&ys);
+    }
+    total / (2 * tracks.len()) as f64
+}
+
+/// Peak-to-peak range of a sequence (paper 2 §2.2 compares it before and after
+/// the Kalman filter). NaN when empty.
+pub fn peak_to_peak(values: &[f64]) -> f64 {
+    if values.is_empty() {
+        return f64::NAN;
+    }
+    let lo = values.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = values.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    hi - lo
+}
+
+/// One ground-truth spot for [`evaluate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TruthPoint {
+    /// Frame index.
+    pub frame: usize,
+    /// True centre.
+    pub position: Point,
+    /// Per-spot Cramér–Rao bound `(σ_x, σ_y)`, if known.
+    pub crlb: Option<(f64, f64)>,
+}
+
+/// One detection for [`evaluate`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FoundPoint {
+    /// Frame index.
+    pub frame: usize,
+    /// Estimated centre.
+    pub position: Point,
+}
+
+/// The result of scoring detections against ground truth.
+#[derive(Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Evaluation {
+    /// Number of truth spots.
+    pub n_truth: usize,
+    /// Number of detections.
+    pub n_found: usize,
+    /// Number of one-to-one matches within the gate.
+    pub n_matched: usize,
+    /// Matched / truth.
+    pub recall: f64,
+    /// Matched / detections.
+    pub precision: f64,
+    /// Error statistics of the matched pairs.
+    pub errors: ErrorStats,
+}
+
+/// Matches detections to truth frame by frame (one-to-one, nearest first, within
+/// `gate` px) and computes recall, precision and the error statistics.
+pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evaluation {
+    let mut frames: Vec<usize> = truth.iter().map(|t| t.frame).chain(found.iter().map(|f| f.frame)).collect();
+    frames.sort_unstable();
+    frames.dedup();
+    let mut acc = ErrorAccumulator::default();
+    let mut n_matched = 0;
+    for frame in frames {
+        let t: Vec<&TruthPoint> = truth.iter().filter(|t| t.frame == frame).collect();
+        let f: Vec<Point> = found.iter().filter(|f| f.frame == frame).map(|f| f.position).collect();
+        let tp: Vec<Point> = t.iter().map(|t| t.position).collect();
+        let m = match_points(&tp, &f, gate);
+        n_matched += m.matched();
+        for (ti, fi) in m.pairs {
+            let d = f[fi] - tp[ti];
+            acc.push(d.x, d.y, t[ti].crlb);
+        }
+    }
+    Evaluation {
+        n_truth: truth.len(),
+        n_found: found.len(),
+        n_matched,
+        recall: n_matched as f64 / truth.len() as f64,
+        precision: n_matched as f64 / found.len() as f64,
+        errors: acc.stats(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rmse_decomposes_into_bias_and_std() {
+        let e = [0.3, 0.1, 0.2, 0.4, -0.1];
+        let s = axis_stats(&e);
+        assert!((s.rmse * s.rmse - (s.bias * s.bias + s.std * s.std)).abs() < 1e-15);
+        assert!((s.bias - 0.18).abs() < 1e-15);
+    }
+
+    #[test]
+    fn eq32_is_a_bias_metric() {
+        // Errors of opposite sign cancel in eq. (32) but not in the RMSE.
+        let mut acc = ErrorAccumulator::default();
+        acc.push(0.5, -0.5, None);
+        acc.push(-0.5, 0.5, None);
+        let s = acc.stats();
+        assert_eq!(s.paper1_eq32, 0.0);
+        assert!((s.rmse_r - 0.5f64.hypot(0.5)).abs() < 1e-15);
+        assert!(s.crlb_x.is_nan(), "no bound given, no ratio");
+    }
+
+    #[test]
+    fn repeatability_and_peak_to_peak() {
+        let a = vec![Point::new(1.0, 5.0), Point::new(3.0, 5.0)];
+        let b = vec![Point::new(0.0, 0.0), Point::new(0.0, 2.0)];
+        // std of {1,3} = 1, std of {5,5} = 0; second spot 0 and 1.
+        assert!((repeatability_eq34(&[a, b]) - 0.5).abs() < 1e-15);
+        assert_eq!(peak_to_peak(&[1.0, -2.0, 0.5]), 3.0);
+    }
+
+    #[test]
+    fn evaluate_counts_and_errors() {
+        let truth = vec![
+            TruthPoint { frame: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
+            TruthPoint { frame: 0, position: Point::new(30.0, 10.0), crlb: Some((0.1, 0.1)) },
+            TruthPoint { frame: 1, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
+        ];
+        let found = vec![
+            FoundPoint { frame: 0, position: Point::new(10.1, 10.0) },
+            FoundPoint { frame: 1, position: Point::new(9.9, 10.0) },
+            FoundPoint { frame: 1, position: Point::new(60.0, 10.0) },
+        ];
+        let ev = evaluate(&truth, &found, 1.0);
+        assert_eq!(ev.n_matched, 2);
+        assert!((ev.recall - 2.0 / 3.0).abs() < 1e-15);
+        assert!((ev.precision - 2.0 / 3.0).abs() < 1e-15);
+        assert!(ev.errors.x.bias.abs() < 1e-12);
+        assert!((ev.errors.ratio_x() - 1.0).abs() < 1e-9);
+    }
+}

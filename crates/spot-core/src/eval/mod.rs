@@ -1,0 +1,6 @@
+//! Evaluation against ground truth: matching, bias / std / RMSE, the papers'
+//! metrics, and text reports.
+
+pub mod matching;
+pub mod metrics;
+pub mod report;

@@ -22,6 +22,8 @@ pub mod error;
 pub mod eval;
 pub mod geom;
 pub mod image;
+#[cfg(feature = "io")]
+pub mod io;
 pub mod math;
 pub mod method;
 pub mod spot;

@@ -18,6 +18,8 @@
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
+#[cfg(feature = "serde")]
+pub mod config;
 pub mod error;
 pub mod eval;
 pub mod geom;

@@ -19,10 +19,12 @@
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod eval;
 pub mod geom;
 pub mod image;
 pub mod math;
 pub mod method;
+pub mod sim;
 pub mod spot;
 pub mod trace;
 

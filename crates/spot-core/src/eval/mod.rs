@@ -1,0 +1,2 @@
+//! Evaluation against ground truth: matching, metrics, Cramér–Rao bounds.
+pub mod crlb;

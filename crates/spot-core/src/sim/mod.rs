@@ -1,0 +1,4 @@
+//! Seeded scene simulator (placeholder, filled in below).
+pub mod model;
+pub mod quad;
+pub mod rng;

@@ -1,4 +1,37 @@
-//! Seeded scene simulator (placeholder, filled in below).
+//! The seeded scene simulator: spot models, sensor noise, saturation,
+//! diffraction, motion profiles and the papers' scenarios.
+//!
+//! | module | what |
+//! |---|---|
+//! | [`rng`] | xoshiro256** + SplitMix64: bit-identical streams on every platform |
+//! | [`quad`] | Gauss–Legendre / Gauss–Hermite rules for the pixel integrals |
+//! | [`model`] | [`SpotSpec`]: Gaussian, elliptical Gaussian, blurred disc, integrated over pixels |
+//! | [`sensor`] | [`Sensor`]: gain, shot/read noise, background, quantisation, clipping |
+//! | [`diffraction`] | paper 1 eq. (31) as coherent defocus ringing |
+//! | [`scene`] | [`Scene`]: spots → noisy [`crate::Frame`] + [`TruthRow`]s |
+//! | [`truth`] | [`TruthRow`] and its CSV form, with per-spot Cramér–Rao bounds |
+//!
+//! Everything is deterministic given a seed and runs on wasm32 (no threads, no
+//! file I/O outside the `io` feature).
+//!
+//! ```
+//! use spot_core::sim::{model::SpotSpec, rng::Rng, scene::Scene, sensor::Sensor};
+//! let scene = Scene::new(32, 32).with_spots(vec![SpotSpec::disc(15.3, 16.1, 500.0, 10.0, 0.6)]);
+//! let (frame, truth) = scene.render(&Sensor::default(), &mut Rng::new(7)).unwrap();
+//! assert_eq!(frame.width(), 32);
+//! assert!(truth[0].saturated); // plateau 10 + 500 DN clips at 255
+//! ```
+
+pub mod diffraction;
 pub mod model;
 pub mod quad;
 pub mod rng;
+pub mod scene;
+pub mod sensor;
+pub mod truth;
+
+pub use model::{Profile, SpotModel, SpotSpec};
+pub use rng::Rng;
+pub use scene::{Diffraction, Scene};
+pub use sensor::{Sensor, Storage};
+pub use truth::TruthRow;

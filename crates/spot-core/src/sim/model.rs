@@ -538,6 +538,21 @@ impl SpotModel {
         Ok(SpotModel { spec: *spec, kind })
     }
 
+    /// The same model moved to `(x, y)` with amplitude `amplitude`, reusing the
+    /// tables (which depend only on the profile's shape).
+    pub fn with_params(&self, x: f64, y: f64, amplitude: f64) -> SpotModel {
+        let mut m = self.clone();
+        m.spec.x = x;
+        m.spec.y = y;
+        m.spec.amplitude = amplitude;
+        match &mut m.kind {
+            Kind::Gauss { sigma, scale } => *scale = amplitude * 2.0 * PI * *sigma * *sigma,
+            Kind::Elliptical { sqrt_p00, scale, .. } => *scale = amplitude * (2.0 * PI).sqrt() / *sqrt_p00,
+            Kind::Disc { .. } => {}
+        }
+        m
+    }
+
     /// The spec this model was prepared from.
     pub fn spec(&self) -> &SpotSpec {
         &self.spec

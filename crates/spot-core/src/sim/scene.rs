@@ -1,0 +1,543 @@
+//! A frame's worth of spots, rendered through a [`Sensor`].
+//!
+//! [`Scene::expected_image`] is the noise-free mean (background, gradient and
+//! spots, before clipping); [`Scene::render`] draws one noisy frame from it —
+//! Poisson shot noise, Gaussian read noise, rounding, clipping at full scale, hot
+//! pixels, per-frame flicker — into a [`Frame::U8`] or [`Frame::U16`] per
+//! [`Sensor::storage`], together with the [`TruthRow`]s (including each spot's
+//! Cramér–Rao bound).
+//!
+//! Only the spots' supports get model evaluations; the rest of the frame is the
+//! background plus noise, generated row by row without an f64 frame buffer. A
+//! 2432 × 2048 frame with 12 over-exposed discs renders in about 0.1 s (see the
+//! `full_frame_render_time` test).
+//!
+//! The random draws happen in a fixed order — flicker, then every pixel in raster
+//! order, then hot-pixel positions — so a seed reproduces a frame exactly.
+//!
+//! ```
+//! use spot_core::sim::{model::SpotSpec, rng::Rng, scene::Scene, sensor::Sensor};
+//! use spot_core::Frame;
+//! let scene = Scene::new(64, 48).with_spots(vec![SpotSpec::gaussian(20.3, 30.8, 150.0, 1.5)]);
+//! let (frame, truth) = scene.render(&Sensor::default(), &mut Rng::new(1)).unwrap();
+//! let Frame::U8(img) = frame else { unreachable!() };
+//! assert_eq!((img.width(), img.height()), (64, 48));
+//! assert!(img.get(20, 31) > 100);
+//! assert_eq!(truth.len(), 1);
+//! assert!(truth[0].crlb_x > 0.0 && truth[0].crlb_x < 0.05);
+//! ```
+
+pub use crate::sim::diffraction::Diffraction;
+
+use crate::error::{Error, check};
+use crate::eval::crlb::{CrlbParams, crlb_for_spot_with};
+use crate::image::{Frame, Image};
+use crate::sim::model::{SpotModel, SpotSpec};
+use crate::sim::rng::Rng;
+use crate::sim::sensor::{Sensor, Storage};
+use crate::sim::truth::TruthRow;
+
+/// Largest frame the simulator renders, pixels (8192 × 8192).
+pub const MAX_PIXELS: usize = 1 << 26;
+
+/// The spots of one frame and the optics around them.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Scene {
+    /// Frame width, px.
+    pub width: usize,
+    /// Frame height, px.
+    pub height: usize,
+    /// The spots; their index is the truth `id`.
+    pub spots: Vec<SpotSpec>,
+    /// Defocus ringing applied to each spot's noise-free image (paper 1 eq. 31).
+    pub diffraction: Option<Diffraction>,
+    /// Relative per-frame amplitude std: every spot's amplitude is multiplied by
+    /// `max(0, 1 + flicker · N(0, 1))`, one draw per frame (the LEDs of a target
+    /// share a driver).
+    pub flicker: Option<f64>,
+}
+
+/// One spot's noise-free signal on a patch of the frame (frame coordinates; may
+/// extend past the borders).
+struct Patch {
+    x0: i64,
+    y0: i64,
+    w: usize,
+    h: usize,
+    data: Vec<f64>,
+}
+
+impl Scene {
+    /// An empty scene (no spots, no diffraction, no flicker).
+    pub fn new(width: usize, height: usize) -> Self {
+        Scene {
+            width,
+            height,
+            spots: Vec::new(),
+            diffraction: None,
+            flicker: None,
+        }
+    }
+
+    /// The scene with `spots`.
+    pub fn with_spots(mut self, spots: Vec<SpotSpec>) -> Self {
+        self.spots = spots;
+        self
+    }
+
+    /// Checks the frame size, every spot, the diffraction model and the flicker.
+    pub fn validate(&self) -> Result<(), Error> {
+        if self.width == 0 || self.height == 0 {
+            return Err(Error::EmptyImage {
+                width: self.width,
+                height: self.height,
+            });
+        }
+        if self.width.checked_mul(self.height).is_none_or(|n| n > MAX_PIXELS) {
+            return Err(Error::invalid(
+                "width × height",
+                format!("{}×{}", self.width, self.height),
+                &format!("at most {MAX_PIXELS} pixels"),
+            ));
+        }
+        for s in &self.spots {
+            s.validate()?;
+        }
+        if let Some(d) = &self.diffraction {
+            d.validate()?;
+        }
+        if let Some(f) = self.flicker {
+            check::in_range("flicker", f, 0.0, 10.0)?;
+        }
+        Ok(())
+    }
+
+    /// The noise-free mean image (row-major, DN): background, gradient and every
+    /// spot (diffracted if set), before clipping and without flicker.
+    pub fn expected_image(&self, sensor: &Sensor) -> Result<Vec<f64>, Error> {
+        self.validate()?;
+        sensor.validate()?;
+        let (w, h) = (self.width, self.height);
+        let mut img = vec![0.0; w * h];
+        for y in 0..h {
+            for x in 0..w {
+                img[y * w + x] = sensor.background_at(x as f64, y as f64, w, h);
+            }
+        }
+        for p in self.patches(&self.spots)?.iter().flatten() {
+            add_patch(p, w, h, |x, y, v| img[y * w + x] += v);
+        }
+        Ok(img)
+    }
+
+    /// One noisy frame and its truth. See the [module docs](self).
+    pub fn render(&self, sensor: &Sensor, rng: &mut Rng) -> Result<(Frame, Vec<TruthRow>), Error> {
+        let (w, h) = (self.width, self.height);
+        match sensor.storage {
+            Storage::U8 => {
+                let mut data = vec![0u8; 0];
+                let truth = self.render_rows(sensor, rng, |row| {
+                    // digitize() has clipped to full_scale ≤ 255 and rounded.
+                    data.extend(row.iter().map(|&v| v as u8));
+                })?;
+                let mut img = Image::from_vec(w, h, data)?;
+                self.hot_pixels(sensor, rng, |x, y| img.set(x, y, sensor.full_scale as u8));
+                Ok((Frame::U8(img), truth))
+            }
+            Storage::U16 => {
+                let mut data = vec![0u16; 0];
+                let truth = self.render_rows(sensor, rng, |row| {
+                    data.extend(row.iter().map(|&v| v as u16));
+                })?;
+                let mut img = Image::from_vec(w, h, data)?;
+                self.hot_pixels(sensor, rng, |x, y| img.set(x, y, sensor.full_scale as u16));
+                Ok((Frame::U16(img), truth))
+            }
+        }
+    }
+
+    /// Like [`Scene::render`] but returns the recorded values as f64 (rounded only
+    /// if [`Sensor::quantize`]), for studies of an unquantised sensor.
+    pub fn render_f64(&self, sensor: &Sensor, rng: &mut Rng) -> Result<(Vec<f64>, Vec<TruthRow>), Error> {
+        let mut data = Vec::new();
+        let truth = self.render_rows(sensor, rng, |row| data.extend_from_slice(row))?;
+        let w = self.width;
+        let fs = sensor.full_scale as f64;
+        self.hot_pixels(sensor, rng, |x, y| data[y * w + x] = fs);
+        Ok((data, truth))
+    }
+
+    /// The truth rows (frame 0) of the scene's spots with their amplitudes scaled
+    /// by `amplitude_scale` (flicker), without rendering.
+    pub fn truth(&self, sensor: &Sensor, amplitude_scale: f64) -> Result<Vec<TruthRow>, Error> {
+        self.validate()?;
+        sensor.validate()?;
+        let specs = self.scaled_specs(amplitude_scale);
+        let patches = self.patches(&specs)?;
+        Ok(self.truth_rows(sensor, &specs, &patches))
+    }
+
+    fn scaled_specs(&self, k: f64) -> Vec<SpotSpec> {
+        self.spots
+            .iter()
+            .map(|s| SpotSpec {
+                amplitude: s.amplitude * k,
+                ..*s
+            })
+            .collect()
+    }
+
+    /// Renders rows of digitised values into `sink`, returning the truth.
+    fn render_rows(&self, sensor: &Sensor, rng: &mut Rng, mut sink: impl FnMut(&[f64])) -> Result<Vec<TruthRow>, Error> {
+        self.validate()?;
+        sensor.validate()?;
+        let (w, h) = (self.width, self.height);
+        let k = match self.flicker {
+            Some(f) if f > 0.0 => (1.0 + f * rng.normal()).max(0.0),
+            _ => 1.0,
+        };
+        let specs = self.scaled_specs(k);
+        let patches = self.patches(&specs)?;
+        let mut row = vec![0.0; w];
+        let cx = 0.5 * (w as f64 - 1.0);
+        let gx = sensor.gradient.0;
+        for y in 0..h {
+            let base = sensor.background_at(cx, y as f64, w, h);
+            if gx == 0.0 {
+                row.fill(base);
+            } else {
+                for (x, v) in row.iter_mut().enumerate() {
+                    *v = base + gx * (x as f64 - cx);
+                }
+            }
+            for p in patches.iter().flatten() {
+                let py = y as i64 - p.y0;
+                if py < 0 || py >= p.h as i64 {
+                    continue;
+                }
+                let src = &p.data[py as usize * p.w..(py as usize + 1) * p.w];
+                let x_start = p.x0.max(0);
+                let x_end = (p.x0 + p.w as i64).min(w as i64);
+                for x in x_start..x_end {
+                    row[x as usize] += src[(x - p.x0) as usize];
+                }
+            }
+            for v in row.iter_mut() {
+                *v = sensor.digitize(sensor.sample(*v, rng));
+            }
+            sink(&row);
+        }
+        Ok(self.truth_rows(sensor, &specs, &patches))
+    }
+
+    fn hot_pixels(&self, sensor: &Sensor, rng: &mut Rng, mut set: impl FnMut(usize, usize)) {
+        let n = (self.width * self.height) as u64;
+        for _ in 0..sensor.hot_pixels {
+            let k = rng.below(n) as usize;
+            set(k % self.width, k / self.width);
+        }
+    }
+
+    /// The noise-free signal patch of each spot: the support's bounding box
+    /// clipped to the frame, or — with diffraction — the support padded by the
+    /// ringing's reach, diffracted, not clipped.
+    /// `None` for a spot whose patch misses the frame.
+    fn patches(&self, specs: &[SpotSpec]) -> Result<Vec<Option<Patch>>, Error> {
+        let mut out = Vec::with_capacity(specs.len());
+        for spec in specs {
+            let Some((x0, y0, x1, y1)) = spec.support_bounds() else {
+                out.push(None);
+                continue;
+            };
+            let model = SpotModel::new(spec)?;
+            let patch = match &self.diffraction {
+                None => {
+                    let Some(r) = spec.bounding_rect(self.width, self.height) else {
+                        out.push(None);
+                        continue;
+                    };
+                    let mut data = vec![0.0; r.area()];
+                    model.render_window(r.x as i64, r.y as i64, r.width, r.height, &mut data)?;
+                    Patch {
+                        x0: r.x as i64,
+                        y0: r.y as i64,
+                        w: r.width,
+                        h: r.height,
+                        data,
+                    }
+                }
+                Some(d) => {
+                    let pad = d.padding_px() as i64;
+                    let (px0, py0) = (x0 - pad, y0 - pad);
+                    let (pw, ph) = ((x1 - x0 + 1 + 2 * pad) as usize, (y1 - y0 + 1 + 2 * pad) as usize);
+                    let overlaps =
+                        px0 < self.width as i64 && py0 < self.height as i64 && px0 + pw as i64 > 0 && py0 + ph as i64 > 0;
+                    if !overlaps {
+                        out.push(None);
+                        continue;
+                    }
+                    let mut data = vec![0.0; pw * ph];
+                    model.render_window(px0, py0, pw, ph, &mut data)?;
+                    d.apply(&mut data, pw, ph)?;
+                    Patch {
+                        x0: px0,
+                        y0: py0,
+                        w: pw,
+                        h: ph,
+                        data,
+                    }
+                }
+            };
+            out.push(Some(patch));
+        }
+        Ok(out)
+    }
+
+    fn truth_rows(&self, sensor: &Sensor, specs: &[SpotSpec], patches: &[Option<Patch>]) -> Vec<TruthRow> {
+        let (w, h) = (self.width, self.height);
+        let (_, hi) = sensor.clip_levels();
+        let params = CrlbParams {
+            frame: Some((w, h)),
+            diffraction: self.diffraction.clone(),
+            ..CrlbParams::default()
+        };
+        let mut rows = Vec::with_capacity(specs.len());
+        for (id, (spec, patch)) in specs.iter().zip(patches).enumerate() {
+            let mut saturated = false;
+            if let Some(p) = patch {
+                add_patch(p, w, h, |x, y, v| {
+                    saturated |= sensor.background_at(x as f64, y as f64, w, h) + v >= hi;
+                });
+            }
+            let crlb = crlb_for_spot_with(spec, sensor, &params).unwrap_or_else(|_| crate::eval::crlb::Crlb::undefined());
+            rows.push(TruthRow::from_spec(0, id as u32, spec, saturated, &crlb));
+        }
+        rows
+    }
+}
+
+/// Calls `f(x, y, value)` for every pixel of `p` inside the `w × h` frame.
+fn add_patch(p: &Patch, w: usize, h: usize, mut f: impl FnMut(usize, usize, f64)) {
+    for j in 0..p.h {
+        let y = p.y0 + j as i64;
+        if y < 0 || y >= h as i64 {
+            continue;
+        }
+        for i in 0..p.w {
+            let x = p.x0 + i as i64;
+            if x < 0 || x >= w as i64 {
+                continue;
+            }
+            f(x as usize, y as usize, p.data[j * p.w + i]);
+        }
+    }
+}
+
+/// The diffracted signal of `model` on the window `(x0, y0, w, h)`: the model is
+/// rendered on its support padded by the ringing's reach, diffracted, and the
+/// window cut out (zero where the padded patch does not reach).
+pub(crate) fn diffracted_window(
+    model: &SpotModel,
+    d: &Diffraction,
+    x0: i64,
+    y0: i64,
+    w: usize,
+    h: usize,
+    out: &mut [f64],
+) -> Result<(), Error> {
+    let spec = model.spec();
+    let (sx0, sy0, sx1, sy1) = spec
+        .support_bounds()
+        .ok_or_else(|| Error::invalid("spot", format!("{spec:?}"), "a finite spot"))?;
+    let pad = d.padding_px() as i64;
+    let (px0, py0) = (sx0 - pad, sy0 - pad);
+    let (pw, ph) = ((sx1 - sx0 + 1 + 2 * pad) as usize, (sy1 - sy0 + 1 + 2 * pad) as usize);
+    let mut patch = vec![0.0; pw * ph];
+    model.render_window(px0, py0, pw, ph, &mut patch)?;
+    d.apply(&mut patch, pw, ph)?;
+    for j in 0..h {
+        for i in 0..w {
+            let (px, py) = (x0 + i as i64 - px0, y0 + j as i64 - py0);
+            out[j * w + i] = if px >= 0 && py >= 0 && (px as usize) < pw && (py as usize) < ph {
+                patch[py as usize * pw + px as usize]
+            } else {
+                0.0
+            };
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::FrameView;
+
+    fn mean_std(values: impl Iterator<Item = f64>) -> (f64, f64) {
+        let v: Vec<f64> = values.collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let var = v.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (v.len() - 1) as f64;
+        (m, var.sqrt())
+    }
+
+    #[test]
+    fn same_seed_same_frame() {
+        let scene = Scene::new(50, 40).with_spots(vec![
+            SpotSpec::gaussian(10.2, 11.7, 120.0, 1.4),
+            SpotSpec::disc(33.3, 20.1, 400.0, 9.0, 0.6),
+        ]);
+        let sensor = Sensor {
+            hot_pixels: 3,
+            ..Sensor::default()
+        };
+        let (a, ta) = scene.render(&sensor, &mut Rng::stream(5, 2)).unwrap();
+        let (b, tb) = scene.render(&sensor, &mut Rng::stream(5, 2)).unwrap();
+        assert_eq!(a, b);
+        assert_eq!(ta.len(), tb.len());
+        let (c, _) = scene.render(&sensor, &mut Rng::stream(5, 3)).unwrap();
+        assert_ne!(a, c);
+    }
+
+    #[test]
+    fn noise_statistics_follow_the_sensor() {
+        // A flat background: mean and std of the frame match the sensor model.
+        let sensor = Sensor {
+            background: 40.0,
+            gain: 0.5,
+            read_noise: 2.0,
+            ..Sensor::default()
+        };
+        let (frame, truth) = Scene::new(200, 150).render(&sensor, &mut Rng::new(9)).unwrap();
+        assert!(truth.is_empty());
+        let FrameView::U8(v) = frame.view() else { unreachable!() };
+        let (m, s) = mean_std(v.rows().flat_map(|r| r.iter().map(|&p| p as f64)));
+        let expected = sensor.variance(40.0).sqrt();
+        assert!((m - 40.0).abs() < 0.05, "mean {m}");
+        assert!((s / expected - 1.0).abs() < 0.02, "std {s} vs {expected}");
+    }
+
+    #[test]
+    fn spots_clip_at_full_scale_and_truth_flags_it() {
+        let sensor = Sensor::bits(12);
+        let scene = Scene::new(64, 64).with_spots(vec![
+            SpotSpec::disc(20.4, 20.6, 6000.0, 12.0, 0.6),
+            SpotSpec::gaussian(45.0, 45.0, 1000.0, 2.0),
+        ]);
+        let (frame, truth) = scene.render(&sensor, &mut Rng::new(1)).unwrap();
+        let Frame::U16(img) = frame else { panic!("12-bit frames are u16") };
+        assert_eq!(img.get(20, 21), 4095);
+        assert!(img.as_slice().iter().all(|&v| v <= 4095));
+        assert!(truth[0].saturated && !truth[1].saturated);
+        assert_eq!(truth[0].profile, "disc");
+        assert!(truth[0].crlb_x.is_finite() && truth[0].crlb_x > 0.0);
+    }
+
+    #[test]
+    fn expected_image_is_the_mean_of_renders() {
+        let sensor = Sensor {
+            gradient: (0.1, -0.05),
+            ..Sensor::default()
+        };
+        let scene = Scene::new(24, 20).with_spots(vec![SpotSpec::gaussian(11.3, 9.6, 80.0, 1.8)]);
+        let mu = scene.expected_image(&sensor).unwrap();
+        let n = 400;
+        let mut acc = vec![0.0; mu.len()];
+        for i in 0..n {
+            let (v, _) = scene.render_f64(&sensor, &mut Rng::stream(3, i)).unwrap();
+            for (a, x) in acc.iter_mut().zip(&v) {
+                *a += x / n as f64;
+            }
+        }
+        for (k, (a, m)) in acc.iter().zip(&mu).enumerate() {
+            let se = (sensor.variance(*m) / n as f64).sqrt();
+            assert!((a - m).abs() < 5.0 * se + 0.02, "pixel {k}: {a} vs {m}");
+        }
+        // Flux of the spot recovered from the mean image.
+        let bg: f64 = (0..mu.len()).map(|k| sensor.background_at((k % 24) as f64, (k / 24) as f64, 24, 20)).sum();
+        let flux = mu.iter().sum::<f64>() - bg;
+        let expected = scene.spots[0].flux();
+        assert!((flux / expected - 1.0).abs() < 1e-5, "{flux} vs {expected}");
+    }
+
+    #[test]
+    fn flicker_scales_amplitudes_per_frame() {
+        let mut scene = Scene::new(40, 40).with_spots(vec![
+            SpotSpec::gaussian(10.0, 10.0, 100.0, 1.5),
+            SpotSpec::gaussian(30.0, 30.0, 50.0, 1.5),
+        ]);
+        scene.flicker = Some(0.1);
+        let amps: Vec<(f64, f64)> = (0..300)
+            .map(|i| {
+                let (_, t) = scene.render(&Sensor::default(), &mut Rng::stream(1, i)).unwrap();
+                (t[0].amplitude, t[1].amplitude)
+            })
+            .collect();
+        // One common factor per frame, std 10 %.
+        for (a, b) in &amps {
+            assert!((a / 100.0 - b / 50.0).abs() < 1e-12);
+        }
+        let (m, s) = mean_std(amps.iter().map(|a| a.0));
+        assert!((m - 100.0).abs() < 2.0 && (s - 10.0).abs() < 1.5, "{m} {s}");
+    }
+
+    #[test]
+    fn hot_pixels_and_border_spots() {
+        let sensor = Sensor {
+            hot_pixels: 5,
+            read_noise: 0.0,
+            gain: 0.0,
+            ..Sensor::default()
+        };
+        let scene = Scene::new(30, 20).with_spots(vec![
+            SpotSpec::gaussian(-1.0, 10.0, 100.0, 1.0),
+            SpotSpec::gaussian(-40.0, 10.0, 100.0, 1.0),
+        ]);
+        let (frame, truth) = scene.render(&sensor, &mut Rng::new(2)).unwrap();
+        let Frame::U8(img) = frame else { unreachable!() };
+        let hot = img.as_slice().iter().filter(|&&v| v == 255).count();
+        assert!((1..=5).contains(&hot));
+        assert_eq!(truth.len(), 2);
+        // The spot centred outside still leaves its tail in column 0.
+        assert!(img.get(0, 10) > 10 + 10);
+        assert!(truth[0].crlb_x.is_finite());
+        // The one 40 px outside is in the truth, with no pixels and no bound.
+        assert_eq!(truth[1].crlb_x, f64::INFINITY);
+    }
+
+    #[test]
+    fn invalid_scenes_are_errors() {
+        let s = Sensor::default();
+        assert!(Scene::new(0, 10).render(&s, &mut Rng::new(0)).is_err());
+        assert!(Scene::new(1 << 14, 1 << 14).render(&s, &mut Rng::new(0)).is_err());
+        let bad = Scene::new(10, 10).with_spots(vec![SpotSpec::gaussian(1.0, 1.0, 1.0, -1.0)]);
+        assert!(bad.render(&s, &mut Rng::new(0)).is_err());
+        let mut f = Scene::new(10, 10);
+        f.flicker = Some(f64::NAN);
+        assert!(f.render(&s, &mut Rng::new(0)).is_err());
+        let mut bad_sensor = s.clone();
+        bad_sensor.full_scale = 1000;
+        assert!(Scene::new(4, 4).render(&bad_sensor, &mut Rng::new(0)).is_err());
+        // A 1×1 frame is fine.
+        assert!(Scene::new(1, 1).render(&s, &mut Rng::new(0)).is_ok());
+    }
+
+    #[test]
+    fn diffraction_preserves_flux_and_reaches_the_bound() {
+        let mut scene = Scene::new(48, 48).with_spots(vec![SpotSpec::disc(23.7, 24.2, 200.0, 12.0, 0.6)]);
+        let sensor = Sensor::additive(65535, 100.0, 2.0);
+        let plain = scene.expected_image(&sensor).unwrap();
+        scene.diffraction = Some(Diffraction::default());
+        let rung = scene.expected_image(&sensor).unwrap();
+        let (s0, s1): (f64, f64) = (plain.iter().sum(), rung.iter().sum());
+        assert!((s1 / s0 - 1.0).abs() < 1e-9);
+        let max_diff = plain.iter().zip(&rung).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        assert!(max_diff > 2.0, "ringing {max_diff}");
+        // The bound exists and is of the same order as without ringing.
+        let t = scene.truth(&sensor, 1.0).unwrap();
+        scene.diffraction = None;
+        let t0 = scene.truth(&sensor, 1.0).unwrap();
+        println!("CRLB x with ringing {:.5}, without {:.5}", t[0].crlb_x, t0[0].crlb_x);
+        assert!(t[0].crlb_x > 0.3 * t0[0].crlb_x && t[0].crlb_x < 3.0 * t0[0].crlb_x);
+    }
+}

@@ -187,7 +187,10 @@ pub fn censored_information_factor(mean: f64, sd: f64, lo: f64, hi: f64) -> f64 
     let (ca, qb) = (norm_cdf(a), norm_cdf(-b));
     // ∫_a^b t² φ(t) dt = Φ(b) − Φ(a) − (bφ(b) − aφ(a)), computed as
     // 1 − Φ(a) − Q(b) for accuracy when both tails are small.
-    let (ta, tb) = (if a.is_finite() { a * pa } else { 0.0 }, if b.is_finite() { b * pb } else { 0.0 });
+    let (ta, tb) = (
+        if a.is_finite() { a * pa } else { 0.0 },
+        if b.is_finite() { b * pb } else { 0.0 },
+    );
     let mut f = (1.0 - ca - qb) - (tb - ta);
     if ca > 0.0 {
         f += pa * pa / ca;
@@ -228,7 +231,12 @@ fn pixel_weights(mu: &[f64], sensor: &Sensor, censoring: bool) -> Result<Vec<f64
 }
 
 /// Central-difference Jacobian `d[i][k] = ∂μ_k/∂θ_i` and the base means.
-pub(crate) fn jacobian<F>(theta: &[f64], steps: &[f64], n_pixels: usize, model: &mut F) -> Result<(Vec<f64>, Vec<Vec<f64>>), Error>
+pub(crate) fn jacobian<F>(
+    theta: &[f64],
+    steps: &[f64],
+    n_pixels: usize,
+    model: &mut F,
+) -> Result<(Vec<f64>, Vec<Vec<f64>>), Error>
 where
     F: FnMut(&[f64], &mut [f64]) -> Result<(), Error>,
 {
@@ -246,7 +254,12 @@ where
         model(&t, &mut minus)?;
         t[i] = theta[i];
         let inv = 0.5 / h;
-        jac.push(plus.iter().zip(&minus).map(|(p, m)| (p - m) * inv).collect());
+        jac.push(
+            plus.iter()
+                .zip(&minus)
+                .map(|(p, m)| (p - m) * inv)
+                .collect(),
+        );
     }
     Ok((base, jac))
 }
@@ -278,17 +291,48 @@ where
     }
     sensor.validate()?;
     let (base, jac) = jacobian(theta, steps, n_pixels, &mut model)?;
-    let w = pixel_weights(&base, sensor, censoring)?;
-    let n = theta.len();
+    fisher_from_jacobian(&base, &jac, sensor, censoring)
+}
+
+/// `I_ij = Σ_k w_k J_ik J_jk` for means `base` and Jacobian rows `jac`.
+fn fisher_from_jacobian(
+    base: &[f64],
+    jac: &[Vec<f64>],
+    sensor: &Sensor,
+    censoring: bool,
+) -> Result<DMatrix<f64>, Error> {
+    let w = pixel_weights(base, sensor, censoring)?;
+    let n = jac.len();
     let mut fisher = DMatrix::<f64>::zeros(n, n);
     for i in 0..n {
         for j in 0..=i {
-            let v: f64 = jac[i].iter().zip(&jac[j]).zip(&w).map(|((a, b), w)| a * b * w).sum();
+            let v: f64 = jac[i]
+                .iter()
+                .zip(&jac[j])
+                .zip(&w)
+                .map(|((a, b), w)| a * b * w)
+                .sum();
             fisher[(i, j)] = v;
             fisher[(j, i)] = v;
         }
     }
     Ok(fisher)
+}
+
+/// The bound from a Fisher matrix and parameter names.
+fn crlb_from_fisher(names: &[&'static str], fisher: DMatrix<f64>, pixels: usize) -> Crlb {
+    let covariance = invert_fisher(&fisher);
+    let mut b = Crlb {
+        sigma_x: f64::NAN,
+        sigma_y: f64::NAN,
+        params: names.to_vec(),
+        fisher,
+        covariance,
+        pixels,
+    };
+    b.sigma_x = b.std_of("x");
+    b.sigma_y = b.std_of("y");
+    b
 }
 
 /// Inverts a Fisher matrix after equilibration; `None` when singular.
@@ -336,18 +380,7 @@ where
         ));
     }
     let fisher = fisher_information(theta, steps, n_pixels, sensor, censoring, model)?;
-    let covariance = invert_fisher(&fisher);
-    let mut b = Crlb {
-        sigma_x: f64::NAN,
-        sigma_y: f64::NAN,
-        params: names.to_vec(),
-        fisher,
-        covariance,
-        pixels: n_pixels,
-    };
-    b.sigma_x = b.std_of("x");
-    b.sigma_y = b.std_of("y");
-    Ok(b)
+    Ok(crlb_from_fisher(names, fisher, n_pixels))
 }
 
 /// The bound for one spot with all nuisance parameters free over `window`
@@ -363,28 +396,65 @@ pub fn crlb_for_spot(spot: &SpotSpec, sensor: &Sensor, window: Option<Rect>) -> 
 
 /// The window `(x0, y0, w, h)` in frame pixels a spot's bound is summed over;
 /// `None` when it does not overlap the frame.
-pub(crate) fn spot_window(spot: &SpotSpec, params: &CrlbParams) -> Result<Option<(i64, i64, usize, usize)>, Error> {
+pub(crate) fn spot_window(
+    spot: &SpotSpec,
+    params: &CrlbParams,
+) -> Result<Option<(i64, i64, usize, usize)>, Error> {
     let (x0, y0, x1, y1) = match params.window {
-        Some(r) => (r.x as i64, r.y as i64, r.right() as i64 - 1, r.bottom() as i64 - 1),
+        Some(r) => (
+            r.x as i64,
+            r.y as i64,
+            r.right() as i64 - 1,
+            r.bottom() as i64 - 1,
+        ),
         None => spot
             .support_bounds()
             .ok_or_else(|| Error::invalid("spot", format!("{spot:?}"), "a finite spot"))?,
     };
     let (x0, y0, x1, y1) = match params.frame {
         Some((w, h)) => match Rect::from_corners_clamped(x0, y0, x1, y1, w, h) {
-            Some(r) => (r.x as i64, r.y as i64, r.right() as i64 - 1, r.bottom() as i64 - 1),
+            Some(r) => (
+                r.x as i64,
+                r.y as i64,
+                r.right() as i64 - 1,
+                r.bottom() as i64 - 1,
+            ),
             None => return Ok(None),
         },
         None => (x0, y0, x1, y1),
     };
-    Ok(Some((x0, y0, (x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize)))
+    Ok(Some((
+        x0,
+        y0,
+        (x1 - x0 + 1) as usize,
+        (y1 - y0 + 1) as usize,
+    )))
 }
 
 /// The bound for one spot, with the options of [`CrlbParams`].
-pub fn crlb_for_spot_with(spot: &SpotSpec, sensor: &Sensor, params: &CrlbParams) -> Result<Crlb, Error> {
+pub fn crlb_for_spot_with(
+    spot: &SpotSpec,
+    sensor: &Sensor,
+    params: &CrlbParams,
+) -> Result<Crlb, Error> {
+    crlb_for_model(&SpotModel::new(spot)?, sensor, params)
+}
+
+/// [`crlb_for_spot_with`] for an already prepared model (saves rebuilding a
+/// disc's radial table when the caller has one).
+///
+/// Position and width derivatives are central differences of the rendered
+/// window; the model is linear in the amplitude and the background offset, so
+/// those two columns are exact (`μ_signal / A` and 1) — with or without
+/// diffraction, which is homogeneous of degree one in the intensity.
+pub fn crlb_for_model(
+    model: &SpotModel,
+    sensor: &Sensor,
+    params: &CrlbParams,
+) -> Result<Crlb, Error> {
     params.validate()?;
     sensor.validate()?;
-    let base_model = SpotModel::new(spot)?;
+    let spot = model.spec();
     let Some((x0, y0, w, h)) = spot_window(spot, params)? else {
         // No pixel of the spot in the frame: nothing can be measured.
         return Ok(Crlb {
@@ -394,65 +464,80 @@ pub fn crlb_for_spot_with(spot: &SpotSpec, sensor: &Sensor, params: &CrlbParams)
         });
     };
     let n = w * h;
+    let render = |m: &SpotModel, out: &mut [f64]| -> Result<(), Error> {
+        match &params.diffraction {
+            Some(d) => crate::sim::scene::diffracted_window(m, d, x0, y0, w, h, out),
+            None => m.render_window(x0, y0, w, h, out),
+        }
+    };
     // Known background per pixel (level and gradient); the free parameter is an
     // offset on top of it.
-    let bg: Vec<f64> = (0..n)
-        .map(|k| {
-            let (px, py) = ((x0 + (k % w) as i64) as f64, (y0 + (k / w) as i64) as f64);
-            match params.frame {
-                Some((fw, fh)) => sensor.background_at(px, py, fw, fh),
-                None => sensor.background,
-            }
-        })
-        .collect();
-    let width0 = spot.profile.width();
+    let mut base = vec![0.0; n];
+    render(model, &mut base)?;
+    let signal = base.clone();
+    for (k, b) in base.iter_mut().enumerate() {
+        let (px, py) = ((x0 + (k % w) as i64) as f64, (y0 + (k / w) as i64) as f64);
+        *b += match params.frame {
+            Some((fw, fh)) => sensor.background_at(px, py, fw, fh),
+            None => sensor.background,
+        };
+    }
     let mut names = vec!["x", "y"];
-    let mut theta = vec![spot.x, spot.y];
-    let mut steps = vec![params.position_step, params.position_step];
+    let mut jac: Vec<Vec<f64>> = Vec::with_capacity(5);
+    let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
+    let mut central = |mp: &SpotModel, mm: &SpotModel, h: f64| -> Result<Vec<f64>, Error> {
+        render(mp, &mut plus)?;
+        render(mm, &mut minus)?;
+        Ok(plus
+            .iter()
+            .zip(&minus)
+            .map(|(p, m)| (p - m) * (0.5 / h))
+            .collect())
+    };
+    let (x, y, a) = (spot.x, spot.y, spot.amplitude);
+    let hp = params.position_step;
+    jac.push(central(
+        &model.with_params(x + hp, y, a),
+        &model.with_params(x - hp, y, a),
+        hp,
+    )?);
+    jac.push(central(
+        &model.with_params(x, y + hp, a),
+        &model.with_params(x, y - hp, a),
+        hp,
+    )?);
     if params.free_amplitude {
         names.push("amplitude");
-        theta.push(spot.amplitude);
-        // The model is linear in the amplitude: any step is exact.
-        steps.push(spot.amplitude.abs().max(1.0) * 1e-3);
+        jac.push(if a > 0.0 {
+            signal.iter().map(|s| s / a).collect()
+        } else {
+            let mut unit = vec![0.0; n];
+            render(&model.with_params(x, y, 1.0), &mut unit)?;
+            unit
+        });
     }
     if params.free_background {
         names.push("background");
-        theta.push(0.0);
-        steps.push(1.0);
+        jac.push(vec![1.0; n]);
     }
     if params.free_width {
         names.push("width");
-        theta.push(width0);
-        steps.push(width0 * params.width_step);
-    }
-    let idx = |name: &str| names.iter().position(|p| *p == name);
-    let (ia, ib, iw) = (idx("amplitude"), idx("background"), idx("width"));
-    let diffraction = params.diffraction.clone();
-    let mut signal = vec![0.0; n];
-    let model = |t: &[f64], out: &mut [f64]| -> Result<(), Error> {
-        let amplitude = ia.map_or(spot.amplitude, |i| t[i]);
-        let offset = ib.map_or(0.0, |i| t[i]);
-        let width = iw.map_or(width0, |i| t[i]);
-        let model = if width == width0 {
-            base_model.with_params(t[0], t[1], amplitude)
-        } else {
-            let mut s = *spot;
-            s.x = t[0];
-            s.y = t[1];
-            s.amplitude = amplitude;
-            s.profile = spot.profile.scaled_width(width / width0);
-            SpotModel::new(&s)?
+        let w0 = spot.profile.width();
+        let hw = w0 * params.width_step;
+        let scaled = |f: f64| {
+            SpotModel::new(&SpotSpec {
+                profile: spot.profile.scaled_width(f),
+                ..*spot
+            })
         };
-        match &diffraction {
-            Some(d) => crate::sim::scene::diffracted_window(&model, d, x0, y0, w, h, &mut signal)?,
-            None => model.render_window(x0, y0, w, h, &mut signal)?,
-        }
-        for ((o, s), b) in out.iter_mut().zip(&signal).zip(&bg) {
-            *o = b + offset + s;
-        }
-        Ok(())
-    };
-    crlb_from_model(&names, &theta, &steps, n, sensor, params.censoring, model)
+        let (mp, mm) = (
+            scaled(1.0 + params.width_step)?,
+            scaled(1.0 - params.width_step)?,
+        );
+        jac.push(central(&mp, &mm, hw)?);
+    }
+    let fisher = fisher_from_jacobian(&base, &jac, sensor, params.censoring)?;
+    Ok(crlb_from_fisher(&names, fisher, n))
 }
 
 #[cfg(test)]
@@ -474,10 +559,18 @@ mod tests {
             let m = SpotSpec::gaussian(t[0], t[1], t[2], t[3]).model()?;
             m.render_window(0, 0, w, h, out)
         };
-        let (_, jac) = jacobian(&[x, y, a, s], &[1e-3, 1e-3, 0.15, 1.3e-3], w * h, &mut model).unwrap();
+        let (_, jac) = jacobian(
+            &[x, y, a, s],
+            &[1e-3, 1e-3, 0.15, 1.3e-3],
+            w * h,
+            &mut model,
+        )
+        .unwrap();
         // μ = A·2πσ²·fx·fy, fx = Φ((p+½−x)/σ) − Φ((p−½−x)/σ).
         let f = |p: f64, c: f64, s: f64| gauss_pixel_fraction(p, c, s);
-        let df_dc = |p: f64, c: f64, s: f64| (norm_pdf((p - 0.5 - c) / s) - norm_pdf((p + 0.5 - c) / s)) / s;
+        let df_dc = |p: f64, c: f64, s: f64| {
+            (norm_pdf((p - 0.5 - c) / s) - norm_pdf((p + 0.5 - c) / s)) / s
+        };
         let df_ds = |p: f64, c: f64, s: f64| {
             let (u1, u0) = ((p + 0.5 - c) / s, (p - 0.5 - c) / s);
             -(u1 * norm_pdf(u1) - u0 * norm_pdf(u0)) / s
@@ -492,14 +585,19 @@ mod tests {
                 c * df_dc(px, x, s) * fy,
                 c * fx * df_dc(py, y, s),
                 2.0 * PI * s * s * fx * fy,
-                a * 2.0 * PI * (2.0 * s * fx * fy + s * s * (df_ds(px, x, s) * fy + fx * df_ds(py, y, s))),
+                a * 2.0
+                    * PI
+                    * (2.0 * s * fx * fy + s * s * (df_ds(px, x, s) * fy + fx * df_ds(py, y, s))),
             ];
             for i in 0..4 {
                 worst[i] = worst[i].max((jac[i][k] - analytic[i]).abs() / scale[i]);
             }
         }
         // Central differences at h = 1e-3 σ-relative: error ≈ h²/6 · |μ'''| ~ 1e-7.
-        assert!(worst.iter().all(|&e| e < 1e-6), "relative Jacobian errors {worst:?}");
+        assert!(
+            worst.iter().all(|&e| e < 1e-6),
+            "relative Jacobian errors {worst:?}"
+        );
     }
 
     #[test]
@@ -519,8 +617,14 @@ mod tests {
             let closed = (2.0 / PI).sqrt() * (1.0 + 1.0 / (12.0 * sigma * sigma));
             println!("σ = {sigma}: σ_x·A/s = {ratios:.4?}, (2/π)^½·σ_a²/σ² = {closed:.4}");
             for r in &ratios {
-                assert!((r - expected).abs() < 0.01 * expected, "σ={sigma}: {r} vs {expected}");
-                assert!((r - closed).abs() < 0.01 * closed, "σ={sigma}: {r} vs {closed}");
+                assert!(
+                    (r - expected).abs() < 0.01 * expected,
+                    "σ={sigma}: {r} vs {expected}"
+                );
+                assert!(
+                    (r - closed).abs() < 0.01 * closed,
+                    "σ={sigma}: {r} vs {closed}"
+                );
             }
         }
     }
@@ -538,17 +642,23 @@ mod tests {
         let window = Some(Rect::new(20, 20, 6, 6));
         for (sigma, factor, centred_factor) in [(2.0, 1.2, 1.144), (3.0, 1.8, 1.672)] {
             let on_pixel = SpotSpec::gaussian(22.0, 22.0, a, sigma);
-            let got = crlb_for_spot(&on_pixel, &sensor, window).sigma_x / crlb_for_spot(&on_pixel, &sensor, None).sigma_x;
+            let got = crlb_for_spot(&on_pixel, &sensor, window).sigma_x
+                / crlb_for_spot(&on_pixel, &sensor, None).sigma_x;
             let centred = SpotSpec::gaussian(22.5, 22.5, a, sigma);
-            let got_c = crlb_for_spot(&centred, &sensor, window).sigma_x / crlb_for_spot(&centred, &sensor, None).sigma_x;
+            let got_c = crlb_for_spot(&centred, &sensor, window).sigma_x
+                / crlb_for_spot(&centred, &sensor, None).sigma_x;
             let known_bg = CrlbParams {
                 window,
                 free_background: false,
                 ..CrlbParams::default()
             };
-            let got_kb = crlb_for_spot_with(&centred, &sensor, &known_bg).unwrap().sigma_x
+            let got_kb = crlb_for_spot_with(&centred, &sensor, &known_bg)
+                .unwrap()
+                .sigma_x
                 / crlb_for_spot(&centred, &sensor, None).sigma_x;
-            println!("σ = {sigma}: 6×6 / full = {got:.3} on a pixel centre (NOTES ≈ {factor}), {got_c:.3} centred, {got_kb:.3} centred with known background");
+            println!(
+                "σ = {sigma}: 6×6 / full = {got:.3} on a pixel centre (NOTES ≈ {factor}), {got_c:.3} centred, {got_kb:.3} centred with known background"
+            );
             assert!((got - factor).abs() < 0.03 * factor, "σ={sigma}: {got}");
             assert!((got_c - centred_factor).abs() < 0.005, "σ={sigma}: {got_c}");
             assert!((got_kb - got_c).abs() < 1e-6);
@@ -582,7 +692,10 @@ mod tests {
             let b = crlb_for_spot_with(&spot, &sensor, &params).unwrap();
             let thompson = ((sigma * sigma + 1.0 / 12.0) / n_photons).sqrt();
             let ratio = b.sigma_x / thompson;
-            println!("σ = {sigma}: σ_x = {:.5e}, Thompson {thompson:.5e}, ratio {ratio:.4}", b.sigma_x);
+            println!(
+                "σ = {sigma}: σ_x = {:.5e}, Thompson {thompson:.5e}, ratio {ratio:.4}",
+                b.sigma_x
+            );
             assert!((ratio - 1.0).abs() < 0.01, "σ={sigma}: ratio {ratio}");
         }
     }
@@ -606,7 +719,11 @@ mod tests {
                 b.sigma_x / closed,
                 b.sigma_x / closed_eff
             );
-            assert!((b.sigma_x / closed_eff - 1.0).abs() < 0.03, "D={d}: {} vs {closed_eff}", b.sigma_x);
+            assert!(
+                (b.sigma_x / closed_eff - 1.0).abs() < 0.03,
+                "D={d}: {} vs {closed_eff}",
+                b.sigma_x
+            );
         }
     }
 
@@ -673,19 +790,42 @@ mod tests {
         let z = crlb_for_spot(&SpotSpec::gaussian(10.0, 10.0, 0.0, 2.0), &sensor, None);
         assert_eq!(z.sigma_x, f64::INFINITY);
         // A window away from the spot: nothing to measure.
-        let far = crlb_for_spot(&SpotSpec::gaussian(10.0, 10.0, 100.0, 1.0), &sensor, Some(Rect::new(40, 40, 5, 5)));
+        let far = crlb_for_spot(
+            &SpotSpec::gaussian(10.0, 10.0, 100.0, 1.0),
+            &sensor,
+            Some(Rect::new(40, 40, 5, 5)),
+        );
         assert_eq!(far.sigma_x, f64::INFINITY);
         // Invalid inputs: NaN, not a panic.
-        assert!(crlb_for_spot(&SpotSpec::gaussian(f64::NAN, 0.0, 1.0, 1.0), &sensor, None).sigma_x.is_nan());
+        assert!(
+            crlb_for_spot(&SpotSpec::gaussian(f64::NAN, 0.0, 1.0, 1.0), &sensor, None)
+                .sigma_x
+                .is_nan()
+        );
         let noiseless = Sensor {
             gain: 0.0,
             read_noise: 0.0,
             quantize: false,
             ..Sensor::default()
         };
-        assert!(crlb_for_spot_with(&SpotSpec::gaussian(10.0, 10.0, 100.0, 1.0), &noiseless, &CrlbParams::default()).is_err());
+        assert!(
+            crlb_for_spot_with(
+                &SpotSpec::gaussian(10.0, 10.0, 100.0, 1.0),
+                &noiseless,
+                &CrlbParams::default()
+            )
+            .is_err()
+        );
         // Generic entry point: mismatched lengths are errors.
-        let r = crlb_from_model(&["x"], &[1.0, 2.0], &[1e-3, 1e-3], 4, &sensor, true, |_, _| Ok(()));
+        let r = crlb_from_model(
+            &["x"],
+            &[1.0, 2.0],
+            &[1e-3, 1e-3],
+            4,
+            &sensor,
+            true,
+            |_, _| Ok(()),
+        );
         assert!(r.is_err());
     }
 

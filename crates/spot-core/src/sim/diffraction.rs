@@ -104,7 +104,8 @@ impl Diffraction {
 
     /// Image-side defocus `Δz`, m: where the target's image forms relative to the sensor.
     pub fn defocus_m(&self) -> f64 {
-        image_distance(self.focal_m, Some(self.distance_m)) - image_distance(self.focal_m, self.focus_distance_m)
+        image_distance(self.focal_m, Some(self.distance_m))
+            - image_distance(self.focal_m, self.focus_distance_m)
     }
 
     /// Lateral reach of the ringing, px: `λ|Δz| / (2p²)`, the walk-off of the
@@ -117,7 +118,11 @@ impl Diffraction {
     /// not wrap ringing around.
     pub fn padding_px(&self) -> usize {
         let s = self.spread_px();
-        if s.is_finite() { s.ceil().min(4096.0) as usize + 4 } else { 4 }
+        if s.is_finite() {
+            s.ceil().min(4096.0) as usize + 4
+        } else {
+            4
+        }
     }
 
     /// Applies the model in place to a row-major `w × h` patch of intensities
@@ -125,7 +130,10 @@ impl Diffraction {
     pub fn apply(&self, patch: &mut [f64], w: usize, h: usize) -> Result<(), Error> {
         self.validate()?;
         if w == 0 || h == 0 {
-            return Err(Error::EmptyImage { width: w, height: h });
+            return Err(Error::EmptyImage {
+                width: w,
+                height: h,
+            });
         }
         if w.checked_mul(h).is_none_or(|n| patch.len() < n) {
             return Err(Error::BufferSize {
@@ -167,12 +175,26 @@ impl Diffraction {
 }
 
 /// In-place 2-D FFT (unnormalised) of a row-major `w × h` array.
-fn fft_2d(planner: &mut FftPlanner<f64>, data: &mut [Complex64], w: usize, h: usize, inverse: bool) {
-    let row_fft = if inverse { planner.plan_fft_inverse(w) } else { planner.plan_fft_forward(w) };
+fn fft_2d(
+    planner: &mut FftPlanner<f64>,
+    data: &mut [Complex64],
+    w: usize,
+    h: usize,
+    inverse: bool,
+) {
+    let row_fft = if inverse {
+        planner.plan_fft_inverse(w)
+    } else {
+        planner.plan_fft_forward(w)
+    };
     for row in data.chunks_exact_mut(w) {
         row_fft.process(row);
     }
-    let col_fft = if inverse { planner.plan_fft_inverse(h) } else { planner.plan_fft_forward(h) };
+    let col_fft = if inverse {
+        planner.plan_fft_inverse(h)
+    } else {
+        planner.plan_fft_forward(h)
+    };
     let mut col = vec![Complex64::new(0.0, 0.0); h];
     for i in 0..w {
         for j in 0..h {
@@ -226,13 +248,22 @@ mod tests {
         let (e0, e1): (f64, f64) = (before.iter().sum(), patch.iter().sum());
         assert!((e1 / e0 - 1.0).abs() < 1e-12);
         // Centroid unchanged (point symmetry about (31.5, 31.5)).
-        let cx: f64 = patch.iter().enumerate().map(|(k, v)| (k % n) as f64 * v).sum::<f64>() / e1;
+        let cx: f64 = patch
+            .iter()
+            .enumerate()
+            .map(|(k, v)| (k % n) as f64 * v)
+            .sum::<f64>()
+            / e1;
         assert!((cx - 31.5).abs() < 1e-9);
         // Ringing: the field overshoots the plateau near the edge by a few per cent.
         let max = patch.iter().cloned().fold(0.0, f64::max);
         assert!(max > 300.0 * 1.01 && max < 300.0 * 1.5, "peak {max}");
         // And it is visible as a change of the edge profile.
-        let diff: f64 = patch.iter().zip(&before).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let diff: f64 = patch
+            .iter()
+            .zip(&before)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(diff > 5.0, "max change {diff}");
     }
 

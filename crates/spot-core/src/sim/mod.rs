@@ -10,6 +10,8 @@
 //! | [`diffraction`] | paper 1 eq. (31) as coherent defocus ringing |
 //! | [`scene`] | [`Scene`]: spots → noisy [`crate::Frame`] + [`TruthRow`]s |
 //! | [`truth`] | [`TruthRow`] and its CSV form, with per-spot Cramér–Rao bounds |
+//! | [`motion`] | paper 1's rail profile, camera, 12-LED target |
+//! | [`scenarios`] | the named scenarios (`paper1-discs`, `paper2-snr`, `led-target`, …) |
 //!
 //! Everything is deterministic given a seed and runs on wasm32 (no threads, no
 //! file I/O outside the `io` feature).
@@ -24,14 +26,17 @@
 
 pub mod diffraction;
 pub mod model;
+pub mod motion;
 pub mod quad;
 pub mod rng;
+pub mod scenarios;
 pub mod scene;
 pub mod sensor;
 pub mod truth;
 
 pub use model::{Profile, SpotModel, SpotSpec};
 pub use rng::Rng;
+pub use scenarios::{Scenario, ScenarioParams};
 pub use scene::{Diffraction, Scene};
 pub use sensor::{Sensor, Storage};
 pub use truth::TruthRow;

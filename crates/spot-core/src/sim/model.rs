@@ -27,9 +27,10 @@
 //! `R ≥ 8σ_b` it is evaluated by 28-point Gauss–Hermite quadrature in `t`, for
 //! smaller discs by composite Gauss–Legendre in `θ` after `t = R sin θ`, which
 //! removes the square-root end point. `P` and `P′` are tabulated once per spec on
-//! a grid of step `σ_b/32` covering `R ± 9σ_b` and interpolated by cubic Hermite
-//! quintic Hermite polynomials from `P`, `P′`, `P″` (C², error < 10⁻¹² of `H`); see [`SpotModel`]. The pixel integral is
-//! then an `n × n` Gauss–Legendre rule over the pixel (`n` from `σ_b`), skipped for
+//! a grid of step `σ_b/16` covering `R ± 9σ_b` and interpolated by cubic Hermite
+//! quintic Hermite polynomials from `P`, `P′`, `P″` (C², error < 10⁻¹¹ of `H`); see [`SpotModel`]. The pixel integral is
+//! then an `n × n` Gauss–Legendre rule over the pixel (`n = ⌈2.4/σ_b⌉ + 3`,
+//! error < 10⁻¹¹ of `H` against a 48 × 48 rule), skipped for
 //! pixels entirely on the plateau (value `H`) or entirely outside (value 0). The
 //! result is a smooth function of `(x, y, D)`, as the finite-difference
 //! Cramér–Rao bounds in [`crate::eval::crlb`] require.
@@ -37,8 +38,8 @@
 //! ```
 //! use spot_core::sim::model::{Profile, SpotSpec};
 //! let g = SpotSpec::gaussian(10.3, 7.8, 200.0, 1.5);
-//! // Pixel integrals sum to the analytic flux 2πσ²A (up to the 1e-6 support cut).
-//! let sum: f64 = (0..25).flat_map(|y| (0..25).map(move |x| (x, y)))
+//! // Pixel integrals sum to the analytic flux 2πσ²A.
+//! let sum: f64 = (-10..30).flat_map(|y| (-10..30).map(move |x| (x, y)))
 //!     .map(|(x, y)| g.pixel_mean(x, y)).sum();
 //! assert!((sum / g.flux() - 1.0).abs() < 1e-9);
 //!
@@ -50,7 +51,7 @@
 
 use crate::error::{Error, check};
 use crate::image::Rect;
-use crate::math::{gauss_pixel_fraction, norm_interval};
+use crate::math::{gauss_pixel_fraction, norm_cdf, norm_interval};
 use crate::sim::quad::Rule;
 use std::f64::consts::{FRAC_1_SQRT_2, PI};
 
@@ -66,8 +67,9 @@ const DISC_SUPPORT_SIGMAS: f64 = 4.753_424_308_822_899;
 /// Half-width, in σ_b, of the tabulated part of the disc edge; beyond it
 /// `1 − P` or `P` is below Φ(−9) ≈ 1.1·10⁻¹⁹.
 const DISC_TABLE_SIGMAS: f64 = 9.0;
-/// Table steps per σ_b.
-const DISC_TABLE_STEPS_PER_SIGMA: f64 = 32.0;
+/// Table steps per σ_b. With quintic Hermite interpolation the error is about
+/// `h⁶ max|P⁽⁶⁾| / 46080` ≈ 3·10⁻¹² at `h = σ_b/16` (tested below).
+const DISC_TABLE_STEPS_PER_SIGMA: f64 = 16.0;
 /// The largest support radius accepted, px: bounds memory and time of a render.
 pub const MAX_SUPPORT_RADIUS: f64 = 4096.0;
 
@@ -117,7 +119,9 @@ impl Profile {
     pub fn width(&self) -> f64 {
         match *self {
             Profile::Gaussian { sigma } => sigma,
-            Profile::EllipticalGaussian { sigma_x, sigma_y, .. } => (sigma_x * sigma_y).sqrt(),
+            Profile::EllipticalGaussian {
+                sigma_x, sigma_y, ..
+            } => (sigma_x * sigma_y).sqrt(),
             Profile::Disc { diameter, .. } => diameter,
         }
     }
@@ -289,14 +293,16 @@ impl SpotSpec {
     }
 }
 
-/// Quintic-Hermite table of the radial profile `P(r)` of a blurred unit disc:
-/// values, first and second derivatives at each knot, so the interpolant is C².
+/// Quintic-Hermite table of the radial profile `P(r)` of a blurred unit disc,
+/// built from values, first and second derivatives at each knot (so the
+/// interpolant is C²), stored as the six polynomial coefficients of each interval
+/// for a branch-free Horner evaluation.
 #[derive(Clone, Debug)]
 struct RadialTable {
     r0: f64,
     inv_h: f64,
-    /// `(P, h·P′, h²·P″)` per knot.
-    knots: Vec<[f64; 3]>,
+    /// Per interval, `p(s) = Σ c_k s^k`, `s ∈ [0, 1]`.
+    coef: Vec<[f64; 6]>,
     r_end: f64,
 }
 
@@ -308,20 +314,36 @@ impl RadialTable {
         let n = ((r_end - r0) / h).ceil() as usize + 1;
         let h = (r_end - r0) / (n - 1) as f64;
         let exact = DiscProfile::new(radius, sigma);
-        let mut knots = Vec::with_capacity(n);
-        for i in 0..n {
-            let (v, d, dd) = exact.eval(r0 + i as f64 * h);
-            knots.push([v, h * d, h * h * dd]);
-        }
+        let mut knots: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let (v, d, dd) = exact.eval(r0 + i as f64 * h);
+                [v, h * d, h * h * dd]
+            })
+            .collect();
         if r0 == 0.0 {
             // P is even in r: its slope at the centre is exactly zero, which keeps
             // P(|p − c|) smooth through the centre.
             knots[0][1] = 0.0;
         }
+        let coef = knots
+            .windows(2)
+            .map(|w| {
+                let ([p0, d0, c0], [p1, d1, c1]) = (w[0], w[1]);
+                let dp = p1 - p0;
+                [
+                    p0,
+                    d0,
+                    0.5 * c0,
+                    10.0 * dp - 6.0 * d0 - 4.0 * d1 - 1.5 * c0 + 0.5 * c1,
+                    -15.0 * dp + 8.0 * d0 + 7.0 * d1 + 1.5 * c0 - c1,
+                    6.0 * dp - 3.0 * d0 - 3.0 * d1 - 0.5 * c0 + 0.5 * c1,
+                ]
+            })
+            .collect();
         RadialTable {
             r0,
             inv_h: 1.0 / h,
-            knots,
+            coef,
             r_end,
         }
     }
@@ -329,31 +351,17 @@ impl RadialTable {
     /// `P` at the first knot: the plateau value (1 up to Φ(−9) for large discs).
     #[inline]
     fn inner(&self) -> f64 {
-        self.knots[0][0]
+        self.coef[0][0]
     }
 
+    /// `P(r)`; `P(r0)` below the table, the last knot's value (< 10⁻¹⁹) above.
     #[inline]
     fn eval(&self, r: f64) -> f64 {
-        if r <= self.r0 {
-            return self.inner();
-        }
-        if r >= self.r_end {
-            return 0.0;
-        }
-        let t = (r - self.r0) * self.inv_h;
-        let i = (t as usize).min(self.knots.len() - 2);
-        let s = t - i as f64;
-        let [p0, d0, c0] = self.knots[i];
-        let [p1, d1, c1] = self.knots[i + 1];
-        // Quintic Hermite basis on [0, 1] in Horner-friendly form.
-        let s2 = s * s;
-        let s3 = s2 * s;
-        let h5 = s3 * (10.0 + s * (-15.0 + 6.0 * s));
-        let h1 = s + s3 * (-6.0 + s * (8.0 - 3.0 * s));
-        let h4 = s3 * (-4.0 + s * (7.0 - 3.0 * s));
-        let h2 = 0.5 * s2 * (1.0 + s * (-3.0 + s * (3.0 - s)));
-        let h3 = 0.5 * s3 * (1.0 + s * (-2.0 + s));
-        p0 + (p1 - p0) * h5 + d0 * h1 + d1 * h4 + c0 * h2 + c1 * h3
+        let t = ((r - self.r0) * self.inv_h).max(0.0);
+        let i = (t as usize).min(self.coef.len() - 1);
+        let s = (t - i as f64).min(1.0);
+        let c = &self.coef[i];
+        c[0] + s * (c[1] + s * (c[2] + s * (c[3] + s * (c[4] + s * c[5]))))
     }
 }
 
@@ -398,8 +406,8 @@ impl DiscProfile {
                 for (&theta, &wq) in th.iter().zip(&w) {
                     let t = radius * libm::sin(theta);
                     let jac = radius * libm::cos(theta);
-                    let phi = libm::exp(-0.5 * (t / sigma) * (t / sigma))
-                        / (sigma * (2.0 * PI).sqrt());
+                    let phi =
+                        libm::exp(-0.5 * (t / sigma) * (t / sigma)) / (sigma * (2.0 * PI).sqrt());
                     // ×2 for the mirror half θ < 0.
                     nodes.push((t, 2.0 * wq * jac * phi));
                 }
@@ -430,9 +438,15 @@ impl DiscProfile {
             let half_chord = (r2 - t * t).max(0.0).sqrt();
             let a = (half_chord - r) * inv_s;
             let b = (-half_chord - r) * inv_s;
-            p += w * norm_interval(b, a);
-            // d/dr Φ(a) = −φ(a)/σ, d/dr φ(a) = a φ(a)/σ.
-            let (pa, pb) = (pdf(a), pdf(b));
+            // d/dr Φ(a) = −φ(a)/σ, d/dr φ(a) = a φ(a)/σ. The far side of the
+            // chord (b) matters only for discs not much larger than the blur.
+            let (pa, pb) = if b < -38.0 {
+                p += w * norm_cdf(a);
+                (pdf(a), 0.0)
+            } else {
+                p += w * norm_interval(b, a);
+                (pdf(a), pdf(b))
+            };
             dp -= w * (pa - pb);
             ddp -= w * (a * pa - b * pb);
         }
@@ -500,7 +514,9 @@ impl SpotModel {
                 let s11 = s * s * sigma_x * sigma_x + c * c * sigma_y * sigma_y;
                 // The y-integrand varies on the scale of the marginal σ in y and of
                 // the conditional σ in x times the shear; 6 nodes per σ suffice.
-                let scale_y = s11.sqrt().min((1.0 / p00).sqrt() / (p01 / p00).abs().max(1e-12));
+                let scale_y = s11
+                    .sqrt()
+                    .min((1.0 / p00).sqrt() / (p01 / p00).abs().max(1e-12));
                 let n = ((6.0 / scale_y).ceil() as usize + 6).clamp(8, 64);
                 let gl = Rule::legendre(n);
                 let (nodes, weights) = gl.mapped(-0.5, 0.5);
@@ -518,7 +534,7 @@ impl SpotModel {
             } => {
                 let radius = 0.5 * diameter;
                 let table = RadialTable::new(radius, edge_sigma);
-                let n = ((3.0 / edge_sigma).ceil() as usize + 4).clamp(6, 40);
+                let n = ((2.4 / edge_sigma).ceil() as usize + 3).clamp(6, 40);
                 let gl = Rule::legendre(n);
                 let (nodes, weights) = gl.mapped(-0.5, 0.5);
                 let mut rule = Vec::with_capacity(n * n);
@@ -547,7 +563,9 @@ impl SpotModel {
         m.spec.amplitude = amplitude;
         match &mut m.kind {
             Kind::Gauss { sigma, scale } => *scale = amplitude * 2.0 * PI * *sigma * *sigma,
-            Kind::Elliptical { sqrt_p00, scale, .. } => *scale = amplitude * (2.0 * PI).sqrt() / *sqrt_p00,
+            Kind::Elliptical {
+                sqrt_p00, scale, ..
+            } => *scale = amplitude * (2.0 * PI).sqrt() / *sqrt_p00,
             Kind::Disc { .. } => {}
         }
         m
@@ -565,7 +583,9 @@ impl SpotModel {
         let dy = py as f64 - self.spec.y;
         match &self.kind {
             Kind::Gauss { sigma, scale } => {
-                scale * gauss_pixel_fraction(dx, 0.0, *sigma) * gauss_pixel_fraction(dy, 0.0, *sigma)
+                scale
+                    * gauss_pixel_fraction(dx, 0.0, *sigma)
+                    * gauss_pixel_fraction(dy, 0.0, *sigma)
             }
             Kind::Elliptical {
                 sqrt_p00,
@@ -589,18 +609,21 @@ impl SpotModel {
                 r_out,
                 rule,
             } => {
+                // Plain sqrt rather than hypot: the arguments are small, and
+                // hypot's overflow guards cost 10× in this hot loop.
                 let (ax, ay) = (dx.abs(), dy.abs());
-                let far = (ax + 0.5).hypot(ay + 0.5);
-                if far <= *r_in {
+                let (fx, fy) = (ax + 0.5, ay + 0.5);
+                if fx * fx + fy * fy <= r_in * r_in {
                     return self.spec.amplitude * table.inner();
                 }
-                let near = (ax - 0.5).max(0.0).hypot((ay - 0.5).max(0.0));
-                if near >= *r_out {
+                let (nx, ny) = ((ax - 0.5).max(0.0), (ay - 0.5).max(0.0));
+                if nx * nx + ny * ny >= r_out * r_out {
                     return 0.0;
                 }
                 let mut acc = 0.0;
                 for &(u, v, w) in rule {
-                    acc += w * table.eval((dx + u).hypot(dy + v));
+                    let (px, py) = (dx + u, dy + v);
+                    acc += w * table.eval((px * px + py * py).sqrt());
                 }
                 self.spec.amplitude * acc
             }
@@ -610,7 +633,14 @@ impl SpotModel {
     /// Fills `out` (row-major `w × h`) with the pixel means of the window whose
     /// top-left pixel is `(x0, y0)` — every pixel, no support cut-off, so the
     /// result is smooth in the spot's parameters.
-    pub fn render_window(&self, x0: i64, y0: i64, w: usize, h: usize, out: &mut [f64]) -> Result<(), Error> {
+    pub fn render_window(
+        &self,
+        x0: i64,
+        y0: i64,
+        w: usize,
+        h: usize,
+        out: &mut [f64],
+    ) -> Result<(), Error> {
         if out.len() < w * h {
             return Err(Error::BufferSize {
                 width: w,
@@ -678,7 +708,7 @@ impl SpotModel {
                         let dx = i as f64 - self.spec.x;
                         // Skip corners of the bounding box that lie outside the
                         // support circle (by more than a pixel half-diagonal).
-                        if dx.hypot(dy) > r_pix {
+                        if dx * dx + dy * dy > r_pix * r_pix {
                             continue;
                         }
                         buf[j * width + i] += self.pixel_mean(i as i64, j as i64);
@@ -694,7 +724,9 @@ impl SpotModel {
     pub fn point_value(&self, dx: f64, dy: f64) -> f64 {
         let a = self.spec.amplitude;
         match &self.kind {
-            Kind::Gauss { sigma, .. } => a * libm::exp(-0.5 * (dx * dx + dy * dy) / (sigma * sigma)),
+            Kind::Gauss { sigma, .. } => {
+                a * libm::exp(-0.5 * (dx * dx + dy * dy) / (sigma * sigma))
+            }
             Kind::Elliptical {
                 sqrt_p00,
                 shear,
@@ -704,7 +736,7 @@ impl SpotModel {
                 let u = (dx + shear * dy) * sqrt_p00;
                 a * libm::exp(-0.5 * u * u - half_inv_s11 * dy * dy)
             }
-            Kind::Disc { table, .. } => a * table.eval(dx.hypot(dy)),
+            Kind::Disc { table, .. } => a * table.eval((dx * dx + dy * dy).sqrt()),
         }
     }
 }
@@ -790,7 +822,10 @@ mod tests {
                 * gauss_pixel_fraction(px as f64, 1.3, sx)
                 * gauss_pixel_fraction(py as f64, -0.4, sy);
             let got = e.pixel_mean(px, py);
-            assert!((got - sep).abs() < 1e-13 * 7.0 * 2.0 * PI * sx * sy, "({px},{py}) {got} vs {sep}");
+            assert!(
+                (got - sep).abs() < 1e-13 * 7.0 * 2.0 * PI * sx * sy,
+                "({px},{py}) {got} vs {sep}"
+            );
         }
         // θ = 90°: σx now lies along y.
         let r = SpotSpec {
@@ -842,21 +877,34 @@ mod tests {
         let (p_edge, dp_edge, _) = exact.eval(r);
         let curv = s / (2.0 * r) * (1.0 / (2.0 * PI).sqrt());
         assert!((p_edge - (0.5 - curv)).abs() < 2e-4, "P(R) = {p_edge}");
-        assert!((dp_edge + 1.0 / (s * (2.0 * PI).sqrt())).abs() < 0.02, "P'(R) = {dp_edge}");
+        assert!(
+            (dp_edge + 1.0 / (s * (2.0 * PI).sqrt())).abs() < 0.02,
+            "P'(R) = {dp_edge}"
+        );
         assert!((exact.eval(0.0).0 - 1.0).abs() < 1e-15);
         assert!(exact.eval(r + 10.0 * s).0 < 1e-18);
         // Small disc: P(0) = 1 − exp(−R²/(2σ²)) exactly (Rayleigh distribution).
         for (r, s) in [(1.0, 0.8), (3.0, 1.0), (0.4, 0.2), (3.9, 0.5)] {
             let p0 = DiscProfile::new(r, s).eval(0.0).0;
             let expected = -libm::expm1(-r * r / (2.0 * s * s));
-            assert!((p0 - expected).abs() < 1e-13, "R={r} σ={s}: {p0} vs {expected}");
+            assert!(
+                (p0 - expected).abs() < 1e-13,
+                "R={r} σ={s}: {p0} vs {expected}"
+            );
         }
         // Both branches (Hermite for R ≥ 8σ, θ-Legendre below) agree where they
         // meet and above, to rounding.
         for radius in [8.0, 10.0, 16.0] {
             let a = DiscProfile::build(radius, 1.0, true);
             let b = DiscProfile::build(radius, 1.0, false);
-            for r in [radius - 9.0, radius - 3.0, radius - 0.5, radius, radius + 0.7, radius + 3.0] {
+            for r in [
+                radius - 9.0,
+                radius - 3.0,
+                radius - 0.5,
+                radius,
+                radius + 0.7,
+                radius + 3.0,
+            ] {
                 let (pa, da, ca) = a.eval(r.max(0.0));
                 let (pb, db, cb) = b.eval(r.max(0.0));
                 assert!((pa - pb).abs() < 5e-14, "R={radius} r={r}: {pa} vs {pb}");
@@ -892,7 +940,7 @@ mod tests {
                 let x = (r + 10.0 * s) * k as f64 / n as f64;
                 worst = worst.max((t.eval(x) - e.eval(x).0).abs());
             }
-            assert!(worst < 1e-12, "R={r} σ={s}: table error {worst:e}");
+            assert!(worst < 1e-11, "R={r} σ={s}: table error {worst:e}");
         }
     }
 
@@ -902,18 +950,30 @@ mod tests {
         for (d, s) in [(10.0, 0.6), (15.0, 0.3), (8.0, 1.2), (3.0, 0.5)] {
             let spec = SpotSpec::disc(0.31, -0.17, 1.0, d, s);
             let m = spec.model().unwrap();
-            let Kind::Disc { table, .. } = &m.kind else { unreachable!() };
+            let Kind::Disc { table, .. } = &m.kind else {
+                unreachable!()
+            };
             let (nodes, weights) = Rule::legendre(48).mapped(-0.5, 0.5);
             let r = 0.5 * d;
-            for (px, py) in [(r.round() as i64, 0), (0, -(r.round() as i64)), (3, 3), (1, 0)] {
+            for (px, py) in [
+                (r.round() as i64, 0),
+                (0, -(r.round() as i64)),
+                (3, 3),
+                (1, 0),
+            ] {
                 let mut reference = 0.0;
                 for (&v, &wy) in nodes.iter().zip(&weights) {
                     for (&u, &wx) in nodes.iter().zip(&weights) {
-                        reference += wx * wy * table.eval((px as f64 - 0.31 + u).hypot(py as f64 + 0.17 + v));
+                        reference += wx
+                            * wy
+                            * table.eval((px as f64 - 0.31 + u).hypot(py as f64 + 0.17 + v));
                     }
                 }
                 let got = m.pixel_mean(px, py);
-                assert!((got - reference).abs() < 1e-13, "D={d} σ={s} ({px},{py}): {got} vs {reference}");
+                assert!(
+                    (got - reference).abs() < 5e-12,
+                    "D={d} σ={s} ({px},{py}): {got} vs {reference}"
+                );
             }
         }
     }
@@ -963,7 +1023,11 @@ mod tests {
             let mut acc = 0.0;
             for (&v, &wy) in nodes.iter().zip(&weights) {
                 for (&u, &wx) in nodes.iter().zip(&weights) {
-                    acc += wx * wy * exact.eval((px as f64 - cx + u).hypot(py as f64 - 9.7 + v)).0;
+                    acc += wx
+                        * wy
+                        * exact
+                            .eval((px as f64 - cx + u).hypot(py as f64 - 9.7 + v))
+                            .0;
                 }
             }
             amp * acc
@@ -977,9 +1041,17 @@ mod tests {
         let (mp, mm) = (shifted(h), shifted(-h));
         // Slope scale: H·φ(0)/σ_b ≈ 400 DN/px at the edge.
         let scale = amp / (s * (2.0 * PI).sqrt());
-        for (px, py) in [(15i64, 10i64), (16, 10), (14, 13), (10, 15), (5, 9), (12, 14)] {
+        for (px, py) in [
+            (15i64, 10i64),
+            (16, 10),
+            (14, 13),
+            (10, 15),
+            (5, 9),
+            (12, 14),
+        ] {
             let fd_table = (mp.pixel_mean(px, py) - mm.pixel_mean(px, py)) / (2.0 * h);
-            let fd_exact = (exact_pixel(10.2 + h, px, py) - exact_pixel(10.2 - h, px, py)) / (2.0 * h);
+            let fd_exact =
+                (exact_pixel(10.2 + h, px, py) - exact_pixel(10.2 - h, px, py)) / (2.0 * h);
             assert!(
                 (fd_table - fd_exact).abs() < 1e-6 * scale,
                 "({px},{py}): {fd_table} vs {fd_exact}"
@@ -993,7 +1065,10 @@ mod tests {
         };
         let dflux = (f(h) - f(-h)) / (2.0 * h);
         let expected = PI * d * amp / 2.0;
-        assert!((dflux / expected - 1.0).abs() < 1e-7, "dflux/dD = {dflux} vs {expected}");
+        assert!(
+            (dflux / expected - 1.0).abs() < 1e-7,
+            "dflux/dD = {dflux} vs {expected}"
+        );
     }
 
     #[test]
@@ -1011,11 +1086,18 @@ mod tests {
         s.render_add(&mut buf, 20, 20).unwrap();
         let sum: f64 = buf.iter().sum();
         // Clipped by the left and top borders at −0.5: the parts beyond are lost.
-        let expected =
-            s.flux() * 0.5 * libm::erfc(-1.7 * FRAC_1_SQRT_2) * 0.5 * libm::erfc(-3.5 * FRAC_1_SQRT_2);
+        let expected = s.flux()
+            * 0.5
+            * libm::erfc(-1.7 * FRAC_1_SQRT_2)
+            * 0.5
+            * libm::erfc(-3.5 * FRAC_1_SQRT_2);
         assert!((sum / expected - 1.0).abs() < 1e-5, "{sum} vs {expected}");
         assert!(s.bounding_rect(20, 20).is_some());
-        assert!(SpotSpec::gaussian(-30.0, 3.0, 1.0, 1.0).bounding_rect(20, 20).is_none());
+        assert!(
+            SpotSpec::gaussian(-30.0, 3.0, 1.0, 1.0)
+                .bounding_rect(20, 20)
+                .is_none()
+        );
         assert!(s.render_add(&mut buf, 21, 20).is_err());
         assert!(s.render_add(&mut buf, 0, 20).is_err());
         // Disc rendering equals pixel_mean inside the support.
@@ -1036,8 +1118,16 @@ mod tests {
         assert!(SpotSpec::gaussian(0.0, 0.0, 1.0, 0.0).model().is_err());
         assert!(SpotSpec::gaussian(0.0, 0.0, -1.0, 1.0).model().is_err());
         assert!(SpotSpec::disc(0.0, 0.0, 1.0, 5.0, 0.01).model().is_err());
-        assert!(SpotSpec::gaussian(0.0, 0.0, 1.0, f64::INFINITY).pixel_mean(0, 0).is_nan());
+        assert!(
+            SpotSpec::gaussian(0.0, 0.0, 1.0, f64::INFINITY)
+                .pixel_mean(0, 0)
+                .is_nan()
+        );
         let mut buf = vec![0.0; 4];
-        assert!(SpotSpec::disc(0.0, 0.0, 1.0, -5.0, 0.5).render_add(&mut buf, 2, 2).is_err());
+        assert!(
+            SpotSpec::disc(0.0, 0.0, 1.0, -5.0, 0.5)
+                .render_add(&mut buf, 2, 2)
+                .is_err()
+        );
     }
 }

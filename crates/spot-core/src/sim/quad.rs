@@ -95,7 +95,12 @@ impl Rule {
             jacobi[(k, k - 1)] = b;
             jacobi[(k - 1, k)] = b;
         }
-        let mut nodes: Vec<f64> = jacobi.symmetric_eigen().eigenvalues.iter().copied().collect();
+        let mut nodes: Vec<f64> = jacobi
+            .symmetric_eigen()
+            .eigenvalues
+            .iter()
+            .copied()
+            .collect();
         nodes.sort_by(f64::total_cmp);
         let mut weights = Vec::with_capacity(n);
         for x in &mut nodes {
@@ -162,7 +167,12 @@ mod tests {
             assert!((total - 2.0).abs() < 1e-14, "n={n}: Σw = {total}");
             // x^(2n-2) is integrated exactly: 2/(2n-1).
             let d = 2 * n - 2;
-            let v: f64 = r.nodes.iter().zip(&r.weights).map(|(x, w)| w * x.powi(d as i32)).sum();
+            let v: f64 = r
+                .nodes
+                .iter()
+                .zip(&r.weights)
+                .map(|(x, w)| w * x.powi(d as i32))
+                .sum();
             assert!((v - 2.0 / (d as f64 + 1.0)).abs() < 1e-14, "n={n}");
         }
         // ∫_0^1 e^x dx = e − 1 with 10 points to full precision.
@@ -181,13 +191,23 @@ mod tests {
             let mut double_fact = 1.0;
             for k in 1..n.min(8) {
                 double_fact *= (2 * k - 1) as f64;
-                let m: f64 = r.nodes.iter().zip(&r.weights).map(|(x, w)| w * x.powi(2 * k as i32)).sum();
+                let m: f64 = r
+                    .nodes
+                    .iter()
+                    .zip(&r.weights)
+                    .map(|(x, w)| w * x.powi(2 * k as i32))
+                    .sum();
                 assert!((m / double_fact - 1.0).abs() < 1e-12, "n={n} k={k}: {m}");
             }
         }
         // E[cos Z] = e^{-1/2}.
         let r = Rule::hermite(24);
-        let v: f64 = r.nodes.iter().zip(&r.weights).map(|(x, w)| w * x.cos()).sum();
+        let v: f64 = r
+            .nodes
+            .iter()
+            .zip(&r.weights)
+            .map(|(x, w)| w * x.cos())
+            .sum();
         assert!((v - (-0.5f64).exp()).abs() < 1e-15);
     }
 

@@ -102,7 +102,11 @@ impl Rng {
     /// A uniform deviate in `[lo, hi)` (`lo` when `hi <= lo`).
     #[inline]
     pub fn uniform_in(&mut self, lo: f64, hi: f64) -> f64 {
-        if hi > lo { lo + (hi - lo) * self.uniform() } else { lo }
+        if hi > lo {
+            lo + (hi - lo) * self.uniform()
+        } else {
+            lo
+        }
     }
 
     /// A uniform integer in `0 .. n` (`0` when `n == 0`), by Lemire's
@@ -285,7 +289,10 @@ mod tests {
             u
         });
         // Standard errors: sqrt(1/12/n) = 6.5e-4 for the mean.
-        assert!((m - 0.5).abs() < 4.0 * (1.0 / 12.0 / n as f64).sqrt(), "mean {m}");
+        assert!(
+            (m - 0.5).abs() < 4.0 * (1.0 / 12.0 / n as f64).sqrt(),
+            "mean {m}"
+        );
         assert!((v - 1.0 / 12.0).abs() < 2e-3, "var {v}");
         assert_eq!(r.uniform_in(2.0, 2.0), 2.0);
         let x = r.uniform_in(-3.0, -1.0);
@@ -352,7 +359,9 @@ mod tests {
             }
             let mode = lambda.floor() as usize;
             for k in [mode.saturating_sub(3), mode, mode + 3] {
-                let p = libm::exp(-lambda + k as f64 * libm::log(lambda) - libm::lgamma(k as f64 + 1.0));
+                let p = libm::exp(
+                    -lambda + k as f64 * libm::log(lambda) - libm::lgamma(k as f64 + 1.0),
+                );
                 let expected = p * n as f64;
                 let got = counts[k] as f64;
                 assert!(

@@ -30,11 +30,11 @@
 pub use crate::sim::diffraction::Diffraction;
 
 use crate::error::{Error, check};
-use crate::eval::crlb::{CrlbParams, crlb_for_spot_with};
+use crate::eval::crlb::{Crlb, CrlbParams, crlb_for_model};
 use crate::image::{Frame, Image};
 use crate::sim::model::{SpotModel, SpotSpec};
 use crate::sim::rng::Rng;
-use crate::sim::sensor::{Sensor, Storage};
+use crate::sim::sensor::{RecordedDistribution, Sensor, Storage};
 use crate::sim::truth::TruthRow;
 
 /// Largest frame the simulator renders, pixels (8192 × 8192).
@@ -94,7 +94,11 @@ impl Scene {
                 height: self.height,
             });
         }
-        if self.width.checked_mul(self.height).is_none_or(|n| n > MAX_PIXELS) {
+        if self
+            .width
+            .checked_mul(self.height)
+            .is_none_or(|n| n > MAX_PIXELS)
+        {
             return Err(Error::invalid(
                 "width × height",
                 format!("{}×{}", self.width, self.height),
@@ -125,7 +129,11 @@ impl Scene {
                 img[y * w + x] = sensor.background_at(x as f64, y as f64, w, h);
             }
         }
-        for p in self.patches(&self.spots)?.iter().flatten() {
+        for p in self
+            .patches(&self.spots)?
+            .iter()
+            .filter_map(|(_, p)| p.as_ref())
+        {
             add_patch(p, w, h, |x, y, v| img[y * w + x] += v);
         }
         Ok(img)
@@ -137,8 +145,8 @@ impl Scene {
         match sensor.storage {
             Storage::U8 => {
                 let mut data = vec![0u8; 0];
-                let truth = self.render_rows(sensor, rng, |row| {
-                    // digitize() has clipped to full_scale ≤ 255 and rounded.
+                let truth = self.render_rows(sensor, rng, true, |row| {
+                    // Rounded and clipped to full_scale ≤ 255 by render_rows.
                     data.extend(row.iter().map(|&v| v as u8));
                 })?;
                 let mut img = Image::from_vec(w, h, data)?;
@@ -147,7 +155,7 @@ impl Scene {
             }
             Storage::U16 => {
                 let mut data = vec![0u16; 0];
-                let truth = self.render_rows(sensor, rng, |row| {
+                let truth = self.render_rows(sensor, rng, true, |row| {
                     data.extend(row.iter().map(|&v| v as u16));
                 })?;
                 let mut img = Image::from_vec(w, h, data)?;
@@ -159,9 +167,15 @@ impl Scene {
 
     /// Like [`Scene::render`] but returns the recorded values as f64 (rounded only
     /// if [`Sensor::quantize`]), for studies of an unquantised sensor.
-    pub fn render_f64(&self, sensor: &Sensor, rng: &mut Rng) -> Result<(Vec<f64>, Vec<TruthRow>), Error> {
+    pub fn render_f64(
+        &self,
+        sensor: &Sensor,
+        rng: &mut Rng,
+    ) -> Result<(Vec<f64>, Vec<TruthRow>), Error> {
         let mut data = Vec::new();
-        let truth = self.render_rows(sensor, rng, |row| data.extend_from_slice(row))?;
+        let truth = self.render_rows(sensor, rng, sensor.quantize, |row| {
+            data.extend_from_slice(row)
+        })?;
         let w = self.width;
         let fs = sensor.full_scale as f64;
         self.hot_pixels(sensor, rng, |x, y| data[y * w + x] = fs);
@@ -175,7 +189,7 @@ impl Scene {
         sensor.validate()?;
         let specs = self.scaled_specs(amplitude_scale);
         let patches = self.patches(&specs)?;
-        Ok(self.truth_rows(sensor, &specs, &patches))
+        Ok(self.truth_rows(sensor, &patches))
     }
 
     fn scaled_specs(&self, k: f64) -> Vec<SpotSpec> {
@@ -188,8 +202,15 @@ impl Scene {
             .collect()
     }
 
-    /// Renders rows of digitised values into `sink`, returning the truth.
-    fn render_rows(&self, sensor: &Sensor, rng: &mut Rng, mut sink: impl FnMut(&[f64])) -> Result<Vec<TruthRow>, Error> {
+    /// Renders rows of recorded values into `sink`, returning the truth. `round`:
+    /// round to integers (always for integer frames, whatever `quantize` says).
+    fn render_rows(
+        &self,
+        sensor: &Sensor,
+        rng: &mut Rng,
+        round: bool,
+        mut sink: impl FnMut(&[f64]),
+    ) -> Result<Vec<TruthRow>, Error> {
         self.validate()?;
         sensor.validate()?;
         let (w, h) = (self.width, self.height);
@@ -201,6 +222,17 @@ impl Scene {
         let patches = self.patches(&specs)?;
         let mut row = vec![0.0; w];
         let cx = 0.5 * (w as f64 - 1.0);
+        let quantized = Sensor {
+            quantize: round,
+            ..sensor.clone()
+        };
+        let digitize = |v: f64| quantized.digitize(v);
+        // Without a gradient every background pixel has the same mean.
+        let flat = if sensor.gradient == (0.0, 0.0) && round {
+            RecordedDistribution::new(&quantized, sensor.background)
+        } else {
+            None
+        };
         let gx = sensor.gradient.0;
         for y in 0..h {
             let base = sensor.background_at(cx, y as f64, w, h);
@@ -211,7 +243,7 @@ impl Scene {
                     *v = base + gx * (x as f64 - cx);
                 }
             }
-            for p in patches.iter().flatten() {
+            for p in patches.iter().filter_map(|(_, p)| p.as_ref()) {
                 let py = y as i64 - p.y0;
                 if py < 0 || py >= p.h as i64 {
                     continue;
@@ -223,12 +255,28 @@ impl Scene {
                     row[x as usize] += src[(x - p.x0) as usize];
                 }
             }
-            for v in row.iter_mut() {
-                *v = sensor.digitize(sensor.sample(*v, rng));
+            match &flat {
+                // The flat background (most of the frame) from the tabulated law;
+                // spot pixels by direct sampling.
+                Some(table) => {
+                    let m = table.mean();
+                    for v in row.iter_mut() {
+                        *v = if *v == m {
+                            table.sample(rng)
+                        } else {
+                            digitize(sensor.sample(*v, rng))
+                        };
+                    }
+                }
+                None => {
+                    for v in row.iter_mut() {
+                        *v = digitize(sensor.sample(*v, rng));
+                    }
+                }
             }
             sink(&row);
         }
-        Ok(self.truth_rows(sensor, &specs, &patches))
+        Ok(self.truth_rows(sensor, &patches))
     }
 
     fn hot_pixels(&self, sensor: &Sensor, rng: &mut Rng, mut set: impl FnMut(usize, usize)) {
@@ -242,19 +290,19 @@ impl Scene {
     /// The noise-free signal patch of each spot: the support's bounding box
     /// clipped to the frame, or — with diffraction — the support padded by the
     /// ringing's reach, diffracted, not clipped.
-    /// `None` for a spot whose patch misses the frame.
-    fn patches(&self, specs: &[SpotSpec]) -> Result<Vec<Option<Patch>>, Error> {
+    /// Each spot's prepared model and its patch (`None` when it misses the frame).
+    fn patches(&self, specs: &[SpotSpec]) -> Result<Vec<(SpotModel, Option<Patch>)>, Error> {
         let mut out = Vec::with_capacity(specs.len());
         for spec in specs {
+            let model = SpotModel::new(spec)?;
             let Some((x0, y0, x1, y1)) = spec.support_bounds() else {
-                out.push(None);
+                out.push((model, None));
                 continue;
             };
-            let model = SpotModel::new(spec)?;
             let patch = match &self.diffraction {
                 None => {
                     let Some(r) = spec.bounding_rect(self.width, self.height) else {
-                        out.push(None);
+                        out.push((model, None));
                         continue;
                     };
                     let mut data = vec![0.0; r.area()];
@@ -270,11 +318,16 @@ impl Scene {
                 Some(d) => {
                     let pad = d.padding_px() as i64;
                     let (px0, py0) = (x0 - pad, y0 - pad);
-                    let (pw, ph) = ((x1 - x0 + 1 + 2 * pad) as usize, (y1 - y0 + 1 + 2 * pad) as usize);
-                    let overlaps =
-                        px0 < self.width as i64 && py0 < self.height as i64 && px0 + pw as i64 > 0 && py0 + ph as i64 > 0;
+                    let (pw, ph) = (
+                        (x1 - x0 + 1 + 2 * pad) as usize,
+                        (y1 - y0 + 1 + 2 * pad) as usize,
+                    );
+                    let overlaps = px0 < self.width as i64
+                        && py0 < self.height as i64
+                        && px0 + pw as i64 > 0
+                        && py0 + ph as i64 > 0;
                     if !overlaps {
-                        out.push(None);
+                        out.push((model, None));
                         continue;
                     }
                     let mut data = vec![0.0; pw * ph];
@@ -289,12 +342,12 @@ impl Scene {
                     }
                 }
             };
-            out.push(Some(patch));
+            out.push((model, Some(patch)));
         }
         Ok(out)
     }
 
-    fn truth_rows(&self, sensor: &Sensor, specs: &[SpotSpec], patches: &[Option<Patch>]) -> Vec<TruthRow> {
+    fn truth_rows(&self, sensor: &Sensor, patches: &[(SpotModel, Option<Patch>)]) -> Vec<TruthRow> {
         let (w, h) = (self.width, self.height);
         let (_, hi) = sensor.clip_levels();
         let params = CrlbParams {
@@ -302,16 +355,22 @@ impl Scene {
             diffraction: self.diffraction.clone(),
             ..CrlbParams::default()
         };
-        let mut rows = Vec::with_capacity(specs.len());
-        for (id, (spec, patch)) in specs.iter().zip(patches).enumerate() {
+        let mut rows = Vec::with_capacity(patches.len());
+        for (id, (model, patch)) in patches.iter().enumerate() {
             let mut saturated = false;
             if let Some(p) = patch {
                 add_patch(p, w, h, |x, y, v| {
                     saturated |= sensor.background_at(x as f64, y as f64, w, h) + v >= hi;
                 });
             }
-            let crlb = crlb_for_spot_with(spec, sensor, &params).unwrap_or_else(|_| crate::eval::crlb::Crlb::undefined());
-            rows.push(TruthRow::from_spec(0, id as u32, spec, saturated, &crlb));
+            let crlb = crlb_for_model(model, sensor, &params).unwrap_or_else(|_| Crlb::undefined());
+            rows.push(TruthRow::from_spec(
+                0,
+                id as u32,
+                model.spec(),
+                saturated,
+                &crlb,
+            ));
         }
         rows
     }
@@ -352,7 +411,10 @@ pub(crate) fn diffracted_window(
         .ok_or_else(|| Error::invalid("spot", format!("{spec:?}"), "a finite spot"))?;
     let pad = d.padding_px() as i64;
     let (px0, py0) = (sx0 - pad, sy0 - pad);
-    let (pw, ph) = ((sx1 - sx0 + 1 + 2 * pad) as usize, (sy1 - sy0 + 1 + 2 * pad) as usize);
+    let (pw, ph) = (
+        (sx1 - sx0 + 1 + 2 * pad) as usize,
+        (sy1 - sy0 + 1 + 2 * pad) as usize,
+    );
     let mut patch = vec![0.0; pw * ph];
     model.render_window(px0, py0, pw, ph, &mut patch)?;
     d.apply(&mut patch, pw, ph)?;
@@ -408,9 +470,13 @@ mod tests {
             read_noise: 2.0,
             ..Sensor::default()
         };
-        let (frame, truth) = Scene::new(200, 150).render(&sensor, &mut Rng::new(9)).unwrap();
+        let (frame, truth) = Scene::new(200, 150)
+            .render(&sensor, &mut Rng::new(9))
+            .unwrap();
         assert!(truth.is_empty());
-        let FrameView::U8(v) = frame.view() else { unreachable!() };
+        let FrameView::U8(v) = frame.view() else {
+            unreachable!()
+        };
         let (m, s) = mean_std(v.rows().flat_map(|r| r.iter().map(|&p| p as f64)));
         let expected = sensor.variance(40.0).sqrt();
         assert!((m - 40.0).abs() < 0.05, "mean {m}");
@@ -425,7 +491,9 @@ mod tests {
             SpotSpec::gaussian(45.0, 45.0, 1000.0, 2.0),
         ]);
         let (frame, truth) = scene.render(&sensor, &mut Rng::new(1)).unwrap();
-        let Frame::U16(img) = frame else { panic!("12-bit frames are u16") };
+        let Frame::U16(img) = frame else {
+            panic!("12-bit frames are u16")
+        };
         assert_eq!(img.get(20, 21), 4095);
         assert!(img.as_slice().iter().all(|&v| v <= 4095));
         assert!(truth[0].saturated && !truth[1].saturated);
@@ -454,7 +522,9 @@ mod tests {
             assert!((a - m).abs() < 5.0 * se + 0.02, "pixel {k}: {a} vs {m}");
         }
         // Flux of the spot recovered from the mean image.
-        let bg: f64 = (0..mu.len()).map(|k| sensor.background_at((k % 24) as f64, (k / 24) as f64, 24, 20)).sum();
+        let bg: f64 = (0..mu.len())
+            .map(|k| sensor.background_at((k % 24) as f64, (k / 24) as f64, 24, 20))
+            .sum();
         let flux = mu.iter().sum::<f64>() - bg;
         let expected = scene.spots[0].flux();
         assert!((flux / expected - 1.0).abs() < 1e-5, "{flux} vs {expected}");
@@ -469,7 +539,9 @@ mod tests {
         scene.flicker = Some(0.1);
         let amps: Vec<(f64, f64)> = (0..300)
             .map(|i| {
-                let (_, t) = scene.render(&Sensor::default(), &mut Rng::stream(1, i)).unwrap();
+                let (_, t) = scene
+                    .render(&Sensor::default(), &mut Rng::stream(1, i))
+                    .unwrap();
                 (t[0].amplitude, t[1].amplitude)
             })
             .collect();
@@ -494,7 +566,9 @@ mod tests {
             SpotSpec::gaussian(-40.0, 10.0, 100.0, 1.0),
         ]);
         let (frame, truth) = scene.render(&sensor, &mut Rng::new(2)).unwrap();
-        let Frame::U8(img) = frame else { unreachable!() };
+        let Frame::U8(img) = frame else {
+            unreachable!()
+        };
         let hot = img.as_slice().iter().filter(|&&v| v == 255).count();
         assert!((1..=5).contains(&hot));
         assert_eq!(truth.len(), 2);
@@ -509,7 +583,11 @@ mod tests {
     fn invalid_scenes_are_errors() {
         let s = Sensor::default();
         assert!(Scene::new(0, 10).render(&s, &mut Rng::new(0)).is_err());
-        assert!(Scene::new(1 << 14, 1 << 14).render(&s, &mut Rng::new(0)).is_err());
+        assert!(
+            Scene::new(1 << 14, 1 << 14)
+                .render(&s, &mut Rng::new(0))
+                .is_err()
+        );
         let bad = Scene::new(10, 10).with_spots(vec![SpotSpec::gaussian(1.0, 1.0, 1.0, -1.0)]);
         assert!(bad.render(&s, &mut Rng::new(0)).is_err());
         let mut f = Scene::new(10, 10);
@@ -517,27 +595,39 @@ mod tests {
         assert!(f.render(&s, &mut Rng::new(0)).is_err());
         let mut bad_sensor = s.clone();
         bad_sensor.full_scale = 1000;
-        assert!(Scene::new(4, 4).render(&bad_sensor, &mut Rng::new(0)).is_err());
+        assert!(
+            Scene::new(4, 4)
+                .render(&bad_sensor, &mut Rng::new(0))
+                .is_err()
+        );
         // A 1×1 frame is fine.
         assert!(Scene::new(1, 1).render(&s, &mut Rng::new(0)).is_ok());
     }
 
     #[test]
     fn diffraction_preserves_flux_and_reaches_the_bound() {
-        let mut scene = Scene::new(48, 48).with_spots(vec![SpotSpec::disc(23.7, 24.2, 200.0, 12.0, 0.6)]);
+        let mut scene =
+            Scene::new(48, 48).with_spots(vec![SpotSpec::disc(23.7, 24.2, 200.0, 12.0, 0.6)]);
         let sensor = Sensor::additive(65535, 100.0, 2.0);
         let plain = scene.expected_image(&sensor).unwrap();
         scene.diffraction = Some(Diffraction::default());
         let rung = scene.expected_image(&sensor).unwrap();
         let (s0, s1): (f64, f64) = (plain.iter().sum(), rung.iter().sum());
         assert!((s1 / s0 - 1.0).abs() < 1e-9);
-        let max_diff = plain.iter().zip(&rung).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+        let max_diff = plain
+            .iter()
+            .zip(&rung)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
         assert!(max_diff > 2.0, "ringing {max_diff}");
         // The bound exists and is of the same order as without ringing.
         let t = scene.truth(&sensor, 1.0).unwrap();
         scene.diffraction = None;
         let t0 = scene.truth(&sensor, 1.0).unwrap();
-        println!("CRLB x with ringing {:.5}, without {:.5}", t[0].crlb_x, t0[0].crlb_x);
+        println!(
+            "CRLB x with ringing {:.5}, without {:.5}",
+            t[0].crlb_x, t0[0].crlb_x
+        );
         assert!(t[0].crlb_x > 0.3 * t0[0].crlb_x && t[0].crlb_x < 3.0 * t0[0].crlb_x);
     }
 }

@@ -124,7 +124,11 @@ impl Sensor {
     /// (quantisation included: the Gaussian part is `√(noise² − 1/12)`), no shot
     /// noise: the reading of SNR = 20·log10(A/s) that paper 2's experiment needs.
     pub fn additive(full_scale: u32, background: f64, noise: f64) -> Sensor {
-        let storage = if full_scale <= 255 { Storage::U8 } else { Storage::U16 };
+        let storage = if full_scale <= 255 {
+            Storage::U8
+        } else {
+            Storage::U16
+        };
         Sensor {
             full_scale,
             storage,
@@ -143,7 +147,11 @@ impl Sensor {
             return Err(Error::invalid(
                 "full_scale",
                 self.full_scale,
-                &format!("1 ..= {} for {:?} storage", self.storage.max_value(), self.storage),
+                &format!(
+                    "1 ..= {} for {:?} storage",
+                    self.storage.max_value(),
+                    self.storage
+                ),
             ));
         }
         check::in_range("gain", self.gain, 0.0, 1e6)?;
@@ -166,7 +174,11 @@ impl Sensor {
     /// value below ½ and `full_scale` for any value from `full_scale − ½` up.
     pub fn clip_levels(&self) -> (f64, f64) {
         let fs = self.full_scale as f64;
-        if self.quantize { (0.5, fs - 0.5) } else { (0.0, fs) }
+        if self.quantize {
+            (0.5, fs - 0.5)
+        } else {
+            (0.0, fs)
+        }
     }
 
     /// The noise-free background at pixel `(x, y)` of a `width × height` frame.
@@ -197,7 +209,183 @@ impl Sensor {
     #[inline]
     pub fn digitize(&self, value: f64) -> f64 {
         let v = if self.quantize { value.round() } else { value };
-        if v.is_nan() { 0.0 } else { v.clamp(0.0, self.full_scale as f64) }
+        if v.is_nan() {
+            0.0
+        } else {
+            v.clamp(0.0, self.full_scale as f64)
+        }
+    }
+}
+
+/// The exact distribution of the **recorded** value of a pixel of mean `μ`:
+/// `clip(round(g·Poisson(μ/g) + s_r·N(0, 1)), 0, full_scale)`, tabulated once so
+/// that each further pixel of the same mean costs one uniform deviate and a
+/// guide-table lookup instead of a Poisson and a normal deviate.
+///
+/// The scene renderer uses it for the flat background, which is most of a frame.
+/// Probabilities are computed to ~1e-15 (Poisson terms within λ ± 12√λ, read
+/// noise within ±9 s_r), so sampling from it is statistically the same as
+/// [`Sensor::sample`] followed by rounding and clipping; the random stream is
+/// consumed differently, so the two give different (equally valid) frames.
+///
+/// ```
+/// use spot_core::sim::{rng::Rng, sensor::{RecordedDistribution, Sensor}};
+/// let s = Sensor::default();
+/// let d = RecordedDistribution::new(&s, 10.0).unwrap();
+/// let total: f64 = (0..=255).map(|v| d.pmf(v)).sum();
+/// assert!((total - 1.0).abs() < 1e-12);
+/// let v = d.sample(&mut Rng::new(1));
+/// assert!((5.0..=15.0).contains(&v));
+/// ```
+#[derive(Clone, Debug, PartialEq)]
+pub struct RecordedDistribution {
+    mean: f64,
+    /// Recorded value of bin 0.
+    lo: u32,
+    /// Cumulative probabilities; the last is exactly 1.
+    cdf: Vec<f64>,
+    /// `guide[g]` = first bin whose cumulative probability exceeds `g / guide.len()`.
+    guide: Vec<u32>,
+}
+
+impl RecordedDistribution {
+    /// Largest number of (shot value, read-noise bin) terms evaluated; beyond it
+    /// (very large λ with large read noise) tabulating is not worth it: `None`.
+    const MAX_TERMS: usize = 400_000;
+
+    /// The table for `sensor` at mean `mean_dn`; `None` if the sensor does not
+    /// quantise (the recorded value is then continuous), if the mean is not
+    /// finite, or if the table would be too large.
+    pub fn new(sensor: &Sensor, mean_dn: f64) -> Option<Self> {
+        if !sensor.quantize || !mean_dn.is_finite() || sensor.validate().is_err() {
+            return None;
+        }
+        let fs = sensor.full_scale as f64;
+        let s = sensor.read_noise;
+        // The shot-noise lattice: values g·k with their Poisson probabilities.
+        let mut shots: Vec<(f64, f64)> = Vec::new();
+        if sensor.gain > 0.0 {
+            let lambda = mean_dn.max(0.0) / sensor.gain;
+            let spread = 12.0 * lambda.sqrt() + 10.0;
+            let k0 = (lambda - spread).floor().max(0.0);
+            let k1 = (lambda + spread).ceil();
+            if k1 - k0 > 50_000.0 {
+                return None;
+            }
+            let ln_l = if lambda > 0.0 { libm::log(lambda) } else { 0.0 };
+            let mut k = k0;
+            while k <= k1 {
+                let p = if lambda > 0.0 {
+                    libm::exp(-lambda + k * ln_l - libm::lgamma(k + 1.0))
+                } else if k == 0.0 {
+                    1.0
+                } else {
+                    0.0
+                };
+                if p > 0.0 {
+                    shots.push((sensor.gain * k, p));
+                }
+                k += 1.0;
+            }
+        } else {
+            shots.push((mean_dn, 1.0));
+        }
+        let reach = if s > 0.0 { 9.0 * s + 1.0 } else { 0.5 };
+        let v_min = (shots.first()?.0 - reach).floor().clamp(0.0, fs);
+        let v_max = (shots.last()?.0 + reach).ceil().clamp(0.0, fs);
+        let bins = (v_max - v_min) as usize + 1;
+        let per_shot = (2.0 * reach).ceil() as usize + 2;
+        if bins > 200_000 || shots.len().saturating_mul(per_shot) > Self::MAX_TERMS {
+            return None;
+        }
+        let mut pmf = vec![0.0; bins];
+        for &(x, p) in &shots {
+            if s == 0.0 {
+                let j = x.round().clamp(0.0, fs);
+                pmf[(j - v_min) as usize] += p;
+                continue;
+            }
+            // P(round(x + sN) = j) = Φ((j + ½ − x)/s) − Φ((j − ½ − x)/s); values
+            // beyond the clip levels pile up at 0 and at full scale.
+            let j0 = (x - reach).floor().clamp(0.0, fs);
+            let j1 = (x + reach).ceil().clamp(0.0, fs);
+            let mut j = j0;
+            while j <= j1 {
+                let lower = if j <= 0.0 {
+                    f64::NEG_INFINITY
+                } else {
+                    (j - 0.5 - x) / s
+                };
+                let upper = if j >= fs {
+                    f64::INFINITY
+                } else {
+                    (j + 0.5 - x) / s
+                };
+                pmf[(j - v_min) as usize] += p * crate::math::norm_interval(lower, upper);
+                j += 1.0;
+            }
+        }
+        let mut cdf = Vec::with_capacity(bins);
+        let mut acc = 0.0;
+        for p in &pmf {
+            acc += p;
+            cdf.push(acc);
+        }
+        if acc.is_nan() || acc <= 0.0 {
+            return None;
+        }
+        for c in &mut cdf {
+            *c /= acc;
+        }
+        if let Some(last) = cdf.last_mut() {
+            *last = 1.0;
+        }
+        let g = bins;
+        let mut guide = Vec::with_capacity(g);
+        let mut i = 0usize;
+        for k in 0..g {
+            let level = k as f64 / g as f64;
+            while cdf[i] <= level {
+                i += 1;
+            }
+            guide.push(i as u32);
+        }
+        Some(RecordedDistribution {
+            mean: mean_dn,
+            lo: v_min as u32,
+            cdf,
+            guide,
+        })
+    }
+
+    /// The mean this table was built for.
+    pub fn mean(&self) -> f64 {
+        self.mean
+    }
+
+    /// Probability that the recorded value is `v`.
+    pub fn pmf(&self, v: u32) -> f64 {
+        if v < self.lo {
+            return 0.0;
+        }
+        let i = (v - self.lo) as usize;
+        match i {
+            0 => self.cdf.first().copied().unwrap_or(0.0),
+            _ if i < self.cdf.len() => self.cdf[i] - self.cdf[i - 1],
+            _ => 0.0,
+        }
+    }
+
+    /// One recorded value.
+    #[inline]
+    pub fn sample(&self, rng: &mut Rng) -> f64 {
+        let u = rng.uniform();
+        let g = ((u * self.guide.len() as f64) as usize).min(self.guide.len() - 1);
+        let mut i = self.guide[g] as usize;
+        while self.cdf[i] <= u {
+            i += 1;
+        }
+        (self.lo as usize + i) as f64
     }
 }
 
@@ -226,15 +414,19 @@ mod tests {
 
     #[test]
     fn validation_rejects_bad_fields() {
-        let mut s = Sensor::default();
-        s.full_scale = 300;
+        let mut s = Sensor {
+            full_scale: 300,
+            ..Sensor::default()
+        };
         assert!(s.validate().is_err());
         s.storage = Storage::U16;
         assert!(s.validate().is_ok());
         s.gain = f64::NAN;
         assert!(s.validate().is_err());
-        let mut s = Sensor::default();
-        s.read_noise = -1.0;
+        let mut s = Sensor {
+            read_noise: -1.0,
+            ..Sensor::default()
+        };
         assert!(s.validate().is_err());
         s.read_noise = 1.0;
         s.full_scale = 0;
@@ -262,10 +454,16 @@ mod tests {
             let m = s1 / n as f64;
             let var = s2 / n as f64 - m * m;
             let expected = sensor.variance(mean);
-            assert!((m - mean).abs() < 5.0 * (expected / n as f64).sqrt(), "mean {m} vs {mean}");
+            assert!(
+                (m - mean).abs() < 5.0 * (expected / n as f64).sqrt(),
+                "mean {m} vs {mean}"
+            );
             // var of the sample variance ≈ 2σ⁴/n for near-Gaussian data.
             let se = expected * (2.0 / n as f64).sqrt();
-            assert!((var - expected).abs() < 5.0 * se, "μ={mean}: var {var} vs {expected}");
+            assert!(
+                (var - expected).abs() < 5.0 * se,
+                "μ={mean}: var {var} vs {expected}"
+            );
         }
     }
 
@@ -294,5 +492,71 @@ mod tests {
         // Frame 11 × 5: centre (5, 2).
         assert_eq!(g.background_at(5.0, 2.0, 11, 5), 10.0);
         assert_eq!(g.background_at(7.0, 0.0, 11, 5), 10.0 + 1.0 + 2.0);
+    }
+
+    #[test]
+    fn recorded_distribution_matches_direct_sampling() {
+        // The tabulated law equals the histogram of sample → round → clip.
+        for sensor in [
+            Sensor::default(),
+            Sensor {
+                gain: 0.3,
+                read_noise: 1.2,
+                ..Sensor::default()
+            },
+            Sensor {
+                gain: 0.0,
+                read_noise: 4.0,
+                ..Sensor::default()
+            },
+            Sensor {
+                gain: 1.0,
+                read_noise: 0.0,
+                ..Sensor::default()
+            },
+        ] {
+            for mean in [0.7, 10.0, 252.0] {
+                let d = RecordedDistribution::new(&sensor, mean).unwrap();
+                let n = 200_000;
+                let mut hist = vec![0u32; 256];
+                let mut rng = Rng::new(3);
+                for _ in 0..n {
+                    hist[sensor.digitize(sensor.sample(mean, &mut rng)) as usize] += 1;
+                }
+                let mut table_hist = vec![0u32; 256];
+                for _ in 0..n {
+                    table_hist[d.sample(&mut rng) as usize] += 1;
+                }
+                let total: f64 = (0..=255).map(|v| d.pmf(v)).sum();
+                assert!((total - 1.0).abs() < 1e-12);
+                for v in 0..256u32 {
+                    let p = d.pmf(v);
+                    let e = p * n as f64;
+                    let tol = 5.0 * e.sqrt() + 3.0;
+                    assert!(
+                        (hist[v as usize] as f64 - e).abs() < tol
+                            && (table_hist[v as usize] as f64 - e).abs() < tol,
+                        "{sensor:?} μ={mean} v={v}: direct {} table {} expected {e}",
+                        hist[v as usize],
+                        table_hist[v as usize]
+                    );
+                }
+            }
+        }
+        let unq = Sensor {
+            quantize: false,
+            ..Sensor::default()
+        };
+        assert!(RecordedDistribution::new(&unq, 10.0).is_none());
+        assert!(RecordedDistribution::new(&Sensor::default(), f64::NAN).is_none());
+        // Noise-free: a single value.
+        let quiet = Sensor {
+            gain: 0.0,
+            read_noise: 0.0,
+            ..Sensor::default()
+        };
+        let d = RecordedDistribution::new(&quiet, 17.4).unwrap();
+        assert_eq!(d.pmf(17), 1.0);
+        assert_eq!(d.sample(&mut Rng::new(0)), 17.0);
     }
 }

@@ -41,7 +41,8 @@ use crate::sim::model::{Profile, SpotSpec};
 use std::fmt::Write as _;
 
 /// The CSV header, in the order [`write_csv`] writes the columns.
-pub const HEADER: &str = "frame,id,x,y,amplitude,profile,sigma,diameter,edge_sigma,flux,saturated,crlb_x,crlb_y";
+pub const HEADER: &str =
+    "frame,id,x,y,amplitude,profile,sigma,diameter,edge_sigma,flux,saturated,crlb_x,crlb_y";
 
 /// Profile names a truth table may carry.
 const PROFILE_NAMES: [&str; 4] = ["gaussian", "elliptical", "disc", "unknown"];
@@ -111,7 +112,13 @@ impl TruthRow {
     pub fn spec(&self) -> Option<SpotSpec> {
         let spec = match self.profile {
             "gaussian" => SpotSpec::gaussian(self.x, self.y, self.amplitude, self.sigma),
-            "disc" => SpotSpec::disc(self.x, self.y, self.amplitude, self.diameter, self.edge_sigma),
+            "disc" => SpotSpec::disc(
+                self.x,
+                self.y,
+                self.amplitude,
+                self.diameter,
+                self.edge_sigma,
+            ),
             _ => return None,
         };
         spec.validate().is_ok().then_some(spec)
@@ -191,7 +198,10 @@ pub fn read_csv(text: &str) -> Result<Vec<TruthRow>, Error> {
         .map(|(i, l)| (i + 1, l.trim()))
         .filter(|(_, l)| !l.is_empty() && !l.starts_with('#'));
     let Some((header_line, header)) = lines.next() else {
-        return Err(parse_err(0, "empty input: expected the header `frame,id,x,y,...`".into()));
+        return Err(parse_err(
+            0,
+            "empty input: expected the header `frame,id,x,y,...`".into(),
+        ));
     };
     let names: Vec<&str> = header.split(',').map(str::trim).collect();
     let col = |name: &str| names.iter().position(|n| *n == name);
@@ -226,31 +236,51 @@ pub fn read_csv(text: &str) -> Result<Vec<TruthRow>, Error> {
             ));
         }
         let float = |c: usize| -> Result<f64, Error> {
-            fields[c]
-                .parse::<f64>()
-                .map_err(|e| parse_err(line_no, format!("column `{}`: `{}` is not a number ({e})", names[c], fields[c])))
+            fields[c].parse::<f64>().map_err(|e| {
+                parse_err(
+                    line_no,
+                    format!(
+                        "column `{}`: `{}` is not a number ({e})",
+                        names[c], fields[c]
+                    ),
+                )
+            })
         };
         let opt_float = |c: Option<usize>| c.map_or(Ok(f64::NAN), float);
-        let frame = fields[req[0]]
-            .parse::<usize>()
-            .map_err(|e| parse_err(line_no, format!("column `frame`: `{}` ({e})", fields[req[0]])))?;
+        let frame = fields[req[0]].parse::<usize>().map_err(|e| {
+            parse_err(
+                line_no,
+                format!("column `frame`: `{}` ({e})", fields[req[0]]),
+            )
+        })?;
         let id = fields[req[1]]
             .parse::<u32>()
             .map_err(|e| parse_err(line_no, format!("column `id`: `{}` ({e})", fields[req[1]])))?;
         let profile = match profile_col {
             None => "unknown",
-            Some(c) => PROFILE_NAMES.iter().copied().find(|p| *p == fields[c]).ok_or_else(|| {
-                parse_err(
-                    line_no,
-                    format!("unknown profile `{}`; expected one of {}", fields[c], PROFILE_NAMES.join(", ")),
-                )
-            })?,
+            Some(c) => PROFILE_NAMES
+                .iter()
+                .copied()
+                .find(|p| *p == fields[c])
+                .ok_or_else(|| {
+                    parse_err(
+                        line_no,
+                        format!(
+                            "unknown profile `{}`; expected one of {}",
+                            fields[c],
+                            PROFILE_NAMES.join(", ")
+                        ),
+                    )
+                })?,
         };
         let saturated = match saturated_col.map(|c| fields[c]) {
             None | Some("false") | Some("0") => false,
             Some("true") | Some("1") => true,
             Some(other) => {
-                return Err(parse_err(line_no, format!("column `saturated`: `{other}` is not true/false")));
+                return Err(parse_err(
+                    line_no,
+                    format!("column `saturated`: `{other}` is not true/false"),
+                ));
             }
         };
         rows.push(TruthRow {
@@ -403,7 +433,13 @@ mod tests {
     fn spec_rebuilds_gaussians_and_discs() {
         let r = rows();
         let d = r[0].spec().unwrap();
-        assert_eq!(d.profile, Profile::Disc { diameter: 12.25, edge_sigma: 0.6 });
+        assert_eq!(
+            d.profile,
+            Profile::Disc {
+                diameter: 12.25,
+                edge_sigma: 0.6
+            }
+        );
         let g = r[1].spec().unwrap();
         assert_eq!(g.profile, Profile::Gaussian { sigma: 2.0 });
     }
@@ -418,6 +454,9 @@ mod tests {
         let back = read_csv_file(&path).unwrap();
         assert_eq!(back.len(), 2);
         std::fs::remove_dir_all(&dir).unwrap();
-        assert!(matches!(read_csv_file(dir.join("missing.csv")), Err(Error::Io { .. })));
+        assert!(matches!(
+            read_csv_file(dir.join("missing.csv")),
+            Err(Error::Io { .. })
+        ));
     }
 }

@@ -1,0 +1,1041 @@
+//! The named scenarios: the papers' experiments and the "must find nothing"
+//! frames, generated lazily and reproducibly frame by frame.
+//!
+//! Frame `i` of a scenario is drawn from [`Rng::stream`]`(seed, i)`, so any frame
+//! can be generated on its own, in any order or in parallel, and is bit-identical
+//! across platforms. Within a frame, the layout (positions, brightness) comes
+//! from a child generator seeded by the frame stream's first word and the noise
+//! from the rest of the stream, so changing the noise settings does not move the
+//! spots. `static_position` layouts use a fixed stream (`u64::MAX`) instead, so
+//! every frame has the same true positions and only the noise differs.
+//!
+//! | name | what | defaults |
+//! |---|---|---|
+//! | `paper1-discs` | 9 over-exposed discs of one diameter per image on a jittered 3×3 layout (paper 1 §4.1) | 192×192, D = 12 px, σ_b = 0.6 px, plateau 2× full scale, noise `mid`, 100 frames |
+//! | `paper2-snr` | Gaussian spots of "radius 6 px" = 3σ, σ = 2 px, additive noise at a given SNR (paper 2 §3.1.1) | 1 spot in 32×32, A = 90, B = 82 DN, 20 dB, 200 frames |
+//! | `paper2-flicker` | as `paper2-snr`, centre grey uniform in 180–230 per spot per frame (paper 2 §3.1.1, Fig. 9) | B = 60 DN, s from A_ref = 145 DN |
+//! | `paper2-small` | 12 Gaussian spots of Ø 4–7 px = 6σ (paper 2 §3.1.2), default sensor at 8 or 12 bit | 96×72, peak 60 % of full scale, 100 frames |
+//! | `led-target` | the 12-LED target on paper 1's rail ([`crate::sim::motion`]) | 2432×2048, transverse, 10 m, 200 fps, whole profile |
+//! | `noise-only` | background and sensor noise, no spot | 256×256, default sensor, 10 frames |
+//! | `saturated` | every pixel at full scale | 256×256, 10 frames |
+//! | `empty` | flat background, no noise | 256×256, 10 frames |
+//!
+//! # Noise levels of `paper1-discs`
+//!
+//! Paper 1's eq. (30) cannot be reproduced as printed (`max{255, …}` means a clip,
+//! and its "noise" term `255·e^{−r²/2σ²}` is deterministic; NOTES.md paper-1 item
+//! 10). Ours: 8-bit sensor, background 10 DN, plateau `H` = 2 × full scale above
+//! it (so the disc top clips, as over-exposed LEDs do), Gaussian edge blur σ_b,
+//! Poisson shot noise plus Gaussian read noise, rounding, clipping at 255:
+//!
+//! | level | gain DN/e⁻ | read noise DN | noise at 10 / 128 / 250 DN | meaning |
+//! |---|---|---|---|---|
+//! | `low` | 0.0255 | 0.5 | 0.75 / 1.9 / 2.6 | default sensor at 0 dB analogue gain, long exposure |
+//! | `mid` | 0.1 | 2.0 | 2.2 / 4.1 / 5.4 | +12 dB gain (¼ the exposure), noisier read-out |
+//! | `high` | 0.4 | 5.0 | 5.4 / 8.6 / 11.2 | +24 dB gain (1/16 the exposure), noisy read-out |
+//!
+//! Each step quarters the photon count behind a DN (shot noise ×2) and raises the
+//! electronic noise, spanning an edge-step-to-background-noise ratio (245 DN /
+//! noise at 10 DN) of about 330, 110 and 45. Optional diffraction
+//! ([`ScenarioParams::diffraction`]) adds paper 1's eq. (31) ringing
+//! ([`crate::sim::diffraction`]) at `distance_m` (30 m by default, as in the paper).
+//!
+//! # SNR of `paper2-snr`
+//!
+//! SNR = 20·log10(A/s), A the peak amplitude above background, s the total noise
+//! std (pure additive Gaussian noise of std `√(s² − 1/12)` plus rounding, so the
+//! definition holds exactly; no shot noise). A = 90 DN on B = 82 DN keeps every
+//! pixel 5 s inside 0 … 255 at 15 dB (s = 16.0 DN), so nothing clips. The paper's
+//! levels are [`PAPER2_SNR_DB`]. "Radius 6 px" is read as 3σ: σ = 2 px.
+//!
+//! `paper2-flicker` keeps the SNR definition with the noise set from the mean
+//! amplitude A_ref = 145 DN (centre grey 205 on B = 60); at 15 dB (s = 25.8 DN)
+//! about 1 % of background pixels clip at 0 and the brightest peaks at 255 — the
+//! truth's Cramér–Rao bound accounts for that (censored pixels).
+//!
+//! ```
+//! use spot_core::sim::scenarios::{Scenario, ScenarioParams};
+//! let s = Scenario::by_name("paper2-snr", ScenarioParams { snr_db: Some(25.0), ..ScenarioParams::default() }).unwrap();
+//! let (frame, truth) = s.frame(3).unwrap();
+//! assert_eq!((frame.width(), frame.height()), (32, 32));
+//! assert_eq!(truth[0].frame, 3);
+//! assert_eq!(truth[0].sigma, 2.0);
+//! assert!(Scenario::by_name("paper3", ScenarioParams::default()).is_err());
+//! ```
+
+use crate::error::{Error, check};
+use crate::image::Frame;
+use crate::sim::diffraction::Diffraction;
+use crate::sim::model::SpotSpec;
+use crate::sim::motion::{RailMode, RailSetup};
+use crate::sim::rng::Rng;
+use crate::sim::scene::Scene;
+use crate::sim::sensor::Sensor;
+use crate::sim::truth::TruthRow;
+
+/// Every scenario name, in the order the CLI lists them.
+pub const NAMES: [&str; 8] = [
+    "paper1-discs",
+    "paper2-snr",
+    "paper2-flicker",
+    "paper2-small",
+    "led-target",
+    "noise-only",
+    "saturated",
+    "empty",
+];
+
+/// Paper 2's SNR levels, dB (Tables 1–3).
+pub const PAPER2_SNR_DB: [f64; 5] = [15.0, 17.5, 20.0, 22.5, 25.0];
+
+/// Noise level of `paper1-discs` (see the [module docs](self)).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "lowercase"))]
+pub enum NoiseLevel {
+    /// 0.0255 DN/e⁻, 0.5 DN read noise.
+    Low,
+    /// 0.1 DN/e⁻, 2 DN read noise.
+    #[default]
+    Mid,
+    /// 0.4 DN/e⁻, 5 DN read noise.
+    High,
+}
+
+impl NoiseLevel {
+    /// `(gain DN/e⁻, read noise DN)` at 8 bits.
+    pub const fn gain_and_read_noise(self) -> (f64, f64) {
+        match self {
+            NoiseLevel::Low => (0.0255, 0.5),
+            NoiseLevel::Mid => (0.1, 2.0),
+            NoiseLevel::High => (0.4, 5.0),
+        }
+    }
+}
+
+impl std::str::FromStr for NoiseLevel {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        match s {
+            "low" => Ok(NoiseLevel::Low),
+            "mid" => Ok(NoiseLevel::Mid),
+            "high" => Ok(NoiseLevel::High),
+            _ => Err(Error::invalid("noise", s, "`low`, `mid` or `high`")),
+        }
+    }
+}
+
+/// Parameters of every scenario; `None` = the scenario's default (module docs).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct ScenarioParams {
+    /// Seed of the whole sequence.
+    pub seed: u64,
+    /// Number of frames.
+    pub frames: Option<usize>,
+    /// Frame width, px (for the layouts with cells: derived from the cells).
+    pub width: Option<usize>,
+    /// Frame height, px.
+    pub height: Option<usize>,
+    /// Bit depth 1 ..= 16 (8 by default). Brightness and noise scale with the full scale.
+    pub bits: Option<u32>,
+    /// Override of the sensor gain, DN/e⁻ (applied last, in DN of the chosen bit depth).
+    pub gain: Option<f64>,
+    /// Override of the read noise, DN.
+    pub read_noise: Option<f64>,
+    /// Override of the background, DN.
+    pub background: Option<f64>,
+    /// Override of the number of hot pixels per frame.
+    pub hot_pixels: Option<usize>,
+    /// `paper1-discs`: disc diameter, px (paper 1: 8 … 15). Default 12.
+    pub diameter: Option<f64>,
+    /// `paper1-discs`: noise level. Default `mid`.
+    pub noise: NoiseLevel,
+    /// `paper1-discs`, `led-target`: edge blur σ_b, px. Default 0.6.
+    pub edge_sigma: Option<f64>,
+    /// `paper1-discs`, `led-target`: apply paper 1 eq. (31) ringing. Default false.
+    pub diffraction: bool,
+    /// `paper2-*`: SNR, dB. Default 20.
+    pub snr_db: Option<f64>,
+    /// `paper2-*`: spots per frame, each in its own cell. Default 1 (12 for `paper2-small`).
+    pub spots_per_frame: Option<usize>,
+    /// `paper1-discs`, `paper2-*`: the same true positions in every frame (the
+    /// paper's repeatability set-up). Default false: uniformly random sub-pixel
+    /// positions per frame.
+    pub static_position: bool,
+    /// `led-target`: rail placement. Default transverse.
+    pub mode: RailMode,
+    /// `led-target`: test distance, m (10, 20, 30 in the paper; default 10);
+    /// `paper1-discs` with diffraction: target distance (default 30).
+    pub distance_m: Option<f64>,
+    /// `led-target`: frame rate, frames per second. Default 200.
+    pub fps: Option<f64>,
+}
+
+impl Default for ScenarioParams {
+    fn default() -> Self {
+        ScenarioParams {
+            seed: 0,
+            frames: None,
+            width: None,
+            height: None,
+            bits: None,
+            gain: None,
+            read_noise: None,
+            background: None,
+            hot_pixels: None,
+            diameter: None,
+            noise: NoiseLevel::Mid,
+            edge_sigma: None,
+            diffraction: false,
+            snr_db: None,
+            spots_per_frame: None,
+            static_position: false,
+            mode: RailMode::Transverse,
+            distance_m: None,
+            fps: None,
+        }
+    }
+}
+
+impl ScenarioParams {
+    /// Checks the values that are set (ranges are scenario-independent).
+    pub fn validate(&self) -> Result<(), Error> {
+        if let Some(f) = self.frames
+            && !(1..=10_000_000).contains(&f)
+        {
+            return Err(Error::invalid("frames", f, "1 ..= 10 000 000"));
+        }
+        for (name, v) in [("width", self.width), ("height", self.height)] {
+            if let Some(v) = v
+                && !(1..=8192).contains(&v)
+            {
+                return Err(Error::invalid(name, v, "1 ..= 8192 px"));
+            }
+        }
+        if let Some(b) = self.bits
+            && !(1..=16).contains(&b)
+        {
+            return Err(Error::invalid("bits", b, "1 ..= 16"));
+        }
+        if let Some(g) = self.gain {
+            check::in_range("gain", g, 0.0, 1e6)?;
+        }
+        if let Some(r) = self.read_noise {
+            check::in_range("read_noise", r, 0.0, 1e6)?;
+        }
+        if let Some(b) = self.background {
+            check::in_range("background", b, -1e6, 1e7)?;
+        }
+        if let Some(d) = self.diameter {
+            check::in_range("diameter", d, 2.0, 40.0)?;
+        }
+        if let Some(s) = self.edge_sigma {
+            check::in_range("edge_sigma", s, 0.1, 5.0)?;
+        }
+        if let Some(s) = self.snr_db {
+            check::in_range("snr_db", s, -10.0, 80.0)?;
+        }
+        if let Some(n) = self.spots_per_frame
+            && !(1..=4096).contains(&n)
+        {
+            return Err(Error::invalid("spots_per_frame", n, "1 ..= 4096"));
+        }
+        if let Some(z) = self.distance_m {
+            check::in_range("distance_m", z, 0.5, 1e4)?;
+        }
+        if let Some(f) = self.fps {
+            check::in_range("fps", f, 0.1, 1e6)?;
+        }
+        Ok(())
+    }
+}
+
+/// Which generator.
+#[derive(Clone, Debug, PartialEq)]
+enum Kind {
+    Paper1Discs {
+        diameter: f64,
+        edge_sigma: f64,
+        plateau: f64,
+        cell: usize,
+        jitter: f64,
+    },
+    Paper2 {
+        sigma: f64,
+        cell: usize,
+        cols: usize,
+        count: usize,
+        /// Fixed amplitude (`snr`) or the centre-grey range above background (`flicker`).
+        amplitude: Amplitude,
+        /// Per-spot σ range (Ø/6) for `paper2-small`; `None`: fixed σ.
+        sigma_range: Option<(f64, f64)>,
+    },
+    Led {
+        setup: Box<RailSetup>,
+        fps: f64,
+        edge_sigma: f64,
+        plateau: f64,
+    },
+    Flat,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Amplitude {
+    Fixed(f64),
+    Uniform(f64, f64),
+}
+
+/// A named, parameterised, lazily generated frame sequence.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Scenario {
+    name: &'static str,
+    params: ScenarioParams,
+    kind: Kind,
+    sensor: Sensor,
+    frames: usize,
+    width: usize,
+    height: usize,
+    diffraction: Option<Diffraction>,
+}
+
+fn apply_overrides(mut sensor: Sensor, p: &ScenarioParams) -> Sensor {
+    if let Some(g) = p.gain {
+        sensor.gain = g;
+    }
+    if let Some(r) = p.read_noise {
+        sensor.read_noise = r;
+    }
+    if let Some(b) = p.background {
+        sensor.background = b;
+    }
+    if let Some(h) = p.hot_pixels {
+        sensor.hot_pixels = h;
+    }
+    sensor
+}
+
+impl Scenario {
+    /// Every scenario name.
+    pub fn names() -> &'static [&'static str] {
+        &NAMES
+    }
+
+    /// The scenario `name` with `params`; [`Error::UnknownScenario`] lists the valid names.
+    pub fn by_name(name: &str, params: ScenarioParams) -> Result<Scenario, Error> {
+        params.validate()?;
+        let p = &params;
+        let bits = p.bits.unwrap_or(8);
+        let base = Sensor::bits(bits);
+        let fs = base.full_scale as f64;
+        // DN at 8 bits → DN at this bit depth.
+        let scale = fs / 255.0;
+        let name =
+            NAMES
+                .iter()
+                .copied()
+                .find(|n| *n == name)
+                .ok_or_else(|| Error::UnknownScenario {
+                    name: name.to_string(),
+                    valid: NAMES.join(", "),
+                })?;
+        let mut diffraction = None;
+        let (kind, sensor, frames, width, height) = match name {
+            "paper1-discs" => {
+                let diameter = p.diameter.unwrap_or(12.0);
+                let edge_sigma = p.edge_sigma.unwrap_or(0.6);
+                let (gain, read) = p.noise.gain_and_read_noise();
+                let sensor = Sensor {
+                    gain: gain * scale,
+                    read_noise: read * scale,
+                    ..base
+                };
+                if p.diffraction {
+                    diffraction =
+                        Some(Diffraction::default().at_distance(p.distance_m.unwrap_or(30.0)));
+                }
+                let support = diameter + 2.0 * 4.8 * edge_sigma;
+                let pad = diffraction.as_ref().map_or(0, |d| d.padding_px()) as f64;
+                let cell = ((support + 2.0 * pad + 16.0).max(64.0) / 8.0).ceil() as usize * 8;
+                let jitter = 4.0;
+                let side = 3 * cell;
+                (
+                    Kind::Paper1Discs {
+                        diameter,
+                        edge_sigma,
+                        plateau: 2.0 * fs,
+                        cell,
+                        jitter,
+                    },
+                    sensor,
+                    p.frames.unwrap_or(100),
+                    p.width.unwrap_or(side).max(side),
+                    p.height.unwrap_or(side).max(side),
+                )
+            }
+            "paper2-snr" | "paper2-flicker" => {
+                let snr = p.snr_db.unwrap_or(20.0);
+                let count = p.spots_per_frame.unwrap_or(1);
+                let (amplitude, background, a_ref) = if name == "paper2-snr" {
+                    (Amplitude::Fixed(90.0 * scale), 82.0 * scale, 90.0 * scale)
+                } else {
+                    let b = 60.0 * scale;
+                    (
+                        Amplitude::Uniform(180.0 * scale - b, 230.0 * scale - b),
+                        b,
+                        145.0 * scale,
+                    )
+                };
+                let noise = a_ref / 10f64.powf(snr / 20.0);
+                let sensor = Sensor::additive(base.full_scale, background, noise);
+                let cell = 32;
+                let cols = (count as f64).sqrt().ceil() as usize;
+                let rows = count.div_ceil(cols);
+                (
+                    Kind::Paper2 {
+                        sigma: 2.0,
+                        cell,
+                        cols,
+                        count,
+                        amplitude,
+                        sigma_range: None,
+                    },
+                    sensor,
+                    p.frames.unwrap_or(200),
+                    cols * cell,
+                    rows * cell,
+                )
+            }
+            "paper2-small" => {
+                let count = p.spots_per_frame.unwrap_or(12);
+                let cell = 24;
+                let cols = if count == 12 {
+                    4
+                } else {
+                    (count as f64).sqrt().ceil() as usize
+                };
+                let rows = count.div_ceil(cols);
+                (
+                    Kind::Paper2 {
+                        sigma: 1.0,
+                        cell,
+                        cols,
+                        count,
+                        amplitude: Amplitude::Fixed(0.6 * fs),
+                        sigma_range: Some((4.0 / 6.0, 7.0 / 6.0)),
+                    },
+                    base,
+                    p.frames.unwrap_or(100),
+                    cols * cell,
+                    rows * cell,
+                )
+            }
+            "led-target" => {
+                let z = p.distance_m.unwrap_or(10.0);
+                let fps = p.fps.unwrap_or(200.0);
+                let mut setup = RailSetup::paper1(p.mode, z);
+                setup.camera.width = p.width.unwrap_or(setup.camera.width);
+                setup.camera.height = p.height.unwrap_or(setup.camera.height);
+                if p.diffraction {
+                    diffraction = Some(Diffraction::default().at_distance(z));
+                }
+                let frames = p
+                    .frames
+                    .unwrap_or((setup.profile.duration() * fps).floor() as usize + 1);
+                let (w, h) = (setup.camera.width, setup.camera.height);
+                (
+                    Kind::Led {
+                        setup: Box::new(setup),
+                        fps,
+                        edge_sigma: p.edge_sigma.unwrap_or(0.6),
+                        plateau: 2.0 * fs,
+                    },
+                    base,
+                    frames,
+                    w,
+                    h,
+                )
+            }
+            "noise-only" => (Kind::Flat, base, p.frames.unwrap_or(10), 256, 256),
+            "saturated" => (
+                Kind::Flat,
+                Sensor {
+                    gain: 0.0,
+                    read_noise: 0.0,
+                    background: fs,
+                    ..base
+                },
+                p.frames.unwrap_or(10),
+                256,
+                256,
+            ),
+            // "empty"
+            _ => (
+                Kind::Flat,
+                Sensor {
+                    gain: 0.0,
+                    read_noise: 0.0,
+                    ..base
+                },
+                p.frames.unwrap_or(10),
+                256,
+                256,
+            ),
+        };
+        let (width, height) = match kind {
+            Kind::Flat => (p.width.unwrap_or(width), p.height.unwrap_or(height)),
+            _ => (width, height),
+        };
+        let sensor = apply_overrides(sensor, p);
+        sensor.validate()?;
+        let s = Scenario {
+            name,
+            params,
+            kind,
+            sensor,
+            frames,
+            width,
+            height,
+            diffraction,
+        };
+        // Building frame 0's scene validates the generated specs once.
+        s.scene(0).validate()?;
+        Ok(s)
+    }
+
+    /// The scenario's name.
+    pub fn name(&self) -> &'static str {
+        self.name
+    }
+
+    /// The parameters it was built with.
+    pub fn params(&self) -> &ScenarioParams {
+        &self.params
+    }
+
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.frames
+    }
+
+    /// Whether the sequence has no frame (never: at least one is required).
+    pub fn is_empty(&self) -> bool {
+        self.frames == 0
+    }
+
+    /// Frame width, px.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Frame height, px.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// The sensor every frame is rendered with.
+    pub fn sensor(&self) -> &Sensor {
+        &self.sensor
+    }
+
+    /// Time of frame `i`, s (`led-target`: `i / fps`; others: 0).
+    pub fn time(&self, i: usize) -> f64 {
+        match &self.kind {
+            Kind::Led { fps, .. } => i as f64 / fps,
+            _ => 0.0,
+        }
+    }
+
+    /// The noise-free scene of frame `i` (true positions, amplitudes before flicker).
+    pub fn scene(&self, i: usize) -> Scene {
+        let mut frame_rng = Rng::stream(self.params.seed, i as u64);
+        let layout_seed = if self.params.static_position {
+            Rng::stream(self.params.seed, u64::MAX).next_u64()
+        } else {
+            frame_rng.next_u64()
+        };
+        self.scene_with(i, &mut Rng::new(layout_seed))
+    }
+
+    fn scene_with(&self, i: usize, layout: &mut Rng) -> Scene {
+        let mut scene = Scene::new(self.width, self.height);
+        scene.diffraction = self.diffraction.clone();
+        match &self.kind {
+            Kind::Paper1Discs {
+                diameter,
+                edge_sigma,
+                plateau,
+                cell,
+                jitter,
+            } => {
+                for k in 0..9 {
+                    let (cx, cy) = cell_centre(k % 3, k / 3, *cell);
+                    let x = cx + layout.uniform_in(-jitter, *jitter);
+                    let y = cy + layout.uniform_in(-jitter, *jitter);
+                    scene
+                        .spots
+                        .push(SpotSpec::disc(x, y, *plateau, *diameter, *edge_sigma));
+                }
+            }
+            Kind::Paper2 {
+                sigma,
+                cell,
+                cols,
+                count,
+                amplitude,
+                sigma_range,
+            } => {
+                // Per-spot widths are a property of the marker: drawn once per
+                // scenario, not per frame.
+                let mut widths = Rng::stream(self.params.seed, u64::MAX - 1);
+                for k in 0..*count {
+                    let s = match sigma_range {
+                        Some((lo, hi)) => widths.uniform_in(*lo, *hi),
+                        None => *sigma,
+                    };
+                    let (cx, cy) = cell_centre(k % cols, k / cols, *cell);
+                    let x = cx + layout.uniform_in(-0.5, 0.5);
+                    let y = cy + layout.uniform_in(-0.5, 0.5);
+                    let a = match *amplitude {
+                        Amplitude::Fixed(a) => a,
+                        // Brightness flicker is per frame even for static positions.
+                        Amplitude::Uniform(lo, hi) => {
+                            let mut b = Rng::stream(
+                                self.params.seed ^ 0xF11C_4E55,
+                                i as u64 * 4096 + k as u64,
+                            );
+                            b.uniform_in(lo, hi)
+                        }
+                    };
+                    scene.spots.push(SpotSpec::gaussian(x, y, a, s));
+                }
+            }
+            Kind::Led {
+                setup,
+                fps,
+                edge_sigma,
+                plateau,
+            } => {
+                let t = i as f64 / fps;
+                if let Some(d) = &mut scene.diffraction {
+                    d.distance_m = setup.target_center(t).2;
+                }
+                for led in setup.leds(t) {
+                    scene.spots.push(SpotSpec::disc(
+                        led.center.x,
+                        led.center.y,
+                        *plateau,
+                        led.diameter,
+                        *edge_sigma,
+                    ));
+                }
+            }
+            Kind::Flat => {}
+        }
+        scene
+    }
+
+    /// Frame `i` and its truth (rows carry `frame = i`; ids are the spot indices,
+    /// the LED numbers for `led-target`).
+    pub fn frame(&self, i: usize) -> Result<(Frame, Vec<TruthRow>), Error> {
+        let mut rng = Rng::stream(self.params.seed, i as u64);
+        let first = rng.next_u64();
+        let layout_seed = if self.params.static_position {
+            Rng::stream(self.params.seed, u64::MAX).next_u64()
+        } else {
+            first
+        };
+        let scene = self.scene_with(i, &mut Rng::new(layout_seed));
+        let (frame, mut truth) = scene.render(&self.sensor, &mut rng)?;
+        for t in &mut truth {
+            t.frame = i;
+        }
+        Ok((frame, truth))
+    }
+
+    /// The frames in order.
+    pub fn iter(&self) -> impl Iterator<Item = Result<(Frame, Vec<TruthRow>), Error>> + '_ {
+        (0..self.frames).map(move |i| self.frame(i))
+    }
+}
+
+/// Centre of grid cell `(col, row)` of side `cell`: the cell's middle, which for
+/// an even side lies on a pixel boundary (so the sub-pixel offset added to it is
+/// uniform about no preferred phase).
+fn cell_centre(col: usize, row: usize, cell: usize) -> (f64, f64) {
+    let c = |k: usize| (k * cell) as f64 + 0.5 * (cell as f64 - 1.0);
+    (c(col), c(row))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::FrameView;
+
+    fn all_defaults() -> Vec<Scenario> {
+        NAMES
+            .iter()
+            .map(|n| {
+                Scenario::by_name(
+                    n,
+                    ScenarioParams {
+                        frames: Some(3),
+                        ..ScenarioParams::default()
+                    },
+                )
+                .unwrap()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn unknown_names_list_the_valid_ones() {
+        match Scenario::by_name("paper3", ScenarioParams::default()) {
+            Err(Error::UnknownScenario { name, valid }) => {
+                assert_eq!(name, "paper3");
+                for n in NAMES {
+                    assert!(valid.contains(n));
+                }
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(Scenario::names().len(), 8);
+    }
+
+    #[test]
+    fn frames_are_reproducible_in_any_order() {
+        for s in all_defaults() {
+            let a = s.frame(2).unwrap();
+            let _ = s.frame(0).unwrap();
+            let b = s.frame(2).unwrap();
+            assert_eq!(a.0, b.0, "{}", s.name());
+            assert_eq!(a.1.len(), b.1.len());
+            for (x, y) in a.1.iter().zip(&b.1) {
+                assert_eq!(x.x.to_bits(), y.x.to_bits());
+                assert_eq!(x.frame, 2);
+            }
+        }
+    }
+
+    #[test]
+    fn spot_counts_and_sizes() {
+        let counts: Vec<(&str, usize, (usize, usize))> = all_defaults()
+            .iter()
+            .map(|s| {
+                (
+                    s.name(),
+                    s.frame(0).unwrap().1.len(),
+                    (s.width(), s.height()),
+                )
+            })
+            .collect();
+        assert_eq!(
+            counts,
+            vec![
+                ("paper1-discs", 9, (192, 192)),
+                ("paper2-snr", 1, (32, 32)),
+                ("paper2-flicker", 1, (32, 32)),
+                ("paper2-small", 12, (96, 72)),
+                ("led-target", 12, (2432, 2048)),
+                ("noise-only", 0, (256, 256)),
+                ("saturated", 0, (256, 256)),
+                ("empty", 0, (256, 256)),
+            ]
+        );
+        let led = Scenario::by_name("led-target", ScenarioParams::default()).unwrap();
+        assert_eq!(led.len(), 630);
+    }
+
+    #[test]
+    fn paper2_snr_noise_is_as_defined() {
+        // SNR = 20 log10(A/s) with s the measured total noise of the background.
+        for snr in PAPER2_SNR_DB {
+            let s = Scenario::by_name(
+                "paper2-snr",
+                ScenarioParams {
+                    snr_db: Some(snr),
+                    spots_per_frame: Some(4),
+                    ..ScenarioParams::default()
+                },
+            )
+            .unwrap();
+            let (frame, truth) = s.frame(0).unwrap();
+            let FrameView::U8(v) = frame.view() else {
+                unreachable!()
+            };
+            // Corner pixels of each 32×32 cell are > 10σ from the spot centre.
+            let mut samples = Vec::new();
+            for (cx, cy) in [
+                (0usize, 0usize),
+                (31, 0),
+                (0, 31),
+                (31, 31),
+                (32, 32),
+                (63, 63),
+                (63, 32),
+                (32, 63),
+            ] {
+                for dy in 0..4 {
+                    for dx in 0..4 {
+                        let x = if cx % 32 == 0 { cx + dx } else { cx - dx };
+                        let y = if cy % 32 == 0 { cy + dy } else { cy - dy };
+                        samples.push(v.get(x, y) as f64);
+                    }
+                }
+            }
+            let n = samples.len() as f64;
+            let m = samples.iter().sum::<f64>() / n;
+            let sd = (samples.iter().map(|x| (x - m) * (x - m)).sum::<f64>() / (n - 1.0)).sqrt();
+            let expected = 90.0 / 10f64.powf(snr / 20.0);
+            assert!((s.sensor().variance(82.0).sqrt() - expected).abs() < 1e-12);
+            // 128 samples: the sample std is within ~4·σ/√(2n) = 25 %.
+            assert!(
+                (sd / expected - 1.0).abs() < 0.25,
+                "{snr} dB: sd {sd} vs {expected}"
+            );
+            assert!((m - 82.0).abs() < 4.0 * expected / n.sqrt());
+            // Nothing clips at 5 s.
+            assert!(82.0 + 90.0 + 5.0 * expected <= 255.0 && 82.0 - 5.0 * expected >= 0.0);
+            assert!(truth.iter().all(|t| !t.saturated && t.amplitude == 90.0));
+            // Truth CRLB ≈ 0.815·s/A (σ = 2, whole support).
+            for t in &truth {
+                assert!(
+                    (t.crlb_x / (0.8146 * expected / 90.0) - 1.0).abs() < 0.01,
+                    "{}",
+                    t.crlb_x
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn static_variant_fixes_positions_random_variant_covers_sub_pixel_phases() {
+        let st = Scenario::by_name(
+            "paper2-snr",
+            ScenarioParams {
+                static_position: true,
+                ..ScenarioParams::default()
+            },
+        )
+        .unwrap();
+        let a = st.frame(0).unwrap();
+        let b = st.frame(7).unwrap();
+        assert_eq!(a.1[0].x, b.1[0].x);
+        assert_ne!(a.0, b.0, "noise differs");
+        let rnd = Scenario::by_name(
+            "paper2-snr",
+            ScenarioParams {
+                frames: Some(400),
+                ..ScenarioParams::default()
+            },
+        )
+        .unwrap();
+        // Sub-pixel phases uniform: 4 bins of 100 ± 5·√75.
+        let mut bins = [0usize; 4];
+        for i in 0..400 {
+            let t = &rnd.scene(i).spots[0];
+            let phase = t.x - t.x.floor();
+            bins[(phase * 4.0) as usize] += 1;
+        }
+        for b in bins {
+            assert!((b as f64 - 100.0).abs() < 45.0, "{bins:?}");
+        }
+    }
+
+    #[test]
+    fn flicker_and_small_spots() {
+        let f = Scenario::by_name(
+            "paper2-flicker",
+            ScenarioParams {
+                spots_per_frame: Some(9),
+                ..ScenarioParams::default()
+            },
+        )
+        .unwrap();
+        let mut peaks = Vec::new();
+        for i in 0..20 {
+            for s in f.scene(i).spots {
+                peaks.push(s.amplitude + 60.0);
+            }
+        }
+        assert!(peaks.iter().all(|p| (180.0..230.0).contains(p)));
+        let spread = peaks.iter().cloned().fold(0.0, f64::max)
+            - peaks.iter().cloned().fold(f64::MAX, f64::min);
+        assert!(spread > 40.0);
+        for bits in [8, 12] {
+            let s = Scenario::by_name(
+                "paper2-small",
+                ScenarioParams {
+                    bits: Some(bits),
+                    ..ScenarioParams::default()
+                },
+            )
+            .unwrap();
+            let (frame, truth) = s.frame(1).unwrap();
+            assert_eq!(frame.view().storage_bits(), if bits == 8 { 8 } else { 16 });
+            for t in &truth {
+                let d = 6.0 * t.sigma;
+                assert!((4.0..7.0).contains(&d), "Ø {d}");
+                assert!(!t.saturated);
+            }
+            // Widths belong to the markers: the same in every frame.
+            assert_eq!(s.frame(5).unwrap().1[3].sigma, truth[3].sigma);
+        }
+    }
+
+    #[test]
+    fn paper1_discs_are_over_exposed_and_separated() {
+        for noise in [NoiseLevel::Low, NoiseLevel::Mid, NoiseLevel::High] {
+            let s = Scenario::by_name(
+                "paper1-discs",
+                ScenarioParams {
+                    noise,
+                    diameter: Some(15.0),
+                    ..ScenarioParams::default()
+                },
+            )
+            .unwrap();
+            let (frame, truth) = s.frame(0).unwrap();
+            let FrameView::U8(v) = frame.view() else {
+                unreachable!()
+            };
+            for t in &truth {
+                assert!(t.saturated);
+                assert_eq!(v.get(t.x.round() as usize, t.y.round() as usize), 255);
+                assert!(t.crlb_x.is_finite() && t.crlb_x < 0.02);
+            }
+            // Spots are at least a cell apart minus the jitter.
+            for a in &truth {
+                for b in &truth {
+                    if a.id != b.id {
+                        assert!((a.x - b.x).hypot(a.y - b.y) > 64.0 - 8.0 * 1.5);
+                    }
+                }
+            }
+        }
+        assert_eq!("high".parse::<NoiseLevel>().unwrap(), NoiseLevel::High);
+        assert!("loud".parse::<NoiseLevel>().is_err());
+        let d = Scenario::by_name(
+            "paper1-discs",
+            ScenarioParams {
+                diffraction: true,
+                frames: Some(1),
+                ..ScenarioParams::default()
+            },
+        )
+        .unwrap();
+        assert!(d.frame(0).unwrap().1.iter().all(|t| t.crlb_x.is_finite()));
+    }
+
+    #[test]
+    fn must_find_nothing_frames() {
+        let get = |n: &str| {
+            Scenario::by_name(n, ScenarioParams::default())
+                .unwrap()
+                .frame(0)
+                .unwrap()
+                .0
+        };
+        let Frame::U8(sat) = get("saturated") else {
+            unreachable!()
+        };
+        assert!(sat.as_slice().iter().all(|&v| v == 255));
+        let Frame::U8(empty) = get("empty") else {
+            unreachable!()
+        };
+        assert!(empty.as_slice().iter().all(|&v| v == 10));
+        let Frame::U8(noise) = get("noise-only") else {
+            unreachable!()
+        };
+        let max = *noise.as_slice().iter().max().unwrap();
+        assert!(max > 10 && max < 20, "max {max}");
+    }
+
+    #[test]
+    fn led_target_truth_tracks_the_rail() {
+        let s = Scenario::by_name(
+            "led-target",
+            ScenarioParams {
+                mode: RailMode::AlongAxis,
+                distance_m: Some(20.0),
+                ..ScenarioParams::default()
+            },
+        )
+        .unwrap();
+        // Frame 200 = 1.0 s: cruising away at 2 m/s since 0.8 s, after 0.4 m of
+        // acceleration: Z = 20 + 0.4 + 2·0.2 = 20.8 m.
+        let scene = s.scene(200);
+        let z = 20.0 + 0.4 + 2.0 * 0.2;
+        let expected_d = 105.0 / z + 4.5;
+        assert!((scene.spots[0].profile.width() - expected_d).abs() < 1e-9);
+        assert!((s.time(200) - 1.0).abs() < 1e-15);
+        let bad = ScenarioParams {
+            frames: Some(0),
+            ..ScenarioParams::default()
+        };
+        assert!(Scenario::by_name("led-target", bad).is_err());
+    }
+
+    #[test]
+    fn overrides_apply_and_validate() {
+        let s = Scenario::by_name(
+            "noise-only",
+            ScenarioParams {
+                read_noise: Some(3.0),
+                gain: Some(0.0),
+                background: Some(50.0),
+                hot_pixels: Some(4),
+                width: Some(64),
+                height: Some(32),
+                ..ScenarioParams::default()
+            },
+        )
+        .unwrap();
+        assert_eq!((s.width(), s.height()), (64, 32));
+        assert_eq!(s.sensor().read_noise, 3.0);
+        assert_eq!(s.sensor().hot_pixels, 4);
+        let bad = |p: ScenarioParams| Scenario::by_name("paper2-snr", p).is_err();
+        assert!(bad(ScenarioParams {
+            snr_db: Some(f64::NAN),
+            ..ScenarioParams::default()
+        }));
+        assert!(bad(ScenarioParams {
+            bits: Some(17),
+            ..ScenarioParams::default()
+        }));
+        assert!(bad(ScenarioParams {
+            spots_per_frame: Some(0),
+            ..ScenarioParams::default()
+        }));
+    }
+
+    #[test]
+    fn full_frame_render_time() {
+        // A 2432 × 2048 frame with 12 over-exposed discs (led-target at 10 m, D = 15 px),
+        // truth and Cramér–Rao bounds included, must render in well under 0.5 s.
+        let s = Scenario::by_name("led-target", ScenarioParams::default()).unwrap();
+        let _ = s.frame(0).unwrap();
+        let mut best = f64::MAX;
+        for i in [100, 300] {
+            let t0 = std::time::Instant::now();
+            let (frame, truth) = s.frame(i).unwrap();
+            best = best.min(t0.elapsed().as_secs_f64());
+            assert_eq!(
+                (frame.width(), frame.height(), truth.len()),
+                (2432, 2048, 12)
+            );
+        }
+        let scene = s.scene(100);
+        let t0 = std::time::Instant::now();
+        let truth = scene.truth(s.sensor(), 1.0).unwrap();
+        let t_truth = t0.elapsed().as_secs_f64();
+        println!(
+            "2432×2048, 12 discs: {:.1} ms per frame (of which truth + CRLB {:.1} ms)",
+            best * 1e3,
+            t_truth * 1e3
+        );
+        assert!(truth.iter().all(|t| t.saturated && t.crlb_x.is_finite()));
+        assert!(best < 0.5, "render took {best} s");
+    }
+}

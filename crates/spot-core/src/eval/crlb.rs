@@ -50,7 +50,7 @@
 
 use crate::error::{Error, check};
 use crate::image::Rect;
-use crate::math::{norm_cdf, norm_pdf};
+use crate::math::norm_cdf;
 use crate::sim::diffraction::Diffraction;
 use crate::sim::model::{SpotModel, SpotSpec};
 use crate::sim::sensor::Sensor;
@@ -177,6 +177,13 @@ impl Crlb {
 /// Information about its mean carried by one clipped normal reading, times its
 /// variance: 1 for an unclipped pixel, → 0 deep in saturation. `lo`, `hi`: the
 /// clip levels, `mean`, `sd`: of the unclipped value.
+/// Standard normal density via `libm` (bit-identical on every platform).
+#[inline]
+fn norm_pdf(x: f64) -> f64 {
+    libm::exp(-0.5 * x * x)
+        * (0.5 * std::f64::consts::FRAC_2_SQRT_PI * std::f64::consts::FRAC_1_SQRT_2)
+}
+
 pub fn censored_information_factor(mean: f64, sd: f64, lo: f64, hi: f64) -> f64 {
     let a = (lo - mean) / sd;
     let b = (hi - mean) / sd;

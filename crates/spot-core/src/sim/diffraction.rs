@@ -18,9 +18,20 @@
 //! `focal_m` images `focus_distance_m` (∞ by default): `Δz = v(Z) − v(Z_focus)`,
 //! `v(Z) = fZ/(Z − f)`. For the paper's 50 mm lens focused at infinity this is
 //! 83 µm at 30 m and 250 µm at 10 m. The ringing it produces at a disc edge spreads
-//! over about `λΔz/(2p²)` pixels (3 px at 30 m, 9 px at 10 m for p = 3.45 µm), with
-//! an overshoot of a few per cent of the plateau next to the edge; a disc's
-//! centre does not move (the operation commutes with the disc's point symmetry).
+//! over about `λΔz/(2p²)` pixels (3 px at 30 m, 9 px at 10 m for p = 3.45 µm).
+//! Measured on the `led-target` discs (σ_b = 0.6 px; test
+//! `effect_size_at_paper_distances`):
+//!
+//! | Z | D | Δz | reach | overshoot above the plateau | largest pixel change | centroid shift | CRLB σ_x, 8-bit clipped, s = 2 DN |
+//! |---|---|---|---|---|---|---|---|
+//! | 30 m | 8 px | 83 µm | 3.0 px | 9.8 % | 11 % of H | 1e-9 px | 0.0025 → 0.0029 px |
+//! | 20 m | 9.75 px | 125 µm | 4.5 px | 16.6 % | 18 % of H | 3e-9 px | 0.0024 → 0.0028 px |
+//! | 10 m | 15 px | 251 µm | 9.0 px | 28.1 % | 33 % of H | 3e-7 px | 0.0018 → 0.0028 px |
+//!
+//! The centroid of the intensity does not move (exactly so in the continuum for a
+//! flat-phase field; the residue is the periodic discrete transform): ringing
+//! biases only methods that read the edge shape, such as edge-point fits with a
+//! ramp model, and it costs information (the bound rises 15–55 %).
 //!
 //! It is a qualitative model: an LED is spatially incoherent and a real lens's
 //! aperture low-passes the field, both of which wash the fringes out. Use it as a
@@ -162,7 +173,7 @@ impl Diffraction {
             let fy = freq(j, h);
             for (i, c) in field[j * w..(j + 1) * w].iter_mut().enumerate() {
                 let phase = k * (fx[i] * fx[i] + fy * fy);
-                *c *= Complex64::new(phase.cos(), phase.sin());
+                *c *= Complex64::new(libm::cos(phase), libm::sin(phase));
             }
         }
         fft_2d(&mut planner, &mut field, w, h, true);
@@ -278,5 +289,81 @@ mod tests {
             ..Diffraction::default()
         };
         assert!(bad.apply(&mut p, 2, 2).is_err());
+    }
+
+    #[test]
+    fn effect_size_at_paper_distances() {
+        // How big is the ringing? Discs of the led-target sizes at 10, 20, 30 m
+        // (plateau H, σ_b = 0.6 px, focus at ∞): peak overshoot above the plateau,
+        // largest change of any pixel, shift of the intensity centroid, and the
+        // Cramér–Rao bound on an 8-bit clipped sensor with and without ringing.
+        use crate::eval::crlb::{CrlbParams, crlb_for_spot_with};
+        use crate::sim::sensor::Sensor;
+        let h = 200.0;
+        for (z, d) in [(10.0, 15.0), (20.0, 9.75), (30.0, 8.0)] {
+            let diff = Diffraction::default().at_distance(z);
+            let spec = SpotSpec::disc(31.37, 31.81, h, d, 0.6);
+            let n = 64;
+            let mut patch = vec![0.0; n * n];
+            spec.model()
+                .unwrap()
+                .render_window(0, 0, n, n, &mut patch)
+                .unwrap();
+            let before = patch.clone();
+            diff.apply(&mut patch, n, n).unwrap();
+            let overshoot = patch.iter().cloned().fold(0.0, f64::max) / h - 1.0;
+            let max_change = patch
+                .iter()
+                .zip(&before)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                / h;
+            let centroid = |p: &[f64]| {
+                let t: f64 = p.iter().sum();
+                let cx: f64 = p
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| (k % n) as f64 * v)
+                    .sum::<f64>()
+                    / t;
+                let cy: f64 = p
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| (k / n) as f64 * v)
+                    .sum::<f64>()
+                    / t;
+                (cx, cy)
+            };
+            let (c0, c1) = (centroid(&before), centroid(&patch));
+            let shift = (c1.0 - c0.0).hypot(c1.1 - c0.1);
+            let sensor = Sensor::additive(255, 10.0, 2.0);
+            let bright = SpotSpec::disc(31.37, 31.81, 490.0, d, 0.6);
+            let plain = crlb_for_spot_with(&bright, &sensor, &CrlbParams::default())
+                .unwrap()
+                .sigma_x;
+            let rung = crlb_for_spot_with(
+                &bright,
+                &sensor,
+                &CrlbParams {
+                    diffraction: Some(diff.clone()),
+                    ..CrlbParams::default()
+                },
+            )
+            .unwrap()
+            .sigma_x;
+            println!(
+                "Z = {z} m, D = {d} px: Δz = {:.0} µm, reach {:.1} px, overshoot {:.1} % of H, max pixel change {:.1} % of H, centroid shift {shift:.1e} px, CRLB x {plain:.4} → {rung:.4} px",
+                diff.defocus_m() * 1e6,
+                diff.spread_px(),
+                overshoot * 100.0,
+                max_change * 100.0
+            );
+            assert!(overshoot > 0.0 && overshoot < 0.6);
+            assert!(max_change > 0.01);
+            // Exact in the continuum for a real (flat-phase) field; the periodic
+            // discrete transform leaves a residue far below any measurable level.
+            assert!(shift < 1e-5, "the centre must not move: {shift}");
+            assert!(rung.is_finite() && rung > 0.0);
+        }
     }
 }

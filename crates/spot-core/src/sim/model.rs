@@ -397,7 +397,7 @@ impl DiscProfile {
         } else {
             // t = R sin θ, θ ∈ [0, θm]: the integrand φ_σ(R sin θ) R cos θ g(R sin θ)
             // is smooth up to θ = π/2. Panels of at most ~σ in t.
-            let theta_max = (DISC_TABLE_SIGMAS * sigma / radius).min(1.0).asin();
+            let theta_max = libm::asin((DISC_TABLE_SIGMAS * sigma / radius).min(1.0));
             let panels = ((radius * theta_max / sigma).ceil() as usize).clamp(2, 64);
             let gl = Rule::legendre(12);
             let step = theta_max / panels as f64;

@@ -1,11 +1,14 @@
 //! Gaussian quadrature rules used by the spot models: Gauss–Legendre on `[-1, 1]`
 //! and Gauss–Hermite for the standard normal weight.
 //!
-//! Both rules come from the Golub–Welsch eigenvalue problem of the orthonormal
-//! three-term recurrence (nalgebra's symmetric eigensolver), then each node is
-//! polished by Newton's method on the recurrence and each weight is recomputed from
-//! the Christoffel function `w_i = 1 / Σ_k p_k(x_i)²`, which is accurate to a few
-//! ulps even for the tiny tail weights of Gauss–Hermite.
+//! Nodes start from the classical asymptotic guesses (Tricomi's for Legendre,
+//! those of Numerical Recipes' `gauher` for Hermite), computed with `libm`, and
+//! are polished by a fixed number of Newton steps on the orthonormal three-term
+//! recurrence; each weight comes from the Christoffel function
+//! `w_i = 1 / Σ_k p_k(x_i)²`, accurate to a few ulps even for the tiny tail
+//! weights of Gauss–Hermite. Only IEEE arithmetic and `libm` are involved, so the
+//! rules — and the models built on them — are bit-identical on every platform.
+//! (The tests check the nodes against the Golub–Welsch eigenvalues.)
 //!
 //! ```
 //! use spot_core::sim::quad::Rule;
@@ -19,7 +22,65 @@
 //! assert!((m4 - 3.0).abs() < 1e-13);
 //! ```
 
-use nalgebra::DMatrix;
+use std::f64::consts::PI;
+
+/// A fixed number of Newton steps on `p_n` (not "until converged", which keeps
+/// the result a deterministic function of the start); from the guesses below
+/// 3–4 steps already reach full precision.
+fn newton(family: Family, n: usize, mut x: f64) -> f64 {
+    for _ in 0..8 {
+        let (p, d, _) = family.eval(n, x);
+        if d != 0.0 && d.is_finite() {
+            x -= p / d;
+        }
+    }
+    x
+}
+
+/// The `n` roots of `p_n`, in any order.
+fn roots(family: Family, n: usize) -> Vec<f64> {
+    match family {
+        // Tricomi: x_i ≈ cos(π (i + ¾) / (n + ½)).
+        Family::Legendre => (0..n)
+            .map(|i| {
+                newton(
+                    family,
+                    n,
+                    libm::cos(PI * (i as f64 + 0.75) / (n as f64 + 0.5)),
+                )
+            })
+            .collect(),
+        // Numerical Recipes' `gauher` guesses for the physicists' H_n, largest root
+        // first, each extrapolated from the already polished previous roots; the
+        // probabilists' roots of our weight φ are √2 times those.
+        Family::Hermite => {
+            let nf = n as f64;
+            let m = n.div_ceil(2);
+            let mut z: Vec<f64> = Vec::with_capacity(m);
+            for i in 0..m {
+                let guess = match i {
+                    0 => {
+                        libm::sqrt(2.0 * nf + 1.0) - 1.85575 * libm::pow(2.0 * nf + 1.0, -1.0 / 6.0)
+                    }
+                    1 => z[0] - 1.14 * libm::pow(nf, 0.426) / z[0],
+                    2 => 1.86 * z[1] - 0.86 * z[0],
+                    3 => 1.91 * z[2] - 0.91 * z[1],
+                    _ => 2.0 * z[i - 1] - z[i - 2],
+                };
+                let x = newton(family, n, std::f64::consts::SQRT_2 * guess);
+                z.push(x * std::f64::consts::FRAC_1_SQRT_2);
+            }
+            let mut out: Vec<f64> = z.iter().map(|zi| std::f64::consts::SQRT_2 * zi).collect();
+            // The mirror images (the middle root of an odd n only once).
+            out.extend(
+                z.iter()
+                    .take(n / 2)
+                    .map(|zi| -std::f64::consts::SQRT_2 * zi),
+            );
+            out
+        }
+    }
+}
 
 /// Nodes and weights of an `n`-point quadrature rule.
 #[derive(Clone, Debug, PartialEq)]
@@ -74,7 +135,7 @@ impl Rule {
     /// The `n`-point Gauss–Legendre rule on `[-1, 1]` (weights sum to 2); exact for
     /// polynomials of degree `2n − 1`. `n` is clamped to `1 ..= 200`.
     pub fn legendre(n: usize) -> Rule {
-        let mut r = Rule::golub_welsch(Family::Legendre, n.clamp(1, 200));
+        let mut r = Rule::build(Family::Legendre, n.clamp(1, 200));
         for w in &mut r.weights {
             *w *= 2.0;
         }
@@ -85,36 +146,16 @@ impl Rule {
     /// normal density (weights sum to 1); exact for polynomials of degree `2n − 1`.
     /// `n` is clamped to `1 ..= 100`.
     pub fn hermite(n: usize) -> Rule {
-        Rule::golub_welsch(Family::Hermite, n.clamp(1, 100))
+        Rule::build(Family::Hermite, n.clamp(1, 100))
     }
 
-    fn golub_welsch(family: Family, n: usize) -> Rule {
-        let mut jacobi = DMatrix::<f64>::zeros(n, n);
-        for k in 1..n {
-            let b = family.b(k);
-            jacobi[(k, k - 1)] = b;
-            jacobi[(k - 1, k)] = b;
-        }
-        let mut nodes: Vec<f64> = jacobi
-            .symmetric_eigen()
-            .eigenvalues
-            .iter()
-            .copied()
-            .collect();
-        nodes.sort_by(f64::total_cmp);
-        let mut weights = Vec::with_capacity(n);
-        for x in &mut nodes {
-            // Newton polish; the eigenvalues are already within a few ulps of the
-            // norm, so two steps reach full accuracy.
-            for _ in 0..3 {
-                let (p, d, _) = family.eval(n, *x);
-                if d != 0.0 && d.is_finite() {
-                    *x -= p / d;
-                }
-            }
-            let (_, _, sum_sq) = family.eval(n, *x);
-            weights.push(1.0 / sum_sq);
-        }
+    fn build(family: Family, n: usize) -> Rule {
+        let nodes = roots(family, n);
+        let weights: Vec<f64> = nodes.iter().map(|&x| 1.0 / family.eval(n, x).2).collect();
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&i, &j| nodes[i].total_cmp(&nodes[j]));
+        let mut nodes: Vec<f64> = order.iter().map(|&i| nodes[i]).collect();
+        let mut weights: Vec<f64> = order.iter().map(|&i| weights[i]).collect();
         // Enforce the exact symmetry of the rule (nodes ±x, equal weights), so that
         // symmetric integrands integrate symmetrically to the last bit.
         for i in 0..n / 2 {
@@ -219,5 +260,35 @@ mod tests {
             assert_eq!(r.weights[i], r.weights[8 - i]);
         }
         assert_eq!(Rule::legendre(0).len(), 1);
+    }
+
+    #[test]
+    fn nodes_agree_with_golub_welsch_eigenvalues() {
+        use nalgebra::DMatrix;
+        for (family, n) in [
+            (Family::Legendre, 7usize),
+            (Family::Legendre, 40),
+            (Family::Hermite, 5),
+            (Family::Hermite, 28),
+            (Family::Hermite, 60),
+        ] {
+            let mut jacobi = DMatrix::<f64>::zeros(n, n);
+            for k in 1..n {
+                let b = family.b(k);
+                jacobi[(k, k - 1)] = b;
+                jacobi[(k - 1, k)] = b;
+            }
+            let mut eig: Vec<f64> = jacobi
+                .symmetric_eigen()
+                .eigenvalues
+                .iter()
+                .copied()
+                .collect();
+            eig.sort_by(f64::total_cmp);
+            let rule = Rule::build(family, n);
+            for (a, b) in rule.nodes.iter().zip(&eig) {
+                assert!((a - b).abs() < 1e-12 * (1.0 + b.abs()), "n={n}: {a} vs {b}");
+            }
+        }
     }
 }

@@ -387,7 +387,7 @@ impl Scenario {
                         145.0 * scale,
                     )
                 };
-                let noise = a_ref / 10f64.powf(snr / 20.0);
+                let noise = a_ref / libm::pow(10.0, snr / 20.0);
                 let sensor = Sensor::additive(base.full_scale, background, noise);
                 let cell = 32;
                 let cols = (count as f64).sqrt().ceil() as usize;
@@ -1016,8 +1016,10 @@ mod tests {
         // truth and Cramér–Rao bounds included, must render in well under 0.5 s.
         let s = Scenario::by_name("led-target", ScenarioParams::default()).unwrap();
         let _ = s.frame(0).unwrap();
+        // Best of up to 6 frames: the test shares 2 cores with the rest of the
+        // test binary, so a single timing can be several times the quiet one.
         let mut best = f64::MAX;
-        for i in [100, 300] {
+        for i in [100, 300, 200, 400, 500, 600] {
             let t0 = std::time::Instant::now();
             let (frame, truth) = s.frame(i).unwrap();
             best = best.min(t0.elapsed().as_secs_f64());
@@ -1025,6 +1027,9 @@ mod tests {
                 (frame.width(), frame.height(), truth.len()),
                 (2432, 2048, 12)
             );
+            if best < 0.2 {
+                break;
+            }
         }
         let scene = s.scene(100);
         let t0 = std::time::Instant::now();
@@ -1037,5 +1042,85 @@ mod tests {
         );
         assert!(truth.iter().all(|t| t.saturated && t.crlb_x.is_finite()));
         assert!(best < 0.5, "render took {best} s");
+    }
+
+    /// FNV-1a over the pixel bytes (little-endian for u16).
+    fn checksum(frame: &Frame) -> u64 {
+        let mut h = 0xcbf2_9ce4_8422_2325u64;
+        let mut eat = |b: u8| {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        };
+        match frame {
+            Frame::U8(i) => i.as_slice().iter().for_each(|&b| eat(b)),
+            Frame::U16(i) => i
+                .as_slice()
+                .iter()
+                .for_each(|&v| v.to_le_bytes().into_iter().for_each(&mut eat)),
+        }
+        h
+    }
+
+    #[test]
+    fn pinned_frames_guard_reproducibility() {
+        // A seed must give the same frame on every platform and in every later
+        // version: these checksums change only when the generator, a model or the
+        // noise law changes on purpose (then update them and say so).
+        let cases: [(&str, ScenarioParams, usize, u64); 5] = [
+            (
+                "paper1-discs",
+                ScenarioParams {
+                    seed: 1,
+                    ..ScenarioParams::default()
+                },
+                5,
+                0x014a_fb68_7248_819d,
+            ),
+            (
+                "paper2-snr",
+                ScenarioParams {
+                    seed: 2,
+                    snr_db: Some(15.0),
+                    ..ScenarioParams::default()
+                },
+                5,
+                0xe79d_9c5f_ca6f_7aa4,
+            ),
+            (
+                "paper2-small",
+                ScenarioParams {
+                    seed: 3,
+                    bits: Some(12),
+                    ..ScenarioParams::default()
+                },
+                5,
+                0x1130_139a_539b_15ee,
+            ),
+            (
+                "noise-only",
+                ScenarioParams {
+                    seed: 4,
+                    ..ScenarioParams::default()
+                },
+                5,
+                0x3c32_3036_4750_026e,
+            ),
+            (
+                "led-target",
+                ScenarioParams {
+                    seed: 5,
+                    ..ScenarioParams::default()
+                },
+                150,
+                0xbe61_c4d5_cf4f_2388,
+            ),
+        ];
+        for (name, params, i, expected) in cases {
+            let s = Scenario::by_name(name, params).unwrap();
+            let (frame, _) = s.frame(i).unwrap();
+            let got = checksum(&frame);
+            println!("{name} frame {i}: {got:#018x}");
+            assert_eq!(got, expected, "{name} frame {i}: {got:#018x}");
+        }
     }
 }

@@ -214,6 +214,13 @@ impl Scene {
         self.validate()?;
         sensor.validate()?;
         let (w, h) = (self.width, self.height);
+        if sensor.hot_pixels > w * h {
+            return Err(Error::invalid(
+                "hot_pixels",
+                sensor.hot_pixels,
+                &format!("at most the {} pixels of the frame", w * h),
+            ));
+        }
         let k = match self.flicker {
             Some(f) if f > 0.0 => (1.0 + f * rng.normal()).max(0.0),
             _ => 1.0,
@@ -322,6 +329,7 @@ impl Scene {
                         (x1 - x0 + 1 + 2 * pad) as usize,
                         (y1 - y0 + 1 + 2 * pad) as usize,
                     );
+                    check_fft_size(pw, ph)?;
                     let overlaps = px0 < self.width as i64
                         && py0 < self.height as i64
                         && px0 + pw as i64 > 0
@@ -376,6 +384,21 @@ impl Scene {
     }
 }
 
+/// Largest side of a diffracted patch, px: bounds memory (a complex 2048² patch
+/// is 64 MB) for huge spots.
+const MAX_FFT_SIDE: usize = 2048;
+
+fn check_fft_size(w: usize, h: usize) -> Result<(), Error> {
+    if w > MAX_FFT_SIDE || h > MAX_FFT_SIDE {
+        return Err(Error::invalid(
+            "spot size with diffraction",
+            format!("{w}×{h} px patch"),
+            &format!("a support plus ringing of at most {MAX_FFT_SIDE} px"),
+        ));
+    }
+    Ok(())
+}
+
 /// Calls `f(x, y, value)` for every pixel of `p` inside the `w × h` frame.
 fn add_patch(p: &Patch, w: usize, h: usize, mut f: impl FnMut(usize, usize, f64)) {
     for j in 0..p.h {
@@ -415,6 +438,7 @@ pub(crate) fn diffracted_window(
         (sx1 - sx0 + 1 + 2 * pad) as usize,
         (sy1 - sy0 + 1 + 2 * pad) as usize,
     );
+    check_fft_size(pw, ph)?;
     let mut patch = vec![0.0; pw * ph];
     model.render_window(px0, py0, pw, ph, &mut patch)?;
     d.apply(&mut patch, pw, ph)?;
@@ -629,5 +653,87 @@ mod tests {
             t[0].crlb_x, t0[0].crlb_x
         );
         assert!(t[0].crlb_x > 0.3 * t0[0].crlb_x && t[0].crlb_x < 3.0 * t0[0].crlb_x);
+    }
+
+    mod no_panic {
+        use super::*;
+        use crate::sim::model::Profile;
+        use proptest::prelude::*;
+
+        fn profile() -> impl Strategy<Value = Profile> {
+            prop_oneof![
+                (-1.0f64..8.0).prop_map(|sigma| Profile::Gaussian { sigma }),
+                (-0.5f64..6.0, 0.0f64..6.0, -4.0f64..4.0).prop_map(|(sigma_x, sigma_y, theta)| {
+                    Profile::EllipticalGaussian {
+                        sigma_x,
+                        sigma_y,
+                        theta,
+                    }
+                }),
+                (-1.0f64..30.0, 0.0f64..3.0).prop_map(|(diameter, edge_sigma)| Profile::Disc {
+                    diameter,
+                    edge_sigma
+                }),
+            ]
+        }
+
+        fn spot() -> impl Strategy<Value = SpotSpec> {
+            (-12.0f64..28.0, -12.0f64..28.0, -10.0f64..1e5, profile()).prop_map(
+                |(x, y, amplitude, profile)| SpotSpec {
+                    x,
+                    y,
+                    amplitude,
+                    profile,
+                },
+            )
+        }
+
+        proptest! {
+            #![proptest_config(ProptestConfig {
+                cases: 100,
+                rng_seed: proptest::test_runner::RngSeed::Fixed(20),
+                ..ProptestConfig::default()
+            })]
+            #[test]
+            fn arbitrary_small_scenes_never_panic(
+                width in 0usize..20,
+                height in 0usize..20,
+                spots in proptest::collection::vec(spot(), 0..4),
+                bits in 0u32..20,
+                gain in -0.5f64..3.0,
+                read_noise in -1.0f64..6.0,
+                background in -50.0f64..70_000.0,
+                gradient in (-3.0f64..3.0, -3.0f64..3.0),
+                hot_pixels in 0usize..600,
+                flicker in proptest::option::of(-0.5f64..2.0),
+                diffraction in proptest::option::of(3.0f64..50.0),
+                seed in 0u64..1000,
+            ) {
+                let mut sensor = Sensor::bits(bits);
+                sensor.gain = gain;
+                sensor.read_noise = read_noise;
+                sensor.background = background;
+                sensor.gradient = gradient;
+                sensor.hot_pixels = hot_pixels;
+                let mut scene = Scene::new(width, height).with_spots(spots);
+                scene.flicker = flicker;
+                scene.diffraction = diffraction.map(|z| Diffraction::default().at_distance(z));
+                let mut rng = crate::sim::rng::Rng::new(seed);
+                if let Ok((frame, truth)) = scene.render(&sensor, &mut rng) {
+                    prop_assert_eq!((frame.width(), frame.height()), (width, height));
+                    prop_assert_eq!(truth.len(), scene.spots.len());
+                    for t in &truth {
+                        prop_assert!(t.crlb_x.is_nan() || t.crlb_x >= 0.0);
+                    }
+                }
+                let _ = scene.expected_image(&sensor);
+                let _ = scene.render_f64(&sensor, &mut rng);
+                for s in &scene.spots {
+                    let _ = crate::eval::crlb::crlb_for_spot(s, &sensor, None);
+                    let _ = s.pixel_mean(3, 4);
+                    let _ = s.bounding_rect(width, height);
+                }
+            }
+        }
     }
 }

@@ -13,6 +13,8 @@
 //! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//! | [`sim`] | the seeded scene simulator: spot models, sensor noise, diffraction, motion, scenarios |
+//! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).

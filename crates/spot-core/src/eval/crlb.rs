@@ -174,9 +174,6 @@ impl Crlb {
     }
 }
 
-/// Information about its mean carried by one clipped normal reading, times its
-/// variance: 1 for an unclipped pixel, → 0 deep in saturation. `lo`, `hi`: the
-/// clip levels, `mean`, `sd`: of the unclipped value.
 /// Standard normal density via `libm` (bit-identical on every platform).
 #[inline]
 fn norm_pdf(x: f64) -> f64 {
@@ -184,6 +181,9 @@ fn norm_pdf(x: f64) -> f64 {
         * (0.5 * std::f64::consts::FRAC_2_SQRT_PI * std::f64::consts::FRAC_1_SQRT_2)
 }
 
+/// Information about its mean carried by one clipped normal reading, times its
+/// variance: 1 for an unclipped pixel, → 0 deep in saturation. `lo`, `hi`: the
+/// clip levels, `mean`, `sd`: of the unclipped value.
 pub fn censored_information_factor(mean: f64, sd: f64, lo: f64, hi: f64) -> f64 {
     let a = (lo - mean) / sd;
     let b = (hi - mean) / sd;
@@ -853,5 +853,49 @@ mod tests {
         .unwrap();
         assert!(cut.sigma_x > 1.1 * whole.sigma_x);
         assert!((cut.sigma_y / whole.sigma_y - 1.0).abs() < 0.3);
+    }
+
+    #[test]
+    fn censored_factor_matches_brute_force_fisher_information() {
+        // I(μ)·s² = E[(∂_μ log f(Y; μ))²] for Y = clamp(X, lo, hi), X ~ N(μ, s²):
+        // the continuous part by quadrature of the squared score, the two point
+        // masses by finite differences of their log-probabilities.
+        use crate::sim::quad::Rule;
+        let (lo, hi, s): (f64, f64, f64) = (0.5, 254.5, 3.0);
+        let cdf = |z: f64| norm_cdf(z);
+        for mu in [-4.0, 1.0, 100.0, 250.0, 254.5, 257.0, 262.0] {
+            let (nodes, weights) = Rule::legendre(40).mapped(0.0, 1.0);
+            let mut cont = 0.0;
+            // ∫_lo^hi ((y − μ)/s²)² φ((y − μ)/s)/s dy over panels of width s.
+            let panels = ((hi - lo) / s).ceil() as usize;
+            let step = (hi - lo) / panels as f64;
+            for k in 0..panels {
+                for (&t, &w) in nodes.iter().zip(&weights) {
+                    let y = lo + (k as f64 + t) * step;
+                    let z = (y - mu) / s;
+                    cont += w * step * (z / s) * (z / s) * norm_pdf(z) / s;
+                }
+            }
+            let h = 1e-5;
+            // Point masses P(Y = lo) = Φ((lo − μ)/s), P(Y = hi) = Φ((μ − hi)/s).
+            let mass = |m: f64, upper: bool| {
+                if upper {
+                    cdf((m - hi) / s)
+                } else {
+                    cdf((lo - m) / s)
+                }
+            };
+            let mut point = 0.0;
+            for upper in [false, true] {
+                let p = mass(mu, upper);
+                if p > 1e-300 {
+                    let d = (mass(mu + h, upper).ln() - mass(mu - h, upper).ln()) / (2.0 * h);
+                    point += p * d * d;
+                }
+            }
+            let brute = (cont + point) * s * s;
+            let f = censored_information_factor(mu, s, lo, hi);
+            assert!((f - brute).abs() < 1e-6, "μ={mu}: {f} vs {brute}");
+        }
     }
 }

@@ -799,6 +799,10 @@ mod tests {
             assert!(82.0 + 90.0 + 5.0 * expected <= 255.0 && 82.0 - 5.0 * expected >= 0.0);
             assert!(truth.iter().all(|t| !t.saturated && t.amplitude == 90.0));
             // Truth CRLB ≈ 0.815·s/A (σ = 2, whole support).
+            println!(
+                "{snr} dB: s = {expected:.3} DN, CRLB σ_x = {:.4} px",
+                truth[0].crlb_x
+            );
             for t in &truth {
                 assert!(
                     (t.crlb_x / (0.8146 * expected / 90.0) - 1.0).abs() < 0.01,

@@ -367,6 +367,31 @@ pub fn invert_fisher(fisher: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 /// The bound from a generic model (see [`fisher_information`]); `names` labels
 /// the parameters, and `σ_x`, `σ_y` are read at the ones named `"x"` and `"y"`
 /// (NaN if absent).
+///
+/// Example: a spot (σ = 2 px) crowded by a neighbour 1.5 px away, both positions
+/// unknown — the bound on the first spot's x rises above the isolated one (the
+/// derivative patterns of the two correlate with ρ ≈ 0.6).
+///
+/// ```
+/// use spot_core::eval::crlb::{crlb_for_spot, crlb_from_model};
+/// use spot_core::sim::{model::SpotSpec, sensor::Sensor};
+/// let sensor = Sensor::additive(65535, 100.0, 5.0);
+/// let (w, h) = (40usize, 30usize);
+/// let model = |t: &[f64], out: &mut [f64]| {
+///     let a = SpotSpec::gaussian(t[0], t[1], 100.0, 2.0).model()?;
+///     let b = SpotSpec::gaussian(t[2], 15.0, 100.0, 2.0).model()?;
+///     let mut tmp = vec![0.0; w * h];
+///     a.render_window(0, 0, w, h, out)?;
+///     b.render_window(0, 0, w, h, &mut tmp)?;
+///     for (o, v) in out.iter_mut().zip(&tmp) {
+///         *o += v + 100.0;
+///     }
+///     Ok(())
+/// };
+/// let crowded = crlb_from_model(&["x", "y", "x2"], &[18.2, 15.1, 19.7], &[1e-3; 3], w * h, &sensor, true, model).unwrap();
+/// let alone = crlb_for_spot(&SpotSpec::gaussian(18.2, 15.1, 100.0, 2.0), &sensor, None);
+/// assert!(crowded.sigma_x > 1.2 * alone.sigma_x);
+/// ```
 pub fn crlb_from_model<F>(
     names: &[&'static str],
     theta: &[f64],

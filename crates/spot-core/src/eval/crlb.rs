@@ -23,7 +23,9 @@
 //! ```
 //!
 //! so a pixel far above full scale contributes nothing, and pixels in the
-//! transition contribute what a clipped reading really tells.
+//! transition contribute what a clipped reading really tells. (Without read
+//! noise the lower level is not a censoring point: photon counts are never
+//! negative.)
 //!
 //! **Parameters.** θ = (x, y, amplitude, background, width), the nuisance
 //! parameters free by default ([`CrlbParams`]); the width is σ for a Gaussian (both
@@ -212,20 +214,33 @@ pub fn censored_information_factor(mean: f64, sd: f64, lo: f64, hi: f64) -> f64 
 /// [module docs](self)).
 fn pixel_weights(mu: &[f64], sensor: &Sensor, censoring: bool) -> Result<Vec<f64>, Error> {
     let (lo, hi) = sensor.clip_levels();
+    // With pure shot noise a reading is a count, never below 0: the Gaussian
+    // approximation's mass below zero is not a clipped reading, so only read
+    // noise makes the lower clip level a censoring point.
+    let lo = if sensor.read_noise > 0.0 {
+        lo
+    } else {
+        f64::NEG_INFINITY
+    };
     mu.iter()
         .map(|&m| {
             let var = sensor.variance(m);
+            if var == 0.0 && m <= 0.0 {
+                // A pure-shot-noise pixel with no light carries no information
+                // (its derivatives vanish too).
+                return Ok(0.0);
+            }
             if !(var.is_finite() && var > 0.0) {
-                if var == 0.0 && m == 0.0 {
-                    // A pure-shot-noise pixel with no light carries no information
-                    // (its derivatives vanish too).
-                    return Ok(0.0);
-                }
                 return Err(Error::invalid(
                     "sensor noise",
                     var,
                     "a positive pixel variance (a noise-free sensor has a zero bound)",
                 ));
+            }
+            if var < 1e-250 {
+                // Only a pure-shot-noise pixel can be this dark; its information
+                // (∂μ)²/μ is ~μ, and 1/var would overflow.
+                return Ok(0.0);
             }
             let f = if censoring {
                 censored_information_factor(m, var.sqrt(), lo, hi)
@@ -650,11 +665,11 @@ mod tests {
             println!("σ = {sigma}: σ_x·A/s = {ratios:.4?}, (2/π)^½·σ_a²/σ² = {closed:.4}");
             for r in &ratios {
                 assert!(
-                    (r - expected).abs() < 0.01 * expected,
+                    (r - expected).abs() < 0.005 * expected,
                     "σ={sigma}: {r} vs {expected}"
                 );
                 assert!(
-                    (r - closed).abs() < 0.01 * closed,
+                    (r - closed).abs() < 0.005 * closed,
                     "σ={sigma}: {r} vs {closed}"
                 );
             }
@@ -725,10 +740,11 @@ mod tests {
             let thompson = ((sigma * sigma + 1.0 / 12.0) / n_photons).sqrt();
             let ratio = b.sigma_x / thompson;
             println!(
-                "σ = {sigma}: σ_x = {:.5e}, Thompson {thompson:.5e}, ratio {ratio:.4}",
+                "σ = {sigma}: σ_x = {:.6e}, Thompson {thompson:.6e}, ratio {ratio:.6}",
                 b.sigma_x
             );
-            assert!((ratio - 1.0).abs() < 0.01, "σ={sigma}: ratio {ratio}");
+            // Measured agreement is better than 1e-5 for σ ≥ 1 px.
+            assert!((ratio - 1.0).abs() < 1e-3, "σ={sigma}: ratio {ratio}");
         }
     }
 

@@ -112,6 +112,15 @@ impl CrlbParams {
         check::in_range("position_step", self.position_step, 1e-7, 0.1)?;
         check::in_range("width_step", self.width_step, 1e-7, 0.1)?;
         if let Some(w) = self.window {
+            // Coordinates must stay far from overflow (Rect::right adds them).
+            const LIMIT: usize = 1 << 40;
+            if w.x > LIMIT || w.y > LIMIT || w.width > LIMIT || w.height > LIMIT {
+                return Err(Error::invalid(
+                    "window",
+                    w,
+                    "a rectangle with coordinates below 2^40",
+                ));
+            }
             if w.is_empty() {
                 return Err(Error::invalid("window", w, "a non-empty rectangle"));
             }
@@ -311,6 +320,7 @@ where
         check::finite(&format!("theta[{i}]"), t)?;
         check::positive(&format!("steps[{i}]"), h)?;
     }
+    check_pixels(n_pixels)?;
     sensor.validate()?;
     let (base, jac) = jacobian(theta, steps, n_pixels, &mut model)?;
     fisher_from_jacobian(&base, &jac, sensor, censoring)
@@ -355,6 +365,20 @@ fn crlb_from_fisher(names: &[&'static str], fisher: DMatrix<f64>, pixels: usize)
     b.sigma_x = b.std_of("x");
     b.sigma_y = b.std_of("y");
     b
+}
+
+/// Largest number of pixels a bound is summed over (8192²): bounds memory.
+pub const MAX_PIXELS: usize = 1 << 26;
+
+fn check_pixels(n: usize) -> Result<(), Error> {
+    if n > MAX_PIXELS {
+        return Err(Error::invalid(
+            "window",
+            format!("{n} pixels"),
+            &format!("at most {MAX_PIXELS} pixels"),
+        ));
+    }
+    Ok(())
 }
 
 /// Inverts a Fisher matrix after equilibration; `None` when singular.
@@ -470,12 +494,9 @@ pub(crate) fn spot_window(
         },
         None => (x0, y0, x1, y1),
     };
-    Ok(Some((
-        x0,
-        y0,
-        (x1 - x0 + 1) as usize,
-        (y1 - y0 + 1) as usize,
-    )))
+    let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
+    check_pixels(w.checked_mul(h).unwrap_or(usize::MAX))?;
+    Ok(Some((x0, y0, w, h)))
 }
 
 /// The bound for one spot, with the options of [`CrlbParams`].
@@ -864,6 +885,20 @@ mod tests {
             )
             .is_err()
         );
+        // Gigantic windows are errors, not aborts or overflows.
+        for huge in [
+            Rect::new(0, 0, 1 << 30, 1 << 30),
+            Rect::new(usize::MAX, 0, 1, 1),
+        ] {
+            let p = CrlbParams {
+                window: Some(huge),
+                ..CrlbParams::default()
+            };
+            assert!(
+                crlb_for_spot_with(&SpotSpec::gaussian(10.0, 10.0, 100.0, 1.0), &sensor, &p)
+                    .is_err()
+            );
+        }
         // Generic entry point: mismatched lengths are errors.
         let r = crlb_from_model(
             &["x"],

@@ -1052,8 +1052,13 @@ mod tests {
             let fd_table = (mp.pixel_mean(px, py) - mm.pixel_mean(px, py)) / (2.0 * h);
             let fd_exact =
                 (exact_pixel(10.2 + h, px, py) - exact_pixel(10.2 - h, px, py)) / (2.0 * h);
+            println!(
+                "({px},{py}): FD slope {fd_table:.6} DN/px, table − exact {:.2e} of H/σ_b",
+                (fd_table - fd_exact) / scale
+            );
+            // The brief's smoothness target: ~1e-9 relative (measured ≤ 4e-11).
             assert!(
-                (fd_table - fd_exact).abs() < 1e-6 * scale,
+                (fd_table - fd_exact).abs() < 1e-9 * scale,
                 "({px},{py}): {fd_table} vs {fd_exact}"
             );
         }

@@ -495,7 +495,7 @@ pub(crate) fn spot_window(
         None => (x0, y0, x1, y1),
     };
     let (w, h) = ((x1 - x0 + 1) as usize, (y1 - y0 + 1) as usize);
-    check_pixels(w.checked_mul(h).unwrap_or(usize::MAX))?;
+    check_pixels(w.saturating_mul(h))?;
     Ok(Some((x0, y0, w, h)))
 }
 

@@ -1,6 +1,7 @@
 //! Evaluation against ground truth: matching, bias / std / RMSE, the papers'
-//! metrics, and text reports.
+//! metrics, Cramér–Rao bounds, and text reports.
 
+pub mod crlb;
 pub mod matching;
 pub mod metrics;
 pub mod report;

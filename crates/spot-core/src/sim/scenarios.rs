@@ -1044,8 +1044,9 @@ mod tests {
             best * 1e3,
             t_truth * 1e3
         );
+        // Timing is reported, not asserted: speed targets live in the criterion
+        // benches, where the machine's noise is handled by ratios.
         assert!(truth.iter().all(|t| t.saturated && t.crlb_x.is_finite()));
-        assert!(best < 0.5, "render took {best} s");
     }
 
     /// FNV-1a over the pixel bytes (little-endian for u16).

@@ -156,6 +156,7 @@ pub(crate) mod check {
     }
 
     /// `value` must be finite and `>= 0`.
+    #[allow(dead_code)]
     pub fn non_negative(name: &str, value: f64) -> Result<(), Error> {
         if value.is_finite() && value >= 0.0 {
             Ok(())
@@ -183,6 +184,7 @@ pub(crate) mod check {
     }
 
     /// Integer `value` must lie in `lo ..= hi`.
+    #[allow(dead_code)]
     pub fn int_in_range(name: &str, value: usize, lo: usize, hi: usize) -> Result<(), Error> {
         if (lo..=hi).contains(&value) {
             Ok(())

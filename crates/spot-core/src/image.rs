@@ -328,7 +328,7 @@ impl<'a, P: Pixel> ImageView<'a, P> {
     /// A view of the pixels inside `rect`, sharing the buffer (no copy).
     ///
     /// Pixel `(0, 0)` of the sub-view is pixel `(rect.x, rect.y)` of `self`;
-    /// use [`crate::geom::Offset`] to carry coordinates back.
+    /// use [`crate::geom::Transform::crop`] to carry coordinates back.
     pub fn sub_view(&self, rect: Rect) -> Result<ImageView<'a, P>, Error> {
         if rect.is_empty() || !rect.fits_in(self.width, self.height) {
             return Err(Error::RectOutOfBounds {

@@ -106,7 +106,7 @@ pub trait Locator: Send {
         &mut self,
         frame: FrameView<'_>,
         roi: Rect,
-        mut trace: Option<&mut Trace>,
+        trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
         let sub = frame.sub_view(roi)?;
         let mut local_trace = trace.as_ref().map(|_| Trace::new());
@@ -128,7 +128,7 @@ pub trait Locator: Send {
         found.width = frame.width();
         found.height = frame.height();
         found.roi = Some(roi);
-        if let (Some(t), Some(local)) = (trace.as_deref_mut(), local_trace) {
+        if let (Some(t), Some(local)) = (trace, local_trace) {
             t.merge_offset(local, roi.x, roi.y);
         }
         found.sort();

@@ -196,6 +196,8 @@ pub fn peak_to_peak(values: &[f64]) -> f64 {
 pub struct TruthPoint {
     /// Frame index.
     pub frame: usize,
+    /// Spot identity, stable across frames (used for the repeatability metric).
+    pub id: u32,
     /// True centre.
     pub position: Point,
     /// Per-spot Cramér–Rao bound `(σ_x, σ_y)`, if known.
@@ -227,6 +229,11 @@ pub struct Evaluation {
     pub precision: f64,
     /// Error statistics of the matched pairs.
     pub errors: ErrorStats,
+    /// Paper 1 eq. (34) over the spots' error sequences: for each truth id seen
+    /// in at least two frames, the std over frames of its x and y errors,
+    /// averaged over axes and spots. For a static scene (the papers' set-up) this
+    /// is the std of the estimates themselves. NaN when no id repeats.
+    pub repeatability_eq34: f64,
 }
 
 /// Matches detections to truth frame by frame (one-to-one, nearest first, within
@@ -237,6 +244,7 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
     frames.dedup();
     let mut acc = ErrorAccumulator::default();
     let mut n_matched = 0;
+    let mut per_id: std::collections::BTreeMap<u32, Vec<Point>> = std::collections::BTreeMap::new();
     for frame in frames {
         let t: Vec<&TruthPoint> = truth.iter().filter(|t| t.frame == frame).collect();
         let f: Vec<Point> = found.iter().filter(|f| f.frame == frame).map(|f| f.position).collect();
@@ -246,8 +254,10 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
         for (ti, fi) in m.pairs {
             let d = f[fi] - tp[ti];
             acc.push(d.x, d.y, t[ti].crlb);
+            per_id.entry(t[ti].id).or_default().push(d);
         }
     }
+    let repeated: Vec<Vec<Point>> = per_id.into_values().filter(|v| v.len() >= 2).collect();
     Evaluation {
         n_truth: truth.len(),
         n_found: found.len(),
@@ -255,6 +265,7 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
         recall: n_matched as f64 / truth.len() as f64,
         precision: n_matched as f64 / found.len() as f64,
         errors: acc.stats(),
+        repeatability_eq34: if repeated.is_empty() { f64::NAN } else { repeatability_eq34(&repeated) },
     }
 }
 
@@ -294,9 +305,9 @@ mod tests {
     #[test]
     fn evaluate_counts_and_errors() {
         let truth = vec![
-            TruthPoint { frame: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
-            TruthPoint { frame: 0, position: Point::new(30.0, 10.0), crlb: Some((0.1, 0.1)) },
-            TruthPoint { frame: 1, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
+            TruthPoint { frame: 0, id: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
+            TruthPoint { frame: 0, id: 1, position: Point::new(30.0, 10.0), crlb: Some((0.1, 0.1)) },
+            TruthPoint { frame: 1, id: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
         ];
         let found = vec![
             FoundPoint { frame: 0, position: Point::new(10.1, 10.0) },
@@ -309,5 +320,7 @@ mod tests {
         assert!((ev.precision - 2.0 / 3.0).abs() < 1e-15);
         assert!(ev.errors.x.bias.abs() < 1e-12);
         assert!((ev.errors.ratio_x() - 1.0).abs() < 1e-9);
+        // Spot 0 has x errors +0.1 and −0.1 (std 0.1) and y errors 0, 0.
+        assert!((ev.repeatability_eq34 - 0.05).abs() < 1e-12);
     }
 }

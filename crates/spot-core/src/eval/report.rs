@@ -82,7 +82,7 @@ impl Table {
     pub fn evaluation_header(label: &str) -> Table {
         Table::new([
             label, "truth", "found", "recall", "precision", "bias_x", "bias_y", "std_x", "std_y",
-            "rmse_x", "rmse_y", "rmse/crlb_x", "rmse/crlb_y", "eq32",
+            "rmse_x", "rmse_y", "rmse/crlb_x", "rmse/crlb_y", "eq32", "eq34",
         ])
     }
 
@@ -104,6 +104,7 @@ impl Table {
             fmt_ratio(s.ratio_x()),
             fmt_ratio(s.ratio_y()),
             fmt_px(s.paper1_eq32),
+            fmt_px(e.repeatability_eq34),
         ])
     }
 }

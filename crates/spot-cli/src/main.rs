@@ -1,4 +1,47 @@
-//! The `spot` command line.
-fn main() {
-    println!("spot {}", env!("CARGO_PKG_VERSION"));
+//! `spot` — find bright compact spots in camera frames and locate their centres
+//! to hundredths of a pixel; simulate the papers' scenes; score results against
+//! ground truth and the Cramér–Rao bound; report on the FPGA model.
+//!
+//! The binary is a thin layer over `spot-core`: it parses and validates the
+//! command line, turns files into frames, calls the library and writes what it
+//! returns. Exit codes: 0 success, 1 some frames failed (reported, skipped),
+//! 2 usage or fatal error.
+
+mod args;
+mod detect;
+mod evaluate;
+mod inputs;
+mod output;
+mod run;
+mod simulate;
+
+use std::process::ExitCode;
+
+use clap::Parser;
+
+/// Exit status of a command that ran to completion.
+pub enum Status {
+    /// Everything worked.
+    Ok,
+    /// Some frames failed and were skipped.
+    Partial,
+}
+
+fn main() -> ExitCode {
+    let cli = args::Cli::parse();
+    let result = match cli.command {
+        args::Command::Detect(a) => detect::run(a),
+        args::Command::Simulate(a) => simulate::run(a),
+        args::Command::Eval(a) => evaluate::run(a),
+        args::Command::Methods => detect::list_methods(),
+        args::Command::Params(a) => detect::print_params(a),
+    };
+    match result {
+        Ok(Status::Ok) => ExitCode::SUCCESS,
+        Ok(Status::Partial) => ExitCode::from(1),
+        Err(msg) => {
+            eprintln!("spot: error: {msg}");
+            ExitCode::from(2)
+        }
+    }
 }

@@ -1,0 +1,157 @@
+//! The command-line grammar.
+
+use std::path::PathBuf;
+
+use clap::{Args, Parser, Subcommand};
+
+/// Sub-pixel localisation of bright compact spots.
+#[derive(Parser, Debug)]
+#[command(name = "spot", version, about, long_about = None, propagate_version = true)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The sub-commands.
+#[derive(Subcommand, Debug)]
+pub enum Command {
+    /// Find and locate spots in frames (files, directories, globs).
+    Detect(DetectArgs),
+    /// Write a simulated scenario's frames and ground truth.
+    Simulate(SimulateArgs),
+    /// Score detections against ground truth (bias, std, RMSE, RMSE/CRLB, recall).
+    Eval(EvalArgs),
+    /// List the methods.
+    Methods,
+    /// Print a method's parameters (JSON), the file format of `--params`.
+    Params(ParamsArgs),
+}
+
+/// Options shared by everything that builds a method.
+#[derive(Args, Debug, Clone)]
+pub struct MethodArgs {
+    /// The method: adaptive, zernike, gauss, centroid, fpga, fpga-fixed.
+    #[arg(short, long, default_value = "gauss")]
+    pub method: String,
+    /// Parameters from a JSON file (as printed by `spot params METHOD`); keys left out keep their defaults.
+    #[arg(long, value_name = "FILE")]
+    pub params: Option<PathBuf>,
+    /// Override one parameter by dotted key, e.g. `--set detector.threshold_sigma=6` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Start from the paper-as-printed preset instead of the corrected defaults.
+    #[arg(long)]
+    pub paper_exact: bool,
+    /// Saturation level in grey values (default: the storage maximum, 255 or 65535).
+    #[arg(long, value_name = "DN")]
+    pub saturation: Option<u32>,
+}
+
+/// `spot detect`.
+#[derive(Args, Debug)]
+pub struct DetectArgs {
+    /// Frames: image files (PNG, TIFF, BMP, PGM; 8 or 16 bit), directories, or glob patterns.
+    #[arg(required = true, value_name = "INPUT")]
+    pub inputs: Vec<String>,
+    #[command(flatten)]
+    pub method: MethodArgs,
+    /// Output file: .csv, .json or .jsonl (default: CSV on stdout).
+    #[arg(short, long, value_name = "FILE")]
+    pub out: Option<PathBuf>,
+    /// Worker threads across frames (default: all cores).
+    #[arg(short = 'j', long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// How colour images become grey: mean, luma, red, green, blue, refuse.
+    #[arg(long, default_value = "mean", value_name = "POLICY")]
+    pub colour: String,
+    /// Do not draw a progress bar.
+    #[arg(long)]
+    pub no_progress: bool,
+}
+
+/// `spot simulate`.
+#[derive(Args, Debug)]
+pub struct SimulateArgs {
+    /// Scenario name (see `spot simulate --list`).
+    #[arg(required_unless_present = "list")]
+    pub scenario: Option<String>,
+    /// Output directory (created if missing).
+    #[arg(short, long, required_unless_present = "list", value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// List the scenarios and exit.
+    #[arg(long)]
+    pub list: bool,
+    /// Seed of the sequence.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Number of frames.
+    #[arg(long)]
+    pub frames: Option<usize>,
+    /// Bit depth (8 by default; 9..16 write 16-bit files).
+    #[arg(long)]
+    pub bits: Option<u32>,
+    /// paper2-*: SNR in dB (20·log10(A/s)).
+    #[arg(long)]
+    pub snr: Option<f64>,
+    /// paper1-discs: disc diameter in px (8..15 in the paper).
+    #[arg(long)]
+    pub diameter: Option<f64>,
+    /// paper1-discs: noise level low, mid, high.
+    #[arg(long)]
+    pub noise: Option<String>,
+    /// led-target: frames per second.
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// led-target: distance in m; paper1-discs with --diffraction: target distance.
+    #[arg(long)]
+    pub distance: Option<f64>,
+    /// led-target: transverse or along-axis.
+    #[arg(long)]
+    pub mode: Option<String>,
+    /// The same true positions in every frame (repeatability set-up).
+    #[arg(long = "static")]
+    pub static_position: bool,
+    /// Add paper 1's eq. (31) diffraction ringing.
+    #[arg(long)]
+    pub diffraction: bool,
+    /// Any other scenario parameter by key, e.g. `--set spots_per_frame=16` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Image format of the frames: png, tif or pgm.
+    #[arg(long, default_value = "png")]
+    pub format: String,
+    /// Worker threads (default: all cores).
+    #[arg(short = 'j', long)]
+    pub threads: Option<usize>,
+}
+
+/// `spot eval`.
+#[derive(Args, Debug)]
+pub struct EvalArgs {
+    /// Ground truth written by `spot simulate` (truth.csv).
+    #[arg(long, value_name = "FILE")]
+    pub truth: PathBuf,
+    /// Results written by `spot detect` (CSV).
+    #[arg(long, value_name = "FILE")]
+    pub results: PathBuf,
+    /// Matching gate in px: a detection farther than this from every true spot is spurious.
+    #[arg(long, default_value_t = 2.0)]
+    pub gate: f64,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `spot params`.
+#[derive(Args, Debug)]
+pub struct ParamsArgs {
+    /// The method whose parameters to print.
+    pub method: String,
+    /// Print the paper-as-printed preset instead of the corrected defaults.
+    #[arg(long)]
+    pub paper_exact: bool,
+    /// List the dotted keys that `--set` accepts instead of the JSON.
+    #[arg(long)]
+    pub keys: bool,
+}

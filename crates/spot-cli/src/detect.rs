@@ -1,0 +1,123 @@
+//! `spot detect`, `spot methods`, `spot params`.
+
+use std::io::Write;
+
+use spot_core::config::parse_value;
+use spot_core::io::ColourPolicy;
+use spot_core::method::{self, MethodConfig, MethodKind};
+
+use crate::Status;
+use crate::args::{DetectArgs, MethodArgs, ParamsArgs};
+use crate::output::{Format, Sink};
+use crate::run::{Batch, FrameProcessor, run_parallel};
+
+/// Parses `KEY=VALUE` pairs.
+pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, String> {
+    sets.iter()
+        .map(|s| {
+            let (k, v) = s
+                .split_once('=')
+                .ok_or_else(|| format!("--set expects KEY=VALUE, got `{s}`"))?;
+            Ok((k.trim().to_string(), parse_value(v.trim())))
+        })
+        .collect()
+}
+
+/// The validated method configuration the arguments describe.
+pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
+    let kind: MethodKind = a.method.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    let mut config = if a.paper_exact {
+        MethodConfig::paper_exact(kind)
+    } else {
+        MethodConfig::default_for(kind)
+    };
+    let mut overrides = Vec::new();
+    if let Some(path) = &a.params {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON: {e}", path.display()))?;
+        // Accept both the bare parameter object and `spot params` output
+        // (`{"method": ..., "params": {...}}`).
+        let params = match value.get("params") {
+            Some(p) if value.get("method").is_some() => p.clone(),
+            _ => value,
+        };
+        overrides.extend(flatten("", &params));
+    }
+    if let Some(sat) = a.saturation {
+        overrides.push(("saturation".to_string(), serde_json::json!(sat)));
+    }
+    overrides.extend(parse_sets(&a.set)?);
+    if !overrides.is_empty() {
+        config = config.with_overrides(&overrides).map_err(|e| e.to_string())?;
+    }
+    config.validate().map_err(|e| e.to_string())?;
+    Ok(config)
+}
+
+/// Dotted leaves of a JSON object (`{"a": {"b": 1}}` → `a.b = 1`).
+fn flatten(prefix: &str, v: &serde_json::Value) -> Vec<(String, serde_json::Value)> {
+    match v {
+        serde_json::Value::Object(m) if !m.is_empty() => m
+            .iter()
+            .flat_map(|(k, child)| {
+                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                flatten(&key, child)
+            })
+            .collect(),
+        _ if prefix.is_empty() => Vec::new(),
+        _ => vec![(prefix.to_string(), v.clone())],
+    }
+}
+
+pub fn run(a: DetectArgs) -> Result<Status, String> {
+    let config = method_config(&a.method)?;
+    let colour: ColourPolicy = a.colour.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    let paths = crate::inputs::expand(&a.inputs).map_err(|e| e.to_string())?;
+    let (out, format): (Box<dyn Write + Send>, Format) = match &a.out {
+        None => (Box::new(std::io::stdout()), Format::Csv),
+        Some(p) if p.as_os_str() == "-" => (Box::new(std::io::stdout()), Format::Csv),
+        Some(p) => {
+            let format = Format::for_path(p)?;
+            let file = std::fs::File::create(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+            (Box::new(std::io::BufWriter::new(file)), format)
+        }
+    };
+    let mut sink = Sink::new(out, format).map_err(|e| format!("cannot write results: {e}"))?;
+    let batch = Batch { paths, colour, progress: !a.no_progress };
+    let threads = a
+        .threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    if threads == 0 {
+        return Err("--threads must be at least 1".into());
+    }
+    let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> { Ok(Box::new(method::build(&config)?)) };
+    let outcome = run_parallel(&batch, threads, &make, &mut sink)?;
+    sink.finish().map_err(|e| format!("cannot write results: {e}"))?;
+    eprintln!(
+        "spot: {} frame(s) processed, {} spot(s) found, {} frame(s) failed",
+        outcome.frames_ok, outcome.spots, outcome.frames_failed
+    );
+    Ok(if outcome.frames_failed > 0 { Status::Partial } else { Status::Ok })
+}
+
+pub fn list_methods() -> Result<Status, String> {
+    for kind in MethodKind::ALL {
+        println!("{:<11} {}", kind.name(), kind.description());
+    }
+    Ok(Status::Ok)
+}
+
+pub fn print_params(a: ParamsArgs) -> Result<Status, String> {
+    let kind: MethodKind = a.method.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    let config = if a.paper_exact { MethodConfig::paper_exact(kind) } else { MethodConfig::default_for(kind) };
+    if a.keys {
+        for k in config.keys() {
+            println!("{k}");
+        }
+    } else {
+        let text = serde_json::to_string_pretty(&config).map_err(|e| e.to_string())?;
+        println!("{text}");
+    }
+    Ok(Status::Ok)
+}

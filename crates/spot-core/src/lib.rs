@@ -13,6 +13,7 @@
 //! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//! | [`refine`] | per-spot estimators: weighted centroid, pixel-integrated Gaussian fit, radial symmetry |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
@@ -23,6 +24,7 @@ pub mod geom;
 pub mod image;
 pub mod math;
 pub mod method;
+pub mod refine;
 pub mod spot;
 pub mod trace;
 

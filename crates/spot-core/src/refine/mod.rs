@@ -1,0 +1,95 @@
+//! Per-spot estimators over a cut-out of the frame.
+//!
+//! Every estimator here takes an [`ImageView`](crate::image::ImageView) of one
+//! spot's neighbourhood (a *cut-out*, usually a sub-view of the frame handed
+//! over by a detector), a [`SpotContext`] (background estimate, noise, the
+//! saturation level) and its own `Params`, and returns positions in the
+//! cut-out's **local** coordinates: pixel `(0, 0)` of the cut-out has its centre
+//! at `(0, 0)` (see [`crate::geom`]). The caller maps them back to the frame with
+//! [`Transform::crop`](crate::geom::Transform::crop). None of them panics: a
+//! cut-out without usable signal gives `None` or an error value.
+//!
+//! | estimator | what | cost | accuracy |
+//! |---|---|---|---|
+//! | [`centroid()`] | intensity-weighted (grey) centroid, background subtracted | one pass | biased (pixel locking, truncation, background error): the baseline |
+//! | [`gauss()`] / [`GaussFitter`] | pixel-integrated 2-D Gaussian least squares (Levenberg–Marquardt), saturated pixels censored | ~5–10 passes | reaches the Cramér–Rao bound for Gaussian spots |
+//! | [`radial_symmetry()`] | Parthasarathy (2012) radial-symmetry centre, non-iterative | two passes | close to the bound for symmetric spots |
+
+pub mod centroid;
+pub mod gauss;
+pub mod radial_symmetry;
+
+#[cfg(test)]
+pub(crate) mod testutil;
+
+pub use centroid::{BelowBackground, CentroidEstimate, WeightedCentroidParams, centroid};
+pub use gauss::{
+    FitFailure, GaussFit, GaussFitParams, GaussFitter, GaussModel, InitialGuess, Uncertainty,
+    Weighting, gauss,
+};
+pub use radial_symmetry::{RadialSymmetryEstimate, RadialSymmetryParams, radial_symmetry};
+
+/// What the caller knows about one spot's surroundings, shared by every estimator.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SpotContext {
+    /// Local background level under the spot, in grey values (DN), e.g. from the
+    /// detector's background mesh. Estimators that fit the background use it as
+    /// the starting value; the centroid subtracts it. NaN = unknown (the
+    /// estimators then take the median of the cut-out's outer ring).
+    pub background: f64,
+    /// Per-pixel noise standard deviation in DN (read + background shot noise),
+    /// used for uncertainties and noise-relative thresholds. `0` or NaN = unknown.
+    pub noise: f64,
+    /// Saturation level in DN: a pixel whose value is `>= saturation` is
+    /// saturated (clipped). Use the storage maximum when the camera's is unknown.
+    pub saturation: u32,
+}
+
+impl SpotContext {
+    /// A context with the given background and noise and the storage maximum of
+    /// `P` as the saturation level.
+    pub fn new<P: crate::image::Pixel>(background: f64, noise: f64) -> Self {
+        SpotContext {
+            background,
+            noise,
+            saturation: P::MAX_VALUE,
+        }
+    }
+
+    /// The noise if it is known (finite and `> 0`).
+    pub(crate) fn known_noise(&self) -> Option<f64> {
+        (self.noise.is_finite() && self.noise > 0.0).then_some(self.noise)
+    }
+}
+
+/// The median of the cut-out's outer ring of pixels: a background estimate
+/// for callers that have none. `None` for an empty view (cannot happen for a
+/// valid [`ImageView`](crate::image::ImageView)).
+pub fn ring_median<P: crate::image::Pixel>(view: crate::image::ImageView<'_, P>) -> Option<f64> {
+    let (w, h) = (view.width(), view.height());
+    let mut ring: Vec<f64> = Vec::with_capacity(2 * (w + h));
+    for y in 0..h {
+        let row = view.row(y);
+        if y == 0 || y + 1 == h {
+            ring.extend(row.iter().map(|p| p.to_f64()));
+        } else {
+            ring.push(row[0].to_f64());
+            if w > 1 {
+                ring.push(row[w - 1].to_f64());
+            }
+        }
+    }
+    crate::math::median_in_place(&mut ring)
+}
+
+/// The background to use: the context's when known, else the ring median.
+pub(crate) fn background_or_ring<P: crate::image::Pixel>(
+    view: crate::image::ImageView<'_, P>,
+    ctx: &SpotContext,
+) -> f64 {
+    if ctx.background.is_finite() {
+        ctx.background
+    } else {
+        ring_median(view).unwrap_or(0.0)
+    }
+}

@@ -13,12 +13,14 @@
 //! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//! | [`baselines`] | the full-frame detector and the `centroid` / `gauss` locators |
 //! | [`refine`] | per-spot estimators: weighted centroid, pixel-integrated Gaussian fit, radial symmetry |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
+pub mod baselines;
 pub mod error;
 pub mod geom;
 pub mod image;

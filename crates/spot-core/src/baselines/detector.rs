@@ -100,7 +100,7 @@ pub struct DetectorParams {
     /// Blend test: two maxima of a component are separate spots when the
     /// smoothed profile between them dips below the lower one by more than
     /// this fraction of its height above the background (and by more than
-    /// 3 σ_smoothed). 0..=1, default 0.25. 1 disables the test.
+    /// 5σ of the noise of a 3×3 binomial mean). 0..=1, default 0.25. 1 disables the test.
     pub crowding_dip: f64,
 }
 
@@ -173,8 +173,12 @@ pub struct Candidate {
     pub peak_y: usize,
     /// Σ (raw − background) over the foreground pixels, DN.
     pub flux: f64,
-    /// Interpolated background at the bounding box's centre, DN.
+    /// Interpolated background at the cut-out's centre, DN.
     pub background: f64,
+    /// Slope of the interpolated background across the cut-out along x, DN/px.
+    pub gradient_x: f64,
+    /// Slope along y, DN/px.
+    pub gradient_y: f64,
     /// Pixels at or above the saturation level.
     pub saturated: usize,
     /// Separate maxima found by the blend test (1 for an isolated spot).
@@ -192,6 +196,10 @@ pub struct FrameStats {
     pub noise: f64,
     /// Robust noise σ of the smoothed frame, DN.
     pub smoothed_noise: f64,
+    /// Median of (smoothed frame − mesh background), DN: ≈ 0 for symmetric
+    /// noise, positive for skewed noise (clipped black level). Added to the
+    /// threshold.
+    pub smoothed_offset: f64,
     /// Threshold above the local background applied to the smoothed frame, DN.
     pub threshold: f64,
     /// Quantisation step of the data (a power of two), DN.
@@ -256,6 +264,8 @@ pub struct Detector {
     noise_scratch: Vec<f32>,
     noise_mask: Vec<bool>,
     noise_step: usize,
+    /// Noise gain of the smoothing kernel for white noise.
+    white_gain: f64,
     noise_cols: usize,
     // Components.
     runs: Vec<Run>,
@@ -522,6 +532,7 @@ impl Detector {
             noise_scratch: Vec::new(),
             noise_mask: Vec::new(),
             noise_step: 1,
+            white_gain: 1.0,
             noise_cols: 1,
             runs: Vec::new(),
             parent: Vec::new(),
@@ -776,6 +787,18 @@ impl Detector {
             let q3 = hist_quantile(&self.hist, b0, b1, lof, bwf, 0, kept, 0.75);
             s = (q3 - q1) / 1.349;
         }
+        // Noise-free data: one value holds ≥ 90 % of the samples (a Gaussian
+        // needs σ < 0.3 DN for that). The within-bin interpolation would then
+        // move the median by the share of the few other values (spots); the
+        // value itself is the exact answer.
+        if bw == 1 {
+            let total_kept: u32 = self.hist.iter().sum();
+            if let Some((b, &c)) = self.hist.iter().enumerate().max_by_key(|(_, c)| **c) {
+                if c as f64 >= 0.9 * (total_kept + under + over) as f64 {
+                    return (lof + b as f64, 0.0);
+                }
+            }
+        }
         (m, s)
     }
 
@@ -791,21 +814,12 @@ impl Detector {
         self.noise_step = step;
         self.noise_a.clear();
         self.noise_b.clear();
-        let q = self.stats.quantum.max(1) as f64;
         let mut y = step / 2;
         while y < h {
             let mut x = step / 2;
             while x < w {
                 let bg = self.background_at(x as f64, y as f64);
-                // A deterministic uniform dither of one quantisation step makes
-                // the integer residuals continuous, so the MAD is not stuck on
-                // the integer lattice at low noise; its variance q²/12 is taken
-                // out again in `raw_noise`.
-                let k = self.noise_a.len() as u64;
-                let u = ((k.wrapping_add(1)).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> 11) as f64
-                    / (1u64 << 53) as f64;
-                self.noise_a
-                    .push((view.get(x, y).to_f64() - bg + q * (u - 0.5)) as f32);
+                self.noise_a.push((view.get(x, y).to_f64() - bg) as f32);
                 let mut s = 0u64;
                 for b in 0..taps as i64 {
                     let yy = (y as i64 + b - r).clamp(0, h as i64 - 1) as usize;
@@ -823,13 +837,27 @@ impl Detector {
             y += step;
         }
         self.noise_cols = w.saturating_sub(step / 2).div_ceil(step);
+        let (offset, sn) = median_sigma(&mut self.noise_b, 3.0, &mut self.noise_scratch);
+        self.stats.smoothed_noise = sn;
+        // For symmetric noise the smoothed frame's median sits on the mesh
+        // background (offset ≈ 0). For skewed noise — a black level clipped
+        // at 0, where half the pixels read 0 — the median of the raw pixels
+        // (the mesh) lies below their mean, which is what smoothing converges
+        // to; the threshold is taken from the smoothed frame's own median.
+        self.stats.smoothed_offset = offset;
+        // The smoothing kernel's gain for white noise: √Σcₐ²c_b² / Σcₐc_b.
+        let c2: f64 = c[..taps].iter().map(|&v| (v as f64) * (v as f64)).sum();
+        self.white_gain = c2 / (1u64 << (2 * (taps - 1))) as f64;
         self.stats.noise = self.raw_noise(None);
-        self.stats.smoothed_noise = mad_sigma(&mut self.noise_b, 3.0, &mut self.noise_scratch);
     }
 
-    /// σ of the background-subtracted frame from the dithered raw samples,
-    /// leaving out samples inside `exclude` rectangles (the spots' cut-outs
-    /// once they are known), σ-clipped at 3σ, minus the dither's variance.
+    /// σ of the background-subtracted frame from the raw samples, leaving out
+    /// samples inside `exclude` rectangles (the spots' cut-outs once they are
+    /// known), σ-clipped at 3σ. When that σ is below two quantisation steps the
+    /// MAD is stuck on the integer lattice (it jumps between multiples of ½ DN
+    /// for σ ≈ 1 DN); then the smoothed image's σ divided by the kernel's
+    /// white-noise gain is used instead (it is fine-grained, and it is 0 for a
+    /// noise-free frame).
     fn raw_noise(&mut self, exclude: Option<&[Candidate]>) -> f64 {
         let step = self.noise_step.max(1);
         let cols = self.noise_cols.max(1);
@@ -869,7 +897,11 @@ impl Detector {
         }
         let q = self.stats.quantum.max(1) as f64;
         let s = mad_sigma(&mut self.noise_c, 3.0, &mut self.noise_scratch);
-        (s * s - q * q / 12.0).max(0.0).sqrt()
+        if s >= 2.0 * q {
+            s
+        } else {
+            self.stats.smoothed_noise / self.white_gain
+        }
     }
 
     /// Streams the frame through the smoothing and the threshold, collecting
@@ -887,7 +919,7 @@ impl Detector {
         self.thr_row.resize(nblocks, 0);
         self.prepare_columns(w, BLOCK);
         self.runs.clear();
-        let t = self.stats.threshold;
+        let t = self.stats.threshold + self.stats.smoothed_offset;
         self.smoother.start(w, taps);
         for y in 0..h {
             self.row_background(y);
@@ -1137,15 +1169,30 @@ impl Detector {
                 || bbox.y < margin
                 || bbox.right() + margin > w
                 || bbox.bottom() + margin > h;
-            let background = self.background_at(
-                bbox.x as f64 + 0.5 * (bbox.width as f64 - 1.0),
-                bbox.y as f64 + 0.5 * (bbox.height as f64 - 1.0),
+            // Background plane over the cut-out: the value at its centre and
+            // the mean slopes between its edges.
+            let (xc, yc) = (
+                cutout.x as f64 + 0.5 * (cutout.width as f64 - 1.0),
+                cutout.y as f64 + 0.5 * (cutout.height as f64 - 1.0),
             );
+            let background = self.background_at(xc, yc);
+            let (x0, x1) = (cutout.x as f64, (cutout.right() - 1) as f64);
+            let (y0, y1) = (cutout.y as f64, (cutout.bottom() - 1) as f64);
+            let gradient_x = if x1 > x0 {
+                (self.background_at(x1, yc) - self.background_at(x0, yc)) / (x1 - x0)
+            } else {
+                0.0
+            };
+            let gradient_y = if y1 > y0 {
+                (self.background_at(xc, y1) - self.background_at(xc, y0)) / (y1 - y0)
+            } else {
+                0.0
+            };
             let mut flags = Flags::NONE;
             flags.set_if(Flags::SATURATED, c.saturated > 0);
             flags.set_if(Flags::BORDER, clipped);
             let maxima = if p.crowding_dip < 1.0 {
-                self.count_maxima(view, cutout, background)
+                self.count_maxima(view, cutout, bbox, background)
             } else {
                 1
             };
@@ -1172,6 +1219,8 @@ impl Detector {
                 peak_y: c.peak_y,
                 flux: c.flux,
                 background,
+                gradient_x,
+                gradient_y,
                 saturated: c.saturated,
                 maxima,
                 flags,
@@ -1224,7 +1273,13 @@ impl Detector {
     /// Number of separate maxima in the cut-out (blend test): local maxima of
     /// the 3×3-binomial-smoothed cut-out above the detection level, merged when
     /// the straight path between them does not dip by the configured amount.
-    fn count_maxima<P: Pixel>(&mut self, view: ImageView<'_, P>, cut: Rect, bg: f64) -> usize {
+    fn count_maxima<P: Pixel>(
+        &mut self,
+        view: ImageView<'_, P>,
+        cut: Rect,
+        bbox: Rect,
+        bg: f64,
+    ) -> usize {
         let (cw, ch) = (cut.width, cut.height);
         if cw < 3 || ch < 3 {
             return 1;
@@ -1248,12 +1303,20 @@ impl Detector {
                 self.local[y as usize * cw + x as usize] = s / 16.0 - bg;
             }
         }
-        let t = self.stats.threshold;
-        let noise3 = 3.0 * (self.stats.noise * 0.375); // σ of a 3×3 binomial mean of white noise
+        let t = self.stats.threshold + self.stats.smoothed_offset;
+        // A dip must also be significant: 5σ of the 3×3 binomial mean of white
+        // noise (gain 0.375), or noise bumps in a bright spot's wings split it.
+        let noise3 = 5.0 * (self.stats.noise * 0.375);
         let mut maxima = std::mem::take(&mut self.maxima);
         maxima.clear();
-        for y in 1..ch - 1 {
-            for x in 1..cw - 1 {
+        // Maxima inside the component's box only: a blend is one component.
+        let (bx0, by0) = ((bbox.x - cut.x).max(1), (bbox.y - cut.y).max(1));
+        let (bx1, by1) = (
+            (bbox.right() - cut.x).min(cw - 1),
+            (bbox.bottom() - cut.y).min(ch - 1),
+        );
+        for y in by0..by1 {
+            for x in bx0..bx1 {
                 let v = self.local[y * cw + x];
                 if v <= t {
                     continue;
@@ -1292,7 +1355,8 @@ impl Detector {
                     let sy = (y as f64 + f * dy).round() as usize;
                     low = low.min(self.local[sy * cw + sx]);
                 }
-                let dip = v - low;
+                // Below the background is no deeper than the background.
+                let dip = v - low.max(0.0);
                 dip > self.params.crowding_dip * v && dip > noise3
             });
             if separate {
@@ -1335,12 +1399,18 @@ fn mad_once(v: &mut [f32], scratch: &mut Vec<f32>) -> (f64, f64) {
 /// of the median (a Gaussian clipped at ±3σ has a MAD 0.2 % smaller:
 /// negligible). 0 for an empty slice. Reorders `v`.
 fn mad_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> f64 {
+    median_sigma(v, clip, scratch).1
+}
+
+/// The σ-clipped median and robust σ of `v` (see [`mad_sigma`]); `(0, 0)` for
+/// an empty slice.
+fn median_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> (f64, f64) {
     if v.is_empty() {
-        return 0.0;
+        return (0.0, 0.0);
     }
     let (m, s) = mad_once(v, scratch);
     if !(s > 0.0) {
-        return s;
+        return (m, s);
     }
     let (lo, hi) = (m - clip * s, m + clip * s);
     let mut kept = 0;
@@ -1352,11 +1422,11 @@ fn mad_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> f64 {
         }
     }
     if kept == 0 {
-        return s;
+        return (m, s);
     }
-    mad_once(&mut v[..kept], scratch).1
+    mad_once(&mut v[..kept], scratch)
 }
 
 #[cfg(test)]
 #[path = "detector_tests.rs"]
-mod tests;
+pub(crate) mod tests;

@@ -168,6 +168,8 @@ impl CentroidLocator {
             };
             let ctx = SpotContext {
                 background: cand.background,
+                gradient_x: cand.gradient_x,
+                gradient_y: cand.gradient_y,
                 noise: stats.noise,
                 saturation: sat,
             };
@@ -248,6 +250,8 @@ impl GaussLocator {
             };
             let ctx = SpotContext {
                 background: cand.background,
+                gradient_x: cand.gradient_x,
+                gradient_y: cand.gradient_y,
                 noise: stats.noise,
                 saturation: sat,
             };

@@ -104,8 +104,8 @@ pub struct CentroidEstimate {
 
 /// Intensity-weighted centroid of `view` (see the [module docs](self)).
 ///
-/// `ctx.background` is subtracted (NaN: the median of the cut-out's outer ring
-/// is used). Returns `None` when the total weight is not positive (nothing
+/// The background plane of `ctx` is subtracted (`ctx.background` NaN: the
+/// median of the cut-out's outer ring is used). Returns `None` when the total weight is not positive (nothing
 /// above the background).
 ///
 /// ```
@@ -135,16 +135,23 @@ pub fn centroid<P: Pixel>(
     let (mut n, mut ux, mut uxx, mut uy, mut uyy) = (0usize, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
     let mut peak = f64::NEG_INFINITY;
     let mut saturated = 0usize;
-    for y in 0..view.height() {
+    let (vw, vh) = (view.width(), view.height());
+    let (gx, row_slope) = (
+        ctx.slope_at(1.0, 0.0, vw, vh) - ctx.slope_at(0.0, 0.0, vw, vh),
+        |y: usize| ctx.slope_at(0.0, y as f64, vw, vh),
+    );
+    for y in 0..vh {
         let row = view.row(y);
         let fy = y as f64;
+        // Background of pixel (x, y): bg + row_slope(y) + gx·x (the plane).
+        let row_bg = bg + row_slope(y);
         // Row sums first: fewer multiplications, and the inner loop is simple.
         let (mut r0, mut rx, mut rxx, mut rn, mut rux, mut ruxx) =
             (0.0, 0.0, 0.0, 0usize, 0.0, 0.0);
         for (x, p) in row.iter().enumerate() {
             let raw = p.to_u32();
             saturated += (raw >= sat) as usize;
-            let d = raw as f64 - bg;
+            let d = raw as f64 - (row_bg + gx * x as f64);
             peak = peak.max(d);
             let w = if signed {
                 d

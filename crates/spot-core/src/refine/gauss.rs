@@ -307,6 +307,8 @@ pub struct GaussFitter {
     nodes: Vec<(f64, f64)>,
     saturated: usize,
     absolute_weights: bool,
+    /// The context of the spot being fitted (its background plane).
+    slope: SpotContext,
 }
 
 #[derive(Clone, Debug, Default)]
@@ -672,6 +674,13 @@ impl GaussFitter {
             nodes,
             saturated: 0,
             absolute_weights: false,
+            slope: SpotContext {
+                background: 0.0,
+                gradient_x: 0.0,
+                gradient_y: 0.0,
+                noise: 0.0,
+                saturation: u32::MAX,
+            },
         })
     }
 
@@ -703,6 +712,20 @@ impl GaussFitter {
         self.weights.clear();
         self.weights.extend_from_slice(&self.base[..n]);
         self.absolute_weights = false;
+        self.subtract_slope(ctx);
+    }
+
+    /// Removes the known background slope (the plane minus its centre value),
+    /// so the model's constant `b` is the background at the cut-out's centre.
+    fn subtract_slope(&mut self, ctx: &SpotContext) {
+        self.slope = *ctx;
+        if ctx.has_slope() {
+            for j in 0..self.h {
+                for i in 0..self.w {
+                    self.values[j * self.w + i] -= ctx.slope_at(i as f64, j as f64, self.w, self.h);
+                }
+            }
+        }
     }
 
     /// Fits a floating-point cut-out (row-major, `width × height`): for
@@ -737,6 +760,7 @@ impl GaussFitter {
         self.weights.clear();
         self.weights.extend_from_slice(&self.base);
         self.absolute_weights = false;
+        self.subtract_slope(ctx);
         let b0 = if ctx.background.is_finite() {
             ctx.background
         } else {
@@ -881,7 +905,7 @@ impl GaussFitter {
             for j in 0..self.h {
                 for i in 0..self.w {
                     let k = j * self.w + i;
-                    let mu = model(i, j);
+                    let mu = model(i, j) + self.slope.slope_at(i as f64, j as f64, self.w, self.h);
                     let var = r2 + (mu - bias).max(0.0) / gain;
                     self.weights[k] = self.base[k] / var;
                 }

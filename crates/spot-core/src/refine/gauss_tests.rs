@@ -10,6 +10,8 @@ fn exact(w: usize, h: usize, b: f64, spot: GaussSpot) -> Vec<f64> {
 fn ctx(background: f64, noise: f64) -> SpotContext {
     SpotContext {
         background,
+        gradient_x: 0.0,
+        gradient_y: 0.0,
         noise,
         saturation: u32::MAX,
     }
@@ -158,9 +160,8 @@ fn censored_clipped_gaussian_is_unbiased() {
             .map(|v| v.min(sat as f64))
             .collect();
         let c = SpotContext {
-            background: 200.0,
-            noise: 10.0,
             saturation: sat,
+            ..SpotContext::new::<u16>(200.0, 10.0)
         };
         let r = f.fit_f64(&data, w, w, &c, None).unwrap();
         assert!(
@@ -194,9 +195,8 @@ fn censored_clipped_gaussian_is_unbiased() {
         let data = render_f64(w, w, 200.0, &[truth], 40.0, &mut rng);
         let img = quantize::<u16>(w, w, &data, sat);
         let c = SpotContext {
-            background: 200.0,
-            noise: 40.0,
             saturation: sat,
+            ..SpotContext::new::<u16>(200.0, 40.0)
         };
         let r = f.fit(img.view(), &c, None).unwrap();
         ex.push(r.x - truth.x);
@@ -548,5 +548,76 @@ fn fit_speed() {
         dt * 1e6,
         1.0 / dt,
         iters as f64 / 1000.0
+    );
+}
+
+#[test]
+fn known_background_slope_is_removed() {
+    // A tilted background of 3 DN/px in x and −2 DN/px in y under a 300 DN spot:
+    // flat-background fits are pulled by ≈ 4·g·σ²/A; with the plane known they are exact.
+    let (w, h) = (15usize, 13usize);
+    let truth = GaussSpot {
+        x: 7.3,
+        y: 5.8,
+        amplitude: 300.0,
+        sigma: 1.8,
+    };
+    let (gx, gy) = (3.0, -2.0);
+    let data: Vec<f64> = exact(w, h, 0.0, truth)
+        .iter()
+        .enumerate()
+        .map(|(k, v)| {
+            let (i, j) = ((k % w) as f64, (k / w) as f64);
+            v + 500.0 + gx * (i - 7.0) + gy * (j - 6.0)
+        })
+        .collect();
+    let mut c = ctx(500.0, 1.0);
+    let mut f = GaussFitter::new(GaussFitParams::default()).unwrap();
+    let flat = f.fit_f64(&data, w, h, &c, None).unwrap();
+    c.gradient_x = gx;
+    c.gradient_y = gy;
+    let r = f.fit_f64(&data, w, h, &c, None).unwrap();
+    println!(
+        "tilted background: flat fit x {:.4} y {:.4}, plane-aware x {:.6} y {:.6}",
+        flat.x, flat.y, r.x, r.y
+    );
+    assert!((flat.x - truth.x).abs() > 0.05);
+    assert!(
+        (r.x - truth.x).abs() < 1e-6 && (r.y - truth.y).abs() < 1e-6,
+        "{r:?}"
+    );
+    assert!((r.background - 500.0).abs() < 1e-4);
+    // The centroid subtracts the same plane: a symmetric spot at the centre is exact.
+    let sym: Vec<u16> = exact(
+        w,
+        h,
+        0.0,
+        GaussSpot {
+            x: 7.0,
+            y: 6.0,
+            ..truth
+        },
+    )
+    .iter()
+    .enumerate()
+    .map(|(k, v)| {
+        let (i, j) = ((k % w) as f64, (k / w) as f64);
+        (100.0 * v + 5000.0 + 100.0 * (i - 7.0) - 50.0 * (j - 6.0)) as u16
+    })
+    .collect();
+    let img = Image::from_vec(w, h, sym).unwrap();
+    let mut cc = SpotContext::new::<u16>(5000.0, 1.0);
+    let p = WeightedCentroidParams {
+        threshold_sigma: 0.0,
+        ..Default::default()
+    };
+    let tilted = centroid(img.view(), &cc, &p).unwrap();
+    cc.gradient_x = 100.0;
+    cc.gradient_y = -50.0;
+    let fixed = centroid(img.view(), &cc, &p).unwrap();
+    assert!((tilted.x - 7.0).abs() > 0.01);
+    assert!(
+        (fixed.x - 7.0).abs() < 2e-4 && (fixed.y - 6.0).abs() < 2e-4,
+        "{fixed:?}"
     );
 }

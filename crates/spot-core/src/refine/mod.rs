@@ -32,11 +32,20 @@ pub use radial_symmetry::{RadialSymmetryEstimate, RadialSymmetryParams, radial_s
 /// What the caller knows about one spot's surroundings, shared by every estimator.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpotContext {
-    /// Local background level under the spot, in grey values (DN), e.g. from the
+    /// Local background level at the **centre of the cut-out** (local
+    /// coordinates `((w − 1)/2, (h − 1)/2)`), in grey values (DN), e.g. from the
     /// detector's background mesh. Estimators that fit the background use it as
     /// the starting value; the centroid subtracts it. NaN = unknown (the
     /// estimators then take the median of the cut-out's outer ring).
     pub background: f64,
+    /// Known slope of the background along x across the cut-out, DN/px (0 =
+    /// flat). The background at local `(x, y)` is `background + gradient_x·(x −
+    /// x_c) + gradient_y·(y − y_c)`. The estimators subtract this plane; a
+    /// Gaussian fit with a flat background would otherwise be pulled by
+    /// `≈ 4·gradient·σ²/A` px towards the bright side.
+    pub gradient_x: f64,
+    /// Known slope of the background along y, DN/px.
+    pub gradient_y: f64,
     /// Per-pixel noise standard deviation in DN (read + background shot noise),
     /// used for uncertainties and noise-relative thresholds. `0` or NaN = unknown.
     pub noise: f64,
@@ -51,15 +60,38 @@ impl SpotContext {
     pub fn new<P: crate::image::Pixel>(background: f64, noise: f64) -> Self {
         SpotContext {
             background,
+            gradient_x: 0.0,
+            gradient_y: 0.0,
             noise,
             saturation: P::MAX_VALUE,
         }
+    }
+
+    /// The plane's value minus `background` at local pixel `(x, y)` of a
+    /// `w × h` cut-out (0 for a flat background or non-finite slopes).
+    #[inline]
+    pub(crate) fn slope_at(&self, x: f64, y: f64, w: usize, h: usize) -> f64 {
+        let (gx, gy) = (
+            finite_or_zero(self.gradient_x),
+            finite_or_zero(self.gradient_y),
+        );
+        gx * (x - 0.5 * (w as f64 - 1.0)) + gy * (y - 0.5 * (h as f64 - 1.0))
+    }
+
+    /// Whether a non-zero plane is set.
+    #[inline]
+    pub(crate) fn has_slope(&self) -> bool {
+        finite_or_zero(self.gradient_x) != 0.0 || finite_or_zero(self.gradient_y) != 0.0
     }
 
     /// The noise if it is known (finite and `> 0`).
     pub(crate) fn known_noise(&self) -> Option<f64> {
         (self.noise.is_finite() && self.noise > 0.0).then_some(self.noise)
     }
+}
+
+fn finite_or_zero(v: f64) -> f64 {
+    if v.is_finite() { v } else { 0.0 }
 }
 
 /// The median of the cut-out's outer ring of pixels: a background estimate

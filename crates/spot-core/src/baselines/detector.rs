@@ -8,7 +8,7 @@
 //!    sort-based reference is kept for the tests). The cell medians are
 //!    interpolated bilinearly between cell centres (linearly extrapolated
 //!    beyond the outer centres), so gradients and vignetting cancel.
-//! 2. **Noise** — on a sparse grid (about 16 000 points) the background-
+//! 2. **Noise** — on a sparse grid (about 8 000 points) the background-
 //!    subtracted frame and the smoothed frame are sampled; σ = 1.4826·MAD of
 //!    each. The threshold uses the *measured* noise of the smoothed image, so
 //!    spatially correlated noise (binned, demosaiced or compressed frames) is
@@ -131,7 +131,7 @@ impl DetectorParams {
         check::int_in_range("mesh_step", self.mesh_step, 1, 64)?;
         check::in_range("mesh_clip_sigma", self.mesh_clip_sigma, 1.0, 100.0)?;
         check::int_in_range("smoothing_taps", self.smoothing_taps, 1, 9)?;
-        if self.smoothing_taps % 2 == 0 {
+        if self.smoothing_taps.is_multiple_of(2) {
             return Err(Error::invalid(
                 "smoothing_taps",
                 self.smoothing_taps,
@@ -321,30 +321,58 @@ pub fn smooth_reference<P: Pixel>(view: ImageView<'_, P>, taps: usize) -> Vec<u6
     out
 }
 
+/// An accumulator lane of the smoothing: `u16` for 8-bit input (8 lanes per
+/// SSE2 register: `255 · 2^8` fits), `u32` otherwise.
+trait Lane: Copy + Default + Into<u32> + Send + Sync + std::fmt::Debug + 'static {
+    fn from_pixel(v: u32) -> Self;
+    fn add(self, o: Self) -> Self;
+}
+
+impl Lane for u16 {
+    #[inline]
+    fn from_pixel(v: u32) -> Self {
+        v as u16
+    }
+    #[inline]
+    fn add(self, o: Self) -> Self {
+        self.wrapping_add(o)
+    }
+}
+
+impl Lane for u32 {
+    #[inline]
+    fn from_pixel(v: u32) -> Self {
+        v
+    }
+    #[inline]
+    fn add(self, o: Self) -> Self {
+        self.wrapping_add(o)
+    }
+}
+
 /// Horizontal binomial pass of one row with replicated borders, as `T − 1`
 /// cascaded pairwise sums (`[1, 1]` convolved with itself is the binomial
 /// kernel): only additions, each pass a plain slice loop the compiler
-/// vectorises. `pad` is scratch of at least `len + T − 1`.
-fn hpass<P: Pixel, const T: usize>(
+/// vectorises. Bounded by `2^(T−1)·max pixel`, so no lane overflows.
+fn hpass<P: Pixel, L: Lane, const T: usize>(
     row: &[P],
-    out: &mut [u32],
-    pad: &mut Vec<u32>,
-    pad2: &mut Vec<u32>,
+    out: &mut [L],
+    pad: &mut Vec<L>,
+    pad2: &mut Vec<L>,
 ) {
     let r = T / 2;
     let w = row.len();
     pad.clear();
-    pad.extend(std::iter::repeat_n(row[0].to_u32(), r));
-    pad.extend(row.iter().map(|p| p.to_u32()));
-    pad.extend(std::iter::repeat_n(row[w - 1].to_u32(), r));
+    pad.extend(std::iter::repeat_n(L::from_pixel(row[0].to_u32()), r));
+    pad.extend(row.iter().map(|p| L::from_pixel(p.to_u32())));
+    pad.extend(std::iter::repeat_n(L::from_pixel(row[w - 1].to_u32()), r));
     pad2.clear();
-    pad2.resize(pad.len(), 0);
+    pad2.resize(pad.len(), L::default());
     let (mut a, mut b) = (&mut *pad, &mut *pad2);
     for pass in 0..T - 1 {
         let n = w + T - 2 - pass;
-        // b[x] = a[x] + a[x + 1]. Wrapping: the sums are bounded by 2^(T−1)·65535 < 2^32.
         for ((o, &u), &v) in b[..n].iter_mut().zip(&a[..n]).zip(&a[1..n + 1]) {
-            *o = u.wrapping_add(v);
+            *o = u.add(v);
         }
         std::mem::swap(&mut a, &mut b);
     }
@@ -353,46 +381,78 @@ fn hpass<P: Pixel, const T: usize>(
 
 /// Vertical binomial pass: `out[x] = Σ c_k rows[k][x]`, one slice loop per
 /// tap (symmetric taps paired), wrapping arithmetic (bounded by `4^(T−1)·65535 < 2^32`).
-fn vpass<const T: usize>(rows: [&[u32]; 9], out: &mut [u32]) {
+fn vpass<L: Lane, const T: usize>(rows: [&[L]; 9], out: &mut [u32]) {
     let c = binomial(T);
     let w = out.len();
     let r = T / 2;
     let centre = &rows[r][..w];
     let cr = c[r];
     for (o, &v) in out.iter_mut().zip(centre) {
-        *o = cr.wrapping_mul(v);
+        *o = cr.wrapping_mul(v.into());
     }
     for k in 0..r {
         let (lo, hi, ck) = (&rows[k][..w], &rows[T - 1 - k][..w], c[k]);
         for ((o, &u), &v) in out.iter_mut().zip(lo).zip(hi) {
+            let (u, v): (u32, u32) = (u.into(), v.into());
             *o = o.wrapping_add(ck.wrapping_mul(u.wrapping_add(v)));
         }
     }
 }
 
-fn hpass_dyn<P: Pixel>(
+fn hpass_dyn<P: Pixel, L: Lane>(
     taps: usize,
     row: &[P],
-    out: &mut [u32],
-    pad: &mut Vec<u32>,
-    pad2: &mut Vec<u32>,
+    out: &mut [L],
+    pad: &mut Vec<L>,
+    pad2: &mut Vec<L>,
 ) {
     match taps {
-        1 => hpass::<P, 1>(row, out, pad, pad2),
-        3 => hpass::<P, 3>(row, out, pad, pad2),
-        5 => hpass::<P, 5>(row, out, pad, pad2),
-        7 => hpass::<P, 7>(row, out, pad, pad2),
-        _ => hpass::<P, 9>(row, out, pad, pad2),
+        1 => hpass::<P, L, 1>(row, out, pad, pad2),
+        3 => hpass::<P, L, 3>(row, out, pad, pad2),
+        5 => hpass::<P, L, 5>(row, out, pad, pad2),
+        7 => hpass::<P, L, 7>(row, out, pad, pad2),
+        _ => hpass::<P, L, 9>(row, out, pad, pad2),
     }
 }
 
-fn vpass_dyn(taps: usize, rows: [&[u32]; 9], out: &mut [u32]) {
+fn vpass_dyn<L: Lane>(taps: usize, rows: [&[L]; 9], out: &mut [u32]) {
     match taps {
-        1 => vpass::<1>(rows, out),
-        3 => vpass::<3>(rows, out),
-        5 => vpass::<5>(rows, out),
-        7 => vpass::<7>(rows, out),
-        _ => vpass::<9>(rows, out),
+        1 => vpass::<L, 1>(rows, out),
+        3 => vpass::<L, 3>(rows, out),
+        5 => vpass::<L, 5>(rows, out),
+        7 => vpass::<L, 7>(rows, out),
+        _ => vpass::<L, 9>(rows, out),
+    }
+}
+
+/// Ring of horizontally filtered rows in lanes of type `L`.
+#[derive(Clone, Debug, Default)]
+struct Ring<L> {
+    rows: Vec<L>,
+    pad: Vec<L>,
+    pad2: Vec<L>,
+}
+
+impl<L: Lane> Ring<L> {
+    fn filter<P: Pixel>(&mut self, taps: usize, w: usize, slot: usize, row: &[P]) {
+        if self.rows.len() < taps * w {
+            self.rows.resize(taps * w, L::default());
+        }
+        hpass_dyn(
+            taps,
+            row,
+            &mut self.rows[slot * w..(slot + 1) * w],
+            &mut self.pad,
+            &mut self.pad2,
+        );
+    }
+
+    fn vertical(&self, taps: usize, w: usize, slots: &[usize; 9], out: &mut [u32]) {
+        let mut rows: [&[L]; 9] = [&[]; 9];
+        for (k, rk) in rows.iter_mut().enumerate().take(taps) {
+            *rk = &self.rows[slots[k] * w..(slots[k] + 1) * w];
+        }
+        vpass_dyn(taps, rows, out);
     }
 }
 
@@ -401,9 +461,8 @@ fn vpass_dyn(taps: usize, rows: [&[u32]; 9], out: &mut [u32]) {
 /// `y = 0, 1, …, h − 1` in order.
 #[derive(Clone, Debug, Default)]
 pub struct Smoother {
-    ring: Vec<u32>,
-    pad: Vec<u32>,
-    pad2: Vec<u32>,
+    ring16: Ring<u16>,
+    ring32: Ring<u32>,
     out: Vec<u32>,
     taps: usize,
     width: usize,
@@ -416,7 +475,6 @@ impl Smoother {
         let taps = taps.clamp(1, 9) | 1;
         self.taps = taps;
         self.width = width;
-        self.ring.resize(taps * width, 0);
         self.out.resize(width, 0);
         self.next_in = 0;
     }
@@ -425,26 +483,30 @@ impl Smoother {
     /// equal to [`smooth_reference`]. Rows must be requested in order.
     pub fn next_row<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) -> &[u32] {
         let (w, h, taps) = (self.width, view.height(), self.taps);
+        // 8-bit input: the horizontal sums fit 16-bit lanes (twice the lanes
+        // per vector); a constant after monomorphisation.
+        let narrow = P::BITS <= 8;
         let r = taps / 2;
         let need = (y + r).min(h - 1);
         while self.next_in <= need {
             let slot = self.next_in % taps;
-            hpass_dyn(
-                taps,
-                view.row(self.next_in),
-                &mut self.ring[slot * w..(slot + 1) * w],
-                &mut self.pad,
-                &mut self.pad2,
-            );
+            if narrow {
+                self.ring16.filter(taps, w, slot, view.row(self.next_in));
+            } else {
+                self.ring32.filter(taps, w, slot, view.row(self.next_in));
+            }
             self.next_in += 1;
         }
-        let mut rows: [&[u32]; 9] = [&[]; 9];
-        for (k, rk) in rows.iter_mut().enumerate().take(taps) {
+        let mut slots = [0usize; 9];
+        for (k, s) in slots.iter_mut().enumerate().take(taps) {
             let yy = (y as i64 + k as i64 - r as i64).clamp(0, h as i64 - 1) as usize;
-            let slot = yy % taps;
-            *rk = &self.ring[slot * w..(slot + 1) * w];
+            *s = yy % taps;
         }
-        vpass_dyn(taps, rows, &mut self.out);
+        if narrow {
+            self.ring16.vertical(taps, w, &slots, &mut self.out);
+        } else {
+            self.ring32.vertical(taps, w, &slots, &mut self.out);
+        }
         &self.out[..w]
     }
 }
@@ -793,24 +855,24 @@ impl Detector {
         // value itself is the exact answer.
         if bw == 1 {
             let total_kept: u32 = self.hist.iter().sum();
-            if let Some((b, &c)) = self.hist.iter().enumerate().max_by_key(|(_, c)| **c) {
-                if c as f64 >= 0.9 * (total_kept + under + over) as f64 {
-                    return (lof + b as f64, 0.0);
-                }
+            if let Some((b, &c)) = self.hist.iter().enumerate().max_by_key(|(_, c)| **c)
+                && c as f64 >= 0.9 * (total_kept + under + over) as f64
+            {
+                return (lof + b as f64, 0.0);
             }
         }
         (m, s)
     }
 
     /// Robust noise of the background-subtracted and of the smoothed frame on a
-    /// sparse grid of about 16 000 points.
+    /// sparse grid of about 8 000 points.
     fn measure_noise<P: Pixel>(&mut self, view: ImageView<'_, P>) {
         let (w, h) = (view.width(), view.height());
         let taps = self.params.smoothing_taps;
         let c = binomial(taps);
         let r = (taps / 2) as i64;
         let norm = 1.0 / (1u64 << (2 * (taps - 1))) as f64;
-        let step = (((w * h) as f64 / 16384.0).sqrt().floor() as usize).max(1);
+        let step = (((w * h) as f64 / 8192.0).sqrt().floor() as usize).max(1);
         self.noise_step = step;
         self.noise_a.clear();
         self.noise_b.clear();
@@ -1139,13 +1201,13 @@ impl Detector {
             let c = self.comps[ci];
             if c.area < p.min_area || c.area > p.max_area {
                 self.stats.area_rejected += 1;
-                if c.area > p.max_area {
-                    if let Some(t) = trace.as_deref_mut() {
-                        t.notes.push(format!(
-                            "detector: component at ({}, {})–({}, {}) of {} px exceeds max_area {}",
-                            c.x0, c.y0, c.x1, c.y1, c.area, p.max_area
-                        ));
-                    }
+                if c.area > p.max_area
+                    && let Some(t) = trace.as_deref_mut()
+                {
+                    t.notes.push(format!(
+                        "detector: component at ({}, {})–({}, {}) of {} px exceeds max_area {}",
+                        c.x0, c.y0, c.x1, c.y1, c.area, p.max_area
+                    ));
                 }
                 continue;
             }
@@ -1409,7 +1471,7 @@ fn median_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> (f64, f64) 
         return (0.0, 0.0);
     }
     let (m, s) = mad_once(v, scratch);
-    if !(s > 0.0) {
+    if s.is_nan() || s <= 0.0 {
         return (m, s);
     }
     let (lo, hi) = (m - clip * s, m + clip * s);

@@ -536,3 +536,104 @@ fn detector_speed_and_threshold_choice() {
         println!("noise-only 2432×2048, k = {k}: {n} detections");
     }
 }
+
+#[test]
+fn zz_micro_profile() {
+    let (w, h) = (2432usize, 2048usize);
+    let mut rng = TestRng::new(11);
+    let img8 = quantize::<u8>(w, h, &render_f64(w, h, 30.0, &[], 3.0, &mut rng), 255);
+    let mut sm = Smoother::default();
+    for taps in [7, 5] {
+        let t0 = std::time::Instant::now();
+        let mut acc = 0u64;
+        for _ in 0..3 {
+            sm.start(w, taps);
+            for y in 0..h {
+                let r = sm.next_row(img8.view(), y);
+                acc += r[100] as u64;
+            }
+        }
+        println!(
+            "MICRO smoother taps {taps}: {:.2} ms ({acc})",
+            t0.elapsed().as_secs_f64() * 1e3 / 3.0
+        );
+    }
+    let mut pad = Vec::new();
+    let mut pad2 = Vec::new();
+    let mut out = vec![0u32; w];
+    let t0 = std::time::Instant::now();
+    for _ in 0..3 {
+        for y in 0..h {
+            hpass::<u8, u32, 7>(img8.view().row(y), &mut out, &mut pad, &mut pad2);
+        }
+    }
+    println!(
+        "MICRO hpass: {:.2} ms",
+        t0.elapsed().as_secs_f64() * 1e3 / 3.0
+    );
+    let rows: Vec<Vec<u32>> = (0..7).map(|k| vec![k as u32 * 1000; w]).collect();
+    let t0 = std::time::Instant::now();
+    for _ in 0..3 {
+        for _ in 0..h {
+            let mut r: [&[u32]; 9] = [&[]; 9];
+            for k in 0..7 {
+                r[k] = &rows[k];
+            }
+            vpass::<u32, 7>(r, &mut out);
+        }
+    }
+    println!(
+        "MICRO vpass: {:.2} ms {}",
+        t0.elapsed().as_secs_f64() * 1e3 / 3.0,
+        out[5]
+    );
+    let t0 = std::time::Instant::now();
+    let mut cnt = 0;
+    for _ in 0..3 {
+        for _ in 0..h {
+            for b in 0..w / 32 {
+                let s = &out[b * 32..b * 32 + 32];
+                if s.iter().fold(false, |a, &v| a | (v > 500_000)) {
+                    cnt += 1;
+                }
+            }
+        }
+    }
+    println!(
+        "MICRO block fold: {:.2} ms {cnt}",
+        t0.elapsed().as_secs_f64() * 1e3 / 3.0
+    );
+    let t0 = std::time::Instant::now();
+    for _ in 0..3 {
+        for _ in 0..h {
+            for b in 0..w / 32 {
+                let s = &out[b * 32..b * 32 + 32];
+                if s.iter().fold(0u32, |a, &v| a.max(v)) > 500_000 {
+                    cnt += 1;
+                }
+            }
+        }
+    }
+    println!(
+        "MICRO block max: {:.2} ms {cnt}",
+        t0.elapsed().as_secs_f64() * 1e3 / 3.0
+    );
+    let mut det = Detector::new(DetectorParams::default()).unwrap();
+    det.detect(img8.view(), 255, None);
+    let t0 = std::time::Instant::now();
+    for _ in 0..3 {
+        det.background_mesh(img8.view());
+    }
+    println!(
+        "MICRO mesh: {:.2} ms",
+        t0.elapsed().as_secs_f64() * 1e3 / 3.0
+    );
+    let t0 = std::time::Instant::now();
+    for _ in 0..3 {
+        det.measure_noise(img8.view());
+    }
+    println!(
+        "MICRO noise: {:.2} ms",
+        t0.elapsed().as_secs_f64() * 1e3 / 3.0
+    );
+}

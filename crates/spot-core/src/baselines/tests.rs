@@ -159,9 +159,13 @@ fn params_validate() {
         })
         .is_err()
     );
-    let mut p = GaussParams::default();
-    p.max_iterations = 0;
-    assert!(GaussLocator::new(p).is_err());
+    assert!(
+        GaussLocator::new(GaussParams {
+            max_iterations: 0,
+            ..Default::default()
+        })
+        .is_err()
+    );
     let mut p = CentroidParams::default();
     p.centroid.threshold_sigma = -1.0;
     assert!(CentroidLocator::new(p).is_err());
@@ -289,6 +293,7 @@ proptest! {
         } else {
             Image::<u8>::from_fn(w, h, |_, _| val(256) as u8).into()
         };
+        let sat_level = sat;
         let sat = Some(sat);
         let mut locs: Vec<Box<dyn Locator>> = vec![
             Box::new(GaussLocator::new(GaussParams { saturation: sat, ..Default::default() }).unwrap()),
@@ -307,7 +312,8 @@ proptest! {
         }
         // The estimators directly on the whole image.
         if let crate::image::FrameView::U8(v) = frame.view() {
-            let ctx = SpotContext { saturation: sat.unwrap(), ..SpotContext::new::<u8>(f64::NAN, f64::NAN) };
+            let ctx = SpotContext {
+                saturation: sat_level, ..SpotContext::new::<u8>(f64::NAN, f64::NAN) };
             let _ = crate::refine::centroid(v, &ctx, &Default::default());
             let _ = crate::refine::gauss(v, &ctx, &Default::default());
             let _ = crate::refine::radial_symmetry(v, &Default::default());
@@ -321,6 +327,9 @@ proptest! {
 mod real {
     use super::*;
     use std::path::{Path, PathBuf};
+
+    /// (catalogue position, tetra3 centroid), 0-based pixel centres.
+    type StarPair = ((f64, f64), (f64, f64));
 
     fn data_dir(name: &str) -> Option<PathBuf> {
         let p = Path::new(concat!(
@@ -356,8 +365,7 @@ mod real {
         };
         let csv = std::fs::read_to_string(dir.join("catalogue_truth.csv")).unwrap();
         // image → [(x, y) catalogue, (x, y) tetra3 centroid], 0-based pixel centres.
-        let mut truth: std::collections::BTreeMap<String, Vec<((f64, f64), (f64, f64))>> =
-            Default::default();
+        let mut truth: std::collections::BTreeMap<String, Vec<StarPair>> = Default::default();
         for line in csv.lines().skip(1) {
             let f: Vec<&str> = line.split(',').collect();
             let num = |i: usize| f[i].parse::<f64>().unwrap() - 0.5;

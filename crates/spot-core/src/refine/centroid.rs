@@ -153,13 +153,10 @@ pub fn centroid<P: Pixel>(
             saturated += (raw >= sat) as usize;
             let d = raw as f64 - (row_bg + gx * x as f64);
             peak = peak.max(d);
-            let w = if signed {
-                d
-            } else if d > thr && d > 0.0 {
-                d
-            } else {
+            if !(signed || (d > thr && d > 0.0)) {
                 continue;
-            };
+            }
+            let w = d;
             let fx = x as f64;
             r0 += w;
             rx += w * fx;

@@ -1141,7 +1141,7 @@ impl GaussFitter {
             (k * myy / m0 - 1.0 / 12.0).max(0.25 * s * s),
         );
         let det = cxx * cyy - cxy * cxy;
-        if !(det > 0.0) {
+        if det.is_nan() || det <= 0.0 {
             return (f64::NAN, f64::NAN, f64::NAN);
         }
         (cyy / det, -cxy / det, cxx / det)

@@ -131,7 +131,8 @@ pub fn radial_symmetry<P: Pixel>(
             }
         }
         let det = a11 * a22 - a12 * a12;
-        if !(det.abs() > 1e-12 * (a11 * a22).abs().max(f64::MIN_POSITIVE)) {
+        let well_posed = det.abs() > 1e-12 * (a11 * a22).abs().max(f64::MIN_POSITIVE);
+        if !well_posed {
             return None;
         }
         let x = (a22 * b1 - a12 * b2) / det;

@@ -671,13 +671,9 @@ impl Detector {
         self.height = view.height();
         self.candidates.clear();
         self.stats = FrameStats::default();
-        let prof = std::env::var("SPOT_PROFILE").is_ok();
-        let t0 = std::time::Instant::now();
         let quantum = self.background_mesh(view);
-        let t1 = t0.elapsed();
         self.stats.quantum = quantum;
         self.measure_noise(view);
-        let t2 = t0.elapsed();
         let t = (self.params.threshold_sigma * self.stats.smoothed_noise)
             .max(self.params.min_threshold * quantum as f64);
         self.stats.threshold = t;
@@ -689,22 +685,13 @@ impl Detector {
             tr.threshold(full, "noise_smoothed", self.stats.smoothed_noise);
         }
         self.stream_threshold(view);
-        let t3 = t0.elapsed();
         self.label();
         self.components(view, saturation);
-        let t4 = t0.elapsed();
         self.finish(view, trace);
         if !self.candidates.is_empty() {
             let cands = std::mem::take(&mut self.candidates);
             self.stats.noise = self.raw_noise(Some(&cands));
             self.candidates = cands;
-        }
-        let t5 = t0.elapsed();
-        if prof {
-            eprintln!(
-                "PROFILE mesh {t1:?} noise {t2:?} stream {t3:?} label {t4:?} finish {t5:?} runs {}",
-                self.runs.len()
-            );
         }
         &self.candidates
     }
@@ -1254,7 +1241,7 @@ impl Detector {
             flags.set_if(Flags::SATURATED, c.saturated > 0);
             flags.set_if(Flags::BORDER, clipped);
             let maxima = if p.crowding_dip < 1.0 {
-                self.count_maxima(view, cutout, bbox, background)
+                self.count_maxima(view, bbox.expand_clamped(1, w, h), bbox, background)
             } else {
                 1
             };

@@ -496,18 +496,26 @@ fn detector_speed_and_threshold_choice() {
     let mut rng = TestRng::new(11);
     let truths = spot_grid(w, h, 64, 40.0, 1.5, &mut rng);
     let img8 = quantize::<u8>(w, h, &render_f64(w, h, 30.0, &truths, 3.0, &mut rng), 255);
+    let bright: Vec<GaussSpot> = truths
+        .iter()
+        .map(|t| GaussSpot {
+            amplitude: 4000.0,
+            ..*t
+        })
+        .collect();
     let img16 = quantize::<u16>(
         w,
         h,
-        &render_f64(w, h, 3000.0, &truths, 300.0, &mut rng),
+        &render_f64(w, h, 3000.0, &bright, 300.0, &mut rng),
         65535,
     );
     let mut det = Detector::new(DetectorParams::default()).unwrap();
-    let reps = 5;
-    for (name, frame) in [
+    let reps = 10;
+    let frames = [
         ("8-bit", crate::image::FrameView::U8(img8.view())),
         ("16-bit", crate::image::FrameView::U16(img16.view())),
-    ] {
+    ];
+    for (name, frame) in frames {
         let mut best = f64::INFINITY;
         let mut n = 0;
         for _ in 0..reps {
@@ -523,6 +531,30 @@ fn detector_speed_and_threshold_choice() {
             truths.len(),
             best * 1e3
         );
+        assert_eq!(n, truths.len());
+        for (lname, mut loc) in [
+            (
+                "gauss",
+                Box::new(crate::baselines::GaussLocator::new(Default::default()).unwrap())
+                    as Box<dyn crate::method::Locator>,
+            ),
+            (
+                "centroid",
+                Box::new(crate::baselines::CentroidLocator::new(Default::default()).unwrap()),
+            ),
+        ] {
+            let mut best = f64::INFINITY;
+            for _ in 0..3 {
+                let t0 = std::time::Instant::now();
+                let d = loc.locate(frame, None).unwrap();
+                best = best.min(t0.elapsed().as_secs_f64());
+                assert_eq!(d.len(), truths.len());
+            }
+            println!(
+                "  {lname} locator, whole frame: best of 3: {:.2} ms",
+                best * 1e3
+            );
+        }
     }
     // False alarms vs k on noise-only frames (the default is 6).
     let noise = quantize::<u8>(w, h, &render_f64(w, h, 50.0, &[], 4.0, &mut rng), 255);
@@ -535,105 +567,4 @@ fn detector_speed_and_threshold_choice() {
         let n = d.detect(noise.view(), 255, None).len();
         println!("noise-only 2432×2048, k = {k}: {n} detections");
     }
-}
-
-#[test]
-fn zz_micro_profile() {
-    let (w, h) = (2432usize, 2048usize);
-    let mut rng = TestRng::new(11);
-    let img8 = quantize::<u8>(w, h, &render_f64(w, h, 30.0, &[], 3.0, &mut rng), 255);
-    let mut sm = Smoother::default();
-    for taps in [7, 5] {
-        let t0 = std::time::Instant::now();
-        let mut acc = 0u64;
-        for _ in 0..3 {
-            sm.start(w, taps);
-            for y in 0..h {
-                let r = sm.next_row(img8.view(), y);
-                acc += r[100] as u64;
-            }
-        }
-        println!(
-            "MICRO smoother taps {taps}: {:.2} ms ({acc})",
-            t0.elapsed().as_secs_f64() * 1e3 / 3.0
-        );
-    }
-    let mut pad = Vec::new();
-    let mut pad2 = Vec::new();
-    let mut out = vec![0u32; w];
-    let t0 = std::time::Instant::now();
-    for _ in 0..3 {
-        for y in 0..h {
-            hpass::<u8, u32, 7>(img8.view().row(y), &mut out, &mut pad, &mut pad2);
-        }
-    }
-    println!(
-        "MICRO hpass: {:.2} ms",
-        t0.elapsed().as_secs_f64() * 1e3 / 3.0
-    );
-    let rows: Vec<Vec<u32>> = (0..7).map(|k| vec![k as u32 * 1000; w]).collect();
-    let t0 = std::time::Instant::now();
-    for _ in 0..3 {
-        for _ in 0..h {
-            let mut r: [&[u32]; 9] = [&[]; 9];
-            for k in 0..7 {
-                r[k] = &rows[k];
-            }
-            vpass::<u32, 7>(r, &mut out);
-        }
-    }
-    println!(
-        "MICRO vpass: {:.2} ms {}",
-        t0.elapsed().as_secs_f64() * 1e3 / 3.0,
-        out[5]
-    );
-    let t0 = std::time::Instant::now();
-    let mut cnt = 0;
-    for _ in 0..3 {
-        for _ in 0..h {
-            for b in 0..w / 32 {
-                let s = &out[b * 32..b * 32 + 32];
-                if s.iter().fold(false, |a, &v| a | (v > 500_000)) {
-                    cnt += 1;
-                }
-            }
-        }
-    }
-    println!(
-        "MICRO block fold: {:.2} ms {cnt}",
-        t0.elapsed().as_secs_f64() * 1e3 / 3.0
-    );
-    let t0 = std::time::Instant::now();
-    for _ in 0..3 {
-        for _ in 0..h {
-            for b in 0..w / 32 {
-                let s = &out[b * 32..b * 32 + 32];
-                if s.iter().fold(0u32, |a, &v| a.max(v)) > 500_000 {
-                    cnt += 1;
-                }
-            }
-        }
-    }
-    println!(
-        "MICRO block max: {:.2} ms {cnt}",
-        t0.elapsed().as_secs_f64() * 1e3 / 3.0
-    );
-    let mut det = Detector::new(DetectorParams::default()).unwrap();
-    det.detect(img8.view(), 255, None);
-    let t0 = std::time::Instant::now();
-    for _ in 0..3 {
-        det.background_mesh(img8.view());
-    }
-    println!(
-        "MICRO mesh: {:.2} ms",
-        t0.elapsed().as_secs_f64() * 1e3 / 3.0
-    );
-    let t0 = std::time::Instant::now();
-    for _ in 0..3 {
-        det.measure_noise(img8.view());
-    }
-    println!(
-        "MICRO noise: {:.2} ms",
-        t0.elapsed().as_secs_f64() * 1e3 / 3.0
-    );
 }

@@ -379,26 +379,6 @@ fn hpass<P: Pixel, L: Lane, const T: usize>(
     out[..w].copy_from_slice(&a[..w]);
 }
 
-/// Vertical binomial pass: `out[x] = Σ c_k rows[k][x]`, one slice loop per
-/// tap (symmetric taps paired), wrapping arithmetic (bounded by `4^(T−1)·65535 < 2^32`).
-fn vpass<L: Lane, const T: usize>(rows: [&[L]; 9], out: &mut [u32]) {
-    let c = binomial(T);
-    let w = out.len();
-    let r = T / 2;
-    let centre = &rows[r][..w];
-    let cr = c[r];
-    for (o, &v) in out.iter_mut().zip(centre) {
-        *o = cr.wrapping_mul(v.into());
-    }
-    for k in 0..r {
-        let (lo, hi, ck) = (&rows[k][..w], &rows[T - 1 - k][..w], c[k]);
-        for ((o, &u), &v) in out.iter_mut().zip(lo).zip(hi) {
-            let (u, v): (u32, u32) = (u.into(), v.into());
-            *o = o.wrapping_add(ck.wrapping_mul(u.wrapping_add(v)));
-        }
-    }
-}
-
 fn hpass_dyn<P: Pixel, L: Lane>(
     taps: usize,
     row: &[P],
@@ -415,58 +395,32 @@ fn hpass_dyn<P: Pixel, L: Lane>(
     }
 }
 
-fn vpass_dyn<L: Lane>(taps: usize, rows: [&[L]; 9], out: &mut [u32]) {
-    match taps {
-        1 => vpass::<L, 1>(rows, out),
-        3 => vpass::<L, 3>(rows, out),
-        5 => vpass::<L, 5>(rows, out),
-        7 => vpass::<L, 7>(rows, out),
-        _ => vpass::<L, 9>(rows, out),
-    }
-}
-
-/// Ring of horizontally filtered rows in lanes of type `L`.
-#[derive(Clone, Debug, Default)]
-struct Ring<L> {
-    rows: Vec<L>,
-    pad: Vec<L>,
-    pad2: Vec<L>,
-}
-
-impl<L: Lane> Ring<L> {
-    fn filter<P: Pixel>(&mut self, taps: usize, w: usize, slot: usize, row: &[P]) {
-        if self.rows.len() < taps * w {
-            self.rows.resize(taps * w, L::default());
-        }
-        hpass_dyn(
-            taps,
-            row,
-            &mut self.rows[slot * w..(slot + 1) * w],
-            &mut self.pad,
-            &mut self.pad2,
-        );
-    }
-
-    fn vertical(&self, taps: usize, w: usize, slots: &[usize; 9], out: &mut [u32]) {
-        let mut rows: [&[L]; 9] = [&[]; 9];
-        for (k, rk) in rows.iter_mut().enumerate().take(taps) {
-            *rk = &self.rows[slots[k] * w..(slots[k] + 1) * w];
-        }
-        vpass_dyn(taps, rows, out);
-    }
-}
-
-/// The streamed smoothing: a ring of horizontally filtered rows and one
-/// output row. Call [`Smoother::start`] then [`Smoother::next_row`] for
-/// `y = 0, 1, …, h − 1` in order.
+/// The streamed smoothing (see [`smooth_reference`] for what it computes).
+///
+/// Horizontal: `T − 1` cascaded pairwise sums per row, in 16-bit lanes for
+/// 8-bit input. Vertical: the same cascade along y — stage `s` adds its
+/// previous input row to its current one — so the whole 2-D binomial costs
+/// `2(T − 1)` vector additions per pixel and no multiplication. Rows past the
+/// top and bottom edges are replicated. Call [`Smoother::start`], then
+/// [`Smoother::next_row`] for `y = 0, 1, …, h − 1` in order.
 #[derive(Clone, Debug, Default)]
 pub struct Smoother {
-    ring16: Ring<u16>,
-    ring32: Ring<u32>,
-    out: Vec<u32>,
+    pad16: Vec<u16>,
+    pad16b: Vec<u16>,
+    row16: Vec<u16>,
+    pad32: Vec<u32>,
+    pad32b: Vec<u32>,
+    /// Previous input row of each vertical stage.
+    prev: Vec<Vec<u32>>,
+    has_prev: [bool; 8],
+    cur: Vec<u32>,
+    tmp: Vec<u32>,
+    /// Horizontal result of the first and the last row (replicated at the edges).
+    edge: Vec<u32>,
     taps: usize,
     width: usize,
-    next_in: usize,
+    /// Next virtual input row to feed (starts at −r).
+    fed: i64,
 }
 
 impl Smoother {
@@ -475,39 +429,93 @@ impl Smoother {
         let taps = taps.clamp(1, 9) | 1;
         self.taps = taps;
         self.width = width;
-        self.out.resize(width, 0);
-        self.next_in = 0;
+        self.prev.resize_with(taps - 1, Vec::new);
+        for p in &mut self.prev {
+            p.resize(width, 0);
+        }
+        self.has_prev = [false; 8];
+        for b in [&mut self.cur, &mut self.tmp, &mut self.edge] {
+            b.resize(width, 0);
+        }
+        self.fed = -((taps / 2) as i64);
+    }
+
+    /// Horizontal pass of frame row `y` into `self.cur`.
+    fn horizontal<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) {
+        let (w, taps) = (self.width, self.taps);
+        if P::BITS <= 8 {
+            // 8-bit input: the horizontal sums (≤ 255·2⁸) fit 16-bit lanes,
+            // twice as many per vector; a constant after monomorphisation.
+            self.row16.resize(w, 0);
+            hpass_dyn(
+                taps,
+                view.row(y),
+                &mut self.row16,
+                &mut self.pad16,
+                &mut self.pad16b,
+            );
+            for (c, &v) in self.cur.iter_mut().zip(&self.row16) {
+                *c = v as u32;
+            }
+        } else {
+            hpass_dyn(
+                taps,
+                view.row(y),
+                &mut self.cur,
+                &mut self.pad32,
+                &mut self.pad32b,
+            );
+        }
+    }
+
+    /// Feeds the next virtual row through the vertical cascade; once `taps`
+    /// rows are in, `cur` holds an output row after each feed.
+    fn feed<P: Pixel>(&mut self, view: ImageView<'_, P>) {
+        let h = view.height() as i64;
+        let v = self.fed;
+        self.fed += 1;
+        if v <= 0 {
+            // Top edge: row 0, filtered once.
+            if v == -((self.taps / 2) as i64) {
+                self.horizontal(view, 0);
+                self.edge.copy_from_slice(&self.cur);
+            } else {
+                self.cur.copy_from_slice(&self.edge);
+            }
+        } else if v < h {
+            self.horizontal(view, v as usize);
+            if v == h - 1 {
+                self.edge.copy_from_slice(&self.cur);
+            }
+        } else {
+            // Bottom edge: the last row again.
+            self.cur.copy_from_slice(&self.edge);
+        }
+        for s in 0..self.taps - 1 {
+            if !self.has_prev[s] {
+                std::mem::swap(&mut self.prev[s], &mut self.cur);
+                self.has_prev[s] = true;
+                return;
+            }
+            // Wrapping: bounded by 4^(T−1)·65535 < 2^32.
+            for ((t, &a), &b) in self.tmp.iter_mut().zip(&self.prev[s]).zip(&self.cur) {
+                *t = a.wrapping_add(b);
+            }
+            std::mem::swap(&mut self.prev[s], &mut self.cur);
+            std::mem::swap(&mut self.cur, &mut self.tmp);
+        }
     }
 
     /// Smoothed row `y` (unnormalised: multiply by `4^{−(taps−1)}` for DN),
-    /// equal to [`smooth_reference`]. Rows must be requested in order.
+    /// equal to [`smooth_reference`]. Rows must be requested in order
+    /// `0, 1, …` after [`Smoother::start`].
     pub fn next_row<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) -> &[u32] {
-        let (w, h, taps) = (self.width, view.height(), self.taps);
-        // 8-bit input: the horizontal sums fit 16-bit lanes (twice the lanes
-        // per vector); a constant after monomorphisation.
-        let narrow = P::BITS <= 8;
-        let r = taps / 2;
-        let need = (y + r).min(h - 1);
-        while self.next_in <= need {
-            let slot = self.next_in % taps;
-            if narrow {
-                self.ring16.filter(taps, w, slot, view.row(self.next_in));
-            } else {
-                self.ring32.filter(taps, w, slot, view.row(self.next_in));
-            }
-            self.next_in += 1;
+        let r = (self.taps / 2) as i64;
+        // Output row y is ready once virtual row y + r has been fed.
+        while self.fed <= y as i64 + r {
+            self.feed(view);
         }
-        let mut slots = [0usize; 9];
-        for (k, s) in slots.iter_mut().enumerate().take(taps) {
-            let yy = (y as i64 + k as i64 - r as i64).clamp(0, h as i64 - 1) as usize;
-            *s = yy % taps;
-        }
-        if narrow {
-            self.ring16.vertical(taps, w, &slots, &mut self.out);
-        } else {
-            self.ring32.vertical(taps, w, &slots, &mut self.out);
-        }
-        &self.out[..w]
+        &self.cur[..self.width]
     }
 }
 
@@ -999,11 +1007,9 @@ impl Detector {
                     continue;
                 }
                 for (x, &v) in s.iter().enumerate().take(x1).skip(x0) {
-                    let fg = v > thr_units(
-                        bg_at(&self.col_seg, &self.col_frac, &self.bg_cols, x),
-                        t,
-                        scale,
-                    );
+                    // v > ⌊u⌋ ⟺ v > u for an integer v: no floor needed.
+                    let fg = v as f64
+                        > (bg_at(&self.col_seg, &self.col_frac, &self.bg_cols, x) + t) * scale;
                     match (fg, open) {
                         (true, None) => open = Some(x),
                         (false, Some(start)) => {

@@ -488,17 +488,6 @@ fn invalid_params_are_errors() {
     }
 }
 
-/// Time this thread has spent on a CPU, ns (Linux; `None` elsewhere): with
-/// other jobs on the machine, wall-clock times include waiting for a core.
-fn thread_cpu_ns() -> Option<u64> {
-    std::fs::read_to_string("/proc/thread-self/schedstat")
-        .ok()?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
-}
-
 /// Speed of the detector on a 2432×2048 frame (printed, not asserted), and
 /// the false-alarm count against k measured on the same kind of frame.
 #[test]
@@ -527,24 +516,20 @@ fn detector_speed_and_threshold_choice() {
         ("16-bit", crate::image::FrameView::U16(img16.view())),
     ];
     for (name, frame) in frames {
-        let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
+        let mut best = f64::INFINITY;
         let mut n = 0;
         for _ in 0..reps {
-            let (t0, c0) = (std::time::Instant::now(), thread_cpu_ns());
+            let t0 = std::time::Instant::now();
             n = match frame {
                 crate::image::FrameView::U8(v) => det.detect(v, 255, None).len(),
                 crate::image::FrameView::U16(v) => det.detect(v, 65535, None).len(),
             };
             best = best.min(t0.elapsed().as_secs_f64());
-            if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
-                best_cpu = best_cpu.min((b - a) as f64 * 1e-9);
-            }
         }
         println!(
-            "detector, {w}×{h} {name}, {} spots: {n} candidates, best of {reps}: {:.2} ms wall, {:.2} ms on-CPU",
+            "detector, {w}×{h} {name}, {} spots: {n} candidates, best of {reps}: {:.2} ms (wall clock, best of N: other jobs share the 2 cores)",
             truths.len(),
-            best * 1e3,
-            best_cpu * 1e3
+            best * 1e3
         );
         assert_eq!(n, truths.len());
         for (lname, mut loc) in [
@@ -558,20 +543,16 @@ fn detector_speed_and_threshold_choice() {
                 Box::new(crate::baselines::CentroidLocator::new(Default::default()).unwrap()),
             ),
         ] {
-            let (mut best, mut best_cpu) = (f64::INFINITY, f64::INFINITY);
+            let mut best = f64::INFINITY;
             for _ in 0..3 {
-                let (t0, c0) = (std::time::Instant::now(), thread_cpu_ns());
+                let t0 = std::time::Instant::now();
                 let d = loc.locate(frame, None).unwrap();
                 best = best.min(t0.elapsed().as_secs_f64());
-                if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
-                    best_cpu = best_cpu.min((b - a) as f64 * 1e-9);
-                }
                 assert_eq!(d.len(), truths.len());
             }
             println!(
-                "  {lname} locator, whole frame: best of 3: {:.2} ms wall, {:.2} ms on-CPU",
-                best * 1e3,
-                best_cpu * 1e3
+                "  {lname} locator, whole frame: best of 3: {:.2} ms (wall clock, best of N: other jobs share the 2 cores)",
+                best * 1e3
             );
         }
     }

@@ -11,6 +11,9 @@
 //!
 //! Both are generic over the pixel type inside and take any [`FrameView`];
 //! both own their buffers (detector, fitter) and are reused across frames.
+//! With the `rayon` feature the Gaussian fits of a frame with at least 64
+//! candidates run in parallel, one fitter per worker (a frame of 1000 spots is
+//! tens of milliseconds of fitting; fewer spots stay on the calling thread).
 
 pub mod detector;
 
@@ -210,6 +213,9 @@ pub struct GaussLocator {
     params: GaussParams,
     detector: Detector,
     fitter: GaussFitter,
+    /// One fitter per worker for the parallel path (feature `rayon`).
+    #[cfg_attr(not(feature = "rayon"), allow(dead_code))]
+    pool: Vec<GaussFitter>,
 }
 
 impl GaussLocator {
@@ -222,6 +228,7 @@ impl GaussLocator {
             params,
             detector,
             fitter,
+            pool: Vec::new(),
         })
     }
 
@@ -244,53 +251,132 @@ impl GaussLocator {
         self.detector.detect(view, sat, trace.as_deref_mut());
         let stats = self.detector.stats();
         let mut out = frame_detections(view.width(), view.height(), &stats);
-        for cand in self.detector.candidates() {
-            let Ok(sub) = view.sub_view(cand.cutout) else {
-                continue;
-            };
-            let ctx = SpotContext {
-                background: cand.background,
-                gradient_x: cand.gradient_x,
-                gradient_y: cand.gradient_y,
-                noise: stats.noise,
-                saturation: sat,
-            };
-            let to_frame = Transform::crop(cand.cutout.x, cand.cutout.y);
-            match self.fitter.fit(sub, &ctx, None) {
-                Ok(fit) => {
-                    let c = to_frame.apply(crate::geom::Point::new(fit.x, fit.y));
-                    let mut s = Spot::new(c.x, c.y, MethodKind::Gauss);
-                    s.radius = to_frame.apply_length(fit.sigma);
-                    s.peak = cand.peak as f64 - fit.background;
-                    s.flux = fit.flux;
-                    s.sigma_x = fit.std_x;
-                    s.sigma_y = fit.std_y;
-                    s.flags = cand.flags | fit.flags;
-                    out.spots.push(s);
+        let want_notes = trace.is_some();
+        let cands = self.detector.candidates();
+        #[cfg(feature = "rayon")]
+        {
+            // Across spots, when there are enough of them to amortise waking the
+            // workers (~0.1 ms): each worker owns a fitter from the pool.
+            let threads = rayon::current_num_threads();
+            if threads > 1 && cands.len() >= PARALLEL_MIN_SPOTS {
+                use rayon::prelude::*;
+                let fit_params = self.params.fit_params();
+                while self.pool.len() < threads {
+                    // Same parameters as `self.fitter`, validated in `new`.
+                    match GaussFitter::new(fit_params.clone()) {
+                        Ok(f) => self.pool.push(f),
+                        Err(_) => break,
+                    }
                 }
-                Err(e) => {
+                let chunk = cands.len().div_ceil(self.pool.len().max(1));
+                let fallback = &self.params.fallback;
+                let parts: Vec<(Vec<Spot>, Vec<String>)> = cands
+                    .par_chunks(chunk)
+                    .zip(self.pool.par_iter_mut())
+                    .map(|(part, fitter)| {
+                        let (mut spots, mut notes) = (Vec::with_capacity(part.len()), Vec::new());
+                        for cand in part {
+                            fit_candidate(
+                                fitter, view, cand, &stats, sat, fallback, want_notes, &mut spots,
+                                &mut notes,
+                            );
+                        }
+                        (spots, notes)
+                    })
+                    .collect();
+                for (spots, notes) in parts {
+                    out.spots.extend(spots);
                     if let Some(t) = trace.as_deref_mut() {
-                        t.notes.push(format!(
-                            "gauss: fit of the spot in {} failed ({e}); centroid fallback",
+                        t.notes.extend(notes);
+                    }
+                }
+                out.sort();
+                return out;
+            }
+        }
+        let mut notes = Vec::new();
+        for cand in cands {
+            fit_candidate(
+                &mut self.fitter,
+                view,
+                cand,
+                &stats,
+                sat,
+                &self.params.fallback,
+                want_notes,
+                &mut out.spots,
+                &mut notes,
+            );
+        }
+        if let Some(t) = trace.as_deref_mut() {
+            t.notes.extend(notes);
+        }
+        out.sort();
+        out
+    }
+}
+
+/// Below this many candidates in a frame the fits run on the calling thread.
+#[cfg(feature = "rayon")]
+const PARALLEL_MIN_SPOTS: usize = 64;
+
+/// Fits one candidate (falling back to the centroid) and appends the spot.
+fn fit_candidate<P: Pixel>(
+    fitter: &mut GaussFitter,
+    view: ImageView<'_, P>,
+    cand: &Candidate,
+    stats: &FrameStats,
+    sat: u32,
+    fallback: &WeightedCentroidParams,
+    want_notes: bool,
+    spots: &mut Vec<Spot>,
+    notes: &mut Vec<String>,
+) {
+    let Ok(sub) = view.sub_view(cand.cutout) else {
+        return;
+    };
+    let ctx = SpotContext {
+        background: cand.background,
+        gradient_x: cand.gradient_x,
+        gradient_y: cand.gradient_y,
+        noise: stats.noise,
+        saturation: sat,
+    };
+    let to_frame = Transform::crop(cand.cutout.x, cand.cutout.y);
+    match fitter.fit(sub, &ctx, None) {
+        Ok(fit) => {
+            let c = to_frame.apply(crate::geom::Point::new(fit.x, fit.y));
+            let mut s = Spot::new(c.x, c.y, MethodKind::Gauss);
+            s.radius = to_frame.apply_length(fit.sigma);
+            s.peak = cand.peak as f64 - fit.background;
+            s.flux = fit.flux;
+            s.sigma_x = fit.std_x;
+            s.sigma_y = fit.std_y;
+            s.flags = cand.flags | fit.flags;
+            spots.push(s);
+        }
+        Err(e) => {
+            if want_notes {
+                notes.push(format!(
+                    "gauss: fit of the spot in {} failed ({e}); centroid fallback",
+                    cand.cutout
+                ));
+            }
+            match centroid_spot(sub, &ctx, fallback, cand, MethodKind::Gauss) {
+                Some(mut s) => {
+                    s.flags.insert(Flags::FALLBACK);
+                    spots.push(s);
+                }
+                None => {
+                    if want_notes {
+                        notes.push(format!(
+                            "gauss: fit and centroid fallback both failed (cut-out {}, dropped)",
                             cand.cutout
                         ));
-                    }
-                    match centroid_spot(sub, &ctx, &self.params.fallback, cand, MethodKind::Gauss) {
-                        Some(mut s) => {
-                            s.flags.insert(Flags::FALLBACK);
-                            out.spots.push(s);
-                        }
-                        None => note(
-                            &mut trace,
-                            cand,
-                            "gauss: fit and centroid fallback both failed",
-                        ),
                     }
                 }
             }
         }
-        out.sort();
-        out
     }
 }
 

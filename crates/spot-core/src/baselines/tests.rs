@@ -649,3 +649,31 @@ mod real {
         }
     }
 }
+
+#[cfg(feature = "rayon")]
+#[test]
+fn parallel_fits_equal_serial_fits() {
+    let (w, h) = (640usize, 480usize);
+    let mut rng = TestRng::new(31);
+    let truths = spot_grid(w, h, 32, 150.0, 1.8, &mut rng);
+    let img = quantize::<u16>(
+        w,
+        h,
+        &render_f64(w, h, 500.0, &truths, 15.0, &mut rng),
+        65535,
+    );
+    assert!(truths.len() >= 64);
+    let frame = FrameView::U16(img.view());
+    let serial = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap()
+        .install(|| gauss_locator().locate(frame, None).unwrap());
+    let parallel = rayon::ThreadPoolBuilder::new()
+        .num_threads(3)
+        .build()
+        .unwrap()
+        .install(|| gauss_locator().locate(frame, None).unwrap());
+    assert_eq!(serial.len(), truths.len());
+    assert_eq!(serial, parallel);
+}

@@ -621,3 +621,58 @@ fn known_background_slope_is_removed() {
         "{fixed:?}"
     );
 }
+
+/// Noise-free systematic errors (pixel locking, truncation) against σ: the
+/// centroid's position-dependent bias, which random positions turn into RMSE,
+/// and the pixel-integrated fit, which has none.
+#[test]
+fn pixel_locking_table() {
+    let w = 15usize;
+    let mut f = GaussFitter::new(GaussFitParams::default()).unwrap();
+    let mut rng = TestRng::new(404);
+    println!("noise-free systematic error over 400 random sub-pixel centres, {w}×{w} window");
+    println!(" σ     centroid(3σ thr) rms / max   centroid(no thr) rms / max   gauss rms / max");
+    for sigma in [0.5, 0.7, 1.0, 1.5, 2.0] {
+        let (mut c3, mut c0, mut g) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..400 {
+            let t = GaussSpot {
+                x: 7.0 + rng.uniform_in(-0.5, 0.5),
+                y: 7.0 + rng.uniform_in(-0.5, 0.5),
+                amplitude: 1000.0,
+                sigma,
+            };
+            let data = exact(w, w, 100.0, t);
+            let ctx3 = SpotContext::new::<u16>(100.0, 10.0);
+            let img = Image::<u16>::from_vec(
+                w,
+                w,
+                data.iter().map(|v| (v * 16.0).round() as u16).collect(),
+            )
+            .unwrap();
+            let ctx_img = SpotContext::new::<u16>(1600.0, 160.0);
+            c3.push(
+                centroid(img.view(), &ctx_img, &WeightedCentroidParams::default())
+                    .unwrap()
+                    .x
+                    - t.x,
+            );
+            let p0 = WeightedCentroidParams {
+                threshold_sigma: 0.0,
+                ..Default::default()
+            };
+            c0.push(centroid(img.view(), &ctx_img, &p0).unwrap().x - t.x);
+            g.push(f.fit_f64(&data, w, w, &ctx3, None).unwrap().x - t.x);
+        }
+        let rm = |v: &[f64]| {
+            (
+                ErrStats::of(v).rmse,
+                v.iter().fold(0.0f64, |m, e| m.max(e.abs())),
+            )
+        };
+        let ((a, b), (c, d), (e, gm)) = (rm(&c3), rm(&c0), rm(&g));
+        println!(
+            " {sigma:.1}   {a:.5} / {b:.5}              {c:.5} / {d:.5}              {e:.1e} / {gm:.1e}"
+        );
+        assert!(gm < 1e-6, "σ = {sigma}: gauss systematic error {gm}");
+    }
+}

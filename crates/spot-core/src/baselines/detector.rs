@@ -10,18 +10,27 @@
 //!    beyond the outer centres), so gradients and vignetting cancel.
 //! 2. **Noise** — on a sparse grid (about 8 000 points) the background-
 //!    subtracted frame and the smoothed frame are sampled; σ = 1.4826·MAD of
-//!    each. The threshold uses the *measured* noise of the smoothed image, so
-//!    spatially correlated noise (binned, demosaiced or compressed frames) is
-//!    handled without assuming white noise.
+//!    each (σ-clipped once). The threshold uses the *measured* noise of the
+//!    smoothed image, so spatially correlated noise (binned, demosaiced or
+//!    compressed frames) is handled without assuming white noise. The raw σ
+//!    reported (and handed to the estimators) is re-measured after detection
+//!    without the samples inside the cut-outs; where the raw MAD is stuck on
+//!    the integer lattice (σ < 2 quantisation steps) it is derived from the
+//!    smoothed σ and the kernel's white-noise gain.
 //! 3. **Matched smoothing** — a separable binomial kernel
 //!    ([`DetectorParams::smoothing_taps`], default 7 taps, σ ≈ 1.22 px, close to
 //!    the optimal matched filter for σ ≈ 1–2 px spots), in exact integer
-//!    arithmetic, streamed row by row through a ring buffer of horizontally
-//!    filtered rows (no full-frame smoothed copy). A plain 2-D reference
-//!    ([`smooth_reference`]) is kept beside it.
+//!    arithmetic as cascaded pairwise additions along x and along y (16-bit
+//!    lanes for 8-bit input), streamed row by row ([`Smoother`], no
+//!    full-frame smoothed copy). A plain 2-D reference ([`smooth_reference`])
+//!    is kept beside it and the tests hold them equal.
 //! 4. **Threshold** — a pixel is foreground when its smoothed value exceeds the
 //!    interpolated background by `T = max(k·σ_smoothed, min_threshold·q)` (q the
-//!    quantisation step, e.g. 16 for 12-bit data left-shifted into 16 bits).
+//!    quantisation step, e.g. 16 for 12-bit data left-shifted into 16 bits),
+//!    plus the median of (smoothed − background), which is ≈ 0 for symmetric
+//!    noise and corrects for skewed noise (a black level clipped at 0). Blocks
+//!    of 32 columns are first compared with their lowest threshold, so only
+//!    blocks holding a spot pay for the exact per-pixel threshold.
 //!    The default `k = 6` follows from the expected number of noise excursions
 //!    of a smoothed Gaussian field (the Euler characteristic density
 //!    `N·λ/(2π)^{3/2}·k·e^{−k²/2}` with `λ = 1/(2σ_k²)`): for a 2432×2048 frame

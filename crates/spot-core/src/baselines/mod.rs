@@ -3,7 +3,7 @@
 //!
 //! * [`CentroidLocator`] (`--method centroid`): detector → intensity-weighted
 //!   centroid of each cut-out. The classic baseline, biased (see
-//!   [`crate::refine::centroid`]).
+//!   [`crate::refine::centroid`](mod@crate::refine::centroid)).
 //! * [`GaussLocator`] (`--method gauss`): detector → pixel-integrated Gaussian
 //!   least-squares fit of each cut-out, saturated pixels censored, falling
 //!   back to the centroid (flag `FALLBACK`) when a fit fails. Reaches the

@@ -81,7 +81,7 @@ pub struct GaussParams {
     /// Saturation level in DN; `None` = the storage maximum. Saturated pixels
     /// are censored from the fit.
     pub saturation: Option<u32>,
-    /// Largest number of Levenberg–Marquardt iterations per fit. Default 50.
+    /// Largest number of Levenberg–Marquardt iterations per fit. Default 100.
     pub max_iterations: usize,
     /// Pixel weights (uniform, or Poisson + read noise). Default uniform.
     pub weighting: Weighting,

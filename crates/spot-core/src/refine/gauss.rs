@@ -113,7 +113,8 @@ pub struct GaussFitParams {
     /// The surface model. Default [`GaussModel::Circular`].
     pub model: GaussModel,
     /// Largest number of Levenberg–Marquardt iterations (each is one model
-    /// evaluation) per model. Default 50; a well-started fit needs 4–10.
+    /// evaluation) per model. Default 100: a well-started fit needs 4–10; a
+    /// heavily censored star with a halo (cedar 50 ms frame) needed 56.
     pub max_iterations: usize,
     /// Convergence: an accepted step that moves x, y and σ by less than this,
     /// in px. Default 1e-6.
@@ -141,7 +142,7 @@ impl Default for GaussFitParams {
     fn default() -> Self {
         GaussFitParams {
             model: GaussModel::Circular,
-            max_iterations: 50,
+            max_iterations: 100,
             tolerance: 1e-6,
             weighting: Weighting::Uniform,
             uncertainty: Uncertainty::Residual,

@@ -308,7 +308,7 @@ impl GaussLocator {
                 &mut notes,
             );
         }
-        if let Some(t) = trace.as_deref_mut() {
+        if let Some(t) = trace {
             t.notes.extend(notes);
         }
         out.sort();

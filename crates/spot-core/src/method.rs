@@ -93,11 +93,8 @@ pub trait Locator: Send {
     /// Finds every spot in the frame. Positions are in frame coordinates; the
     /// result is sorted ([`Detections::sort`]). A frame without spots gives an
     /// empty result, not an error.
-    fn locate(
-        &mut self,
-        frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error>;
+    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>)
+    -> Result<Detections, Error>;
 
     /// Finds the spots inside `roi` only (trackers call this with a predicted
     /// region). Positions are still in frame coordinates. Spots whose support
@@ -119,21 +116,14 @@ pub trait Locator: Send {
             let p = to_frame.apply(s.center());
             s.x = p.x;
             s.y = p.y;
-            let margin = if s.radius.is_finite() {
-                s.radius.max(1.0)
-            } else {
-                1.0
-            };
+            let margin = if s.radius.is_finite() { s.radius.max(1.0) } else { 1.0 };
             let inner_left = roi.x > 0 && p.x - margin < roi.x as f64;
             let inner_top = roi.y > 0 && p.y - margin < roi.y as f64;
-            let inner_right =
-                roi.right() < frame.width() && p.x + margin > roi.right() as f64 - 1.0;
+            let inner_right = roi.right() < frame.width() && p.x + margin > roi.right() as f64 - 1.0;
             let inner_bottom =
                 roi.bottom() < frame.height() && p.y + margin > roi.bottom() as f64 - 1.0;
-            s.flags.set_if(
-                Flags::BORDER,
-                inner_left || inner_top || inner_right || inner_bottom,
-            );
+            s.flags
+                .set_if(Flags::BORDER, inner_left || inner_top || inner_right || inner_bottom);
         }
         found.width = frame.width();
         found.height = frame.height();

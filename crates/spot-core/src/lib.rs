@@ -15,11 +15,14 @@
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
 //! | [`sim`] | the seeded scene simulator: spot models, sensor noise, diffraction, motion, scenarios |
 //! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
+//! | [`baselines`] | the full-frame detector and the `centroid` / `gauss` locators |
+//! | [`refine`] | per-spot estimators: weighted centroid, pixel-integrated Gaussian fit, radial symmetry |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
+pub mod baselines;
 #[cfg(feature = "serde")]
 pub mod config;
 pub mod error;
@@ -30,6 +33,7 @@ pub mod image;
 pub mod io;
 pub mod math;
 pub mod method;
+pub mod refine;
 pub mod sim;
 pub mod spot;
 pub mod trace;

@@ -6,7 +6,27 @@
 //! `Locator`, built from a [`MethodConfig`] by [`build`]. The CLI, the viewer and
 //! the Python bindings reach all of them through this one door.
 //!
+//! ```
+//! use spot_core::method::{self, MethodConfig, MethodKind};
+//! use spot_core::image::{Image, FrameView};
+//! use spot_core::math::gauss_pixel_fraction;
+//!
+//! // A 64×64 16-bit frame: background 100 DN, one Gaussian spot (σ = 1.5 px,
+//! // peak 3000 DN) centred at (20.3, 30.7).
+//! let img = Image::<u16>::from_fn(64, 64, |x, y| {
+//!     let s = 3000.0 * 2.0 * std::f64::consts::PI * 1.5 * 1.5
+//!         * gauss_pixel_fraction(x as f64, 20.3, 1.5)
+//!         * gauss_pixel_fraction(y as f64, 30.7, 1.5);
+//!     (100.0 + s).round() as u16
+//! });
+//! let mut locator = method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap();
+//! let found = locator.locate(FrameView::from(img.view()), None).unwrap();
+//! assert_eq!(found.spots.len(), 1);
+//! assert!((found.spots[0].x - 20.3).abs() < 0.01 && (found.spots[0].y - 30.7).abs() < 0.01);
+//! ```
+//!
 
+use crate::baselines::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
 use crate::geom::Transform;
 use crate::image::{FrameView, Rect};
@@ -53,6 +73,18 @@ impl MethodKind {
             MethodKind::Zernike => "zernike",
             MethodKind::Fpga => "fpga",
             MethodKind::FpgaFixed => "fpga-fixed",
+        }
+    }
+
+    /// One line saying what the method is.
+    pub const fn description(self) -> &'static str {
+        match self {
+            MethodKind::Centroid => "intensity-weighted centroid after local background subtraction (baseline)",
+            MethodKind::Gauss => "pixel-integrated 2-D Gaussian least squares, saturated pixels censored (reaches the CRLB)",
+            MethodKind::Adaptive => "paper 1: Otsu/adaptive Canny, x3 bilinear, multi-direction Sobel, ramp Zernike, robust circle fit",
+            MethodKind::Zernike => "paper 1 baseline: step-model Zernike edges + least-squares circle",
+            MethodKind::Fpga => "paper 2: streaming 3x3 candidates, NMS, 6x6 weighted quadratic fit (f64 reference)",
+            MethodKind::FpgaFixed => "paper 2: bit-accurate fixed-point model of the FPGA datapath",
         }
     }
 
@@ -134,4 +166,82 @@ pub trait Locator: Send {
         found.sort();
         Ok(found)
     }
+}
+
+/// A method and its parameters: what [`build`] turns into a [`Locator`].
+///
+/// Serialised (feature `serde`) as `{"method": "gauss", "params": {...}}`, the
+/// format `spot params` prints and `spot detect --params` reads.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(tag = "method", content = "params", rename_all = "kebab-case"))]
+#[non_exhaustive]
+pub enum MethodConfig {
+    /// [`MethodKind::Centroid`].
+    Centroid(CentroidParams),
+    /// [`MethodKind::Gauss`].
+    Gauss(GaussParams),
+}
+
+impl MethodConfig {
+    /// The corrected defaults of a method.
+    pub fn default_for(kind: MethodKind) -> MethodConfig {
+        match kind {
+            MethodKind::Centroid => MethodConfig::Centroid(CentroidParams::default()),
+            MethodKind::Gauss => MethodConfig::Gauss(GaussParams::default()),
+            _ => unreachable!("every MethodKind has a configuration"),
+        }
+    }
+
+    /// The paper-as-printed preset of a method (the defaults for methods that
+    /// do not come from one of the papers).
+    pub fn paper_exact(kind: MethodKind) -> MethodConfig {
+        MethodConfig::default_for(kind)
+    }
+
+    /// Which method this configures.
+    pub fn kind(&self) -> MethodKind {
+        match self {
+            MethodConfig::Centroid(_) => MethodKind::Centroid,
+            MethodConfig::Gauss(_) => MethodKind::Gauss,
+        }
+    }
+
+    /// Checks every parameter.
+    pub fn validate(&self) -> Result<(), Error> {
+        match self {
+            MethodConfig::Centroid(p) => p.validate(),
+            MethodConfig::Gauss(p) => p.validate(),
+        }
+    }
+
+    /// The configuration with parameters replaced by dotted key
+    /// (see [`crate::config::apply_overrides`]).
+    #[cfg(feature = "serde")]
+    pub fn with_overrides(&self, overrides: &[(String, serde_json::Value)]) -> Result<MethodConfig, Error> {
+        use crate::config::apply_overrides;
+        let context = format!("method `{}`", self.kind());
+        Ok(match self {
+            MethodConfig::Centroid(p) => MethodConfig::Centroid(apply_overrides(p, overrides, &context)?),
+            MethodConfig::Gauss(p) => MethodConfig::Gauss(apply_overrides(p, overrides, &context)?),
+        })
+    }
+
+    /// Every dotted parameter key [`MethodConfig::with_overrides`] accepts.
+    #[cfg(feature = "serde")]
+    pub fn keys(&self) -> Vec<String> {
+        match self {
+            MethodConfig::Centroid(p) => crate::config::param_keys(p),
+            MethodConfig::Gauss(p) => crate::config::param_keys(p),
+        }
+    }
+}
+
+/// Builds the locator a configuration describes (validating it first).
+pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
+    config.validate()?;
+    Ok(match config {
+        MethodConfig::Centroid(p) => Box::new(CentroidLocator::new(p.clone())?),
+        MethodConfig::Gauss(p) => Box::new(GaussLocator::new(p.clone())?),
+    })
 }

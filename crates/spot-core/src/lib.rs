@@ -13,11 +13,15 @@
 //! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//! | [`adaptive`] | paper 1: the adaptive edge path, stage by stage, and [`adaptive::AdaptivePipeline`] |
+//! | [`baselines`] | the papers' comparison methods (traditional Zernike, …) |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
+pub mod adaptive;
+pub mod baselines;
 pub mod error;
 pub mod geom;
 pub mod image;

@@ -1,0 +1,675 @@
+//! The adaptive edge pipeline of paper 1, chained: [`AdaptivePipeline`].
+//!
+//! ```text
+//! search area (ROI or frame)
+//!  └ prescreen: work areas around tiles with contrast          (ours, for speed)
+//!     └ per work area: Otsu g → mask → opening → blur → Canny  (§3.1)
+//!        └ regions: blobs, ownership, padded sub-images P_b      (eqs. 20–21)
+//!           └ per spot: ×R bilinear (align corners)             (eq. 22)
+//!              → multi-direction Sobel edge samples              (eqs. 23–24)
+//!              → ramp-model Zernike sub-pixel edge points        (eqs. 1–15, 25, 27)
+//!              → robust circle (or ellipse) fit                  (§3.3)
+//!              → frame coordinates via geom::Transform           (eq. 29)
+//! ```
+//!
+//! # Relation to the paper's full-frame processing
+//!
+//! With the default [`PrescreenParams`] the stages run on the work areas only,
+//! with Otsu's `g` computed per work area; see [`super::prescreen`] for why this
+//! is both faster and more robust, and in which sense the results near the
+//! spots are the same as processing the whole search area. `paper_exact()`
+//! turns the prescreen off and processes the search area as one piece.
+//!
+//! # Which image the Zernike moments see
+//!
+//! The paper up-samples "the spot region images `s_i`" without saying whether
+//! they are cut from the raw or the pre-processed (blurred) image.
+//! [`SubImageSource::Raw`] (default) takes the raw pixels — the blur is a
+//! pre-processing step for the thresholding and Canny stages, and blurring
+//! before the edge estimator widens the edge beyond the ramp model;
+//! [`SubImageSource::Blurred`] takes the blurred ones.
+//!
+//! # Spot fields
+//!
+//! `x`, `y`: fitted centre; `radius`: fitted circle radius (geometric mean of
+//! the semi-axes for an ellipse); `peak`, `flux`: maximum and sum of
+//! `v − background` over the pixels the spot owns, background = Otsu class-0
+//! mean of its work area; `sigma_x`, `sigma_y`: the fit covariance scaled by
+//! [`AdaptiveParams::covariance_inflation`] (edge points of an up-sampled image
+//! are correlated, so the independent-point covariance is too small);
+//! flags: `SATURATED` (a pixel reached the saturation level), `BORDER` (the
+//! padded sub-image was cut by the search area), `FEW_SAMPLES` + `FALLBACK`
+//! (fewer edge points than [`CircleFitParams::min_points`]: the intensity-
+//! weighted centroid is reported), `NOT_CONVERGED`, `CROWDED` (the edge points
+//! do not lie on one circle: RMS residual above
+//! [`AdaptiveParams::crowded_rms`] px — e.g. two touching spots in one blob).
+//!
+//! # Example
+//!
+//! ```
+//! use spot_core::adaptive::{AdaptiveParams, AdaptivePipeline};
+//! use spot_core::image::Image;
+//!
+//! // A saturated disc of radius 5 px centred at (30.4, 21.7) on a dark frame.
+//! let img = Image::from_fn(64, 48, |x, y| {
+//!     let r = ((x as f64 - 30.4).powi(2) + (y as f64 - 21.7).powi(2)).sqrt();
+//!     let v = 10.0 + 400.0 * 0.5 * (1.0 + ((5.0 - r) / 0.8).tanh());
+//!     v.min(255.0) as u8
+//! });
+//! let mut pipeline = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+//! let found = pipeline.process(img.view(), None, None).unwrap();
+//! assert_eq!(found.spots.len(), 1);
+//! let s = &found.spots[0];
+//! assert!((s.x - 30.4).abs() < 0.05 && (s.y - 21.7).abs() < 0.05);
+//! assert!((s.radius - 5.0).abs() < 0.5);
+//! ```
+
+use super::Plane;
+use super::blur::{BlurParams, GaussianBlur};
+use super::canny::{Canny, CannyParams};
+use super::circle_fit::{CircleFitParams, RobustCircleFitter, fit_ellipse};
+use super::morphology::{MorphologyParams, open};
+use super::prescreen::{Prescreen, PrescreenParams};
+use super::regions::{Region, RegionExtractor, RegionParams, Skipped};
+use super::sobel::{SobelParams, gradient_magnitude};
+use super::threshold::{Histogram, OtsuParams, OtsuResult, otsu};
+use super::upsample::{UpsampleParams, upsample_bilinear};
+use super::zernike::{ZernikeDetector, ZernikeParams};
+use crate::error::{Error, check};
+use crate::geom::{Circle, Point, Transform};
+use crate::image::{FrameView, ImageView, Pixel, Rect};
+use crate::method::{Locator, MethodKind};
+use crate::spot::{Detections, Flags, Spot};
+use crate::trace::{Mask, Trace, record};
+
+/// Which pixels the per-spot sub-images are cut from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum SubImageSource {
+    /// The raw frame pixels.
+    Raw,
+    /// The Gaussian-blurred work area.
+    Blurred,
+}
+
+/// Which samples the Zernike operator is evaluated at.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum EdgeSelector {
+    /// The paper's multi-direction Sobel on the up-sampled sub-image (§3.2).
+    MultiSobel,
+    /// The Canny edge pixels (the traditional Zernike baseline).
+    Canny,
+}
+
+/// The shape fitted to the sub-pixel edge points.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum ShapeFit {
+    /// The paper's robust circle (§3.3).
+    Circle,
+    /// A direct + Sampson-refined ellipse, for oblique targets (outliers are
+    /// first removed by the robust circle fit's rejection rule).
+    Ellipse,
+}
+
+/// Parameters of the whole adaptive pipeline: one block per stage.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct AdaptiveParams {
+    /// Saturation level in grey values; `None` = the storage maximum (255 / 65535).
+    /// Paper: 8-bit data, 255.
+    pub saturation: Option<u32>,
+    /// Cheap rejection before the paper's stages (ours).
+    pub prescreen: PrescreenParams,
+    /// Otsu (§3.1).
+    pub otsu: OtsuParams,
+    /// Opening of the Otsu mask (§3.1).
+    pub morphology: MorphologyParams,
+    /// Gaussian blur (§3.1).
+    pub blur: BlurParams,
+    /// Adaptive Canny (§3.1).
+    pub canny: CannyParams,
+    /// Spot regions (eqs. 20–21).
+    pub regions: RegionParams,
+    /// Which image the sub-images are cut from.
+    pub source: SubImageSource,
+    /// Bilinear up-sampling (eq. 22).
+    pub upsample: UpsampleParams,
+    /// Where the Zernike operator is evaluated.
+    pub edges: EdgeSelector,
+    /// Multi-direction Sobel (eqs. 23–24).
+    pub sobel: SobelParams,
+    /// Zernike sub-pixel edges (eqs. 1–15, 25, 27).
+    pub zernike: ZernikeParams,
+    /// Robust circle fit (§3.3).
+    pub circle: CircleFitParams,
+    /// Circle or ellipse.
+    pub shape: ShapeFit,
+    /// Factor applied to the fit's independent-point centre uncertainty to
+    /// account for the correlation of edge points (measured on simulated
+    /// discs, see `docs/paper-map.md`).
+    pub covariance_inflation: f64,
+    /// RMS edge residual (frame pixels) above which a spot is flagged `CROWDED`.
+    pub crowded_rms: f64,
+}
+
+impl Default for AdaptiveParams {
+    fn default() -> Self {
+        AdaptiveParams {
+            saturation: None,
+            prescreen: PrescreenParams::default(),
+            otsu: OtsuParams::default(),
+            morphology: MorphologyParams::default(),
+            blur: BlurParams::default(),
+            canny: CannyParams::default(),
+            regions: RegionParams::default(),
+            source: SubImageSource::Raw,
+            upsample: UpsampleParams::default(),
+            edges: EdgeSelector::MultiSobel,
+            sobel: SobelParams::default(),
+            zernike: ZernikeParams::default(),
+            circle: CircleFitParams::default(),
+            shape: ShapeFit::Circle,
+            covariance_inflation: 3.0,
+            crowded_rms: 0.25,
+        }
+    }
+}
+
+impl AdaptiveParams {
+    /// The paper as printed: no prescreen, OpenCV-style Canny thresholds
+    /// 1.5g / g, six-kernel Sobel mean against 0.5g, eqs. (11)–(13) with
+    /// `arctan`, `k ≥ 0.5g`, Kåsa start.
+    pub fn paper_exact() -> Self {
+        AdaptiveParams {
+            prescreen: PrescreenParams::paper_exact(),
+            otsu: OtsuParams::paper_exact(),
+            morphology: MorphologyParams::paper_exact(),
+            blur: BlurParams::paper_exact(),
+            canny: CannyParams::paper_exact(),
+            regions: RegionParams::paper_exact(),
+            upsample: UpsampleParams::paper_exact(),
+            sobel: SobelParams::paper_exact(),
+            zernike: ZernikeParams::paper_exact(),
+            circle: CircleFitParams::paper_exact(),
+            ..AdaptiveParams::default()
+        }
+    }
+
+    /// Paper 1's baseline "traditional Zernike": the same pre-processing
+    /// (prescreen, Otsu, opening, blur, Canny), step-model Zernike at the Canny
+    /// edge pixels of the pre-processed image without up-sampling, and a plain
+    /// least-squares (Kåsa) circle.
+    pub fn traditional_zernike() -> Self {
+        AdaptiveParams {
+            source: SubImageSource::Blurred,
+            upsample: UpsampleParams { factor: 1 },
+            edges: EdgeSelector::Canny,
+            zernike: ZernikeParams::step_model(),
+            circle: CircleFitParams::least_squares(),
+            covariance_inflation: 1.0,
+            ..AdaptiveParams::default()
+        }
+    }
+
+    /// Checks every stage's parameters.
+    pub fn validate(&self) -> Result<(), Error> {
+        if let Some(s) = self.saturation {
+            check::int_in_range("saturation", s as usize, 1, u16::MAX as usize)?;
+        }
+        self.prescreen.validate()?;
+        self.otsu.validate()?;
+        self.morphology.validate()?;
+        self.blur.validate()?;
+        self.canny.validate()?;
+        self.regions.validate()?;
+        self.upsample.validate()?;
+        self.sobel.validate()?;
+        self.zernike.validate()?;
+        self.circle.validate()?;
+        check::in_range("covariance_inflation", self.covariance_inflation, 0.0, 1e3)?;
+        check::positive("crowded_rms", self.crowded_rms)?;
+        if self.prescreen.enabled && self.prescreen.margin < self.regions.margin + self.blur.kernel().len() / 2 + 1 {
+            return Err(Error::invalid(
+                "prescreen.margin",
+                self.prescreen.margin,
+                "at least regions.margin + blur radius + 1",
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// The adaptive edge pipeline with all its scratch buffers.
+#[derive(Debug)]
+pub struct AdaptivePipeline {
+    params: AdaptiveParams,
+    method: MethodKind,
+    zernike: ZernikeDetector,
+    blur: GaussianBlur,
+    canny: Canny,
+    prescreen: Prescreen,
+    extractor: RegionExtractor,
+    fitter: RobustCircleFitter,
+    hist: Histogram,
+    work: Vec<Rect>,
+    regions: Vec<Region>,
+    mask: Plane<u8>,
+    tmp: Plane<u8>,
+    edges: Plane<u8>,
+    blurred: Plane<f32>,
+    sub: Plane<f32>,
+    up: Plane<f32>,
+    mag: Plane<f32>,
+    points: Vec<Point>,
+    rejected: Vec<Point>,
+}
+
+/// Per-work-area facts a spot needs.
+#[derive(Clone, Copy)]
+struct AreaInfo {
+    rect: Rect,
+    otsu: OtsuResult,
+    min_contrast: f64,
+    saturation: u32,
+}
+
+impl AdaptivePipeline {
+    /// A pipeline with validated parameters.
+    pub fn new(params: AdaptiveParams) -> Result<Self, Error> {
+        Self::with_method(params, MethodKind::Adaptive)
+    }
+
+    /// A pipeline whose spots are labelled `method` (the baselines reuse it).
+    pub(crate) fn with_method(params: AdaptiveParams, method: MethodKind) -> Result<Self, Error> {
+        params.validate()?;
+        Ok(AdaptivePipeline {
+            zernike: ZernikeDetector::new(&params.zernike)?,
+            blur: GaussianBlur::new(&params.blur)?,
+            params,
+            method,
+            canny: Canny::new(),
+            prescreen: Prescreen::new(),
+            extractor: RegionExtractor::new(),
+            fitter: RobustCircleFitter::new(),
+            hist: Histogram::new(),
+            work: Vec::new(),
+            regions: Vec::new(),
+            mask: Plane::new(),
+            tmp: Plane::new(),
+            edges: Plane::new(),
+            blurred: Plane::new(),
+            sub: Plane::new(),
+            up: Plane::new(),
+            mag: Plane::new(),
+            points: Vec::new(),
+            rejected: Vec::new(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &AdaptiveParams {
+        &self.params
+    }
+
+    /// Finds and locates the spots of `view` inside `roi` (the whole frame when
+    /// `None`; an ROI partly outside the frame is clipped to it, one wholly
+    /// outside is an error). Positions are in frame coordinates, sorted.
+    pub fn process<P: Pixel>(
+        &mut self,
+        view: ImageView<'_, P>,
+        roi: Option<Rect>,
+        mut trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        let full = view.rect();
+        let area = match roi {
+            None => full,
+            Some(r) => r.intersect(&full).ok_or(Error::RectOutOfBounds {
+                rect: r,
+                width: view.width(),
+                height: view.height(),
+            })?,
+        };
+        let mut det = Detections::empty(view.width(), view.height());
+        det.roi = roi.map(|_| area);
+        let saturation = self.params.saturation.unwrap_or(P::MAX_VALUE).min(P::MAX_VALUE);
+        record(&mut trace, |t| t.rois_measured.push(area));
+        self.work.clear();
+        let min_contrast = if self.params.prescreen.enabled {
+            let s = self
+                .prescreen
+                .run(&view, area, saturation, &self.params.prescreen, &mut self.work);
+            det.noise = Some(s.noise);
+            record(&mut trace, |t| {
+                t.threshold(area, "prescreen_contrast", s.min_contrast);
+                if s.active_tiles == 0 {
+                    t.notes.push(format!(
+                        "no tile of {area} reaches contrast {:.1}: empty, flat or fully saturated area",
+                        s.min_contrast
+                    ));
+                }
+            });
+            s.min_contrast
+        } else {
+            self.work.push(area);
+            0.0
+        };
+        let mut backgrounds = Vec::new();
+        for wi in 0..self.work.len() {
+            let wr = self.work[wi];
+            self.process_area(&view, wr, area, saturation, min_contrast, &mut det, &mut backgrounds, &mut trace)?;
+        }
+        if !backgrounds.is_empty() {
+            det.background = crate::math::median_in_place(&mut backgrounds);
+        }
+        det.sort();
+        Ok(det)
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn process_area<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        wr: Rect,
+        area: Rect,
+        saturation: u32,
+        min_contrast: f64,
+        det: &mut Detections,
+        backgrounds: &mut Vec<f64>,
+        trace: &mut Option<&mut Trace>,
+    ) -> Result<(), Error> {
+        let sub = view.sub_view(wr)?;
+        self.hist.build(&sub, &self.params.otsu);
+        let Some(o) = otsu(&self.hist) else {
+            record(trace, |t| t.notes.push(format!("work area {wr}: uniform, no Otsu threshold")));
+            return Ok(());
+        };
+        record(trace, |t| t.threshold(wr, "otsu", o.threshold));
+        if o.foreground - o.background < min_contrast {
+            record(trace, |t| {
+                t.notes.push(format!(
+                    "work area {wr}: Otsu classes {:.1} / {:.1} closer than the contrast {:.1}",
+                    o.background, o.foreground, min_contrast
+                ))
+            });
+            return Ok(());
+        }
+        backgrounds.push(o.background);
+        // Otsu mask (v > g) and its opening.
+        let g = o.threshold;
+        self.mask.reset(wr.width, wr.height);
+        for y in 0..wr.height {
+            let src = sub.row(y);
+            let dst = self.mask.row_mut(y);
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = (s.to_u32() as f64 > g) as u8;
+            }
+        }
+        open(&mut self.mask, &self.params.morphology, &mut self.tmp);
+        // Blur and Canny.
+        self.blur.apply(&sub, &mut self.blurred);
+        let th = self.params.canny.thresholds(&o);
+        self.canny.run(&self.blurred, self.params.canny.scale, th, &mut self.edges);
+        record(trace, |t| {
+            t.threshold(wr, "canny_low", th.low as f64);
+            t.threshold(wr, "canny_high", th.high as f64);
+            t.masks.push(Mask {
+                rect: wr,
+                bits: self.mask.data.iter().map(|&b| b != 0).collect(),
+            });
+            for y in 0..wr.height {
+                for x in 0..wr.width {
+                    if self.edges.get(x, y) != 0 {
+                        t.canny_edges.push(Point::new((x + wr.x) as f64, (y + wr.y) as f64));
+                    }
+                }
+            }
+        });
+        self.regions.clear();
+        self.extractor.extract(
+            &self.mask,
+            &self.edges,
+            (wr.x, wr.y),
+            area,
+            &self.params.regions,
+            &mut self.regions,
+        );
+        record(trace, |t| {
+            for s in &self.extractor.skipped {
+                t.notes.push(match s {
+                    Skipped::TooLarge(r) => format!("blob {r} larger than regions.max_size: skipped"),
+                    Skipped::TooMany(r) => format!("blob {r} beyond regions.max_regions: skipped"),
+                });
+            }
+        });
+        let info = AreaInfo {
+            rect: wr,
+            otsu: o,
+            min_contrast,
+            saturation,
+        };
+        for ri in 0..self.regions.len() {
+            let region = self.regions[ri];
+            if let Some(spot) = self.process_region(view, &region, &info, trace)? {
+                det.spots.push(spot);
+            }
+        }
+        Ok(())
+    }
+
+    fn process_region<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        region: &Region,
+        info: &AreaInfo,
+        trace: &mut Option<&mut Trace>,
+    ) -> Result<Option<Spot>, Error> {
+        let p = &self.params;
+        let wr = info.rect;
+        let bg = info.otsu.background;
+        // Peak, flux, saturation and the fallback centroid over the owned pixels.
+        let owner = self.extractor.owner();
+        let (mut peak, mut flux, mut sat) = (f64::NEG_INFINITY, 0.0, false);
+        let (mut cw, mut cx, mut cy) = (0.0, 0.0, 0.0);
+        for y in region.rect.y..region.rect.bottom() {
+            let row = view.row(y);
+            for x in region.rect.x..region.rect.right() {
+                if !wr.contains(x, y) || owner.get(x - wr.x, y - wr.y) != region.label {
+                    continue;
+                }
+                let v = row[x].to_u32();
+                sat |= v >= info.saturation;
+                let a = v as f64 - bg;
+                peak = peak.max(a);
+                flux += a;
+                if a > 0.0 {
+                    cw += a;
+                    cx += a * x as f64;
+                    cy += a * y as f64;
+                }
+            }
+        }
+        if peak < info.min_contrast {
+            record(trace, |t| {
+                t.notes.push(format!("blob {}: peak {:.1} below contrast {:.1}", region.bbox, peak, info.min_contrast))
+            });
+            return Ok(None);
+        }
+        // The sub-image s_i with offset P_b.
+        let rect = match p.source {
+            SubImageSource::Raw => region.rect,
+            SubImageSource::Blurred => match region.rect.intersect(&wr) {
+                Some(r) => r,
+                None => return Ok(None),
+            },
+        };
+        match p.source {
+            SubImageSource::Raw => self.sub.load(&view.sub_view(rect)?),
+            SubImageSource::Blurred => {
+                let local = Rect::new(rect.x - wr.x, rect.y - wr.y, rect.width, rect.height);
+                self.sub.load_rect(&self.blurred, local);
+            }
+        }
+        let r = p.upsample.factor;
+        let to_frame = Transform::upsample(r).then(Transform::crop(rect.x, rect.y));
+        let up: &Plane<f32> = if r > 1 {
+            upsample_bilinear(&self.sub, r, &mut self.up);
+            &self.up
+        } else {
+            &self.sub
+        };
+        // Edge samples, then Zernike at each.
+        let half = self.zernike.half();
+        let min_step = p.zernike.min_step(info.otsu.threshold, bg);
+        self.points.clear();
+        self.rejected.clear();
+        let ri = r as usize;
+        let owned = |u: usize, v: usize| -> bool {
+            // The original pixel nearest to up-sampled sample (u, v).
+            let x = rect.x + (u + ri / 2) / ri;
+            let y = rect.y + (v + ri / 2) / ri;
+            wr.contains(x, y) && owner.get(x - wr.x, y - wr.y) == region.label
+        };
+        let want_trace = trace.is_some();
+        let mut sobel_trace = Vec::new();
+        match p.edges {
+            EdgeSelector::MultiSobel => {
+                let max = gradient_magnitude(up, p.sobel.combine, &mut self.mag, half);
+                let thr = p.sobel.absolute_threshold(max, info.otsu.threshold);
+                record(trace, |t| t.threshold(region.rect, "sobel", thr as f64));
+                for v in half..up.height.saturating_sub(half) {
+                    let mrow = self.mag.row(v);
+                    for u in half..up.width.saturating_sub(half) {
+                        if mrow[u] < thr || !(mrow[u] > 0.0) || !owned(u, v) {
+                            continue;
+                        }
+                        if want_trace {
+                            sobel_trace.push(to_frame.apply(Point::new(u as f64, v as f64)));
+                        }
+                        match self.zernike.detect(up, u, v, min_step) {
+                            Ok(e) => self.points.push(Point::new(e.x, e.y)),
+                            Err(_) if want_trace => {
+                                self.rejected.push(Point::new(u as f64, v as f64));
+                            }
+                            Err(_) => {}
+                        }
+                    }
+                }
+            }
+            EdgeSelector::Canny => {
+                for y in rect.y..rect.bottom() {
+                    for x in rect.x..rect.right() {
+                        if !wr.contains(x, y) || self.edges.get(x - wr.x, y - wr.y) == 0 {
+                            continue;
+                        }
+                        let (u, v) = ((x - rect.x) * ri, (y - rect.y) * ri);
+                        if !owned(u, v) {
+                            continue;
+                        }
+                        match self.zernike.detect(up, u, v, min_step) {
+                            Ok(e) => self.points.push(Point::new(e.x, e.y)),
+                            Err(_) if want_trace => self.rejected.push(Point::new(u as f64, v as f64)),
+                            Err(_) => {}
+                        }
+                    }
+                }
+            }
+        }
+        let mut spot = Spot::new(f64::NAN, f64::NAN, self.method);
+        spot.peak = peak;
+        spot.flux = flux;
+        spot.flags.set_if(Flags::SATURATED, sat);
+        spot.flags.set_if(Flags::BORDER, region.clipped);
+        let fit = self.fitter.fit(&self.points, &p.circle);
+        record(trace, |t| {
+            t.spot_regions.push(region.rect);
+            t.sobel_edges.extend(sobel_trace.iter().copied());
+            for (q, &k) in self.points.iter().zip(&self.fitter.keep) {
+                let f = to_frame.apply(*q);
+                if k { t.subpixel_kept.push(f) } else { t.subpixel_rejected.push(f) }
+            }
+            t.subpixel_rejected.extend(self.rejected.iter().map(|q| to_frame.apply(*q)));
+        });
+        let Some(fit) = fit else {
+            // Too few edge points (or degenerate): intensity-weighted centroid.
+            spot.flags.insert(Flags::FEW_SAMPLES | Flags::FALLBACK);
+            if cw > 0.0 {
+                spot.x = cx / cw;
+                spot.y = cy / cw;
+                spot.radius = (region.area as f64 / std::f64::consts::PI).sqrt();
+                record(trace, |t| {
+                    t.notes.push(format!("blob {}: {} edge points, centroid fallback", region.bbox, self.points.len()))
+                });
+                return Ok(Some(spot));
+            }
+            return Ok(None);
+        };
+        let scale = to_frame.scale();
+        let mut center = to_frame.apply(fit.circle.center);
+        let mut radius = to_frame.apply_length(fit.circle.radius);
+        spot.flags.set_if(Flags::NOT_CONVERGED, !fit.converged);
+        spot.flags.set_if(Flags::CROWDED, fit.rms * scale > p.crowded_rms);
+        if p.shape == ShapeFit::Ellipse {
+            let kept: Vec<Point> = self
+                .points
+                .iter()
+                .zip(&self.fitter.keep)
+                .filter(|(_, k)| **k)
+                .map(|(q, _)| *q)
+                .collect();
+            match fit_ellipse(&kept, p.circle.max_iterations) {
+                Some(ef) => {
+                    let e = to_frame.apply_ellipse(ef.ellipse);
+                    center = e.center;
+                    radius = (e.semi_major * e.semi_minor).sqrt();
+                    spot.flags.set_if(Flags::NOT_CONVERGED, !ef.converged);
+                    record(trace, |t| t.ellipses.push(e));
+                }
+                None => spot.flags.insert(Flags::FALLBACK),
+            }
+        } else {
+            record(trace, |t| t.circles.push(Circle { center, radius }));
+        }
+        if !center.is_finite() || !radius.is_finite() {
+            return Ok(None);
+        }
+        spot.x = center.x;
+        spot.y = center.y;
+        spot.radius = radius;
+        spot.sigma_x = Some(fit.sigma_x * scale * p.covariance_inflation);
+        spot.sigma_y = Some(fit.sigma_y * scale * p.covariance_inflation);
+        Ok(Some(spot))
+    }
+
+    fn locate_view(&mut self, frame: FrameView<'_>, roi: Option<Rect>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+        match frame {
+            FrameView::U8(v) => self.process(v, roi, trace),
+            FrameView::U16(v) => self.process(v, roi, trace),
+        }
+    }
+}
+
+impl Locator for AdaptivePipeline {
+    fn kind(&self) -> MethodKind {
+        self.method
+    }
+
+    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+        self.locate_view(frame, None, trace)
+    }
+
+    /// Searches `roi` directly (no crop and re-map): positions are in frame
+    /// coordinates, and spots whose padded sub-image is cut by the ROI are
+    /// flagged `BORDER`.
+    fn locate_in(&mut self, frame: FrameView<'_>, roi: Rect, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+        self.locate_view(frame, Some(roi), trace)
+    }
+}
+
+#[cfg(test)]
+mod tests;

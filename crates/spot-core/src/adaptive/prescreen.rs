@@ -1,0 +1,342 @@
+//! Cheap rejection before the paper's stages (our addition, for speed).
+//!
+//! Paper 1 runs Otsu, morphology, blur and Canny over the whole ROI (the whole
+//! frame on the first frame, eq. 19) — about 80 ms for a 2432×2048 frame in its
+//! Table 1. Nearly all of that frame is background. This stage finds the parts
+//! worth processing in one pass over row slices:
+//!
+//! 1. **Noise**: a robust per-pixel noise estimate from the median absolute
+//!    difference of horizontal neighbours on every `noise_row_step`-th row
+//!    (`σ = 1.4826·median|d| / √2`; spots, plateaus and smooth gradients barely
+//!    move a median of differences).
+//! 2. **Tiles**: the search area is cut into `tile × tile` tiles aligned to the
+//!    **frame** grid (so an ROI and the full frame see the same tiles around a
+//!    spot); a tile is active when `max − min ≥ t`, with
+//!    `t = max(noise_factor·σ, min_contrast·saturation)`.
+//! 3. **Work areas**: 8-connected groups of active tiles, each bounding box grown
+//!    by `margin` pixels, clipped to the search area, overlapping boxes merged.
+//!
+//! The pipeline then runs every paper stage on each work area independently —
+//! Otsu's `g` per work area rather than per ROI. Within a work area the stages
+//! are exactly the paper's; a spot gives the same result whether the search
+//! area is the full frame or any ROI that contains its work area. Compared with
+//! the paper's single `g` over the whole ROI, a per-area `g` adapts to spots of
+//! different brightness and to background gradients, and it is not swamped by
+//! millions of background pixels (on a full frame with 0.02 % spot pixels,
+//! Otsu's between-class variance can prefer splitting the background noise).
+//! `paper_exact()` disables this stage and processes the ROI as one area.
+
+use crate::error::{Error, check};
+use crate::image::{ImageView, Pixel, Rect};
+
+/// Parameters of the rejection stage.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct PrescreenParams {
+    /// Run the stage (default); `false` processes the whole search area as the
+    /// paper does.
+    pub enabled: bool,
+    /// Tile side in pixels.
+    pub tile: usize,
+    /// A tile is active when its range reaches `noise_factor · σ_noise` …
+    pub noise_factor: f64,
+    /// … and `min_contrast × saturation level` (a floor for noise-free data;
+    /// 0.03 × 255 ≈ 8 DN for 8-bit). Blobs and Otsu splits weaker than the same
+    /// contrast are not spots.
+    pub min_contrast: f64,
+    /// Pixels added around each group of active tiles; must cover the region
+    /// margin, the blur radius and the Canny window.
+    pub margin: usize,
+    /// Every how many rows the noise is sampled.
+    pub noise_row_step: usize,
+    /// When more than this fraction of the tiles is active, the whole search
+    /// area becomes one work area (tiling would not save anything).
+    pub max_active_fraction: f64,
+}
+
+impl Default for PrescreenParams {
+    fn default() -> Self {
+        PrescreenParams {
+            enabled: true,
+            tile: 32,
+            noise_factor: 10.0,
+            min_contrast: 0.03,
+            margin: 12,
+            noise_row_step: 16,
+            max_active_fraction: 0.5,
+        }
+    }
+}
+
+impl PrescreenParams {
+    /// The paper's behaviour: no rejection stage.
+    pub fn paper_exact() -> Self {
+        PrescreenParams {
+            enabled: false,
+            ..PrescreenParams::default()
+        }
+    }
+
+    /// Checks the parameters.
+    pub fn validate(&self) -> Result<(), Error> {
+        check::int_in_range("prescreen.tile", self.tile, 4, 4096)?;
+        check::non_negative("prescreen.noise_factor", self.noise_factor)?;
+        check::in_range("prescreen.min_contrast", self.min_contrast, 0.0, 1.0)?;
+        check::int_in_range("prescreen.margin", self.margin, 0, 1024)?;
+        check::int_in_range("prescreen.noise_row_step", self.noise_row_step, 1, 1 << 16)?;
+        check::in_range("prescreen.max_active_fraction", self.max_active_fraction, 0.0, 1.0)
+    }
+}
+
+/// What the rejection stage found.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Screen {
+    /// Robust noise estimate, grey levels.
+    pub noise: f64,
+    /// The contrast a tile (and a spot) must reach, grey levels.
+    pub min_contrast: f64,
+    /// Active tiles.
+    pub active_tiles: usize,
+    /// All tiles of the search area.
+    pub tiles: usize,
+}
+
+/// The rejection stage with its scratch buffers.
+#[derive(Clone, Debug, Default)]
+pub struct Prescreen {
+    diff_hist: Vec<u64>,
+    tmin: Vec<u32>,
+    tmax: Vec<u32>,
+    active: Vec<u8>,
+    stack: Vec<u32>,
+}
+
+const DIFF_BINS: usize = 1024;
+
+impl Prescreen {
+    /// A stage with empty buffers.
+    pub fn new() -> Self {
+        Prescreen::default()
+    }
+
+    /// Robust noise estimate of `view` restricted to `area`.
+    pub fn noise<P: Pixel>(&mut self, view: &ImageView<'_, P>, area: Rect, row_step: usize) -> f64 {
+        self.diff_hist.clear();
+        self.diff_hist.resize(DIFF_BINS, 0);
+        if area.width < 2 {
+            return 0.0;
+        }
+        let mut n = 0u64;
+        let step = row_step.max(1);
+        // Start half a step in, so a one-step area still samples a row.
+        let mut y = area.y + (step / 2).min(area.height - 1);
+        while y < area.bottom() {
+            let row = &view.row(y)[area.x..area.right()];
+            for pair in row.windows(2) {
+                let d = pair[0].to_u32().abs_diff(pair[1].to_u32()) as usize;
+                self.diff_hist[d.min(DIFF_BINS - 1)] += 1;
+            }
+            n += (row.len() - 1) as u64;
+            y += step;
+        }
+        if n == 0 {
+            return 0.0;
+        }
+        // Continuous median: bin 0 covers [0, ½], bin b ≥ 1 covers [b − ½, b + ½].
+        let half = n as f64 * 0.5;
+        let mut cum = 0.0;
+        let mut med = 0.0;
+        for (b, &c) in self.diff_hist.iter().enumerate() {
+            let c = c as f64;
+            if cum + c >= half && c > 0.0 {
+                let (lo, width) = if b == 0 { (0.0, 0.5) } else { (b as f64 - 0.5, 1.0) };
+                med = lo + width * (half - cum) / c;
+                break;
+            }
+            cum += c;
+        }
+        1.482_602_218_505_602 * med / std::f64::consts::SQRT_2
+    }
+
+    /// Screens `area` of `view`: pushes the work areas into `out` (frame
+    /// coordinates) and returns the statistics.
+    pub fn run<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        area: Rect,
+        saturation: u32,
+        params: &PrescreenParams,
+        out: &mut Vec<Rect>,
+    ) -> Screen {
+        let noise = self.noise(view, area, params.noise_row_step);
+        let t = (params.noise_factor * noise).max(params.min_contrast * saturation as f64);
+        let ts = params.tile;
+        let (tx0, ty0) = (area.x / ts, area.y / ts);
+        let (tx1, ty1) = ((area.right() - 1) / ts, (area.bottom() - 1) / ts);
+        let (ntx, nty) = (tx1 - tx0 + 1, ty1 - ty0 + 1);
+        self.tmin.clear();
+        self.tmin.resize(ntx * nty, u32::MAX);
+        self.tmax.clear();
+        self.tmax.resize(ntx * nty, 0);
+        for y in area.y..area.bottom() {
+            let row = view.row(y);
+            let trow = (y / ts - ty0) * ntx;
+            let mut x = area.x;
+            while x < area.right() {
+                let end = ((x / ts + 1) * ts).min(area.right());
+                let chunk = &row[x..end];
+                // Reductions the compiler vectorises (pminub / pmaxub on u8).
+                let mx = chunk.iter().copied().fold(P::default(), |a, b| a.max(b));
+                let mn = chunk.iter().copied().fold(chunk[0], |a, b| a.min(b));
+                let ti = trow + (x / ts - tx0);
+                self.tmax[ti] = self.tmax[ti].max(mx.to_u32());
+                self.tmin[ti] = self.tmin[ti].min(mn.to_u32());
+                x = end;
+            }
+        }
+        self.active.clear();
+        self.active.extend(
+            self.tmax
+                .iter()
+                .zip(&self.tmin)
+                .map(|(&mx, &mn)| (mx.saturating_sub(mn) as f64 >= t && mx > mn) as u8),
+        );
+        let active_tiles = self.active.iter().filter(|&&a| a != 0).count();
+        let screen = Screen {
+            noise,
+            min_contrast: t,
+            active_tiles,
+            tiles: ntx * nty,
+        };
+        if active_tiles == 0 {
+            return screen;
+        }
+        if active_tiles as f64 > params.max_active_fraction * (ntx * nty) as f64 {
+            out.push(area);
+            return screen;
+        }
+        let first = out.len();
+        // Groups of 8-connected active tiles → pixel boxes grown by the margin.
+        for start in 0..ntx * nty {
+            if self.active[start] != 1 {
+                continue;
+            }
+            self.active[start] = 2;
+            self.stack.clear();
+            self.stack.push(start as u32);
+            let (mut gx0, mut gy0, mut gx1, mut gy1) = (usize::MAX, usize::MAX, 0, 0);
+            while let Some(i) = self.stack.pop() {
+                let (tx, ty) = (i as usize % ntx, i as usize / ntx);
+                gx0 = gx0.min(tx);
+                gy0 = gy0.min(ty);
+                gx1 = gx1.max(tx);
+                gy1 = gy1.max(ty);
+                for ny in ty.saturating_sub(1)..=(ty + 1).min(nty - 1) {
+                    for nx in tx.saturating_sub(1)..=(tx + 1).min(ntx - 1) {
+                        let j = ny * ntx + nx;
+                        if self.active[j] == 1 {
+                            self.active[j] = 2;
+                            self.stack.push(j as u32);
+                        }
+                    }
+                }
+            }
+            let m = params.margin as i64;
+            let x0 = ((tx0 + gx0) * ts) as i64 - m;
+            let y0 = ((ty0 + gy0) * ts) as i64 - m;
+            let x1 = ((tx0 + gx1 + 1) * ts) as i64 - 1 + m;
+            let y1 = ((ty0 + gy1 + 1) * ts) as i64 - 1 + m;
+            let r = Rect::from_corners_clamped(x0, y0, x1, y1, usize::MAX >> 2, usize::MAX >> 2)
+                .and_then(|r| r.intersect(&area));
+            if let Some(r) = r {
+                out.push(r);
+            }
+        }
+        // Merge boxes that overlap or touch, so no pixel is processed twice.
+        loop {
+            let mut merged = false;
+            'outer: for i in first..out.len() {
+                for j in i + 1..out.len() {
+                    let (a, b) = (out[i], out[j]);
+                    let touch = a.x <= b.right() && b.x <= a.right() && a.y <= b.bottom() && b.y <= a.bottom();
+                    if touch {
+                        out[i] = a.union(&b);
+                        out.swap_remove(j);
+                        merged = true;
+                        break 'outer;
+                    }
+                }
+            }
+            if !merged {
+                break;
+            }
+        }
+        out[first..].sort_by_key(|r| (r.y, r.x));
+        screen
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::Image;
+
+    #[test]
+    fn noise_estimate_of_gaussian_noise() {
+        // Deterministic pseudo-normal noise of σ = 6 around 100.
+        let mut s = 99u64;
+        let mut next = || {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            ((s >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        };
+        let img = Image::from_fn(400, 200, |_, _| {
+            let z = (-2.0 * next().ln()).sqrt() * (2.0 * std::f64::consts::PI * next()).cos();
+            (100.0 + 6.0 * z).round() as u8
+        });
+        let mut p = Prescreen::new();
+        let n = p.noise(&img.view(), img.view().rect(), 4);
+        assert!((n - 6.0).abs() < 0.3, "noise {n}");
+        // A smooth gradient alone reads at most the rounding floor: the continuous
+        // median puts |d| = 0 on [0, ½], so a noise-free image reads ≈ 0.26–0.3.
+        let grad = Image::from_fn(400, 50, |x, _| (x / 8) as u16);
+        assert!(p.noise(&grad.view(), grad.view().rect(), 1) < 0.35);
+    }
+
+    #[test]
+    fn tiles_find_spots_and_merge() {
+        let mut img = Image::filled(300, 200, 10u8);
+        // Two bright squares close together (one group) and one far away.
+        for y in 40..50 {
+            for x in 60..70 {
+                img.set(x, y, 250);
+                img.set(x + 40, y, 250);
+            }
+        }
+        for y in 150..155 {
+            for x in 250..255 {
+                img.set(x, y, 250);
+            }
+        }
+        let mut p = Prescreen::new();
+        let mut out = Vec::new();
+        let params = PrescreenParams::default();
+        let s = p.run(&img.view(), img.view().rect(), 255, &params, &mut out);
+        assert!(s.noise < 0.3, "{}", s.noise);
+        assert_eq!(out.len(), 2, "{out:?}");
+        // Tiles 32: squares in tile columns 1..=3, row 1 → pixels 32..128 × 32..64, ± 12.
+        assert_eq!(out[0], Rect::new(20, 20, 120, 56));
+        assert!(out[1].contains(250, 150) && out[1].contains(254, 154));
+        // An ROI containing only the far spot sees the same work area.
+        let mut out2 = Vec::new();
+        p.run(&img.view(), Rect::new(200, 100, 100, 100), 255, &params, &mut out2);
+        assert_eq!(out2, vec![out[1]]);
+        // A flat frame has no work area.
+        let flat = Image::filled(64, 64, 255u8);
+        let mut out3 = Vec::new();
+        p.run(&flat.view(), flat.view().rect(), 255, &params, &mut out3);
+        assert!(out3.is_empty());
+    }
+}

@@ -1,0 +1,3 @@
+//! The papers' comparison methods, assembled from the stage modules.
+
+pub mod zernike;

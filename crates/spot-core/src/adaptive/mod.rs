@@ -22,6 +22,7 @@
 pub mod blur;
 pub mod canny;
 pub mod circle_fit;
+pub mod disc_fit;
 pub mod morphology;
 pub mod pipeline;
 pub mod prescreen;

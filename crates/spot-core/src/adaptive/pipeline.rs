@@ -68,6 +68,7 @@ use super::Plane;
 use super::blur::{BlurParams, GaussianBlur};
 use super::canny::{Canny, CannyParams};
 use super::circle_fit::{CircleFitParams, RobustCircleFitter, fit_ellipse};
+use super::disc_fit::{DiscFitParams, DiscFitter};
 use super::morphology::{MorphologyParams, open};
 use super::prescreen::{Prescreen, PrescreenParams};
 use super::regions::{Region, RegionExtractor, RegionParams, Skipped};
@@ -150,6 +151,9 @@ pub struct AdaptiveParams {
     pub circle: CircleFitParams,
     /// Circle or ellipse.
     pub shape: ShapeFit,
+    /// Disc-profile refinement of the centre on the raw pixels (ours, after
+    /// §3.3; circle shape only).
+    pub refine: DiscFitParams,
     /// Factor applied to the fit's independent-point centre uncertainty to
     /// account for the correlation of edge points (measured on simulated
     /// discs, see `docs/paper-map.md`).
@@ -175,6 +179,7 @@ impl Default for AdaptiveParams {
             zernike: ZernikeParams::default(),
             circle: CircleFitParams::default(),
             shape: ShapeFit::Circle,
+            refine: DiscFitParams::default(),
             covariance_inflation: 3.0,
             crowded_rms: 0.25,
         }
@@ -197,6 +202,7 @@ impl AdaptiveParams {
             sobel: SobelParams::paper_exact(),
             zernike: ZernikeParams::paper_exact(),
             circle: CircleFitParams::paper_exact(),
+            refine: DiscFitParams::paper_exact(),
             ..AdaptiveParams::default()
         }
     }
@@ -212,6 +218,7 @@ impl AdaptiveParams {
             edges: EdgeSelector::Canny,
             zernike: ZernikeParams::step_model(),
             circle: CircleFitParams::least_squares(),
+            refine: DiscFitParams::paper_exact(),
             covariance_inflation: 1.0,
             ..AdaptiveParams::default()
         }
@@ -232,6 +239,7 @@ impl AdaptiveParams {
         self.sobel.validate()?;
         self.zernike.validate()?;
         self.circle.validate()?;
+        self.refine.validate()?;
         check::in_range("covariance_inflation", self.covariance_inflation, 0.0, 1e3)?;
         check::positive("crowded_rms", self.crowded_rms)?;
         if self.prescreen.enabled && self.prescreen.margin < self.regions.margin + self.blur.kernel().len() / 2 + 1 {
@@ -256,6 +264,7 @@ pub struct AdaptivePipeline {
     prescreen: Prescreen,
     extractor: RegionExtractor,
     fitter: RobustCircleFitter,
+    disc: DiscFitter,
     hist: Histogram,
     work: Vec<Rect>,
     regions: Vec<Region>,
@@ -297,6 +306,7 @@ impl AdaptivePipeline {
             prescreen: Prescreen::new(),
             extractor: RegionExtractor::new(),
             fitter: RobustCircleFitter::new(),
+            disc: DiscFitter::new(),
             hist: Histogram::new(),
             work: Vec::new(),
             regions: Vec::new(),
@@ -632,7 +642,47 @@ impl AdaptivePipeline {
                 }
                 None => spot.flags.insert(Flags::FALLBACK),
             }
-        } else {
+        }
+        let mut sigma = (
+            fit.sigma_x * scale * p.covariance_inflation,
+            fit.sigma_y * scale * p.covariance_inflation,
+        );
+        if p.shape == ShapeFit::Circle {
+            if p.refine.enabled {
+                let init = Circle { center, radius };
+                let include = |x: usize, y: usize| wr.contains(x, y) && owner.get(x - wr.x, y - wr.y) == region.label;
+                match self
+                    .disc
+                    .fit(view, region.rect, include, init, bg, info.saturation, &p.refine)
+                {
+                    Some(df) => {
+                        record(trace, |t| {
+                            t.notes.push(format!(
+                                "spot at ({:.3}, {:.3}): disc refinement moved it by ({:+.4}, {:+.4}), R = {:.3}, σ = {:.3}",
+                                center.x,
+                                center.y,
+                                df.center.x - center.x,
+                                df.center.y - center.y,
+                                df.radius,
+                                df.edge_sigma
+                            ))
+                        });
+                        center = df.center;
+                        radius = df.radius;
+                        sigma = (df.sigma_x, df.sigma_y);
+                        spot.flags.set_if(Flags::NOT_CONVERGED, !df.converged);
+                    }
+                    None => {
+                        spot.flags.insert(Flags::FALLBACK);
+                        record(trace, |t| {
+                            t.notes.push(format!(
+                                "spot at ({:.3}, {:.3}): disc refinement failed, circle kept",
+                                center.x, center.y
+                            ))
+                        });
+                    }
+                }
+            }
             record(trace, |t| t.circles.push(Circle { center, radius }));
         }
         if !center.is_finite() || !radius.is_finite() {
@@ -641,8 +691,8 @@ impl AdaptivePipeline {
         spot.x = center.x;
         spot.y = center.y;
         spot.radius = radius;
-        spot.sigma_x = Some(fit.sigma_x * scale * p.covariance_inflation);
-        spot.sigma_y = Some(fit.sigma_y * scale * p.covariance_inflation);
+        spot.sigma_x = Some(sigma.0);
+        spot.sigma_y = Some(sigma.1);
         Ok(Some(spot))
     }
 

@@ -117,14 +117,16 @@ pub struct CannyThresholds {
 /// A Canny detector with scratch buffers reused across calls.
 #[derive(Clone, Debug, Default)]
 pub struct Canny {
+    pad: Plane<f32>,
+    gx: Plane<f32>,
+    gy: Plane<f32>,
     mag: Plane<f32>,
-    dir: Plane<u8>,
     stack: Vec<u32>,
 }
 
-/// Gradient at `(x, y)` with replicate borders: raw Sobel `(Gx, Gy)`.
-#[inline]
-fn sobel_at(src: &Plane<f32>, x: usize, y: usize) -> (f32, f32) {
+/// Scalar reference of the gradient at `(x, y)` with replicate borders: raw
+/// Sobel `(Gx, Gy)`. The fast path in [`Canny::run`] is tested against it.
+pub fn sobel_at(src: &Plane<f32>, x: usize, y: usize) -> (f32, f32) {
     let (w, h) = (src.width, src.height);
     let xm = x.saturating_sub(1);
     let xp = (x + 1).min(w - 1);
@@ -149,6 +151,11 @@ impl Canny {
         &self.mag
     }
 
+    /// The raw Sobel components `(Gx, Gy)` of the last run.
+    pub fn gradient(&self) -> (&Plane<f32>, &Plane<f32>) {
+        (&self.gx, &self.gy)
+    }
+
     /// Runs Canny on `src`, writing 0/1 edge flags into `edges`.
     pub fn run(
         &mut self,
@@ -159,84 +166,100 @@ impl Canny {
     ) {
         let (w, h) = (src.width, src.height);
         edges.reset(w, h);
+        self.gx.reset(w, h);
+        self.gy.reset(w, h);
         self.mag.reset(w, h);
-        self.dir.reset(w, h);
         if w == 0 || h == 0 {
             return;
+        }
+        // Replicate-padded copy, so the gradient loop has no border cases.
+        let pw = w + 2;
+        self.pad.reset(pw, h + 2);
+        for y in 0..h + 2 {
+            let sy = y.saturating_sub(1).min(h - 1);
+            let srow = src.row(sy);
+            let drow = self.pad.row_mut(y);
+            drow[0] = srow[0];
+            drow[1..=w].copy_from_slice(srow);
+            drow[w + 1] = srow[w - 1];
+        }
+        let normalised = matches!(scale, CannyScale::Contrast { .. });
+        for y in 0..h {
+            let r0 = &self.pad.data[y * pw..(y + 1) * pw];
+            let r1 = &self.pad.data[(y + 1) * pw..(y + 2) * pw];
+            let r2 = &self.pad.data[(y + 2) * pw..(y + 3) * pw];
+            let (a0, b0, c0) = (&r0[..w], &r0[1..w + 1], &r0[2..w + 2]);
+            let (a1, c1) = (&r1[..w], &r1[2..w + 2]);
+            let (a2, b2, c2) = (&r2[..w], &r2[1..w + 1], &r2[2..w + 2]);
+            let gxr = &mut self.gx.data[y * w..(y + 1) * w];
+            let gyr = &mut self.gy.data[y * w..(y + 1) * w];
+            let mr = &mut self.mag.data[y * w..(y + 1) * w];
+            for x in 0..w {
+                let gx = (c0[x] - a0[x]) + 2.0 * (c1[x] - a1[x]) + (c2[x] - a2[x]);
+                let gy = (a2[x] + 2.0 * b2[x] + c2[x]) - (a0[x] + 2.0 * b0[x] + c0[x]);
+                gxr[x] = gx;
+                gyr[x] = gy;
+                mr[x] = if normalised {
+                    (gx * gx + gy * gy).sqrt() * 0.125
+                } else {
+                    gx.abs() + gy.abs()
+                };
+            }
         }
         // tan(22.5°) and tan(67.5°) split the four direction sectors.
         const T1: f32 = 0.414_213_56;
         const T2: f32 = 2.414_213_6;
-        for y in 0..h {
-            for x in 0..w {
-                let (gx, gy) = sobel_at(src, x, y);
-                let m = match scale {
-                    CannyScale::Contrast { .. } => (gx * gx + gy * gy).sqrt() * 0.125,
-                    CannyScale::PaperRaw => gx.abs() + gy.abs(),
-                };
-                let (ax, ay) = (gx.abs(), gy.abs());
-                // 0: horizontal gradient (compare left/right), 2: vertical,
-                // 1: down-right diagonal, 3: down-left diagonal (y grows down).
-                let d = if ay <= T1 * ax {
-                    0
-                } else if ay >= T2 * ax {
-                    2
-                } else if (gx > 0.0) == (gy > 0.0) {
-                    1
-                } else {
-                    3
-                };
-                self.mag.set(x, y, m);
-                self.dir.set(x, y, d);
-            }
-        }
         // Non-maximum suppression and the high threshold seed the stack; the
-        // suppressed candidates above `low` are marked 2 ("weak").
+        // surviving candidates above `low` are marked 2 ("weak").
         self.stack.clear();
         let mag = &self.mag;
         let at = |x: i64, y: i64| -> f32 {
             if x < 0 || y < 0 || x >= w as i64 || y >= h as i64 {
                 0.0
             } else {
-                mag.get(x as usize, y as usize)
+                mag.data[y as usize * w + x as usize]
             }
         };
         for y in 0..h {
             for x in 0..w {
-                let m = mag.get(x, y);
+                let i = y * w + x;
+                let m = mag.data[i];
                 if m <= th.low {
                     continue;
                 }
+                let (gx, gy) = (self.gx.data[i], self.gy.data[i]);
+                let (ax, ay) = (gx.abs(), gy.abs());
                 let (xi, yi) = (x as i64, y as i64);
-                let (a, b) = match self.dir.get(x, y) {
-                    0 => (at(xi - 1, yi), at(xi + 1, yi)),
-                    2 => (at(xi, yi - 1), at(xi, yi + 1)),
-                    1 => (at(xi - 1, yi - 1), at(xi + 1, yi + 1)),
-                    _ => (at(xi + 1, yi - 1), at(xi - 1, yi + 1)),
+                // Horizontal gradient: compare left/right; vertical: up/down;
+                // otherwise the diagonal along the gradient (y grows down).
+                let (a, b) = if ay <= T1 * ax {
+                    (at(xi - 1, yi), at(xi + 1, yi))
+                } else if ay >= T2 * ax {
+                    (at(xi, yi - 1), at(xi, yi + 1))
+                } else if (gx > 0.0) == (gy > 0.0) {
+                    (at(xi - 1, yi - 1), at(xi + 1, yi + 1))
+                } else {
+                    (at(xi + 1, yi - 1), at(xi - 1, yi + 1))
                 };
-                // Ties: keep the pixel if it is not smaller than one side and
-                // strictly larger than the other (thin plateaus, OpenCV's rule).
+                // Ties: keep the pixel if it is larger than one side and not
+                // smaller than the other (thin plateaus, OpenCV's rule).
                 if !(m > a && m >= b) {
                     continue;
                 }
                 if m > th.high {
-                    edges.set(x, y, 1);
-                    self.stack.push((y * w + x) as u32);
+                    edges.data[i] = 1;
+                    self.stack.push(i as u32);
                 } else {
-                    edges.set(x, y, 2);
+                    edges.data[i] = 2;
                 }
             }
         }
         // Hysteresis: grow from the strong pixels through weak 8-neighbours.
         while let Some(i) = self.stack.pop() {
             let (x, y) = ((i as usize) % w, (i as usize) / w);
-            for dy in -1i64..=1 {
-                for dx in -1i64..=1 {
-                    let (nx, ny) = (x as i64 + dx, y as i64 + dy);
-                    if nx < 0 || ny < 0 || nx >= w as i64 || ny >= h as i64 {
-                        continue;
-                    }
-                    let j = ny as usize * w + nx as usize;
+            for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                    let j = ny * w + nx;
                     if edges.data[j] == 2 {
                         edges.data[j] = 1;
                         self.stack.push(j as u32);
@@ -325,6 +348,26 @@ mod tests {
         assert!(top >= 18, "connected weak part kept: {top}");
         let isolated: usize = (15..w).filter(|&x| e.get(x, 10) == 1 || e.get(x, 11) == 1).count();
         assert_eq!(isolated, 0);
+    }
+
+    #[test]
+    fn fast_gradient_matches_scalar_reference() {
+        let (w, h) = (13, 9);
+        let mut p = Plane::with_size(w, h);
+        for (i, v) in p.data.iter_mut().enumerate() {
+            *v = ((i * 37) % 101) as f32 * 1.5;
+        }
+        let mut c = Canny::new();
+        let mut e = Plane::new();
+        c.run(&p, CannyScale::PaperRaw, CannyThresholds { low: 1e9, high: 1e9 }, &mut e);
+        let (gx, gy) = c.gradient();
+        for y in 0..h {
+            for x in 0..w {
+                let (rx, ry) = sobel_at(&p, x, y);
+                assert_eq!((gx.get(x, y), gy.get(x, y)), (rx, ry), "({x},{y})");
+                assert_eq!(c.magnitude().get(x, y), rx.abs() + ry.abs());
+            }
+        }
     }
 
     #[test]

@@ -24,7 +24,7 @@
 //! with centre `c`, radius `R`, edge width `σ` (the optical blur and the pixel
 //! integration together, `σ² ≈ σ_b² + 1/12`), background `b`, plateau `H` and the
 //! saturation level `S`. Only pixels owned by the spot and within an annulus
-//! `|r − R| ≤ k·σ + 1.5` px carry information about the centre and are used.
+//! `|r − R| ≤ k·σ + 1` px carry information about the centre and are used.
 //! This is the maximum-likelihood estimate under white Gaussian noise, so it
 //! reaches the bound; a profile that is not exactly `Φ` but still radially
 //! symmetric (diffraction rings, a different blur kernel) changes `R` and `σ`,
@@ -52,7 +52,7 @@ pub struct DiscFitParams {
     pub tolerance: f64,
     /// Starting edge width σ in pixels.
     pub initial_edge_sigma: f64,
-    /// Half-width of the annulus of pixels used, in units of σ (plus 1.5 px).
+    /// Half-width of the annulus of pixels used, in units of σ (plus 1 px).
     pub annulus_sigmas: f64,
     /// Largest accepted move of the centre from the circle fit, pixels.
     pub max_shift: f64,
@@ -63,9 +63,9 @@ impl Default for DiscFitParams {
         DiscFitParams {
             enabled: true,
             max_iterations: 30,
-            tolerance: 1e-5,
+            tolerance: 1e-4,
             initial_edge_sigma: 0.8,
-            annulus_sigmas: 4.0,
+            annulus_sigmas: 3.0,
             max_shift: 1.0,
         }
     }
@@ -164,8 +164,9 @@ impl DiscFitter {
 
     /// Cost, `JᵀJ`, `Jᵀr` at `q = [cx, cy, R, σ, b, H]`.
     fn normal(&self, q: &Vec6, sat: f64) -> (f64, Mat6, Vec6) {
-        let mut jtj = Mat6::zeros();
-        let mut jtr = Vec6::zeros();
+        // The 21 distinct entries of the symmetric JᵀJ, accumulated by hand.
+        let mut acc = [0.0f64; 21];
+        let mut jr = [0.0f64; 6];
         let mut cost = 0.0;
         let inv_s = 1.0 / q[3];
         for &(x, y, v) in &self.pix {
@@ -183,11 +184,26 @@ impl DiscFitter {
             let e = v - mu;
             cost += e * e;
             let g = q[5] * pdf * inv_s;
-            let j = Vec6::new(g * dx / r, g * dy / r, g, -g * z, 1.0, cdf);
-            jtj += j * j.transpose();
-            jtr += j * e;
+            let j = [g * dx / r, g * dy / r, g, -g * z, 1.0, cdf];
+            let mut k = 0;
+            for a in 0..6 {
+                jr[a] += j[a] * e;
+                for b in a..6 {
+                    acc[k] += j[a] * j[b];
+                    k += 1;
+                }
+            }
         }
-        (cost, jtj, jtr)
+        let mut jtj = Mat6::zeros();
+        let mut k = 0;
+        for a in 0..6 {
+            for b in a..6 {
+                jtj[(a, b)] = acc[k];
+                jtj[(b, a)] = acc[k];
+                k += 1;
+            }
+        }
+        (cost, jtj, Vec6::from_column_slice(&jr))
     }
 
     /// Refines `init` on the pixels of `rect` (frame coordinates) for which
@@ -205,7 +221,7 @@ impl DiscFitter {
     ) -> Option<DiscFit> {
         let sat = saturation as f64;
         let s0 = params.initial_edge_sigma;
-        let band = params.annulus_sigmas * s0 + 1.5;
+        let band = params.annulus_sigmas * s0 + 1.0;
         self.pix.clear();
         let mut peak = f64::NEG_INFINITY;
         let mut any_sat = false;
@@ -235,7 +251,7 @@ impl DiscFitter {
         };
         let mut q = Vec6::new(init.center.x, init.center.y, r0.max(0.5), s0, background, h0);
         let (mut cost, mut jtj, mut jtr) = self.normal(&q, sat);
-        let mut lambda = 1e-3;
+        let mut lambda = 1e-4;
         let mut converged = false;
         let mut iterations = 0;
         for it in 1..=params.max_iterations {
@@ -320,5 +336,32 @@ mod tests {
             assert!(e < 2e-4, "({x}, {y}, {d}): error {e}, {fit:?}");
             assert!((fit.edge_sigma - (0.49f64 + 1.0 / 12.0).sqrt()).abs() < 0.05, "{fit:?}");
         }
+    }
+}
+#[cfg(test)]
+mod probe {
+    use super::*;
+    use crate::adaptive::testutil::{Disc, Rng, render};
+    use crate::image::Image;
+    #[test]
+    fn probe_iterations() {
+        let disc = Disc { x: 20.37, y: 19.81, diameter: 15.0, edge_sigma: 0.7, plateau: 470.0 };
+        let mut rng = Rng::new(3);
+        let img: Image<u8> = render(40, 40, &[disc], 20.0, 3.0, 255, &mut rng);
+        let mut f = DiscFitter::new();
+        let init = Circle { center: Point::new(20.4, 19.78), radius: 8.0 };
+        let t0 = std::time::Instant::now();
+        let mut fit = None;
+        for _ in 0..100 {
+            fit = f.fit(&img.view(), img.view().rect(), |_, _| true, init, 20.0, 255, &DiscFitParams::default());
+        }
+        println!("{:?} {:.1} µs", fit, t0.elapsed().as_secs_f64() * 1e4);
+        let q = Vec6::new(20.3, 19.8, 7.5, 0.8, 20.0, 470.0);
+        let t0 = std::time::Instant::now();
+        let mut c = 0.0;
+        for _ in 0..1000 {
+            c += f.normal(&q, 255.0).0;
+        }
+        println!("normal(): {:.2} µs for {} px ({c})", t0.elapsed().as_secs_f64() * 1e3, f.pix.len());
     }
 }

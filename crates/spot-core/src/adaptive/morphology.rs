@@ -49,39 +49,28 @@ impl MorphologyParams {
     }
 }
 
-#[derive(Clone, Copy)]
-enum Op {
-    Min,
-    Max,
-}
-
-#[inline]
-fn combine(op: Op, a: u8, b: u8) -> u8 {
-    match op {
-        Op::Min => a.min(b),
-        Op::Max => a.max(b),
-    }
-}
-
 /// One separable pass of a square min/max filter of radius `r`: rows into
-/// `tmp`, then columns back into `mask`.
-fn square_filter(mask: &mut Plane<u8>, tmp: &mut Plane<u8>, r: usize, op: Op) {
+/// `tmp`, then columns back into `mask`. Each step combines the plane with a
+/// shifted copy of itself (whole-slice operations the compiler vectorises);
+/// replicate borders come for free because the clamped neighbour is already
+/// inside the window.
+fn square_filter(mask: &mut Plane<u8>, tmp: &mut Plane<u8>, r: usize, op: impl Fn(u8, u8) -> u8 + Copy) {
     let (w, h) = (mask.width, mask.height);
     tmp.reset(w, h);
     for y in 0..h {
         let src = mask.row(y);
-        let dst = tmp.row_mut(y);
-        for x in 0..w {
-            let x0 = x.saturating_sub(r);
-            let x1 = (x + r).min(w - 1);
-            let mut acc = src[x0];
-            for &v in &src[x0..=x1] {
-                acc = combine(op, acc, v);
+        let dst = &mut tmp.data[y * w..(y + 1) * w];
+        dst.copy_from_slice(src);
+        for k in 1..=r.min(w.saturating_sub(1)) {
+            for (d, &s) in dst[k..].iter_mut().zip(&src[..w - k]) {
+                *d = op(*d, s);
             }
-            dst[x] = acc;
+            for (d, &s) in dst[..w - k].iter_mut().zip(&src[k..]) {
+                *d = op(*d, s);
+            }
         }
     }
-    // Columns: combine whole rows so the inner loop runs along memory.
+    // Columns: combine whole rows.
     for y in 0..h {
         let y0 = y.saturating_sub(r);
         let y1 = (y + r).min(h - 1);
@@ -90,7 +79,7 @@ fn square_filter(mask: &mut Plane<u8>, tmp: &mut Plane<u8>, r: usize, op: Op) {
         for yy in y0 + 1..=y1 {
             let src = &tmp.data[yy * w..(yy + 1) * w];
             for (o, &s) in out.iter_mut().zip(src) {
-                *o = combine(op, *o, s);
+                *o = op(*o, s);
             }
         }
     }
@@ -99,14 +88,14 @@ fn square_filter(mask: &mut Plane<u8>, tmp: &mut Plane<u8>, r: usize, op: Op) {
 /// Erodes `mask` in place with a `size × size` square (replicate border).
 pub fn erode(mask: &mut Plane<u8>, size: usize, tmp: &mut Plane<u8>) {
     if size > 1 && !mask.is_empty() {
-        square_filter(mask, tmp, size / 2, Op::Min);
+        square_filter(mask, tmp, size / 2, |a, b| a.min(b));
     }
 }
 
 /// Dilates `mask` in place with a `size × size` square (replicate border).
 pub fn dilate(mask: &mut Plane<u8>, size: usize, tmp: &mut Plane<u8>) {
     if size > 1 && !mask.is_empty() {
-        square_filter(mask, tmp, size / 2, Op::Max);
+        square_filter(mask, tmp, size / 2, |a, b| a.max(b));
     }
 }
 

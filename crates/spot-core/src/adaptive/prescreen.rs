@@ -59,10 +59,10 @@ impl Default for PrescreenParams {
     fn default() -> Self {
         PrescreenParams {
             enabled: true,
-            tile: 32,
+            tile: 16,
             noise_factor: 10.0,
             min_contrast: 0.03,
-            margin: 12,
+            margin: 8,
             noise_row_step: 16,
             max_active_fraction: 0.5,
         }
@@ -108,6 +108,8 @@ pub struct Prescreen {
     diff_hist: Vec<u64>,
     tmin: Vec<u32>,
     tmax: Vec<u32>,
+    colmax: Vec<u16>,
+    colmin: Vec<u16>,
     active: Vec<u8>,
     stack: Vec<u32>,
 }
@@ -179,21 +181,40 @@ impl Prescreen {
         self.tmin.resize(ntx * nty, u32::MAX);
         self.tmax.clear();
         self.tmax.resize(ntx * nty, 0);
-        for y in area.y..area.bottom() {
-            let row = view.row(y);
+        // Per tile row: running column-wise max / min over its rows (element-wise
+        // over whole row slices, which the compiler vectorises), then one
+        // reduction per tile. Pixels are at most 16 bits, so u16 holds them.
+        let w = area.width;
+        let mut y = area.y;
+        while y < area.bottom() {
+            let yend = ((y / ts + 1) * ts).min(area.bottom());
+            let first = &view.row(y)[area.x..area.right()];
+            self.colmax.clear();
+            self.colmax.extend(first.iter().map(|p| p.to_u32() as u16));
+            self.colmin.clear();
+            self.colmin.extend_from_slice(&self.colmax);
+            let (cmax, cmin) = (&mut self.colmax[..w], &mut self.colmin[..w]);
+            for yy in y + 1..yend {
+                let row = &view.row(yy)[area.x..area.right()];
+                for x in 0..w {
+                    let v = row[x].to_u32() as u16;
+                    cmax[x] = cmax[x].max(v);
+                    cmin[x] = cmin[x].min(v);
+                }
+            }
             let trow = (y / ts - ty0) * ntx;
             let mut x = area.x;
             while x < area.right() {
                 let end = ((x / ts + 1) * ts).min(area.right());
-                let chunk = &row[x..end];
-                // Reductions the compiler vectorises (pminub / pmaxub on u8).
-                let mx = chunk.iter().copied().fold(P::default(), |a, b| a.max(b));
-                let mn = chunk.iter().copied().fold(chunk[0], |a, b| a.min(b));
+                let (a, b) = (x - area.x, end - area.x);
+                let mx = cmax[a..b].iter().copied().fold(0, u16::max);
+                let mn = cmin[a..b].iter().copied().fold(u16::MAX, u16::min);
                 let ti = trow + (x / ts - tx0);
-                self.tmax[ti] = self.tmax[ti].max(mx.to_u32());
-                self.tmin[ti] = self.tmin[ti].min(mn.to_u32());
+                self.tmax[ti] = mx as u32;
+                self.tmin[ti] = mn as u32;
                 x = end;
             }
+            y = yend;
         }
         self.active.clear();
         self.active.extend(
@@ -326,8 +347,9 @@ mod tests {
         let s = p.run(&img.view(), img.view().rect(), 255, &params, &mut out);
         assert!(s.noise < 0.3, "{}", s.noise);
         assert_eq!(out.len(), 2, "{out:?}");
-        // Tiles 32: squares in tile columns 1..=3, row 1 → pixels 32..128 × 32..64, ± 12.
-        assert_eq!(out[0], Rect::new(20, 20, 120, 56));
+        // Tiles of 16: the squares cover tile columns 3–4 and 6, rows 2–3; the two
+        // groups' boxes ±8 (40..88 and 88..120) touch and are merged.
+        assert_eq!(out[0], Rect::new(40, 24, 80, 48));
         assert!(out[1].contains(250, 150) && out[1].contains(254, 154));
         // An ROI containing only the far spot sees the same work area.
         let mut out2 = Vec::new();

@@ -177,11 +177,13 @@ impl RegionExtractor {
                 c.y0 = c.y0.min(y);
                 c.x1 = c.x1.max(x);
                 c.y1 = c.y1.max(y);
-                for (nx, ny) in neighbours(x, y, w, h) {
-                    let j = ny * w + nx;
-                    if mask.data[j] != 0 && self.labels.data[j] == 0 {
-                        self.labels.data[j] = label;
-                        self.queue.push(j as u32);
+                for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                    for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                        let j = ny * w + nx;
+                        if mask.data[j] != 0 && self.labels.data[j] == 0 {
+                            self.labels.data[j] = label;
+                            self.queue.push(j as u32);
+                        }
                     }
                 }
             }
@@ -189,8 +191,7 @@ impl RegionExtractor {
             self.comps.push(c);
         }
         // Size and count limits.
-        for (idx, c) in self.comps.iter_mut().enumerate() {
-            let _ = idx;
+        for c in self.comps.iter_mut() {
             if c.keep && (c.x1 - c.x0 + 1 > params.max_size || c.y1 - c.y0 + 1 > params.max_size) {
                 c.keep = false;
                 self.skipped.push(Skipped::TooLarge(Rect::new(
@@ -225,7 +226,24 @@ impl RegionExtractor {
             let l = self.labels.data[i];
             if l != 0 && self.comps[l as usize - 1].keep {
                 self.owner.data[i] = l;
-                self.queue.push(i as u32);
+            }
+        }
+        // Only blob pixels with a non-blob 8-neighbour can grow.
+        for y in 0..h {
+            for x in 0..w {
+                let l = self.owner.data[y * w + x];
+                if l == 0 {
+                    continue;
+                }
+                let mut edge = false;
+                for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                    for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                        edge |= self.owner.data[ny * w + nx] != l;
+                    }
+                }
+                if edge {
+                    self.queue.push((y * w + x) as u32);
+                }
             }
         }
         for _ in 0..params.margin {
@@ -233,11 +251,13 @@ impl RegionExtractor {
             for &i in &self.queue {
                 let l = self.owner.data[i as usize];
                 let (x, y) = (i as usize % w, i as usize / w);
-                for (nx, ny) in neighbours(x, y, w, h) {
-                    let j = ny * w + nx;
-                    if self.owner.data[j] == 0 {
-                        self.owner.data[j] = l;
-                        self.next.push(j as u32);
+                for ny in y.saturating_sub(1)..=(y + 1).min(h - 1) {
+                    for nx in x.saturating_sub(1)..=(x + 1).min(w - 1) {
+                        let j = ny * w + nx;
+                        if self.owner.data[j] == 0 {
+                            self.owner.data[j] = l;
+                            self.next.push(j as u32);
+                        }
                     }
                 }
             }
@@ -301,15 +321,6 @@ impl RegionExtractor {
             });
         }
     }
-}
-
-/// The 8-neighbours of `(x, y)` inside a `w × h` plane.
-#[inline]
-fn neighbours(x: usize, y: usize, w: usize, h: usize) -> impl Iterator<Item = (usize, usize)> {
-    let xs = x.saturating_sub(1)..=(x + 1).min(w - 1);
-    let ys = y.saturating_sub(1)..=(y + 1).min(h - 1);
-    ys.flat_map(move |ny| xs.clone().map(move |nx| (nx, ny)))
-        .filter(move |&(nx, ny)| nx != x || ny != y)
 }
 
 #[cfg(test)]

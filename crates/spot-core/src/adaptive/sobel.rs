@@ -110,6 +110,9 @@ const INV_DIAG: f32 = 0.117_851_13;
 /// Multi-direction gradient magnitude of `src` into `mag` (same size; samples
 /// within one of the border use replicated neighbours). Returns the largest
 /// magnitude over the samples at least `skip` away from the border.
+///
+/// Interior rows run over shifted row slices (vectorisable); the border
+/// samples go through the scalar reference [`magnitude_at`].
 pub fn gradient_magnitude(
     src: &Plane<f32>,
     combine: SobelCombine,
@@ -121,42 +124,78 @@ pub fn gradient_magnitude(
     if w == 0 || h == 0 {
         return 0.0;
     }
-    let mut max = 0.0f32;
-    for y in 0..h {
-        let r0 = src.row(y.saturating_sub(1));
-        let r1 = src.row(y);
-        let r2 = src.row((y + 1).min(h - 1));
-        let out = mag.row_mut(y);
-        for x in 0..w {
-            let xm = x.saturating_sub(1);
-            let xp = (x + 1).min(w - 1);
-            let (a, b, c) = (r0[xm], r0[x], r0[xp]);
-            let (d, f) = (r1[xm], r1[xp]);
-            let (g, hh, i) = (r2[xm], r2[x], r2[xp]);
-            // Axial Sobel (0°: +x, 90°: +y, y downwards).
-            let d0 = (c + 2.0 * f + i) - (a + 2.0 * d + g);
-            let d90 = (g + 2.0 * hh + i) - (a + 2.0 * b + c);
-            // Diagonal Sobel: 45° along (+x, −y), 135° along (+x, +y).
-            let d45 = (b + 2.0 * c + f) - (d + 2.0 * g + hh);
-            let d135 = (f + 2.0 * i + hh) - (b + 2.0 * a + d);
-            let m = match combine {
+    if w >= 3 && h >= 3 {
+        for y in 1..h - 1 {
+            let (r0, r1, r2) = (src.row(y - 1), src.row(y), src.row(y + 1));
+            let n = w - 2;
+            let (a, b, c) = (&r0[..n], &r0[1..n + 1], &r0[2..n + 2]);
+            let (d, f) = (&r1[..n], &r1[2..n + 2]);
+            let (g, hh, i) = (&r2[..n], &r2[1..n + 1], &r2[2..n + 2]);
+            let out = &mut mag.data[y * w + 1..y * w + 1 + n];
+            // One loop per combination, so the match is not in the hot loop.
+            match combine {
                 SobelCombine::Isotropic4 => {
-                    let (p, q) = (d0 * INV_AXIAL, d90 * INV_AXIAL);
-                    let (r, s) = (d45 * INV_DIAG, d135 * INV_DIAG);
-                    ((p * p + q * q + r * r + s * s) * 0.5).sqrt()
+                    for x in 0..n {
+                        out[x] = combine_at(SobelCombine::Isotropic4, a[x], b[x], c[x], d[x], f[x], g[x], hh[x], i[x]);
+                    }
                 }
-                // |D45| and |D135| each appear twice (225° = −45°, 315° = −135°).
                 SobelCombine::PaperMean6 => {
-                    (d0.abs() + d90.abs() + 2.0 * d45.abs() + 2.0 * d135.abs()) / 6.0
+                    for x in 0..n {
+                        out[x] = combine_at(SobelCombine::PaperMean6, a[x], b[x], c[x], d[x], f[x], g[x], hh[x], i[x]);
+                    }
                 }
-            };
-            out[x] = m;
-            if x >= skip && y >= skip && x + skip < w && y + skip < h {
-                max = max.max(m);
             }
         }
     }
+    // Border samples (replicate).
+    for y in 0..h {
+        let interior_row = y >= 1 && y + 1 < h && w >= 3 && h >= 3;
+        if interior_row {
+            mag.data[y * w] = magnitude_at(src, combine, 0, y);
+            mag.data[y * w + w - 1] = magnitude_at(src, combine, w - 1, y);
+        } else {
+            for x in 0..w {
+                mag.data[y * w + x] = magnitude_at(src, combine, x, y);
+            }
+        }
+    }
+    let mut max = 0.0f32;
+    for y in skip..h.saturating_sub(skip) {
+        let row = &mag.data[y * w..(y + 1) * w];
+        for &m in &row[skip.min(w)..w.saturating_sub(skip).max(skip.min(w))] {
+            max = max.max(m);
+        }
+    }
     max
+}
+
+#[inline(always)]
+#[allow(clippy::many_single_char_names)]
+fn combine_at(combine: SobelCombine, a: f32, b: f32, c: f32, d: f32, f: f32, g: f32, hh: f32, i: f32) -> f32 {
+    // Axial Sobel (0°: +x, 90°: +y, y downwards).
+    let d0 = (c + 2.0 * f + i) - (a + 2.0 * d + g);
+    let d90 = (g + 2.0 * hh + i) - (a + 2.0 * b + c);
+    // Diagonal Sobel: 45° along (+x, −y), 135° along (+x, +y).
+    let d45 = (b + 2.0 * c + f) - (d + 2.0 * g + hh);
+    let d135 = (f + 2.0 * i + hh) - (b + 2.0 * a + d);
+    match combine {
+        SobelCombine::Isotropic4 => {
+            let (p, q) = (d0 * INV_AXIAL, d90 * INV_AXIAL);
+            let (r, s) = (d45 * INV_DIAG, d135 * INV_DIAG);
+            ((p * p + q * q + r * r + s * s) * 0.5).sqrt()
+        }
+        // |D45| and |D135| each appear twice (225° = −45°, 315° = −135°).
+        SobelCombine::PaperMean6 => (d0.abs() + d90.abs() + 2.0 * d45.abs() + 2.0 * d135.abs()) / 6.0,
+    }
+}
+
+/// Scalar reference: the magnitude at `(x, y)` with replicated neighbours.
+pub fn magnitude_at(src: &Plane<f32>, combine: SobelCombine, x: usize, y: usize) -> f32 {
+    let (w, h) = (src.width, src.height);
+    let (xm, xp) = (x.saturating_sub(1), (x + 1).min(w - 1));
+    let (ym, yp) = (y.saturating_sub(1), (y + 1).min(h - 1));
+    let (r0, r1, r2) = (src.row(ym), src.row(y), src.row(yp));
+    combine_at(combine, r0[xm], r0[x], r0[xp], r1[xm], r1[xp], r2[xm], r2[x], r2[xp])
 }
 
 #[cfg(test)]
@@ -199,6 +238,25 @@ mod tests {
         // 0°: (8 + 0 + 2·6 + 2·6)/6 = 5.33; 45°: (8c + 8s + 2·0 + 2·6√2)/6 ≈ 4.71.
         assert!((m0 - 32.0 / 6.0).abs() < 1e-4, "{m0}");
         assert!((m45 - (16.0 * c + 12.0 * 2f32.sqrt()) / 6.0).abs() < 1e-4, "{m45}");
+    }
+
+    #[test]
+    fn fast_path_matches_scalar_reference() {
+        let mut p = Plane::with_size(11, 8);
+        for (i, v) in p.data.iter_mut().enumerate() {
+            *v = ((i * 53) % 97) as f32;
+        }
+        let mut mag = Plane::new();
+        for combine in [SobelCombine::Isotropic4, SobelCombine::PaperMean6] {
+            gradient_magnitude(&p, combine, &mut mag, 0);
+            for y in 0..8 {
+                for x in 0..11 {
+                    assert_eq!(mag.get(x, y), magnitude_at(&p, combine, x, y), "({x},{y})");
+                }
+            }
+        }
+        let one = Plane { data: vec![3.0], width: 1, height: 1 };
+        assert_eq!(gradient_magnitude(&one, SobelCombine::Isotropic4, &mut mag, 0), 0.0);
     }
 
     #[test]

@@ -293,6 +293,9 @@ pub struct ZernikeDetector {
     mu: Vec<f32>,
     mv: Vec<f32>,
     m20: Vec<f32>,
+    /// The three masks per row for the N = 7 fast path, padded to 8 lanes
+    /// (the 8th weight is zero).
+    m7: Vec<[[f32; 8]; 3]>,
     table: Option<RampTable>,
 }
 
@@ -303,12 +306,28 @@ impl ZernikeDetector {
         let n = params.mask_size;
         let (mu, mv, m20) = masks(n);
         let table = (params.model == EdgeModel::RampExact).then(|| RampTable::new(params.ramp_width));
+        let m7 = if n == 7 {
+            (0..7)
+                .map(|j| {
+                    let mut r = [[0f32; 8]; 3];
+                    for i in 0..7 {
+                        r[0][i] = mu[j * 7 + i] as f32;
+                        r[1][i] = mv[j * 7 + i] as f32;
+                        r[2][i] = m20[j * 7 + i] as f32;
+                    }
+                    r
+                })
+                .collect()
+        } else {
+            Vec::new()
+        };
         Ok(ZernikeDetector {
             params: params.clone(),
             n,
             mu: mu.iter().map(|&v| v as f32).collect(),
             mv: mv.iter().map(|&v| v as f32).collect(),
             m20: m20.iter().map(|&v| v as f32).collect(),
+            m7,
             table,
         })
     }
@@ -337,6 +356,9 @@ impl ZernikeDetector {
         if u < c || v < c || u + c >= img.width || v + c >= img.height {
             return None;
         }
+        if n_is_7(&self.m7) {
+            return Some(self.moments7(img, u, v));
+        }
         let n = self.n;
         let (mut a, mut b, mut z) = (0.0f32, 0.0f32, 0.0f32);
         for j in 0..n {
@@ -356,21 +378,58 @@ impl ZernikeDetector {
         })
     }
 
+    /// The N = 7 fast path of [`ZernikeDetector::moments`]: fixed-size rows,
+    /// per-lane accumulators (vectorisable); the window is known to fit.
+    #[inline]
+    fn moments7(&self, img: &Plane<f32>, u: usize, v: usize) -> Moments {
+        let w = img.width;
+        let base = (v - 3) * w + (u - 3);
+        let (mut a, mut b, mut z) = ([0f32; 8], [0f32; 8], [0f32; 8]);
+        let mut row8 = [0f32; 8];
+        for (j, m) in self.m7.iter().enumerate() {
+            let start = base + j * w;
+            // Eight lanes (the last weight is 0); the 8th sample may be the next
+            // row's first, or absent at the very end of the plane.
+            let row: &[f32; 8] = match img.data.get(start..start + 8) {
+                Some(r) => r.try_into().expect("8 samples"),
+                None => {
+                    row8[..7].copy_from_slice(&img.data[start..start + 7]);
+                    &row8
+                }
+            };
+            for i in 0..8 {
+                a[i] += m[0][i] * row[i];
+                b[i] += m[1][i] * row[i];
+                z[i] += m[2][i] * row[i];
+            }
+        }
+        Moments {
+            mu: a.iter().sum::<f32>() as f64,
+            mv: b.iter().sum::<f32>() as f64,
+            z20: z.iter().sum::<f32>() as f64,
+        }
+    }
+
     /// Turns the moments of the window at sample `(u, v)` into an edge point,
     /// applying the filters of eq. (25) with step threshold `min_step`.
     pub fn edge(&self, m: Moments, u: f64, v: f64, min_step: f64) -> Result<EdgePoint, Rejection> {
-        let phi = match self.params.angle {
-            AngleRule::Atan2 => m.mv.atan2(m.mu),
+        // (cos φ, sin φ) without trigonometry for atan2; φ itself is computed
+        // only for the points that pass.
+        let (c, s, z11) = match self.params.angle {
+            AngleRule::Atan2 => {
+                let r = (m.mu * m.mu + m.mv * m.mv).sqrt();
+                (m.mu / r, m.mv / r, r)
+            }
             AngleRule::PaperArctan => {
-                if m.mu == 0.0 {
+                let phi = if m.mu == 0.0 {
                     std::f64::consts::FRAC_PI_2.copysign(m.mv)
                 } else {
                     (m.mv / m.mu).atan()
-                }
+                };
+                let (s, c) = phi.sin_cos();
+                (c, s, m.mu * c + m.mv * s)
             }
         };
-        let (s, c) = phi.sin_cos();
-        let z11 = m.mu * c + m.mv * s;
         if !(z11.abs() > 0.0) || !z11.is_finite() || !m.z20.is_finite() {
             return Err(Rejection::Degenerate);
         }
@@ -411,7 +470,7 @@ impl ZernikeDetector {
             y: v + scale * s,
             l,
             k,
-            phi,
+            phi: s.atan2(c),
         })
     }
 
@@ -420,6 +479,11 @@ impl ZernikeDetector {
         let m = self.moments(img, u, v).ok_or(Rejection::Border)?;
         self.edge(m, u as f64, v as f64, min_step)
     }
+}
+
+#[inline]
+fn n_is_7(m7: &[[[f32; 8]; 3]]) -> bool {
+    m7.len() == 7
 }
 
 /// The `N × N` masks of `M_u = ∫u`, `M_v = ∫v`, `M_20 = ∫(2u² + 2v² − 1)` over
@@ -615,6 +679,26 @@ mod tests {
         assert!(worst[0] < 0.045, "{worst:?}");
         assert!(worst[0] < worst[1] && worst[0] < worst[2] / 2.0, "{worst:?}");
         assert!(asym[0] < 1e-3 && asym[1] > 0.01, "{asym:?}");
+    }
+
+    #[test]
+    fn fast_path_matches_general_loop() {
+        let img = ramp_image(15, 7.0, 7.0, 0.7, 0.4, 1.1);
+        let det = ZernikeDetector::new(&ZernikeParams::default()).unwrap();
+        let fast = det.moments(&img, 6, 8).unwrap();
+        // The general loop, by hand.
+        let (mu, mv, m20) = det.masks();
+        let (mut a, mut b, mut z) = (0.0f64, 0.0f64, 0.0f64);
+        for j in 0..7 {
+            for i in 0..7 {
+                let f = img.get(6 + i - 3, 8 + j - 3) as f64;
+                a += mu[j * 7 + i] as f64 * f;
+                b += mv[j * 7 + i] as f64 * f;
+                z += m20[j * 7 + i] as f64 * f;
+            }
+        }
+        assert!((fast.mu - a).abs() < 1e-3 && (fast.mv - b).abs() < 1e-3 && (fast.z20 - z).abs() < 1e-3);
+        assert!(det.moments(&img, 2, 8).is_none() && det.moments(&img, 12, 8).is_none());
     }
 
     #[test]

@@ -147,3 +147,364 @@ fn floor_experiments() {
     show("N=5", AdaptiveParams { zernike: ZernikeParams { mask_size: 5, ..base.zernike.clone() }, ..base.clone() });
     show("N=9", AdaptiveParams { zernike: ZernikeParams { mask_size: 9, ..base.zernike.clone() }, ..base.clone() });
 }
+
+/// A 2432×2048 8-bit frame with 12 discs (D 8–15) at random sub-pixel positions.
+fn big_frame(seed: u64) -> (Image<u8>, Vec<Disc>) {
+    let mut rng = Rng::new(seed);
+    let discs: Vec<Disc> = (0..12)
+        .map(|i| Disc {
+            x: 300.0 + 160.0 * (i % 4) as f64 + rng.uniform(),
+            y: 400.0 + 150.0 * (i / 4) as f64 + rng.uniform(),
+            diameter: 8.0 + (i % 8) as f64,
+            edge_sigma: 0.7,
+            plateau: 470.0,
+        })
+        .collect();
+    (render(2432, 2048, &discs, 20.0, 3.0, 255, &mut rng), discs)
+}
+
+/// `(min, median)` wall time of `f` in milliseconds over `reps` runs.
+fn min_median_ms(reps: usize, mut f: impl FnMut()) -> (f64, f64) {
+    let mut v: Vec<f64> = (0..reps)
+        .map(|_| {
+            let t0 = std::time::Instant::now();
+            f();
+            t0.elapsed().as_secs_f64() * 1e3
+        })
+        .collect();
+    v.sort_by(f64::total_cmp);
+    (v[0], v[reps / 2])
+}
+
+#[test]
+fn speed_full_frame_and_roi() {
+    let (img, discs) = big_frame(77);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let found = p.process(img.view(), None, None).unwrap();
+    assert_eq!(found.spots.len(), 12);
+    for t in &discs {
+        assert!(found.spots.iter().any(|s| s.center().distance(Point::new(t.x, t.y)) < 0.05));
+    }
+    // The minimum over repetitions: the machine is shared, the minimum is the
+    // undisturbed single-core time; the median is printed beside it.
+    let full = min_median_ms(10, || {
+        std::hint::black_box(p.process(img.view(), None, None).unwrap());
+    });
+    // The tracked ROI: the box around the spots plus Δ = 100 (eq. 18).
+    let mut roi = crate::adaptive::roi::RoiPredictor::new(Default::default()).unwrap();
+    roi.init(&found.spots);
+    let r = roi.predict(img.width(), img.height());
+    let roi_t = min_median_ms(30, || {
+        std::hint::black_box(p.process(img.view(), Some(r), None).unwrap());
+    });
+    println!(
+        "full frame 2432x2048, 12 discs: min {:.2} ms (median {:.2}); tracked ROI {r} ({} px): min {:.3} ms (median {:.3})",
+        full.0,
+        full.1,
+        r.area(),
+        roi_t.0,
+        roi_t.1
+    );
+}
+
+#[test]
+fn speed_breakdown() {
+    let (img, _) = big_frame(77);
+    let r = Rect::new(200, 300, 682, 502);
+    let time = |name: &str, params: AdaptiveParams| {
+        let mut p = AdaptivePipeline::new(params).unwrap();
+        let mut t = Trace::new();
+        p.process(img.view(), Some(r), Some(&mut t)).unwrap();
+        let (mn, _) = min_median_ms(30, || {
+            std::hint::black_box(p.process(img.view(), Some(r), None).unwrap());
+        });
+        println!("{name:<30} {mn:.3} ms  sobel {} kept {} rejected {}", t.sobel_edges.len(), t.subpixel_kept.len(), t.subpixel_rejected.len());
+    };
+    let base = AdaptiveParams::default();
+    time("default", base.clone());
+    time("no refine", AdaptiveParams { refine: DiscFitParams::paper_exact(), ..base.clone() });
+    time("no refine, no GN", AdaptiveParams { refine: DiscFitParams::paper_exact(), circle: CircleFitParams { geometric: false, ..base.circle.clone() }, ..base.clone() });
+    time("sobel 0.8", AdaptiveParams { sobel: SobelParams { threshold: super::super::sobel::SobelThreshold::RelativeToMax(0.8), ..base.sobel.clone() }, ..base.clone() });
+    time("R=1", AdaptiveParams { upsample: UpsampleParams { factor: 1 }, ..base.clone() });
+}
+
+#[test]
+fn speed_stages() {
+    let (img, _) = big_frame(77);
+    let wr = Rect::new(280, 384, 48, 48);
+    let sub = img.view().sub_view(wr).unwrap();
+    let n = 400;
+    let t = |name: &str, f: &mut dyn FnMut()| {
+        let mut best = f64::INFINITY;
+        for _ in 0..20 {
+            let t0 = std::time::Instant::now();
+            for _ in 0..n / 20 {
+                f();
+            }
+            best = best.min(t0.elapsed().as_secs_f64() * 1e6 / (n / 20) as f64);
+        }
+        println!("{name:<12} {best:.1} µs");
+    };
+    let mut h = Histogram::new();
+    t("histogram", &mut || h.build(&sub, &OtsuParams::default()));
+    let o = otsu(&h).unwrap();
+    let mut mask = Plane::with_size(48, 48);
+    let mut tmp = Plane::new();
+    t("mask+open", &mut || {
+        for y in 0..48 {
+            for x in 0..48 {
+                mask.set(x, y, (sub.get(x, y) as f64 > o.threshold) as u8);
+            }
+        }
+        open(&mut mask, &MorphologyParams::default(), &mut tmp)
+    });
+    let mut b = GaussianBlur::new(&BlurParams::default()).unwrap();
+    let mut blurred = Plane::new();
+    t("blur", &mut || b.apply(&sub, &mut blurred));
+    let mut c = Canny::new();
+    let mut e = Plane::new();
+    let cp = CannyParams::default();
+    t("canny", &mut || c.run(&blurred, cp.scale, cp.thresholds(&o), &mut e));
+    let mut ex = RegionExtractor::new();
+    let mut regs = Vec::new();
+    t("regions", &mut || {
+        regs.clear();
+        ex.extract(&mask, &e, (wr.x, wr.y), img.view().rect(), &RegionParams::default(), &mut regs)
+    });
+    let mut ps = Prescreen::new();
+    let mut out = Vec::new();
+    let roi = Rect::new(200, 300, 682, 502);
+    t("prescreen", &mut || {
+        out.clear();
+        ps.run(&img.view(), roi, 255, &PrescreenParams::default(), &mut out);
+    });
+    let mut s = Plane::new();
+    let mut up = Plane::new();
+    let rr = regs[0].rect;
+    t("upsample", &mut || {
+        s.load(&img.view().sub_view(rr).unwrap());
+        upsample_bilinear(&s, 3, &mut up)
+    });
+    let mut mag = Plane::new();
+    t("sobel6", &mut || {
+        gradient_magnitude(&up, super::super::sobel::SobelCombine::Isotropic4, &mut mag, 3);
+    });
+    let z = ZernikeDetector::new(&ZernikeParams::default()).unwrap();
+    t("moments x400", &mut || {
+        for k in 0..400 {
+            std::hint::black_box(z.moments(&up, 10 + k % 40, 10 + k / 40));
+        }
+    });
+    t("zernike x400", &mut || {
+        for k in 0..400 {
+            std::hint::black_box(z.detect(&up, 10 + k % 40, 10 + k / 40, 10.0).ok());
+        }
+    });
+}
+
+fn find(d: &Detections, x: f64, y: f64) -> Option<&Spot> {
+    d.spots.iter().find(|s| s.center().distance(Point::new(x, y)) < 1.0)
+}
+
+#[test]
+fn sixteen_and_twelve_bit() {
+    let discs = [disc(40.3, 30.6, 12.0), disc(90.8, 61.2, 9.0)];
+    // 16-bit: everything ×256, saturation = storage maximum.
+    let scaled: Vec<Disc> = discs.iter().map(|d| Disc { plateau: d.plateau * 256.0, ..*d }).collect();
+    let mut rng = Rng::new(5);
+    let img: Image<u16> = render(128, 96, &scaled, 20.0 * 256.0, 3.0 * 256.0, 65535, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 2, "{:?}", d.spots);
+    for t in &discs {
+        let s = find(&d, t.x, t.y).unwrap();
+        assert!((s.x - t.x).abs() < 0.02 && (s.y - t.y).abs() < 0.02, "{s:?}");
+        assert!(s.flags.contains(Flags::SATURATED), "plateau 120 320 clips at 65535: {s:?}");
+    }
+    // 12-bit camera in a u16 container: saturation 4095 must be given.
+    let scaled: Vec<Disc> = discs.iter().map(|d| Disc { plateau: d.plateau * 16.0, ..*d }).collect();
+    let img: Image<u16> = render(128, 96, &scaled, 20.0 * 16.0, 3.0 * 16.0, 4095, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams { saturation: Some(4095), ..AdaptiveParams::default() }).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 2);
+    for t in &discs {
+        let s = find(&d, t.x, t.y).unwrap();
+        assert!((s.x - t.x).abs() < 0.02 && (s.y - t.y).abs() < 0.02, "{s:?}");
+        assert!(s.flags.contains(Flags::SATURATED));
+    }
+}
+
+#[test]
+fn gradient_background_and_hot_pixels() {
+    let discs = [disc(100.4, 80.7, 10.0), disc(400.2, 250.9, 14.0), disc(520.6, 60.1, 8.0)];
+    let mut rng = Rng::new(9);
+    let mut img: Image<u8> = render(640, 320, &discs, 0.0, 2.0, 255, &mut rng);
+    // A background gradient of 60 DN across the frame, and 40 hot pixels.
+    for y in 0..320 {
+        for x in 0..640 {
+            let v = img.get(x, y) as f64 + 10.0 + 60.0 * x as f64 / 640.0 + 20.0 * y as f64 / 320.0;
+            img.set(x, y, v.min(255.0) as u8);
+        }
+    }
+    for _ in 0..40 {
+        let (x, y) = ((rng.uniform() * 640.0) as usize, (rng.uniform() * 320.0) as usize);
+        img.set(x, y, 255);
+    }
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 3, "{:?}", d.spots);
+    for t in &discs {
+        let s = find(&d, t.x, t.y).unwrap();
+        assert!((s.x - t.x).abs() < 0.03 && (s.y - t.y).abs() < 0.03, "{s:?}");
+    }
+}
+
+#[test]
+fn spots_at_the_border_are_flagged() {
+    let discs = [disc(2.5, 30.2, 12.0), disc(60.3, 62.0, 10.0)];
+    let mut rng = Rng::new(11);
+    let img: Image<u8> = render(96, 64, &discs, 20.0, 2.0, 255, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 2, "{:?}", d.spots);
+    for (t, tol) in discs.iter().zip([0.3, 0.3]) {
+        let s = find(&d, t.x, t.y).unwrap();
+        assert!(s.flags.contains(Flags::BORDER), "{s:?}");
+        assert!((s.x - t.x).abs() < tol && (s.y - t.y).abs() < tol, "{s:?}");
+    }
+}
+
+#[test]
+fn close_and_overlapping_spots() {
+    // Gap of 3 px between two D = 10 discs: both found, accurate.
+    let mut rng = Rng::new(12);
+    let discs = [disc(30.2, 30.4, 10.0), disc(43.4, 30.7, 10.0)];
+    let img: Image<u8> = render(80, 60, &discs, 20.0, 2.0, 255, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 2, "{:?}", d.spots);
+    for t in &discs {
+        let s = find(&d, t.x, t.y).unwrap();
+        assert!((s.x - t.x).abs() < 0.03 && (s.y - t.y).abs() < 0.03, "{s:?}");
+    }
+    // Centres 6 px apart (closer than the diameter): one merged blob, reported as
+    // one spot between them and flagged CROWDED.
+    let discs = [disc(30.2, 30.4, 10.0), disc(36.2, 30.4, 10.0)];
+    let img: Image<u8> = render(80, 60, &discs, 20.0, 2.0, 255, &mut rng);
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 1, "{:?}", d.spots);
+    let s = &d.spots[0];
+    assert!(s.x > 30.2 && s.x < 36.2, "{s:?}");
+    assert!(s.flags.contains(Flags::CROWDED), "{s:?}");
+}
+
+#[test]
+fn degenerate_frames_give_empty_results() {
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    for v in [0u8, 100, 255] {
+        let img = Image::filled(64, 48, v);
+        let mut t = Trace::new();
+        let d = p.process(img.view(), None, Some(&mut t)).unwrap();
+        assert!(d.spots.is_empty());
+        assert!(!t.notes.is_empty(), "a reason is recorded");
+    }
+    let one = Image::filled(1, 1, 7u16);
+    assert!(p.process(one.view(), None, None).unwrap().spots.is_empty());
+    // Pure noise: no spot.
+    let mut rng = Rng::new(13);
+    let img: Image<u8> = render(256, 256, &[], 60.0, 6.0, 255, &mut rng);
+    assert!(p.process(img.view(), None, None).unwrap().spots.is_empty());
+    // An ROI past the border is clipped, one outside is an error.
+    assert!(p.process(img.view(), Some(Rect::new(200, 200, 100, 100)), None).is_ok());
+    assert!(matches!(
+        p.process(img.view(), Some(Rect::new(300, 0, 10, 10)), None),
+        Err(Error::RectOutOfBounds { .. })
+    ));
+    // Invalid parameters are refused at construction.
+    let mut bad = AdaptiveParams::default();
+    bad.zernike.ramp_width = f64::NAN;
+    assert!(AdaptivePipeline::new(bad).is_err());
+}
+
+#[test]
+fn roi_and_full_frame_agree_and_trace_is_filled() {
+    let discs = [disc(100.4, 80.7, 10.0), disc(300.2, 150.9, 14.0)];
+    let mut rng = Rng::new(21);
+    let img: Image<u8> = render(400, 240, &discs, 20.0, 3.0, 255, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let full = p.process(img.view(), None, None).unwrap();
+    let mut t = Trace::new();
+    let roi = Rect::new(50, 30, 330, 180);
+    let part = p.locate_in(img.view().into(), roi, Some(&mut t)).unwrap();
+    assert_eq!(part.roi, Some(roi));
+    assert_eq!(full.spots.len(), 2);
+    assert_eq!(part.spots.len(), 2);
+    for (a, b) in full.spots.iter().zip(&part.spots) {
+        // Same work areas → bit-identical results.
+        assert_eq!((a.x, a.y, a.radius), (b.x, b.y, b.radius));
+    }
+    assert_eq!(t.rois_measured, vec![roi]);
+    assert!(t.find_threshold("otsu").is_some() && t.find_threshold("canny_high").is_some());
+    assert!(t.find_threshold("sobel").is_some());
+    assert_eq!(t.masks.len(), 2);
+    assert_eq!(t.spot_regions.len(), 2);
+    assert_eq!(t.circles.len(), 2);
+    assert!(!t.canny_edges.is_empty() && !t.sobel_edges.is_empty());
+    assert!(t.subpixel_kept.len() > 100 && !t.subpixel_rejected.is_empty());
+    // Kept sub-pixel edge points lie near the fitted circles (frame coordinates).
+    let c = t.circles[0];
+    let near = t.subpixel_kept.iter().filter(|q| (q.distance(c.center) - c.radius).abs() < 1.5).count();
+    assert!(near > 50);
+    assert_eq!(p.kind(), MethodKind::Adaptive);
+}
+
+#[test]
+fn paper_exact_and_ellipse_variants_run() {
+    let discs = [disc(40.3, 30.6, 12.0)];
+    let mut rng = Rng::new(31);
+    let img: Image<u8> = render(96, 64, &discs, 20.0, 2.0, 255, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::paper_exact()).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 1, "{:?}", d.spots);
+    assert!((d.spots[0].x - 40.3).abs() < 0.1, "{:?}", d.spots);
+    let mut e = AdaptivePipeline::new(AdaptiveParams { shape: ShapeFit::Ellipse, ..AdaptiveParams::default() }).unwrap();
+    let mut t = Trace::new();
+    let d = e.process(img.view(), None, Some(&mut t)).unwrap();
+    assert_eq!(d.spots.len(), 1);
+    assert_eq!(t.ellipses.len(), 1);
+    let el = t.ellipses[0];
+    assert!((el.center.x - 40.3).abs() < 0.1 && (el.semi_major / el.semi_minor) < 1.05, "{el:?}");
+}
+
+mod no_panic {
+    use super::*;
+    use proptest::prelude::*;
+    use proptest::test_runner::RngSeed;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, rng_seed: RngSeed::Fixed(1234), ..ProptestConfig::default() })]
+        #[test]
+        fn arbitrary_small_images_never_panic(
+            w in 1usize..40,
+            h in 1usize..40,
+            seed in any::<u64>(),
+            bright in any::<bool>(),
+            paper in any::<bool>(),
+            wide in any::<bool>(),
+        ) {
+            let mut rng = crate::adaptive::testutil::Rng::new(seed);
+            let img8 = Image::from_fn(w, h, |_, _| {
+                let u = rng.uniform();
+                if bright && u > 0.7 { 255 } else { (u * 80.0) as u8 }
+            });
+            let img16 = Image::from_fn(w, h, |x, y| ((x * 977 + y * 131) as u64 ^ seed) as u16);
+            let mut params = if paper { AdaptiveParams::paper_exact() } else { AdaptiveParams::default() };
+            if wide { params.regions.min_area = 1; }
+            let mut p = AdaptivePipeline::new(params).unwrap();
+            let d = p.process(img8.view(), None, None).unwrap();
+            for s in &d.spots { prop_assert!(s.x.is_finite() && s.y.is_finite()); }
+            let mut t = Trace::new();
+            let _ = p.process(img16.view(), Some(Rect::new(w / 2, h / 2, w, h)), Some(&mut t));
+        }
+    }
+}

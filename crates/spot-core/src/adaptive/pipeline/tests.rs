@@ -29,11 +29,13 @@ use crate::adaptive::testutil::{Stats, crlb_x, stats};
 
 /// One accuracy scenario: `frames` frames of 9 discs of diameter `d` at random
 /// sub-pixel positions, additive noise `s`, 8-bit, background 20, plateau 470
-/// (clipped at 255 halfway up the edge), edge blur 0.7 px.
-fn study(locator: &mut dyn Locator, d: f64, s: f64, frames: usize, seed: u64) -> (Stats, f64, usize) {
+/// (clipped at 255 halfway up the edge), edge blur `sb`. Every locator sees the
+/// same frames. Returns, per locator, the error statistics of x and y pooled and
+/// the number of misses, and the numerical CRLB.
+fn study(locators: &mut [&mut dyn Locator], d: f64, sb: f64, s: f64, frames: usize, seed: u64) -> (Vec<(Stats, usize)>, f64) {
     let mut rng = Rng::new(seed);
-    let mut errs = Vec::new();
-    let mut missed = 0;
+    let mut errs = vec![Vec::new(); locators.len()];
+    let mut missed = vec![0; locators.len()];
     for _ in 0..frames {
         let discs: Vec<Disc> = (0..9)
             .map(|i| {
@@ -42,24 +44,22 @@ fn study(locator: &mut dyn Locator, d: f64, s: f64, frames: usize, seed: u64) ->
                     x: 20.0 + 40.0 * gx + rng.uniform(),
                     y: 20.0 + 40.0 * gy + rng.uniform(),
                     diameter: d,
-                    edge_sigma: 0.7,
+                    edge_sigma: sb,
                     plateau: 470.0,
                 }
             })
             .collect();
         let img: Image<u8> = render(120, 120, &discs, 20.0, s, 255, &mut rng);
-        let found = locator.locate(img.view().into(), None).unwrap();
-        for t in &discs {
-            let best = found
-                .spots
-                .iter()
-                .min_by(|a, b| a.center().distance(Point::new(t.x, t.y)).total_cmp(&b.center().distance(Point::new(t.x, t.y))));
-            match best {
-                Some(b) if b.center().distance(Point::new(t.x, t.y)) < 2.0 => {
-                    errs.push(b.x - t.x);
-                    errs.push(b.y - t.y);
+        for (k, locator) in locators.iter_mut().enumerate() {
+            let found = locator.locate(img.view().into(), None).unwrap();
+            for t in &discs {
+                match found.spots.iter().find(|b| b.center().distance(Point::new(t.x, t.y)) < 2.0) {
+                    Some(b) => {
+                        errs[k].push(b.x - t.x);
+                        errs[k].push(b.y - t.y);
+                    }
+                    None => missed[k] += 1,
                 }
-                _ => missed += 1,
             }
         }
     }
@@ -70,30 +70,58 @@ fn study(locator: &mut dyn Locator, d: f64, s: f64, frames: usize, seed: u64) ->
                 x: 30.0 + 0.25 * k as f64,
                 y: 30.0 + 0.37 * k as f64,
                 diameter: d,
-                edge_sigma: 0.7,
+                edge_sigma: sb,
                 plateau: 470.0,
             };
             acc += crlb_x(&dd, 20.0, s, 255.0).powi(2);
         }
         (acc / 4.0).sqrt()
     };
-    (stats(&errs), bound, missed)
+    (errs.iter().zip(missed).map(|(e, m)| (stats(e), m)).collect(), bound)
 }
 
+/// The accuracy claim: on over-exposed discs D = 8–15 px at three noise levels
+/// (and edge blur 0.5 / 0.7 / 1.0 px at the middle noise level), random
+/// sub-pixel positions, the adaptive path reaches RMSE ≤ 1.3 × CRLB with
+/// |bias| ≤ 0.005 px, and beats the traditional Zernike baseline. The paper's
+/// stages alone (no disc refinement) and the printed pipeline are reported
+/// beside it.
 #[test]
-fn accuracy_study_prints_table() {
+fn accuracy_against_crlb_and_baseline() {
     let mut adaptive = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let mut stages = AdaptivePipeline::new(AdaptiveParams { refine: DiscFitParams::paper_exact(), ..AdaptiveParams::default() }).unwrap();
+    let mut printed = AdaptivePipeline::new(AdaptiveParams::paper_exact()).unwrap();
     let mut zern = crate::baselines::zernike::ZernikeLocator::new(Default::default()).unwrap();
-    println!("{:>4} {:>4} | {:>8} {:>8} {:>8} {:>8} {:>6} | {:>8} {:>8} {:>6}", "D", "s", "bias", "std", "rmse", "crlb", "ratio", "Z rmse", "Z bias", "miss");
-    for &s in &[1.0, 3.0, 8.0] {
+    println!("8-bit, background 20, plateau 470 (clipped at 255), 12 frames × 9 discs per row; x and y errors pooled");
+    println!(
+        "{:>4} {:>4} {:>4} | {:>8} {:>7} {:>7} {:>7} {:>5} | {:>8} {:>8} {:>8} | {:>4}",
+        "D", "σb", "s", "bias", "std", "rmse", "crlb", "ratio", "stages", "printed", "trad.Z", "miss"
+    );
+    let mut rows = Vec::new();
+    for &(sb, s) in &[(0.7, 1.0), (0.7, 3.0), (0.7, 8.0), (0.5, 3.0), (1.0, 3.0)] {
         for &d in &[8.0, 10.0, 12.0, 15.0] {
-            let (a, bound, miss) = study(&mut adaptive, d, s, 8, 100 + d as u64 * 10 + s as u64);
-            let (z, _, zmiss) = study(&mut zern, d, s, 8, 100 + d as u64 * 10 + s as u64);
+            let seed = 1000 + (d * 10.0) as u64 + (s * 100.0) as u64 + (sb * 1000.0) as u64;
+            let (r, bound) = study(&mut [&mut adaptive, &mut stages, &mut printed, &mut zern], d, sb, s, 12, seed);
+            let ((a, miss), (st, _), (pe, pmiss), (z, zmiss)) = (r[0], r[1], r[2], r[3]);
             println!(
-                "{d:>4} {s:>4} | {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>6.2} | {:>8.4} {:>8.4} {:>3}/{:<3}",
-                a.bias, a.std, a.rmse, bound, a.rmse / bound, z.rmse, z.bias, miss, zmiss
+                "{d:>4} {sb:>4} {s:>4} | {:>+8.4} {:>7.4} {:>7.4} {:>7.4} {:>5.2} | {:>8.4} {:>8.4} {:>8.4} | {miss}/{pmiss}/{zmiss}",
+                a.bias,
+                a.std,
+                a.rmse,
+                bound,
+                a.rmse / bound,
+                st.rmse,
+                pe.rmse,
+                z.rmse
             );
+            rows.push((d, sb, s, a, bound, miss, z));
         }
+    }
+    for (d, sb, s, a, bound, miss, z) in rows {
+        assert_eq!(miss, 0, "D {d} σb {sb} s {s}: missed spots");
+        assert!(a.rmse <= 1.3 * bound, "D {d} σb {sb} s {s}: RMSE {:.4} > 1.3 × CRLB {bound:.4}", a.rmse);
+        assert!(a.bias.abs() <= 0.005, "D {d} σb {sb} s {s}: bias {:.4}", a.bias);
+        assert!(a.rmse < z.rmse, "D {d} σb {sb} s {s}: not better than traditional Zernike");
     }
 }
 
@@ -125,27 +153,30 @@ fn floor(params: AdaptiveParams, d: f64, frames: usize, seed: u64) -> Stats {
     stats(&errs)
 }
 
+/// What limits the paper's stages: a noise-free, position-dependent floor that
+/// comes from Zernike windows spanning only N/R original pixels of a bilinear
+/// interpolant (×1 or wider windows lower it, ×5 raises it); the disc
+/// refinement removes it.
 #[test]
-fn floor_experiments() {
-    let base = AdaptiveParams { saturation: Some(255 * 256), ..AdaptiveParams::default() };
+fn noise_free_floor_of_the_edge_stages() {
+    let base = AdaptiveParams { saturation: Some(255 * 256), refine: DiscFitParams::paper_exact(), ..AdaptiveParams::default() };
     let show = |name: &str, p: AdaptiveParams| {
         let s = floor(p, 10.0, 6, 5);
-        println!("{name:<40} rmse {:.4} bias {:+.4} n {}", s.rmse, s.bias, s.n);
+        println!("{name:<44} rmse {:.4} bias {:+.4} (n {})", s.rmse, s.bias, s.n);
+        s.rmse
     };
-    show("default", base.clone());
-    show("no rejection", AdaptiveParams { circle: CircleFitParams { rejection_lambda: None, ..base.circle.clone() }, ..base.clone() });
-    show("R=1", AdaptiveParams { upsample: UpsampleParams { factor: 1 }, ..base.clone() });
-    show("R=5", AdaptiveParams { upsample: UpsampleParams { factor: 5 }, ..base.clone() });
-    show("step model", AdaptiveParams { zernike: ZernikeParams { model: super::super::zernike::EdgeModel::Step, ..base.zernike.clone() }, ..base.clone() });
-    for w in [0.2, 0.45, 0.55] {
-        show(&format!("w={w}"), AdaptiveParams { zernike: ZernikeParams { ramp_width: w, ..base.zernike.clone() }, ..base.clone() });
-    }
-    show("blurred source", AdaptiveParams { source: SubImageSource::Blurred, ..base.clone() });
-    show("sobel 0.2", AdaptiveParams { sobel: SobelParams { threshold: super::super::sobel::SobelThreshold::RelativeToMax(0.2), ..base.sobel.clone() }, ..base.clone() });
-    show("offset limit 0.7", AdaptiveParams { zernike: ZernikeParams { offset_limit: 0.7, ..base.zernike.clone() }, ..base.clone() });
-    show("offset limit 3", AdaptiveParams { zernike: ZernikeParams { offset_limit: 3.0, ..base.zernike.clone() }, ..base.clone() });
-    show("N=5", AdaptiveParams { zernike: ZernikeParams { mask_size: 5, ..base.zernike.clone() }, ..base.clone() });
-    show("N=9", AdaptiveParams { zernike: ZernikeParams { mask_size: 9, ..base.zernike.clone() }, ..base.clone() });
+    let r3 = show("paper stages (R = 3, N = 7)", base.clone());
+    let r1 = show("R = 1", AdaptiveParams { upsample: UpsampleParams { factor: 1 }, ..base.clone() });
+    let r5 = show("R = 5", AdaptiveParams { upsample: UpsampleParams { factor: 5 }, ..base.clone() });
+    let n9 = show("R = 3, N = 9", AdaptiveParams { zernike: ZernikeParams { mask_size: 9, ..base.zernike.clone() }, ..base.clone() });
+    show("no outlier rejection", AdaptiveParams { circle: CircleFitParams { rejection_lambda: None, ..base.circle.clone() }, ..base.clone() });
+    show("step model instead of ramp", AdaptiveParams { zernike: ZernikeParams::step_model(), ..base.clone() });
+    show("printed eq. (11)/(13)", AdaptiveParams { zernike: ZernikeParams { model: crate::adaptive::zernike::EdgeModel::RampPaper, ..base.zernike.clone() }, ..base.clone() });
+    show("blurred sub-images", AdaptiveParams { source: SubImageSource::Blurred, ..base.clone() });
+    let refined = show("with the disc refinement (default)", AdaptiveParams { refine: DiscFitParams::default(), ..base.clone() });
+    assert!(r3 > 0.01, "the floor is what the study says: {r3}");
+    assert!(r1 < 0.5 * r3 && r5 > r3 && n9 < 0.6 * r3);
+    assert!(refined < 0.001, "{refined}");
 }
 
 /// A 2432×2048 8-bit frame with 12 discs (D 8–15) at random sub-pixel positions.
@@ -205,101 +236,10 @@ fn speed_full_frame_and_roi() {
         roi_t.0,
         roi_t.1
     );
-}
-
-#[test]
-fn speed_breakdown() {
-    let (img, _) = big_frame(77);
-    let r = Rect::new(200, 300, 682, 502);
-    let time = |name: &str, params: AdaptiveParams| {
-        let mut p = AdaptivePipeline::new(params).unwrap();
-        let mut t = Trace::new();
-        p.process(img.view(), Some(r), Some(&mut t)).unwrap();
-        let (mn, _) = min_median_ms(30, || {
-            std::hint::black_box(p.process(img.view(), Some(r), None).unwrap());
-        });
-        println!("{name:<30} {mn:.3} ms  sobel {} kept {} rejected {}", t.sobel_edges.len(), t.subpixel_kept.len(), t.subpixel_rejected.len());
-    };
-    let base = AdaptiveParams::default();
-    time("default", base.clone());
-    time("no refine", AdaptiveParams { refine: DiscFitParams::paper_exact(), ..base.clone() });
-    time("no refine, no GN", AdaptiveParams { refine: DiscFitParams::paper_exact(), circle: CircleFitParams { geometric: false, ..base.circle.clone() }, ..base.clone() });
-    time("sobel 0.8", AdaptiveParams { sobel: SobelParams { threshold: super::super::sobel::SobelThreshold::RelativeToMax(0.8), ..base.sobel.clone() }, ..base.clone() });
-    time("R=1", AdaptiveParams { upsample: UpsampleParams { factor: 1 }, ..base.clone() });
-}
-
-#[test]
-fn speed_stages() {
-    let (img, _) = big_frame(77);
-    let wr = Rect::new(280, 384, 48, 48);
-    let sub = img.view().sub_view(wr).unwrap();
-    let n = 400;
-    let t = |name: &str, f: &mut dyn FnMut()| {
-        let mut best = f64::INFINITY;
-        for _ in 0..20 {
-            let t0 = std::time::Instant::now();
-            for _ in 0..n / 20 {
-                f();
-            }
-            best = best.min(t0.elapsed().as_secs_f64() * 1e6 / (n / 20) as f64);
-        }
-        println!("{name:<12} {best:.1} µs");
-    };
-    let mut h = Histogram::new();
-    t("histogram", &mut || h.build(&sub, &OtsuParams::default()));
-    let o = otsu(&h).unwrap();
-    let mut mask = Plane::with_size(48, 48);
-    let mut tmp = Plane::new();
-    t("mask+open", &mut || {
-        for y in 0..48 {
-            for x in 0..48 {
-                mask.set(x, y, (sub.get(x, y) as f64 > o.threshold) as u8);
-            }
-        }
-        open(&mut mask, &MorphologyParams::default(), &mut tmp)
-    });
-    let mut b = GaussianBlur::new(&BlurParams::default()).unwrap();
-    let mut blurred = Plane::new();
-    t("blur", &mut || b.apply(&sub, &mut blurred));
-    let mut c = Canny::new();
-    let mut e = Plane::new();
-    let cp = CannyParams::default();
-    t("canny", &mut || c.run(&blurred, cp.scale, cp.thresholds(&o), &mut e));
-    let mut ex = RegionExtractor::new();
-    let mut regs = Vec::new();
-    t("regions", &mut || {
-        regs.clear();
-        ex.extract(&mask, &e, (wr.x, wr.y), img.view().rect(), &RegionParams::default(), &mut regs)
-    });
-    let mut ps = Prescreen::new();
-    let mut out = Vec::new();
-    let roi = Rect::new(200, 300, 682, 502);
-    t("prescreen", &mut || {
-        out.clear();
-        ps.run(&img.view(), roi, 255, &PrescreenParams::default(), &mut out);
-    });
-    let mut s = Plane::new();
-    let mut up = Plane::new();
-    let rr = regs[0].rect;
-    t("upsample", &mut || {
-        s.load(&img.view().sub_view(rr).unwrap());
-        upsample_bilinear(&s, 3, &mut up)
-    });
-    let mut mag = Plane::new();
-    t("sobel6", &mut || {
-        gradient_magnitude(&up, super::super::sobel::SobelCombine::Isotropic4, &mut mag, 3);
-    });
-    let z = ZernikeDetector::new(&ZernikeParams::default()).unwrap();
-    t("moments x400", &mut || {
-        for k in 0..400 {
-            std::hint::black_box(z.moments(&up, 10 + k % 40, 10 + k / 40));
-        }
-    });
-    t("zernike x400", &mut || {
-        for k in 0..400 {
-            std::hint::black_box(z.detect(&up, 10 + k % 40, 10 + k / 40, 10.0).ok());
-        }
-    });
+    // The targets are 10 ms and 1 ms on an idle core (see the printed numbers and
+    // docs/paper-map.md); the assertion only guards against gross regressions on
+    // a shared test machine.
+    assert!(full.0 < 100.0 && roi_t.0 < 20.0);
 }
 
 fn find(d: &Detections, x: f64, y: f64) -> Option<&Spot> {

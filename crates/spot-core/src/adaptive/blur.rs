@@ -44,7 +44,7 @@ impl BlurParams {
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), Error> {
         check::in_range("blur.sigma", self.sigma, 0.0, 10.0)?;
-        if self.kernel_size % 2 == 0 && self.kernel_size != 0 || self.kernel_size > 61 {
+        if self.kernel_size.is_multiple_of(2) && self.kernel_size != 0 || self.kernel_size > 61 {
             return Err(Error::invalid(
                 "blur.kernel_size",
                 self.kernel_size,
@@ -174,8 +174,23 @@ mod tests {
         let s: f32 = k.iter().sum();
         assert!((s - 1.0).abs() < 1e-6);
         assert!((k[2] / k[1] - (0.5f32).exp()).abs() < 1e-5);
-        assert_eq!(BlurParams { sigma: 1.0, kernel_size: 0 }.kernel().len(), 7);
-        assert_eq!(BlurParams { sigma: 0.0, kernel_size: 5 }.kernel(), vec![1.0]);
+        assert_eq!(
+            BlurParams {
+                sigma: 1.0,
+                kernel_size: 0
+            }
+            .kernel()
+            .len(),
+            7
+        );
+        assert_eq!(
+            BlurParams {
+                sigma: 0.0,
+                kernel_size: 5
+            }
+            .kernel(),
+            vec![1.0]
+        );
     }
 
     #[test]
@@ -208,8 +223,29 @@ mod tests {
 
     #[test]
     fn validation() {
-        assert!(BlurParams { sigma: f64::NAN, kernel_size: 5 }.validate().is_err());
-        assert!(BlurParams { sigma: 1.0, kernel_size: 4 }.validate().is_err());
-        assert!(BlurParams { sigma: -1.0, kernel_size: 5 }.validate().is_err());
+        assert!(
+            BlurParams {
+                sigma: f64::NAN,
+                kernel_size: 5
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            BlurParams {
+                sigma: 1.0,
+                kernel_size: 4
+            }
+            .validate()
+            .is_err()
+        );
+        assert!(
+            BlurParams {
+                sigma: -1.0,
+                kernel_size: 5
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

@@ -340,13 +340,20 @@ mod tests {
             }
         }
         // Normalised gradients: 80 on the strong part, 35 on the weak ones.
-        let th = CannyThresholds { low: 30.0, high: 60.0 };
+        let th = CannyThresholds {
+            low: 30.0,
+            high: 60.0,
+        };
         let mut c = Canny::new();
         let mut e = Plane::new();
         c.run(&p, CannyScale::Contrast { length_px: 1.0 }, th, &mut e);
-        let top: usize = (0..w).filter(|&x| e.get(x, 2) == 1 || e.get(x, 3) == 1).count();
+        let top: usize = (0..w)
+            .filter(|&x| e.get(x, 2) == 1 || e.get(x, 3) == 1)
+            .count();
         assert!(top >= 18, "connected weak part kept: {top}");
-        let isolated: usize = (15..w).filter(|&x| e.get(x, 10) == 1 || e.get(x, 11) == 1).count();
+        let isolated: usize = (15..w)
+            .filter(|&x| e.get(x, 10) == 1 || e.get(x, 11) == 1)
+            .count();
         assert_eq!(isolated, 0);
     }
 
@@ -359,7 +366,15 @@ mod tests {
         }
         let mut c = Canny::new();
         let mut e = Plane::new();
-        c.run(&p, CannyScale::PaperRaw, CannyThresholds { low: 1e9, high: 1e9 }, &mut e);
+        c.run(
+            &p,
+            CannyScale::PaperRaw,
+            CannyThresholds {
+                low: 1e9,
+                high: 1e9,
+            },
+            &mut e,
+        );
         let (gx, gy) = c.gradient();
         for y in 0..h {
             for x in 0..w {
@@ -376,7 +391,12 @@ mod tests {
         assert!(p.validate().is_ok());
         p.low_factor = 2.0;
         assert!(p.validate().is_err());
-        p = CannyParams { scale: CannyScale::Contrast { length_px: f64::NAN }, ..p };
+        p = CannyParams {
+            scale: CannyScale::Contrast {
+                length_px: f64::NAN,
+            },
+            ..p
+        };
         assert!(p.validate().is_err());
     }
 }

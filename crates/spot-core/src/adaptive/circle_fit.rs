@@ -23,6 +23,9 @@
 //! to the full orthogonal-distance fit, with the same minimiser to first order in
 //! the noise.
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate here: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use crate::error::{Error, check};
 use crate::geom::{Circle, Ellipse, Point};
 use nalgebra::{Matrix3, Vector3};
@@ -132,7 +135,9 @@ pub struct CircleFit {
 
 fn mean(points: &[Point]) -> (f64, f64) {
     let n = points.len() as f64;
-    let (sx, sy) = points.iter().fold((0.0, 0.0), |a, p| (a.0 + p.x, a.1 + p.y));
+    let (sx, sy) = points
+        .iter()
+        .fold((0.0, 0.0), |a, p| (a.0 + p.x, a.1 + p.y));
     (sx / n, sy / n)
 }
 
@@ -351,8 +356,13 @@ impl RobustCircleFitter {
             }
         }
         self.kept.clear();
-        self.kept
-            .extend(points.iter().zip(&self.keep).filter(|(_, k)| **k).map(|(p, _)| *p));
+        self.kept.extend(
+            points
+                .iter()
+                .zip(&self.keep)
+                .filter(|(_, k)| **k)
+                .map(|(p, _)| *p),
+        );
         if self.kept.len() < params.min_points.max(3) {
             return None;
         }
@@ -368,7 +378,11 @@ impl RobustCircleFitter {
         let s2 = cost / (n as f64 - 3.0).max(1.0);
         let cov = jtj.try_inverse().map(|m| m * s2);
         let (sx, sy, sr) = match cov {
-            Some(m) => (m[(0, 0)].max(0.0).sqrt(), m[(1, 1)].max(0.0).sqrt(), m[(2, 2)].max(0.0).sqrt()),
+            Some(m) => (
+                m[(0, 0)].max(0.0).sqrt(),
+                m[(1, 1)].max(0.0).sqrt(),
+                m[(2, 2)].max(0.0).sqrt(),
+            ),
             None => (f64::INFINITY, f64::INFINITY, f64::INFINITY),
         };
         Some(CircleFit {
@@ -419,9 +433,17 @@ fn conic_to_ellipse(q: [f64; 6]) -> Option<Ellipse> {
     let (imaj, imin) = if s[0] >= s[1] { (0, 1) } else { (1, 0) };
     let lam = lams[imaj];
     let (v1, v2) = ((h, lam - a), (lam - c, h));
-    let v = if v1.0.hypot(v1.1) >= v2.0.hypot(v2.1) { v1 } else { v2 };
+    let v = if v1.0.hypot(v1.1) >= v2.0.hypot(v2.1) {
+        v1
+    } else {
+        v2
+    };
     let angle = if v.0 == 0.0 && v.1 == 0.0 {
-        if (lam - a).abs() <= (lam - c).abs() { 0.0 } else { std::f64::consts::FRAC_PI_2 }
+        if (lam - a).abs() <= (lam - c).abs() {
+            0.0
+        } else {
+            std::f64::consts::FRAC_PI_2
+        }
     } else {
         v.1.atan2(v.0)
     }
@@ -442,7 +464,11 @@ pub fn fit_ellipse_direct(points: &[Point]) -> Option<Ellipse> {
     }
     let (mx, my) = mean(points);
     let scale = {
-        let s: f64 = points.iter().map(|p| (p.x - mx).hypot(p.y - my)).sum::<f64>() / points.len() as f64;
+        let s: f64 = points
+            .iter()
+            .map(|p| (p.x - mx).hypot(p.y - my))
+            .sum::<f64>()
+            / points.len() as f64;
         if s > 0.0 { s } else { return None }
     };
     let mut s1 = Matrix3::<f64>::zeros();
@@ -475,8 +501,16 @@ pub fn fit_ellipse_direct(points: &[Point]) -> Option<Ellipse> {
         let lam = eig[k];
         let a = m - Matrix3::identity() * lam;
         // Null vector: the largest cross product of two rows.
-        let rows = [a.row(0).transpose(), a.row(1).transpose(), a.row(2).transpose()];
-        let cands = [rows[0].cross(&rows[1]), rows[0].cross(&rows[2]), rows[1].cross(&rows[2])];
+        let rows = [
+            a.row(0).transpose(),
+            a.row(1).transpose(),
+            a.row(2).transpose(),
+        ];
+        let cands = [
+            rows[0].cross(&rows[1]),
+            rows[0].cross(&rows[2]),
+            rows[1].cross(&rows[2]),
+        ];
         let v = cands.iter().max_by(|p, q| p.norm().total_cmp(&q.norm()))?;
         if v.norm() == 0.0 {
             continue;
@@ -489,7 +523,11 @@ pub fn fit_ellipse_direct(points: &[Point]) -> Option<Ellipse> {
     let a1 = best?;
     let a2 = t * a1;
     // Undo the scaling: x = (X − mx)/s.
-    let (a, b, c) = (a1[0] / (scale * scale), a1[1] / (scale * scale), a1[2] / (scale * scale));
+    let (a, b, c) = (
+        a1[0] / (scale * scale),
+        a1[1] / (scale * scale),
+        a1[2] / (scale * scale),
+    );
     let (d, e, f) = (a2[0] / scale, a2[1] / scale, a2[2]);
     // Undo the centring.
     let d2 = d - 2.0 * a * mx - b * my;
@@ -512,7 +550,13 @@ fn sampson(p: &Point, q: &[f64; 5]) -> f64 {
 /// Direct fit refined by Levenberg–Marquardt on the Sampson distance.
 pub fn fit_ellipse(points: &[Point], max_iterations: usize) -> Option<EllipseFit> {
     let e0 = fit_ellipse_direct(points)?;
-    let mut q = [e0.center.x, e0.center.y, e0.semi_major, e0.semi_minor, e0.angle];
+    let mut q = [
+        e0.center.x,
+        e0.center.y,
+        e0.semi_major,
+        e0.semi_minor,
+        e0.angle,
+    ];
     let cost = |q: &[f64; 5]| points.iter().map(|p| sampson(p, q).powi(2)).sum::<f64>();
     let mut c0 = cost(&q);
     let mut lambda = 1e-4;
@@ -603,7 +647,16 @@ mod tests {
             .collect()
     }
 
-    fn arc(cx: f64, cy: f64, r: f64, a0: f64, a1: f64, n: usize, noise: &[f64], s: f64) -> Vec<Point> {
+    fn arc(
+        cx: f64,
+        cy: f64,
+        r: f64,
+        a0: f64,
+        a1: f64,
+        n: usize,
+        noise: &[f64],
+        s: f64,
+    ) -> Vec<Point> {
         (0..n)
             .map(|i| {
                 let t = a0 + (a1 - a0) * i as f64 / (n - 1) as f64;
@@ -633,7 +686,16 @@ mod tests {
         let (mut kasa, mut geo) = (Vec::new(), Vec::new());
         for t in 0..trials {
             let nz = normals(1000 + t, 60);
-            let pts = arc(0.0, 0.0, 10.0, 0.3, 0.3 + std::f64::consts::FRAC_PI_2, 60, &nz, 0.1);
+            let pts = arc(
+                0.0,
+                0.0,
+                10.0,
+                0.3,
+                0.3 + std::f64::consts::FRAC_PI_2,
+                60,
+                &nz,
+                0.1,
+            );
             kasa.push(fit_kasa(&pts).unwrap().radius - 10.0);
             let (g, _, conv) = fit_geometric(&pts, fit_taubin(&pts).unwrap(), 50, 1e-12).unwrap();
             assert!(conv);
@@ -652,7 +714,16 @@ mod tests {
     #[test]
     fn outliers_are_rejected() {
         let nz = normals(7, 100);
-        let mut pts = arc(50.0, 40.0, 9.0, 0.0, 2.0 * std::f64::consts::PI, 100, &nz, 0.02);
+        let mut pts = arc(
+            50.0,
+            40.0,
+            9.0,
+            0.0,
+            2.0 * std::f64::consts::PI,
+            100,
+            &nz,
+            0.02,
+        );
         // Eight gross outliers on one side (a neighbour's edge, a burr).
         for i in 0..8 {
             pts.push(Point::new(61.0 + 0.2 * i as f64, 40.0 + 0.5 * i as f64));
@@ -680,7 +751,16 @@ mod tests {
         let mut f = RobustCircleFitter::new();
         for t in 0..trials {
             let nz = normals(50 + t, 80);
-            let pts = arc(3.0, 3.0, 6.0, 0.0, 2.0 * std::f64::consts::PI * 79.0 / 80.0, 80, &nz, 0.1);
+            let pts = arc(
+                3.0,
+                3.0,
+                6.0,
+                0.0,
+                2.0 * std::f64::consts::PI * 79.0 / 80.0,
+                80,
+                &nz,
+                0.1,
+            );
             let fit = f.fit(&pts, &params).unwrap();
             xs.push(fit.circle.center.x - 3.0);
             sig += fit.sigma_x;
@@ -689,7 +769,10 @@ mod tests {
         let sd = (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (trials as f64 - 1.0)).sqrt();
         let sig = sig / trials as f64;
         // Expected 0.1·sqrt(2/80) = 0.0158.
-        assert!((sd / sig - 1.0).abs() < 0.15, "empirical {sd} vs covariance {sig}");
+        assert!(
+            (sd / sig - 1.0).abs() < 0.15,
+            "empirical {sd} vs covariance {sig}"
+        );
     }
 
     #[test]
@@ -706,15 +789,26 @@ mod tests {
             })
             .collect();
         let d = fit_ellipse_direct(&pts).unwrap();
-        assert!((d.center.x - cx).abs() < 0.02 && (d.center.y - cy).abs() < 0.02, "{d:?}");
+        assert!(
+            (d.center.x - cx).abs() < 0.02 && (d.center.y - cy).abs() < 0.02,
+            "{d:?}"
+        );
         let f = fit_ellipse(&pts, 50).unwrap();
         let e = f.ellipse;
-        assert!((e.center.x - cx).abs() < 0.005 && (e.center.y - cy).abs() < 0.005, "{e:?}");
-        assert!((e.semi_major - a).abs() < 0.01 && (e.semi_minor - b).abs() < 0.01, "{e:?}");
+        assert!(
+            (e.center.x - cx).abs() < 0.005 && (e.center.y - cy).abs() < 0.005,
+            "{e:?}"
+        );
+        assert!(
+            (e.semi_major - a).abs() < 0.01 && (e.semi_minor - b).abs() < 0.01,
+            "{e:?}"
+        );
         assert!((e.angle - th).abs() < 0.01, "{e:?}");
         // Degenerate input.
         assert!(fit_ellipse_direct(&pts[..4]).is_none());
-        let line: Vec<Point> = (0..10).map(|i| Point::new(i as f64, 2.0 * i as f64)).collect();
+        let line: Vec<Point> = (0..10)
+            .map(|i| Point::new(i as f64, 2.0 * i as f64))
+            .collect();
         assert!(fit_kasa(&line).is_none() || fit_kasa(&line).unwrap().radius > 1e6);
     }
 }

@@ -84,7 +84,12 @@ impl DiscFitParams {
     pub fn validate(&self) -> Result<(), Error> {
         check::int_in_range("disc_fit.max_iterations", self.max_iterations, 1, 1000)?;
         check::positive("disc_fit.tolerance", self.tolerance)?;
-        check::in_range("disc_fit.initial_edge_sigma", self.initial_edge_sigma, 0.1, 10.0)?;
+        check::in_range(
+            "disc_fit.initial_edge_sigma",
+            self.initial_edge_sigma,
+            0.1,
+            10.0,
+        )?;
         check::in_range("disc_fit.annulus_sigmas", self.annulus_sigmas, 1.0, 20.0)?;
         check::positive("disc_fit.max_shift", self.max_shift)
     }
@@ -249,7 +254,14 @@ impl DiscFitter {
         } else {
             ((peak - background).max(1.0), init.radius)
         };
-        let mut q = Vec6::new(init.center.x, init.center.y, r0.max(0.5), s0, background, h0);
+        let mut q = Vec6::new(
+            init.center.x,
+            init.center.y,
+            r0.max(0.5),
+            s0,
+            background,
+            h0,
+        );
         let (mut cost, mut jtj, mut jtr) = self.normal(&q, sat);
         let mut lambda = 1e-4;
         let mut converged = false;
@@ -267,7 +279,12 @@ impl DiscFitter {
                     continue;
                 };
                 let t = q + delta;
-                if !(t[3] > 0.05 && t[3] < 20.0 && t[5] > 0.0 && t[2] > 0.0) || !t.iter().all(|v| v.is_finite()) {
+                if !(t[3] > 0.05
+                    && t[3] < 20.0
+                    && t[5] > 0.0
+                    && t[2] > 0.0
+                    && t.iter().all(|v| v.is_finite()))
+                {
                     lambda *= 10.0;
                     continue;
                 }
@@ -294,7 +311,9 @@ impl DiscFitter {
         let s2 = cost / (n as f64 - 6.0).max(1.0);
         let cov = jtj.try_inverse()?;
         let center = Point::new(q[0], q[1]);
-        if center.distance(init.center) > params.max_shift || !(q[2] > 0.5 * r0 && q[2] < 1.5 * init.radius + 1.0) {
+        if center.distance(init.center) > params.max_shift
+            || !(q[2] > 0.5 * r0 && q[2] < 1.5 * init.radius + 1.0)
+        {
             return None;
         }
         Some(DiscFit {
@@ -321,47 +340,44 @@ mod tests {
 
     #[test]
     fn noise_free_disc_is_recovered_exactly() {
-        for &(x, y, d) in &[(20.37, 19.81, 10.0), (18.9, 21.45, 8.0), (20.02, 20.5, 15.0)] {
-            let disc = Disc { x, y, diameter: d, edge_sigma: 0.7, plateau: 470.0 * 256.0 };
+        for &(x, y, d) in &[
+            (20.37, 19.81, 10.0),
+            (18.9, 21.45, 8.0),
+            (20.02, 20.5, 15.0),
+        ] {
+            let disc = Disc {
+                x,
+                y,
+                diameter: d,
+                edge_sigma: 0.7,
+                plateau: 470.0 * 256.0,
+            };
             let mut rng = Rng::new(3);
             let img: Image<u16> = render(40, 40, &[disc], 5120.0, 0.0, 65280, &mut rng);
             let mut f = DiscFitter::new();
-            let init = Circle { center: Point::new(x + 0.1, y - 0.08), radius: d / 2.0 + 0.5 };
+            let init = Circle {
+                center: Point::new(x + 0.1, y - 0.08),
+                radius: d / 2.0 + 0.5,
+            };
             let fit = f
-                .fit(&img.view(), img.view().rect(), |_, _| true, init, 5120.0, 65280, &DiscFitParams::default())
+                .fit(
+                    &img.view(),
+                    img.view().rect(),
+                    |_, _| true,
+                    init,
+                    5120.0,
+                    65280,
+                    &DiscFitParams::default(),
+                )
                 .unwrap();
             let e = fit.center.distance(Point::new(x, y));
             // The model's σ absorbs the pixel integration (σ² ≈ σ_b² + 1/12): the
             // centre is exact to the approximation's residual asymmetry.
             assert!(e < 2e-4, "({x}, {y}, {d}): error {e}, {fit:?}");
-            assert!((fit.edge_sigma - (0.49f64 + 1.0 / 12.0).sqrt()).abs() < 0.05, "{fit:?}");
+            assert!(
+                (fit.edge_sigma - (0.49f64 + 1.0 / 12.0).sqrt()).abs() < 0.05,
+                "{fit:?}"
+            );
         }
-    }
-}
-#[cfg(test)]
-mod probe {
-    use super::*;
-    use crate::adaptive::testutil::{Disc, Rng, render};
-    use crate::image::Image;
-    #[test]
-    fn probe_iterations() {
-        let disc = Disc { x: 20.37, y: 19.81, diameter: 15.0, edge_sigma: 0.7, plateau: 470.0 };
-        let mut rng = Rng::new(3);
-        let img: Image<u8> = render(40, 40, &[disc], 20.0, 3.0, 255, &mut rng);
-        let mut f = DiscFitter::new();
-        let init = Circle { center: Point::new(20.4, 19.78), radius: 8.0 };
-        let t0 = std::time::Instant::now();
-        let mut fit = None;
-        for _ in 0..100 {
-            fit = f.fit(&img.view(), img.view().rect(), |_, _| true, init, 20.0, 255, &DiscFitParams::default());
-        }
-        println!("{:?} {:.1} µs", fit, t0.elapsed().as_secs_f64() * 1e4);
-        let q = Vec6::new(20.3, 19.8, 7.5, 0.8, 20.0, 470.0);
-        let t0 = std::time::Instant::now();
-        let mut c = 0.0;
-        for _ in 0..1000 {
-            c += f.normal(&q, 255.0).0;
-        }
-        println!("normal(): {:.2} µs for {} px ({c})", t0.elapsed().as_secs_f64() * 1e3, f.pix.len());
     }
 }

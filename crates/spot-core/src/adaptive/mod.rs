@@ -127,12 +127,16 @@ impl Plane<f32> {
     /// # Panics
     /// If `rect` does not fit inside `src`.
     pub fn load_rect(&mut self, src: &Plane<f32>, rect: crate::image::Rect) {
-        assert!(rect.fits_in(src.width, src.height), "rect {rect} outside plane");
+        assert!(
+            rect.fits_in(src.width, src.height),
+            "rect {rect} outside plane"
+        );
         self.width = rect.width;
         self.height = rect.height;
         self.data.clear();
         for y in rect.y..rect.bottom() {
-            self.data.extend_from_slice(&src.row(y)[rect.x..rect.right()]);
+            self.data
+                .extend_from_slice(&src.row(y)[rect.x..rect.right()]);
         }
     }
 }

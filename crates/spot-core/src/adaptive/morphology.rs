@@ -38,7 +38,7 @@ impl MorphologyParams {
 
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), Error> {
-        if self.size == 0 || self.size % 2 == 0 || self.size > 31 {
+        if self.size == 0 || self.size.is_multiple_of(2) || self.size > 31 {
             return Err(Error::invalid(
                 "morphology.size",
                 self.size,
@@ -54,7 +54,12 @@ impl MorphologyParams {
 /// shifted copy of itself (whole-slice operations the compiler vectorises);
 /// replicate borders come for free because the clamped neighbour is already
 /// inside the window.
-fn square_filter(mask: &mut Plane<u8>, tmp: &mut Plane<u8>, r: usize, op: impl Fn(u8, u8) -> u8 + Copy) {
+fn square_filter(
+    mask: &mut Plane<u8>,
+    tmp: &mut Plane<u8>,
+    r: usize,
+    op: impl Fn(u8, u8) -> u8 + Copy,
+) {
     let (w, h) = (mask.width, mask.height);
     tmp.reset(w, h);
     for y in 0..h {

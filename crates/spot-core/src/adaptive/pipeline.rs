@@ -64,6 +64,9 @@
 //! assert!((s.radius - 5.0).abs() < 0.5);
 //! ```
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate here: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::Plane;
 use super::blur::{BlurParams, GaussianBlur};
 use super::canny::{Canny, CannyParams};
@@ -242,7 +245,9 @@ impl AdaptiveParams {
         self.refine.validate()?;
         check::in_range("covariance_inflation", self.covariance_inflation, 0.0, 1e3)?;
         check::positive("crowded_rms", self.crowded_rms)?;
-        if self.prescreen.enabled && self.prescreen.margin < self.regions.margin + self.blur.kernel().len() / 2 + 1 {
+        if self.prescreen.enabled
+            && self.prescreen.margin < self.regions.margin + self.blur.kernel().len() / 2 + 1
+        {
             return Err(Error::invalid(
                 "prescreen.margin",
                 self.prescreen.margin,
@@ -347,13 +352,21 @@ impl AdaptivePipeline {
         };
         let mut det = Detections::empty(view.width(), view.height());
         det.roi = roi.map(|_| area);
-        let saturation = self.params.saturation.unwrap_or(P::MAX_VALUE).min(P::MAX_VALUE);
+        let saturation = self
+            .params
+            .saturation
+            .unwrap_or(P::MAX_VALUE)
+            .min(P::MAX_VALUE);
         record(&mut trace, |t| t.rois_measured.push(area));
         self.work.clear();
         let min_contrast = if self.params.prescreen.enabled {
-            let s = self
-                .prescreen
-                .run(&view, area, saturation, &self.params.prescreen, &mut self.work);
+            let s = self.prescreen.run(
+                &view,
+                area,
+                saturation,
+                &self.params.prescreen,
+                &mut self.work,
+            );
             det.noise = Some(s.noise);
             record(&mut trace, |t| {
                 t.threshold(area, "prescreen_contrast", s.min_contrast);
@@ -372,7 +385,16 @@ impl AdaptivePipeline {
         let mut backgrounds = Vec::new();
         for wi in 0..self.work.len() {
             let wr = self.work[wi];
-            self.process_area(&view, wr, area, saturation, min_contrast, &mut det, &mut backgrounds, &mut trace)?;
+            self.process_area(
+                &view,
+                wr,
+                area,
+                saturation,
+                min_contrast,
+                &mut det,
+                &mut backgrounds,
+                &mut trace,
+            )?;
         }
         if !backgrounds.is_empty() {
             det.background = crate::math::median_in_place(&mut backgrounds);
@@ -396,7 +418,10 @@ impl AdaptivePipeline {
         let sub = view.sub_view(wr)?;
         self.hist.build(&sub, &self.params.otsu);
         let Some(o) = otsu(&self.hist) else {
-            record(trace, |t| t.notes.push(format!("work area {wr}: uniform, no Otsu threshold")));
+            record(trace, |t| {
+                t.notes
+                    .push(format!("work area {wr}: uniform, no Otsu threshold"))
+            });
             return Ok(());
         };
         record(trace, |t| t.threshold(wr, "otsu", o.threshold));
@@ -424,7 +449,8 @@ impl AdaptivePipeline {
         // Blur and Canny.
         self.blur.apply(&sub, &mut self.blurred);
         let th = self.params.canny.thresholds(&o);
-        self.canny.run(&self.blurred, self.params.canny.scale, th, &mut self.edges);
+        self.canny
+            .run(&self.blurred, self.params.canny.scale, th, &mut self.edges);
         record(trace, |t| {
             t.threshold(wr, "canny_low", th.low as f64);
             t.threshold(wr, "canny_high", th.high as f64);
@@ -435,7 +461,8 @@ impl AdaptivePipeline {
             for y in 0..wr.height {
                 for x in 0..wr.width {
                     if self.edges.get(x, y) != 0 {
-                        t.canny_edges.push(Point::new((x + wr.x) as f64, (y + wr.y) as f64));
+                        t.canny_edges
+                            .push(Point::new((x + wr.x) as f64, (y + wr.y) as f64));
                     }
                 }
             }
@@ -452,7 +479,9 @@ impl AdaptivePipeline {
         record(trace, |t| {
             for s in &self.extractor.skipped {
                 t.notes.push(match s {
-                    Skipped::TooLarge(r) => format!("blob {r} larger than regions.max_size: skipped"),
+                    Skipped::TooLarge(r) => {
+                        format!("blob {r} larger than regions.max_size: skipped")
+                    }
                     Skipped::TooMany(r) => format!("blob {r} beyond regions.max_regions: skipped"),
                 });
             }
@@ -506,7 +535,10 @@ impl AdaptivePipeline {
         }
         if peak < info.min_contrast {
             record(trace, |t| {
-                t.notes.push(format!("blob {}: peak {:.1} below contrast {:.1}", region.bbox, peak, info.min_contrast))
+                t.notes.push(format!(
+                    "blob {}: peak {:.1} below contrast {:.1}",
+                    region.bbox, peak, info.min_contrast
+                ))
             });
             return Ok(None);
         }
@@ -583,7 +615,9 @@ impl AdaptivePipeline {
                         }
                         match self.zernike.detect(up, u, v, min_step) {
                             Ok(e) => self.points.push(Point::new(e.x, e.y)),
-                            Err(_) if want_trace => self.rejected.push(Point::new(u as f64, v as f64)),
+                            Err(_) if want_trace => {
+                                self.rejected.push(Point::new(u as f64, v as f64))
+                            }
                             Err(_) => {}
                         }
                     }
@@ -601,9 +635,14 @@ impl AdaptivePipeline {
             t.sobel_edges.extend(sobel_trace.iter().copied());
             for (q, &k) in self.points.iter().zip(&self.fitter.keep) {
                 let f = to_frame.apply(*q);
-                if k { t.subpixel_kept.push(f) } else { t.subpixel_rejected.push(f) }
+                if k {
+                    t.subpixel_kept.push(f)
+                } else {
+                    t.subpixel_rejected.push(f)
+                }
             }
-            t.subpixel_rejected.extend(self.rejected.iter().map(|q| to_frame.apply(*q)));
+            t.subpixel_rejected
+                .extend(self.rejected.iter().map(|q| to_frame.apply(*q)));
         });
         let Some(fit) = fit else {
             // Too few edge points (or degenerate): intensity-weighted centroid.
@@ -613,7 +652,11 @@ impl AdaptivePipeline {
                 spot.y = cy / cw;
                 spot.radius = (region.area as f64 / std::f64::consts::PI).sqrt();
                 record(trace, |t| {
-                    t.notes.push(format!("blob {}: {} edge points, centroid fallback", region.bbox, self.points.len()))
+                    t.notes.push(format!(
+                        "blob {}: {} edge points, centroid fallback",
+                        region.bbox,
+                        self.points.len()
+                    ))
                 });
                 return Ok(Some(spot));
             }
@@ -623,7 +666,8 @@ impl AdaptivePipeline {
         let mut center = to_frame.apply(fit.circle.center);
         let mut radius = to_frame.apply_length(fit.circle.radius);
         spot.flags.set_if(Flags::NOT_CONVERGED, !fit.converged);
-        spot.flags.set_if(Flags::CROWDED, fit.rms * scale > p.crowded_rms);
+        spot.flags
+            .set_if(Flags::CROWDED, fit.rms * scale > p.crowded_rms);
         if p.shape == ShapeFit::Ellipse {
             let kept: Vec<Point> = self
                 .points
@@ -650,11 +694,18 @@ impl AdaptivePipeline {
         if p.shape == ShapeFit::Circle {
             if p.refine.enabled {
                 let init = Circle { center, radius };
-                let include = |x: usize, y: usize| wr.contains(x, y) && owner.get(x - wr.x, y - wr.y) == region.label;
-                match self
-                    .disc
-                    .fit(view, region.rect, include, init, bg, info.saturation, &p.refine)
-                {
+                let include = |x: usize, y: usize| {
+                    wr.contains(x, y) && owner.get(x - wr.x, y - wr.y) == region.label
+                };
+                match self.disc.fit(
+                    view,
+                    region.rect,
+                    include,
+                    init,
+                    bg,
+                    info.saturation,
+                    &p.refine,
+                ) {
                     Some(df) => {
                         record(trace, |t| {
                             t.notes.push(format!(
@@ -696,7 +747,12 @@ impl AdaptivePipeline {
         Ok(Some(spot))
     }
 
-    fn locate_view(&mut self, frame: FrameView<'_>, roi: Option<Rect>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate_view(
+        &mut self,
+        frame: FrameView<'_>,
+        roi: Option<Rect>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         match frame {
             FrameView::U8(v) => self.process(v, roi, trace),
             FrameView::U16(v) => self.process(v, roi, trace),
@@ -709,14 +765,23 @@ impl Locator for AdaptivePipeline {
         self.method
     }
 
-    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.locate_view(frame, None, trace)
     }
 
     /// Searches `roi` directly (no crop and re-map): positions are in frame
     /// coordinates, and spots whose padded sub-image is cut by the ROI are
     /// flagged `BORDER`.
-    fn locate_in(&mut self, frame: FrameView<'_>, roi: Rect, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate_in(
+        &mut self,
+        frame: FrameView<'_>,
+        roi: Rect,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.locate_view(frame, Some(roi), trace)
     }
 }

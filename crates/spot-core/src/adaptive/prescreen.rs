@@ -85,7 +85,12 @@ impl PrescreenParams {
         check::in_range("prescreen.min_contrast", self.min_contrast, 0.0, 1.0)?;
         check::int_in_range("prescreen.margin", self.margin, 0, 1024)?;
         check::int_in_range("prescreen.noise_row_step", self.noise_row_step, 1, 1 << 16)?;
-        check::in_range("prescreen.max_active_fraction", self.max_active_fraction, 0.0, 1.0)
+        check::in_range(
+            "prescreen.max_active_fraction",
+            self.max_active_fraction,
+            0.0,
+            1.0,
+        )
     }
 }
 
@@ -152,7 +157,11 @@ impl Prescreen {
         for (b, &c) in self.diff_hist.iter().enumerate() {
             let c = c as f64;
             if cum + c >= half && c > 0.0 {
-                let (lo, width) = if b == 0 { (0.0, 0.5) } else { (b as f64 - 0.5, 1.0) };
+                let (lo, width) = if b == 0 {
+                    (0.0, 0.5)
+                } else {
+                    (b as f64 - 0.5, 1.0)
+                };
                 med = lo + width * (half - cum) / c;
                 break;
             }
@@ -280,7 +289,10 @@ impl Prescreen {
             'outer: for i in first..out.len() {
                 for j in i + 1..out.len() {
                     let (a, b) = (out[i], out[j]);
-                    let touch = a.x <= b.right() && b.x <= a.right() && a.y <= b.bottom() && b.y <= a.bottom();
+                    let touch = a.x <= b.right()
+                        && b.x <= a.right()
+                        && a.y <= b.bottom()
+                        && b.y <= a.bottom();
                     if touch {
                         out[i] = a.union(&b);
                         out.swap_remove(j);
@@ -353,7 +365,13 @@ mod tests {
         assert!(out[1].contains(250, 150) && out[1].contains(254, 154));
         // An ROI containing only the far spot sees the same work area.
         let mut out2 = Vec::new();
-        p.run(&img.view(), Rect::new(200, 100, 100, 100), 255, &params, &mut out2);
+        p.run(
+            &img.view(),
+            Rect::new(200, 100, 100, 100),
+            255,
+            &params,
+            &mut out2,
+        );
         assert_eq!(out2, vec![out[1]]);
         // A flat frame has no work area.
         let flat = Image::filled(64, 64, 255u8);

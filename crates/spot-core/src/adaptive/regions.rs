@@ -205,7 +205,8 @@ impl RegionExtractor {
         let kept = self.comps.iter().filter(|c| c.keep).count();
         if kept > params.max_regions {
             self.order.clear();
-            self.order.extend((0..self.comps.len()).filter(|&i| self.comps[i].keep));
+            self.order
+                .extend((0..self.comps.len()).filter(|&i| self.comps[i].keep));
             let comps = &self.comps;
             self.order
                 .sort_by(|&a, &b| comps[b].area.cmp(&comps[a].area).then(a.cmp(&b)));
@@ -387,7 +388,14 @@ mod tests {
             margin: 2,
             ..RegionParams::default()
         };
-        ex.extract(&mask, &edges, (0, 0), Rect::new(0, 0, 6, 4), &params, &mut out);
+        ex.extract(
+            &mask,
+            &edges,
+            (0, 0),
+            Rect::new(0, 0, 6, 4),
+            &params,
+            &mut out,
+        );
         assert_eq!(out.len(), 1);
         assert_eq!(out[0].rect, Rect::new(0, 0, 4, 4));
         assert!(out[0].clipped);
@@ -407,7 +415,14 @@ mod tests {
             max_size: 10,
             ..RegionParams::default()
         };
-        ex.extract(&mask, &edges, (0, 0), Rect::new(0, 0, 20, 20), &params, &mut out);
+        ex.extract(
+            &mask,
+            &edges,
+            (0, 0),
+            Rect::new(0, 0, 20, 20),
+            &params,
+            &mut out,
+        );
         assert!(out.is_empty());
         assert_eq!(ex.skipped, vec![Skipped::TooLarge(Rect::new(0, 0, 20, 20))]);
     }

@@ -122,7 +122,12 @@ impl RoiPredictor {
             any = true;
         }
         let d = self.params.expansion;
-        any.then(|| (Point::new(lo.x - d, lo.y - d), Point::new(hi.x + d, hi.y + d)))
+        any.then(|| {
+            (
+                Point::new(lo.x - d, lo.y - d),
+                Point::new(hi.x + d, hi.y + d),
+            )
+        })
     }
 
     /// Initialises from the spots of a full-frame first frame (eq. 19).
@@ -233,7 +238,10 @@ mod tests {
         r.init_points(&[p(100.0, 50.0), p(140.0, 80.0)]);
         let s = *r.state().unwrap();
         assert_eq!((s.true_tl, s.true_br), (p(90.0, 40.0), p(150.0, 90.0)));
-        assert_eq!((s.predicted_tl, s.predicted_v, s.true_v), (p(90.0, 40.0), p(0.0, 0.0), p(0.0, 0.0)));
+        assert_eq!(
+            (s.predicted_tl, s.predicted_v, s.true_v),
+            (p(90.0, 40.0), p(0.0, 0.0), p(0.0, 0.0))
+        );
         // Frame 1: predicted = true + V_p,0 = true.
         assert_eq!(r.predict(640, 480), Rect::new(90, 40, 61, 51));
         // The target moved by (+4, −2).
@@ -276,6 +284,11 @@ mod tests {
         assert_eq!(r.predict(1000, 800), Rect::full(1000, 800));
         r.update_points(&[p(f64::NAN, 1.0), p(400.0, 410.0)]);
         assert_eq!(r.state().unwrap().true_tl, p(300.0, 310.0));
-        assert!(RoiPredictor::new(RoiParams { expansion: f64::NAN }).is_err());
+        assert!(
+            RoiPredictor::new(RoiParams {
+                expansion: f64::NAN
+            })
+            .is_err()
+        );
     }
 }

@@ -136,12 +136,32 @@ pub fn gradient_magnitude(
             match combine {
                 SobelCombine::Isotropic4 => {
                     for x in 0..n {
-                        out[x] = combine_at(SobelCombine::Isotropic4, a[x], b[x], c[x], d[x], f[x], g[x], hh[x], i[x]);
+                        out[x] = combine_at(
+                            SobelCombine::Isotropic4,
+                            a[x],
+                            b[x],
+                            c[x],
+                            d[x],
+                            f[x],
+                            g[x],
+                            hh[x],
+                            i[x],
+                        );
                     }
                 }
                 SobelCombine::PaperMean6 => {
                     for x in 0..n {
-                        out[x] = combine_at(SobelCombine::PaperMean6, a[x], b[x], c[x], d[x], f[x], g[x], hh[x], i[x]);
+                        out[x] = combine_at(
+                            SobelCombine::PaperMean6,
+                            a[x],
+                            b[x],
+                            c[x],
+                            d[x],
+                            f[x],
+                            g[x],
+                            hh[x],
+                            i[x],
+                        );
                     }
                 }
             }
@@ -171,7 +191,17 @@ pub fn gradient_magnitude(
 
 #[inline(always)]
 #[allow(clippy::many_single_char_names)]
-fn combine_at(combine: SobelCombine, a: f32, b: f32, c: f32, d: f32, f: f32, g: f32, hh: f32, i: f32) -> f32 {
+fn combine_at(
+    combine: SobelCombine,
+    a: f32,
+    b: f32,
+    c: f32,
+    d: f32,
+    f: f32,
+    g: f32,
+    hh: f32,
+    i: f32,
+) -> f32 {
     // Axial Sobel (0°: +x, 90°: +y, y downwards).
     let d0 = (c + 2.0 * f + i) - (a + 2.0 * d + g);
     let d90 = (g + 2.0 * hh + i) - (a + 2.0 * b + c);
@@ -185,7 +215,9 @@ fn combine_at(combine: SobelCombine, a: f32, b: f32, c: f32, d: f32, f: f32, g: 
             ((p * p + q * q + r * r + s * s) * 0.5).sqrt()
         }
         // |D45| and |D135| each appear twice (225° = −45°, 315° = −135°).
-        SobelCombine::PaperMean6 => (d0.abs() + d90.abs() + 2.0 * d45.abs() + 2.0 * d135.abs()) / 6.0,
+        SobelCombine::PaperMean6 => {
+            (d0.abs() + d90.abs() + 2.0 * d45.abs() + 2.0 * d135.abs()) / 6.0
+        }
     }
 }
 
@@ -195,7 +227,9 @@ pub fn magnitude_at(src: &Plane<f32>, combine: SobelCombine, x: usize, y: usize)
     let (xm, xp) = (x.saturating_sub(1), (x + 1).min(w - 1));
     let (ym, yp) = (y.saturating_sub(1), (y + 1).min(h - 1));
     let (r0, r1, r2) = (src.row(ym), src.row(y), src.row(yp));
-    combine_at(combine, r0[xm], r0[x], r0[xp], r1[xm], r1[xp], r2[xm], r2[x], r2[xp])
+    combine_at(
+        combine, r0[xm], r0[x], r0[xp], r1[xm], r1[xp], r2[xm], r2[x], r2[xp],
+    )
 }
 
 #[cfg(test)]
@@ -219,7 +253,11 @@ mod tests {
             let (s, c) = deg.to_radians().sin_cos();
             let p = ramp(7, 7, 3.0 * c, 3.0 * s);
             let max = gradient_magnitude(&p, SobelCombine::Isotropic4, &mut mag, 1);
-            assert!((mag.get(3, 3) - 3.0).abs() < 1e-4, "{deg}°: {}", mag.get(3, 3));
+            assert!(
+                (mag.get(3, 3) - 3.0).abs() < 1e-4,
+                "{deg}°: {}",
+                mag.get(3, 3)
+            );
             assert!((max - 3.0).abs() < 1e-4);
         }
     }
@@ -237,7 +275,10 @@ mod tests {
         let m45 = mag.get(2, 2);
         // 0°: (8 + 0 + 2·6 + 2·6)/6 = 5.33; 45°: (8c + 8s + 2·0 + 2·6√2)/6 ≈ 4.71.
         assert!((m0 - 32.0 / 6.0).abs() < 1e-4, "{m0}");
-        assert!((m45 - (16.0 * c + 12.0 * 2f32.sqrt()) / 6.0).abs() < 1e-4, "{m45}");
+        assert!(
+            (m45 - (16.0 * c + 12.0 * 2f32.sqrt()) / 6.0).abs() < 1e-4,
+            "{m45}"
+        );
     }
 
     #[test]
@@ -255,15 +296,32 @@ mod tests {
                 }
             }
         }
-        let one = Plane { data: vec![3.0], width: 1, height: 1 };
-        assert_eq!(gradient_magnitude(&one, SobelCombine::Isotropic4, &mut mag, 0), 0.0);
+        let one = Plane {
+            data: vec![3.0],
+            width: 1,
+            height: 1,
+        };
+        assert_eq!(
+            gradient_magnitude(&one, SobelCombine::Isotropic4, &mut mag, 0),
+            0.0
+        );
     }
 
     #[test]
     fn thresholds() {
         let p = SobelParams::default();
         assert_eq!(p.absolute_threshold(10.0, 100.0), 5.0);
-        assert_eq!(SobelParams::paper_exact().absolute_threshold(10.0, 100.0), 50.0);
-        assert!(SobelParams { threshold: SobelThreshold::RelativeToMax(1.5), ..p }.validate().is_err());
+        assert_eq!(
+            SobelParams::paper_exact().absolute_threshold(10.0, 100.0),
+            50.0
+        );
+        assert!(
+            SobelParams {
+                threshold: SobelThreshold::RelativeToMax(1.5),
+                ..p
+            }
+            .validate()
+            .is_err()
+        );
     }
 }

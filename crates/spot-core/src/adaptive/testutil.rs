@@ -28,9 +28,6 @@ impl Rng {
     pub fn uniform(&mut self) -> f64 {
         ((self.next_u64() >> 11) as f64 + 0.5) / (1u64 << 53) as f64
     }
-    pub fn uniform_in(&mut self, lo: f64, hi: f64) -> f64 {
-        lo + (hi - lo) * self.uniform()
-    }
     pub fn normal(&mut self) -> f64 {
         if let Some(z) = self.1.take() {
             return z;
@@ -181,6 +178,9 @@ mod tests {
         // Pixel integration widens the edge: σ_eff² = σ_b² + 1/12.
         let se = (0.64f64 + 1.0 / 12.0).sqrt();
         let ana = (2.0 * se * var_s / (std::f64::consts::PI.sqrt() * 6.0 * 200.0 * 200.0)).sqrt();
-        assert!((num / ana - 1.0).abs() < 0.03, "numeric {num} analytic {ana}");
+        assert!(
+            (num / ana - 1.0).abs() < 0.03,
+            "numeric {num} analytic {ana}"
+        );
     }
 }

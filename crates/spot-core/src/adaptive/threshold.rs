@@ -238,7 +238,10 @@ pub fn otsu(hist: &Histogram) -> Option<OtsuResult> {
 
 /// Convenience: builds a histogram of `view` and returns its Otsu threshold.
 /// (Allocates; pipelines keep a [`Histogram`] and call [`otsu`].)
-pub fn otsu_threshold<P: Pixel>(view: &ImageView<'_, P>, params: &OtsuParams) -> Option<OtsuResult> {
+pub fn otsu_threshold<P: Pixel>(
+    view: &ImageView<'_, P>,
+    params: &OtsuParams,
+) -> Option<OtsuResult> {
     let mut h = Histogram::new();
     h.build(view, params);
     otsu(&h)
@@ -256,8 +259,16 @@ mod tests {
         let hi = *values.iter().max().unwrap();
         for g in lo..hi {
             let (a, b): (Vec<f64>, Vec<f64>) = (
-                values.iter().filter(|&&v| v <= g).map(|&v| v as f64).collect(),
-                values.iter().filter(|&&v| v > g).map(|&v| v as f64).collect(),
+                values
+                    .iter()
+                    .filter(|&&v| v <= g)
+                    .map(|&v| v as f64)
+                    .collect(),
+                values
+                    .iter()
+                    .filter(|&&v| v > g)
+                    .map(|&v| v as f64)
+                    .collect(),
             );
             let ma = a.iter().sum::<f64>() / a.len() as f64;
             let mb = b.iter().sum::<f64>() / b.len() as f64;
@@ -275,7 +286,9 @@ mod tests {
         let mut values = Vec::new();
         let mut s = 12345u64;
         for i in 0..4000 {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             let jitter = ((s >> 33) % 121) as i64 - 60;
             let base = if i % 5 == 0 { 170 } else { 70 };
             values.push((base + jitter) as u32);
@@ -285,14 +298,13 @@ mod tests {
         let r = otsu_threshold(&view, &OtsuParams::default()).unwrap();
         assert_eq!(r.threshold, brute(&values));
         assert!(r.threshold > 90.0 && r.threshold < 150.0, "{r:?}");
-        
     }
 
     #[test]
     fn u16_binned_range() {
         // 16-bit data spanning 1000..=60999: 60000 values in 4096 bins of width 15.
         let px: Vec<u16> = (0..10000u32)
-            .map(|i| if i % 4 == 0 { 60999 } else { 1000 + (i % 7) as u32 } as u16)
+            .map(|i| if i % 4 == 0 { 60999 } else { 1000 + (i % 7) } as u16)
             .collect();
         let view = ImageView::new(&px, 100, 100).unwrap();
         let mut h = Histogram::new();
@@ -304,7 +316,9 @@ mod tests {
         assert!(r.threshold > 20000.0 && r.threshold < 42000.0, "{r:?}");
         assert!((r.foreground_fraction - 0.25).abs() < 1e-12);
         // 12-bit data in a u16 container keeps bins of width 1.
-        let px: Vec<u16> = (0..400u32).map(|i| if i < 300 { 100 } else { 4095 }).collect();
+        let px: Vec<u16> = (0..400u32)
+            .map(|i| if i < 300 { 100 } else { 4095 })
+            .collect();
         let view = ImageView::new(&px, 20, 20).unwrap();
         h.build(&view, &OtsuParams::default());
         assert_eq!(h.bin_width(), 1);

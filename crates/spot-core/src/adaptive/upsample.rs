@@ -53,7 +53,11 @@ impl UpsampleParams {
 
 /// Length of an axis of `n ≥ 1` samples after ×`factor` align-corners up-sampling.
 pub const fn upsampled_len(n: usize, factor: u32) -> usize {
-    if n == 0 { 0 } else { (n - 1) * factor as usize + 1 }
+    if n == 0 {
+        0
+    } else {
+        (n - 1) * factor as usize + 1
+    }
 }
 
 /// Bilinear ×`factor` up-sampling of `src` into `dst`, align-corners convention.
@@ -63,7 +67,10 @@ pub const fn upsampled_len(n: usize, factor: u32) -> usize {
 pub fn upsample_bilinear(src: &Plane<f32>, factor: u32, dst: &mut Plane<f32>) {
     let (w, h) = (src.width, src.height);
     let r = factor.max(1) as usize;
-    let (wo, ho) = (upsampled_len(w, factor.max(1)), upsampled_len(h, factor.max(1)));
+    let (wo, ho) = (
+        upsampled_len(w, factor.max(1)),
+        upsampled_len(h, factor.max(1)),
+    );
     dst.reset(wo, ho);
     if w == 0 || h == 0 {
         return;
@@ -109,7 +116,11 @@ mod tests {
                 assert_eq!(dst.get(3 * x, 3 * y), src.get(x, y));
             }
         }
-        let one = Plane { data: vec![5.0], width: 1, height: 1 };
+        let one = Plane {
+            data: vec![5.0],
+            width: 1,
+            height: 1,
+        };
         upsample_bilinear(&one, 3, &mut dst);
         assert_eq!((dst.width, dst.height, dst.data[0]), (1, 1, 5.0));
     }

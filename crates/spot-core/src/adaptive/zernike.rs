@@ -48,6 +48,9 @@
 //! compares with `0.5·g` as printed) and `|l| ≤ √2 / N`. Its sub-pixel position
 //! is `(u, v) + (N·l/2)·(cos φ, sin φ)` in samples of the (up-sampled) image.
 
+// Negated comparisons (`!(x > 0.0)`) are deliberate here: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
+
 use super::Plane;
 use crate::error::{Error, check};
 
@@ -142,7 +145,7 @@ impl ZernikeParams {
 
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), Error> {
-        if self.mask_size < 3 || self.mask_size > 15 || self.mask_size % 2 == 0 {
+        if self.mask_size < 3 || self.mask_size > 15 || self.mask_size.is_multiple_of(2) {
             return Err(Error::invalid(
                 "zernike.mask_size",
                 self.mask_size,
@@ -151,7 +154,12 @@ impl ZernikeParams {
         }
         check::in_range("zernike.ramp_width", self.ramp_width, 1e-3, 0.6)?;
         check::non_negative("zernike.min_step_factor", self.min_step_factor)?;
-        check::in_range("zernike.offset_limit", self.offset_limit, 0.0, self.mask_size as f64)
+        check::in_range(
+            "zernike.offset_limit",
+            self.offset_limit,
+            0.0,
+            self.mask_size as f64,
+        )
     }
 
     /// The step threshold for Otsu grey level `g` and background `b`.
@@ -305,7 +313,8 @@ impl ZernikeDetector {
         params.validate()?;
         let n = params.mask_size;
         let (mu, mv, m20) = masks(n);
-        let table = (params.model == EdgeModel::RampExact).then(|| RampTable::new(params.ramp_width));
+        let table =
+            (params.model == EdgeModel::RampExact).then(|| RampTable::new(params.ramp_width));
         let m7 = if n == 7 {
             (0..7)
                 .map(|j| {
@@ -363,7 +372,11 @@ impl ZernikeDetector {
         let (mut a, mut b, mut z) = (0.0f32, 0.0f32, 0.0f32);
         for j in 0..n {
             let row = &img.row(v + j - c)[u - c..u - c + n];
-            let (ku, kv, kz) = (&self.mu[j * n..(j + 1) * n], &self.mv[j * n..(j + 1) * n], &self.m20[j * n..(j + 1) * n]);
+            let (ku, kv, kz) = (
+                &self.mu[j * n..(j + 1) * n],
+                &self.mv[j * n..(j + 1) * n],
+                &self.m20[j * n..(j + 1) * n],
+            );
             for i in 0..n {
                 let f = row[i];
                 a += ku[i] * f;
@@ -475,7 +488,13 @@ impl ZernikeDetector {
     }
 
     /// Moments and edge in one call, at integer sample `(u, v)`.
-    pub fn detect(&self, img: &Plane<f32>, u: usize, v: usize, min_step: f64) -> Result<EdgePoint, Rejection> {
+    pub fn detect(
+        &self,
+        img: &Plane<f32>,
+        u: usize,
+        v: usize,
+        min_step: f64,
+    ) -> Result<EdgePoint, Rejection> {
         let m = self.moments(img, u, v).ok_or(Rejection::Border)?;
         self.edge(m, u as f64, v as f64, min_step)
     }
@@ -514,7 +533,9 @@ pub fn masks(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
                 let idx = j * n + i;
                 mu[idx] += u * (hi - lo) * du;
                 mv[idx] += 0.5 * (hi * hi - lo * lo) * du;
-                m20[idx] += ((2.0 * u * u - 1.0) * (hi - lo) + 2.0 / 3.0 * (hi * hi * hi - lo * lo * lo)) * du;
+                m20[idx] += ((2.0 * u * u - 1.0) * (hi - lo)
+                    + 2.0 / 3.0 * (hi * hi * hi - lo * lo * lo))
+                    * du;
             }
         }
     }
@@ -528,7 +549,14 @@ mod tests {
     /// A straight ramp edge (eq. 4) of step `k` over background `h`, with normal
     /// angle `phi` and signed offset `l` (unit-disc units) from the window
     /// centre at sample (cx, cy), pixel-integrated by `ss × ss` supersampling.
-    fn ramp_image(size: usize, cx: f64, cy: f64, phi: f64, l_px: f64, half_w_px: f64) -> Plane<f32> {
+    fn ramp_image(
+        size: usize,
+        cx: f64,
+        cy: f64,
+        phi: f64,
+        l_px: f64,
+        half_w_px: f64,
+    ) -> Plane<f32> {
         let (s, c) = phi.sin_cos();
         let mut p = Plane::with_size(size, size);
         let ss = 16;
@@ -564,16 +592,26 @@ mod tests {
         assert!(s20.abs() < 1e-6, "Σ M20 = {s20}");
         assert!(mu.iter().sum::<f64>().abs() < 1e-9 && mv.iter().sum::<f64>().abs() < 1e-9);
         // Columns 4..7 cover u > 1/7: ∫∫ u = (2/3)(1 − 1/49)^{3/2} (the (2/N)² area factor is in).
-        let right: f64 = (0..7).flat_map(|j| (4..7).map(move |i| j * 7 + i)).map(|k| mu[k]).sum();
+        let right: f64 = (0..7)
+            .flat_map(|j| (4..7).map(move |i| j * 7 + i))
+            .map(|k| mu[k])
+            .sum();
         let expect = 2.0 / 3.0 * (1.0f64 - 1.0 / 49.0).powf(1.5);
         assert!((right - expect).abs() < 1e-6, "{right} vs {expect}");
         // ∫(2ρ² − 1) over u > 1/7 is the step-model Z20 at l = 1/7: (2/3)·l·(1 − l²)^{3/2}.
-        let right20: f64 = (0..7).flat_map(|j| (4..7).map(move |i| j * 7 + i)).map(|k| m20[k]).sum();
+        let right20: f64 = (0..7)
+            .flat_map(|j| (4..7).map(move |i| j * 7 + i))
+            .map(|k| m20[k])
+            .sum();
         assert!((right20 - expect / 7.0).abs() < 1e-6, "{right20}");
         // Symmetry: M_v is M_u transposed (to the accuracy of the u quadrature).
         for j in 0..7 {
             for i in 0..7 {
-                assert!((mu[j * 7 + i] - mv[i * 7 + j]).abs() < 3e-7, "{}", mu[j * 7 + i] - mv[i * 7 + j]);
+                assert!(
+                    (mu[j * 7 + i] - mv[i * 7 + j]).abs() < 3e-7,
+                    "{}",
+                    mu[j * 7 + i] - mv[i * 7 + j]
+                );
             }
         }
     }
@@ -627,7 +665,9 @@ mod tests {
         // Distance of the found point from the true edge line, along the normal.
         let (s, c) = phi.sin_cos();
         let d = (e.x - cx) * c + (e.y - cy) * s - l_px;
-        let dphi = (e.phi - phi + 3.0 * std::f64::consts::PI).rem_euclid(2.0 * std::f64::consts::PI) - std::f64::consts::PI;
+        let dphi = (e.phi - phi + 3.0 * std::f64::consts::PI)
+            .rem_euclid(2.0 * std::f64::consts::PI)
+            - std::f64::consts::PI;
         assert!(dphi.abs() < 0.01, "phi {} vs {phi}", e.phi);
         (d, e.k)
     }
@@ -635,8 +675,13 @@ mod tests {
     #[test]
     fn straight_ramp_edge_bias_table() {
         // Offsets across the filter band |l| ≤ √2/7 = 0.202 and beyond, at 0° and 30°.
-        println!("edge-offset bias (samples of the up-sampled image), ramp edge w = 0.332, k = 200");
-        println!("{:>6} {:>7} {:>10} {:>10} {:>10}", "phi", "l", "exact", "printed", "step");
+        println!(
+            "edge-offset bias (samples of the up-sampled image), ramp edge w = 0.332, k = 200"
+        );
+        println!(
+            "{:>6} {:>7} {:>10} {:>10} {:>10}",
+            "phi", "l", "exact", "printed", "step"
+        );
         let mut worst = [0.0f64; 3];
         let mut asym = [0.0f64; 3];
         for phi_deg in [0.0f64, 30.0, 135.0] {
@@ -671,13 +716,22 @@ mod tests {
                 }
             }
         }
-        println!("worst |bias| within the filter band |l| ≤ √2/7: exact {:.4}, printed {:.4}, step {:.4}", worst[0], worst[1], worst[2]);
-        println!("worst |e(l) + e(−l)| (oddness): exact {:.5}, printed {:.5}, step {:.5}", asym[0], asym[1], asym[2]);
+        println!(
+            "worst |bias| within the filter band |l| ≤ √2/7: exact {:.4}, printed {:.4}, step {:.4}",
+            worst[0], worst[1], worst[2]
+        );
+        println!(
+            "worst |e(l) + e(−l)| (oddness): exact {:.5}, printed {:.5}, step {:.5}",
+            asym[0], asym[1], asym[2]
+        );
         // The exact inversion is odd in l (the printed eq. 11 is not), and beats the
         // printed and the step model; what remains (≈ 5 % of the offset) is the
         // discretisation of the 7×7 masks on pixel-integrated data.
         assert!(worst[0] < 0.045, "{worst:?}");
-        assert!(worst[0] < worst[1] && worst[0] < worst[2] / 2.0, "{worst:?}");
+        assert!(
+            worst[0] < worst[1] && worst[0] < worst[2] / 2.0,
+            "{worst:?}"
+        );
         assert!(asym[0] < 1e-3 && asym[1] > 0.01, "{asym:?}");
     }
 
@@ -697,7 +751,9 @@ mod tests {
                 z += m20[j * 7 + i] as f64 * f;
             }
         }
-        assert!((fast.mu - a).abs() < 1e-3 && (fast.mv - b).abs() < 1e-3 && (fast.z20 - z).abs() < 1e-3);
+        assert!(
+            (fast.mu - a).abs() < 1e-3 && (fast.mv - b).abs() < 1e-3 && (fast.z20 - z).abs() < 1e-3
+        );
         assert!(det.moments(&img, 2, 8).is_none() && det.moments(&img, 12, 8).is_none());
     }
 

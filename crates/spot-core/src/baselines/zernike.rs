@@ -89,11 +89,20 @@ impl Locator for ZernikeLocator {
         MethodKind::Zernike
     }
 
-    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.inner.locate(frame, trace)
     }
 
-    fn locate_in(&mut self, frame: FrameView<'_>, roi: Rect, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate_in(
+        &mut self,
+        frame: FrameView<'_>,
+        roi: Rect,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.inner.locate_in(frame, roi, trace)
     }
 }

@@ -22,7 +22,10 @@ fn single_disc_is_found() {
     assert_eq!(d.spots.len(), 1, "{:?}", t.notes);
     let s = &d.spots[0];
     println!("{s:?}");
-    assert!((s.x - 30.3).abs() < 0.05 && (s.y - 33.8).abs() < 0.05, "{s:?}");
+    assert!(
+        (s.x - 30.3).abs() < 0.05 && (s.y - 33.8).abs() < 0.05,
+        "{s:?}"
+    );
 }
 
 use crate::adaptive::testutil::{Stats, crlb_x, stats};
@@ -32,7 +35,14 @@ use crate::adaptive::testutil::{Stats, crlb_x, stats};
 /// (clipped at 255 halfway up the edge), edge blur `sb`. Every locator sees the
 /// same frames. Returns, per locator, the error statistics of x and y pooled and
 /// the number of misses, and the numerical CRLB.
-fn study(locators: &mut [&mut dyn Locator], d: f64, sb: f64, s: f64, frames: usize, seed: u64) -> (Vec<(Stats, usize)>, f64) {
+fn study(
+    locators: &mut [&mut dyn Locator],
+    d: f64,
+    sb: f64,
+    s: f64,
+    frames: usize,
+    seed: u64,
+) -> (Vec<(Stats, usize)>, f64) {
     let mut rng = Rng::new(seed);
     let mut errs = vec![Vec::new(); locators.len()];
     let mut missed = vec![0; locators.len()];
@@ -53,7 +63,11 @@ fn study(locators: &mut [&mut dyn Locator], d: f64, sb: f64, s: f64, frames: usi
         for (k, locator) in locators.iter_mut().enumerate() {
             let found = locator.locate(img.view().into(), None).unwrap();
             for t in &discs {
-                match found.spots.iter().find(|b| b.center().distance(Point::new(t.x, t.y)) < 2.0) {
+                match found
+                    .spots
+                    .iter()
+                    .find(|b| b.center().distance(Point::new(t.x, t.y)) < 2.0)
+                {
                     Some(b) => {
                         errs[k].push(b.x - t.x);
                         errs[k].push(b.y - t.y);
@@ -77,7 +91,13 @@ fn study(locators: &mut [&mut dyn Locator], d: f64, sb: f64, s: f64, frames: usi
         }
         (acc / 4.0).sqrt()
     };
-    (errs.iter().zip(missed).map(|(e, m)| (stats(e), m)).collect(), bound)
+    (
+        errs.iter()
+            .zip(missed)
+            .map(|(e, m)| (stats(e), m))
+            .collect(),
+        bound,
+    )
 }
 
 /// The accuracy claim: on over-exposed discs D = 8–15 px at three noise levels
@@ -89,19 +109,43 @@ fn study(locators: &mut [&mut dyn Locator], d: f64, sb: f64, s: f64, frames: usi
 #[test]
 fn accuracy_against_crlb_and_baseline() {
     let mut adaptive = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
-    let mut stages = AdaptivePipeline::new(AdaptiveParams { refine: DiscFitParams::paper_exact(), ..AdaptiveParams::default() }).unwrap();
+    let mut stages = AdaptivePipeline::new(AdaptiveParams {
+        refine: DiscFitParams::paper_exact(),
+        ..AdaptiveParams::default()
+    })
+    .unwrap();
     let mut printed = AdaptivePipeline::new(AdaptiveParams::paper_exact()).unwrap();
     let mut zern = crate::baselines::zernike::ZernikeLocator::new(Default::default()).unwrap();
-    println!("8-bit, background 20, plateau 470 (clipped at 255), 12 frames × 9 discs per row; x and y errors pooled");
+    println!(
+        "8-bit, background 20, plateau 470 (clipped at 255), 12 frames × 9 discs per row; x and y errors pooled"
+    );
     println!(
         "{:>4} {:>4} {:>4} | {:>8} {:>7} {:>7} {:>7} {:>5} | {:>8} {:>8} {:>8} | {:>4}",
-        "D", "σb", "s", "bias", "std", "rmse", "crlb", "ratio", "stages", "printed", "trad.Z", "miss"
+        "D",
+        "σb",
+        "s",
+        "bias",
+        "std",
+        "rmse",
+        "crlb",
+        "ratio",
+        "stages",
+        "printed",
+        "trad.Z",
+        "miss"
     );
     let mut rows = Vec::new();
     for &(sb, s) in &[(0.7, 1.0), (0.7, 3.0), (0.7, 8.0), (0.5, 3.0), (1.0, 3.0)] {
         for &d in &[8.0, 10.0, 12.0, 15.0] {
             let seed = 1000 + (d * 10.0) as u64 + (s * 100.0) as u64 + (sb * 1000.0) as u64;
-            let (r, bound) = study(&mut [&mut adaptive, &mut stages, &mut printed, &mut zern], d, sb, s, 12, seed);
+            let (r, bound) = study(
+                &mut [&mut adaptive, &mut stages, &mut printed, &mut zern],
+                d,
+                sb,
+                s,
+                12,
+                seed,
+            );
             let ((a, miss), (st, _), (pe, pmiss), (z, zmiss)) = (r[0], r[1], r[2], r[3]);
             println!(
                 "{d:>4} {sb:>4} {s:>4} | {:>+8.4} {:>7.4} {:>7.4} {:>7.4} {:>5.2} | {:>8.4} {:>8.4} {:>8.4} | {miss}/{pmiss}/{zmiss}",
@@ -119,9 +163,20 @@ fn accuracy_against_crlb_and_baseline() {
     }
     for (d, sb, s, a, bound, miss, z) in rows {
         assert_eq!(miss, 0, "D {d} σb {sb} s {s}: missed spots");
-        assert!(a.rmse <= 1.3 * bound, "D {d} σb {sb} s {s}: RMSE {:.4} > 1.3 × CRLB {bound:.4}", a.rmse);
-        assert!(a.bias.abs() <= 0.005, "D {d} σb {sb} s {s}: bias {:.4}", a.bias);
-        assert!(a.rmse < z.rmse, "D {d} σb {sb} s {s}: not better than traditional Zernike");
+        assert!(
+            a.rmse <= 1.3 * bound,
+            "D {d} σb {sb} s {s}: RMSE {:.4} > 1.3 × CRLB {bound:.4}",
+            a.rmse
+        );
+        assert!(
+            a.bias.abs() <= 0.005,
+            "D {d} σb {sb} s {s}: bias {:.4}",
+            a.bias
+        );
+        assert!(
+            a.rmse < z.rmse,
+            "D {d} σb {sb} s {s}: not better than traditional Zernike"
+        );
     }
 }
 
@@ -144,7 +199,11 @@ fn floor(params: AdaptiveParams, d: f64, frames: usize, seed: u64) -> Stats {
         let img: Image<u16> = render(120, 120, &discs, 20.0 * 256.0, 0.0, 255 * 256, &mut rng);
         let found = p.process(img.view(), None, None).unwrap();
         for t in &discs {
-            if let Some(b) = found.spots.iter().find(|s| s.center().distance(Point::new(t.x, t.y)) < 2.0) {
+            if let Some(b) = found
+                .spots
+                .iter()
+                .find(|s| s.center().distance(Point::new(t.x, t.y)) < 2.0)
+            {
                 errs.push(b.x - t.x);
                 errs.push(b.y - t.y);
             }
@@ -159,21 +218,85 @@ fn floor(params: AdaptiveParams, d: f64, frames: usize, seed: u64) -> Stats {
 /// refinement removes it.
 #[test]
 fn noise_free_floor_of_the_edge_stages() {
-    let base = AdaptiveParams { saturation: Some(255 * 256), refine: DiscFitParams::paper_exact(), ..AdaptiveParams::default() };
+    let base = AdaptiveParams {
+        saturation: Some(255 * 256),
+        refine: DiscFitParams::paper_exact(),
+        ..AdaptiveParams::default()
+    };
     let show = |name: &str, p: AdaptiveParams| {
         let s = floor(p, 10.0, 6, 5);
-        println!("{name:<44} rmse {:.4} bias {:+.4} (n {})", s.rmse, s.bias, s.n);
+        println!(
+            "{name:<44} rmse {:.4} bias {:+.4} (n {})",
+            s.rmse, s.bias, s.n
+        );
         s.rmse
     };
     let r3 = show("paper stages (R = 3, N = 7)", base.clone());
-    let r1 = show("R = 1", AdaptiveParams { upsample: UpsampleParams { factor: 1 }, ..base.clone() });
-    let r5 = show("R = 5", AdaptiveParams { upsample: UpsampleParams { factor: 5 }, ..base.clone() });
-    let n9 = show("R = 3, N = 9", AdaptiveParams { zernike: ZernikeParams { mask_size: 9, ..base.zernike.clone() }, ..base.clone() });
-    show("no outlier rejection", AdaptiveParams { circle: CircleFitParams { rejection_lambda: None, ..base.circle.clone() }, ..base.clone() });
-    show("step model instead of ramp", AdaptiveParams { zernike: ZernikeParams::step_model(), ..base.clone() });
-    show("printed eq. (11)/(13)", AdaptiveParams { zernike: ZernikeParams { model: crate::adaptive::zernike::EdgeModel::RampPaper, ..base.zernike.clone() }, ..base.clone() });
-    show("blurred sub-images", AdaptiveParams { source: SubImageSource::Blurred, ..base.clone() });
-    let refined = show("with the disc refinement (default)", AdaptiveParams { refine: DiscFitParams::default(), ..base.clone() });
+    let r1 = show(
+        "R = 1",
+        AdaptiveParams {
+            upsample: UpsampleParams { factor: 1 },
+            ..base.clone()
+        },
+    );
+    let r5 = show(
+        "R = 5",
+        AdaptiveParams {
+            upsample: UpsampleParams { factor: 5 },
+            ..base.clone()
+        },
+    );
+    let n9 = show(
+        "R = 3, N = 9",
+        AdaptiveParams {
+            zernike: ZernikeParams {
+                mask_size: 9,
+                ..base.zernike.clone()
+            },
+            ..base.clone()
+        },
+    );
+    show(
+        "no outlier rejection",
+        AdaptiveParams {
+            circle: CircleFitParams {
+                rejection_lambda: None,
+                ..base.circle.clone()
+            },
+            ..base.clone()
+        },
+    );
+    show(
+        "step model instead of ramp",
+        AdaptiveParams {
+            zernike: ZernikeParams::step_model(),
+            ..base.clone()
+        },
+    );
+    show(
+        "printed eq. (11)/(13)",
+        AdaptiveParams {
+            zernike: ZernikeParams {
+                model: crate::adaptive::zernike::EdgeModel::RampPaper,
+                ..base.zernike.clone()
+            },
+            ..base.clone()
+        },
+    );
+    show(
+        "blurred sub-images",
+        AdaptiveParams {
+            source: SubImageSource::Blurred,
+            ..base.clone()
+        },
+    );
+    let refined = show(
+        "with the disc refinement (default)",
+        AdaptiveParams {
+            refine: DiscFitParams::default(),
+            ..base.clone()
+        },
+    );
     assert!(r3 > 0.01, "the floor is what the study says: {r3}");
     assert!(r1 < 0.5 * r3 && r5 > r3 && n9 < 0.6 * r3);
     assert!(refined < 0.001, "{refined}");
@@ -214,7 +337,12 @@ fn speed_full_frame_and_roi() {
     let found = p.process(img.view(), None, None).unwrap();
     assert_eq!(found.spots.len(), 12);
     for t in &discs {
-        assert!(found.spots.iter().any(|s| s.center().distance(Point::new(t.x, t.y)) < 0.05));
+        assert!(
+            found
+                .spots
+                .iter()
+                .any(|s| s.center().distance(Point::new(t.x, t.y)) < 0.05)
+        );
     }
     // The minimum over repetitions: the machine is shared, the minimum is the
     // undisturbed single-core time; the median is printed beside it.
@@ -243,14 +371,22 @@ fn speed_full_frame_and_roi() {
 }
 
 fn find(d: &Detections, x: f64, y: f64) -> Option<&Spot> {
-    d.spots.iter().find(|s| s.center().distance(Point::new(x, y)) < 1.0)
+    d.spots
+        .iter()
+        .find(|s| s.center().distance(Point::new(x, y)) < 1.0)
 }
 
 #[test]
 fn sixteen_and_twelve_bit() {
     let discs = [disc(40.3, 30.6, 12.0), disc(90.8, 61.2, 9.0)];
     // 16-bit: everything ×256, saturation = storage maximum.
-    let scaled: Vec<Disc> = discs.iter().map(|d| Disc { plateau: d.plateau * 256.0, ..*d }).collect();
+    let scaled: Vec<Disc> = discs
+        .iter()
+        .map(|d| Disc {
+            plateau: d.plateau * 256.0,
+            ..*d
+        })
+        .collect();
     let mut rng = Rng::new(5);
     let img: Image<u16> = render(128, 96, &scaled, 20.0 * 256.0, 3.0 * 256.0, 65535, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
@@ -258,25 +394,48 @@ fn sixteen_and_twelve_bit() {
     assert_eq!(d.spots.len(), 2, "{:?}", d.spots);
     for t in &discs {
         let s = find(&d, t.x, t.y).unwrap();
-        assert!((s.x - t.x).abs() < 0.02 && (s.y - t.y).abs() < 0.02, "{s:?}");
-        assert!(s.flags.contains(Flags::SATURATED), "plateau 120 320 clips at 65535: {s:?}");
+        assert!(
+            (s.x - t.x).abs() < 0.02 && (s.y - t.y).abs() < 0.02,
+            "{s:?}"
+        );
+        assert!(
+            s.flags.contains(Flags::SATURATED),
+            "plateau 120 320 clips at 65535: {s:?}"
+        );
     }
     // 12-bit camera in a u16 container: saturation 4095 must be given.
-    let scaled: Vec<Disc> = discs.iter().map(|d| Disc { plateau: d.plateau * 16.0, ..*d }).collect();
+    let scaled: Vec<Disc> = discs
+        .iter()
+        .map(|d| Disc {
+            plateau: d.plateau * 16.0,
+            ..*d
+        })
+        .collect();
     let img: Image<u16> = render(128, 96, &scaled, 20.0 * 16.0, 3.0 * 16.0, 4095, &mut rng);
-    let mut p = AdaptivePipeline::new(AdaptiveParams { saturation: Some(4095), ..AdaptiveParams::default() }).unwrap();
+    let mut p = AdaptivePipeline::new(AdaptiveParams {
+        saturation: Some(4095),
+        ..AdaptiveParams::default()
+    })
+    .unwrap();
     let d = p.process(img.view(), None, None).unwrap();
     assert_eq!(d.spots.len(), 2);
     for t in &discs {
         let s = find(&d, t.x, t.y).unwrap();
-        assert!((s.x - t.x).abs() < 0.02 && (s.y - t.y).abs() < 0.02, "{s:?}");
+        assert!(
+            (s.x - t.x).abs() < 0.02 && (s.y - t.y).abs() < 0.02,
+            "{s:?}"
+        );
         assert!(s.flags.contains(Flags::SATURATED));
     }
 }
 
 #[test]
 fn gradient_background_and_hot_pixels() {
-    let discs = [disc(100.4, 80.7, 10.0), disc(400.2, 250.9, 14.0), disc(520.6, 60.1, 8.0)];
+    let discs = [
+        disc(100.4, 80.7, 10.0),
+        disc(400.2, 250.9, 14.0),
+        disc(520.6, 60.1, 8.0),
+    ];
     let mut rng = Rng::new(9);
     let mut img: Image<u8> = render(640, 320, &discs, 0.0, 2.0, 255, &mut rng);
     // A background gradient of 60 DN across the frame, and 40 hot pixels.
@@ -287,7 +446,10 @@ fn gradient_background_and_hot_pixels() {
         }
     }
     for _ in 0..40 {
-        let (x, y) = ((rng.uniform() * 640.0) as usize, (rng.uniform() * 320.0) as usize);
+        let (x, y) = (
+            (rng.uniform() * 640.0) as usize,
+            (rng.uniform() * 320.0) as usize,
+        );
         img.set(x, y, 255);
     }
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
@@ -295,7 +457,10 @@ fn gradient_background_and_hot_pixels() {
     assert_eq!(d.spots.len(), 3, "{:?}", d.spots);
     for t in &discs {
         let s = find(&d, t.x, t.y).unwrap();
-        assert!((s.x - t.x).abs() < 0.03 && (s.y - t.y).abs() < 0.03, "{s:?}");
+        assert!(
+            (s.x - t.x).abs() < 0.03 && (s.y - t.y).abs() < 0.03,
+            "{s:?}"
+        );
     }
 }
 
@@ -325,7 +490,10 @@ fn close_and_overlapping_spots() {
     assert_eq!(d.spots.len(), 2, "{:?}", d.spots);
     for t in &discs {
         let s = find(&d, t.x, t.y).unwrap();
-        assert!((s.x - t.x).abs() < 0.03 && (s.y - t.y).abs() < 0.03, "{s:?}");
+        assert!(
+            (s.x - t.x).abs() < 0.03 && (s.y - t.y).abs() < 0.03,
+            "{s:?}"
+        );
     }
     // Centres 6 px apart (closer than the diameter): one merged blob, reported as
     // one spot between them and flagged CROWDED.
@@ -355,7 +523,10 @@ fn degenerate_frames_give_empty_results() {
     let img: Image<u8> = render(256, 256, &[], 60.0, 6.0, 255, &mut rng);
     assert!(p.process(img.view(), None, None).unwrap().spots.is_empty());
     // An ROI past the border is clipped, one outside is an error.
-    assert!(p.process(img.view(), Some(Rect::new(200, 200, 100, 100)), None).is_ok());
+    assert!(
+        p.process(img.view(), Some(Rect::new(200, 200, 100, 100)), None)
+            .is_ok()
+    );
     assert!(matches!(
         p.process(img.view(), Some(Rect::new(300, 0, 10, 10)), None),
         Err(Error::RectOutOfBounds { .. })
@@ -393,7 +564,11 @@ fn roi_and_full_frame_agree_and_trace_is_filled() {
     assert!(t.subpixel_kept.len() > 100 && !t.subpixel_rejected.is_empty());
     // Kept sub-pixel edge points lie near the fitted circles (frame coordinates).
     let c = t.circles[0];
-    let near = t.subpixel_kept.iter().filter(|q| (q.distance(c.center) - c.radius).abs() < 1.5).count();
+    let near = t
+        .subpixel_kept
+        .iter()
+        .filter(|q| (q.distance(c.center) - c.radius).abs() < 1.5)
+        .count();
     assert!(near > 50);
     assert_eq!(p.kind(), MethodKind::Adaptive);
 }
@@ -407,13 +582,20 @@ fn paper_exact_and_ellipse_variants_run() {
     let d = p.process(img.view(), None, None).unwrap();
     assert_eq!(d.spots.len(), 1, "{:?}", d.spots);
     assert!((d.spots[0].x - 40.3).abs() < 0.1, "{:?}", d.spots);
-    let mut e = AdaptivePipeline::new(AdaptiveParams { shape: ShapeFit::Ellipse, ..AdaptiveParams::default() }).unwrap();
+    let mut e = AdaptivePipeline::new(AdaptiveParams {
+        shape: ShapeFit::Ellipse,
+        ..AdaptiveParams::default()
+    })
+    .unwrap();
     let mut t = Trace::new();
     let d = e.process(img.view(), None, Some(&mut t)).unwrap();
     assert_eq!(d.spots.len(), 1);
     assert_eq!(t.ellipses.len(), 1);
     let el = t.ellipses[0];
-    assert!((el.center.x - 40.3).abs() < 0.1 && (el.semi_major / el.semi_minor) < 1.05, "{el:?}");
+    assert!(
+        (el.center.x - 40.3).abs() < 0.1 && (el.semi_major / el.semi_minor) < 1.05,
+        "{el:?}"
+    );
 }
 
 mod no_panic {
@@ -447,4 +629,18 @@ mod no_panic {
             let _ = p.process(img16.view(), Some(Rect::new(w / 2, h / 2, w, h)), Some(&mut t));
         }
     }
+}
+
+#[cfg(feature = "serde")]
+#[test]
+fn params_round_trip_through_json_and_fill_defaults() {
+    let p = AdaptiveParams::paper_exact();
+    let text = serde_json::to_string(&p).unwrap();
+    let back: AdaptiveParams = serde_json::from_str(&text).unwrap();
+    assert_eq!(back, p);
+    // A partial config keeps the defaults for everything it does not name.
+    let partial: AdaptiveParams = serde_json::from_str(r#"{"upsample": {"factor": 2}, "saturation": 4095}"#).unwrap();
+    assert_eq!(partial.upsample.factor, 2);
+    assert_eq!(partial.saturation, Some(4095));
+    assert_eq!(partial.zernike, ZernikeParams::default());
 }

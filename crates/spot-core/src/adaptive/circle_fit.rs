@@ -228,25 +228,31 @@ pub fn fit_taubin(points: &[Point]) -> Option<Circle> {
     (c.center.is_finite() && c.radius.is_finite() && c.radius > 0.0).then_some(c)
 }
 
-/// Sum of squared geometric residuals, and the normal equations `JᵀJ`, `Jᵀe`.
+/// Sum of squared geometric residuals, and the normal equations `JᵀJ`, `Jᵀe`
+/// (the six distinct entries of the symmetric `JᵀJ` accumulated by hand).
 fn normal_equations(points: &[Point], c: &Circle) -> (f64, Matrix3<f64>, Vector3<f64>) {
-    let mut jtj = Matrix3::zeros();
-    let mut jte = Vector3::zeros();
+    let (mut sxx, mut sxy, mut syy, mut sx, mut sy) = (0.0, 0.0, 0.0, 0.0, 0.0);
+    let (mut ex, mut ey, mut e1) = (0.0, 0.0, 0.0);
     let mut cost = 0.0;
     for p in points {
         let (dx, dy) = (p.x - c.center.x, p.y - c.center.y);
         let d = (dx * dx + dy * dy).sqrt();
         let e = d - c.radius;
         cost += e * e;
-        let j = if d > 0.0 {
-            Vector3::new(-dx / d, -dy / d, -1.0)
-        } else {
-            Vector3::new(0.0, 0.0, -1.0)
-        };
-        jtj += j * j.transpose();
-        jte += j * e;
+        // J = (−dx/d, −dy/d, −1); at the centre itself the direction is undefined.
+        let (jx, jy) = if d > 0.0 { (-dx / d, -dy / d) } else { (0.0, 0.0) };
+        sxx += jx * jx;
+        sxy += jx * jy;
+        syy += jy * jy;
+        sx += jx;
+        sy += jy;
+        ex += jx * e;
+        ey += jy * e;
+        e1 += e;
     }
-    (cost, jtj, jte)
+    let n = points.len() as f64;
+    let jtj = Matrix3::new(sxx, sxy, -sx, sxy, syy, -sy, -sx, -sy, n);
+    (cost, jtj, Vector3::new(ex, ey, -e1))
 }
 
 /// Geometric fit minimising `Σ (‖p − c‖ − r)²` from `start`. Returns the
@@ -337,14 +343,14 @@ impl RobustCircleFitter {
                 let (mut sum, mut n) = (0.0, 0usize);
                 for (p, &k) in points.iter().zip(&self.keep) {
                     if k {
-                        sum += (p.distance(start.center) - start.radius).abs();
+                        sum += (p.distance_sq(start.center).sqrt() - start.radius).abs();
                         n += 1;
                     }
                 }
                 let limit = lambda * sum / n.max(1) as f64;
                 let mut changed = false;
                 for (p, k) in points.iter().zip(self.keep.iter_mut()) {
-                    if *k && (p.distance(start.center) - start.radius).abs() > limit {
+                    if *k && (p.distance_sq(start.center).sqrt() - start.radius).abs() > limit {
                         *k = false;
                         rejected += 1;
                         changed = true;

@@ -233,7 +233,8 @@ impl DiscFitter {
         for y in rect.y..rect.bottom() {
             let row = view.row(y);
             for x in rect.x..rect.right() {
-                let r = (x as f64 - init.center.x).hypot(y as f64 - init.center.y);
+                let (dx, dy) = (x as f64 - init.center.x, y as f64 - init.center.y);
+                let r = (dx * dx + dy * dy).sqrt();
                 if (r - init.radius).abs() > band || !include(x, y) {
                     continue;
                 }

@@ -241,6 +241,11 @@ impl DiscFitter {
                 let v = row[x].to_u32() as f64;
                 peak = peak.max(v);
                 any_sat |= v >= sat;
+                // Saturated pixels well inside the edge stay clipped under the
+                // model too: zero residual, zero gradient — no information.
+                if v >= sat && r < init.radius - band * 0.5 {
+                    continue;
+                }
                 self.pix.push((x as f64, y as f64, v));
             }
         }

@@ -253,21 +253,35 @@ impl RampTable {
         let dr = (r1 - r0) / (N - 1) as f64;
         let mut l = Vec::with_capacity(N);
         let mut z11 = Vec::with_capacity(N);
+        let mut guess = -lmax;
         for i in 0..N {
             let target = r0 + i as f64 * dr;
-            // Bisection: ρ is increasing on [−lmax, lmax].
+            // Safeguarded Newton from the previous entry (ρ is increasing on
+            // [−lmax, lmax]): a bisection step whenever Newton leaves the bracket.
             let (mut a, mut b) = (-lmax, lmax);
+            let mut x = guess.clamp(a, b);
             for _ in 0..60 {
-                let m = 0.5 * (a + b);
-                if ratio(m) < target {
-                    a = m;
+                let f = ratio(x) - target;
+                if f < 0.0 {
+                    a = x;
                 } else {
-                    b = m;
+                    b = x;
+                }
+                let h = 1e-7;
+                let d = (ratio((x + h).min(lmax)) - ratio((x - h).max(-lmax))) / (2.0 * h);
+                let mut xn = x - f / d;
+                if !(xn > a && xn < b) {
+                    xn = 0.5 * (a + b);
+                }
+                let done = (xn - x).abs() < 1e-14 || b - a < 1e-14;
+                x = xn;
+                if done {
+                    break;
                 }
             }
-            let li = 0.5 * (a + b);
-            l.push(li);
-            z11.push(ramp_z11(li, w));
+            guess = x;
+            l.push(x);
+            z11.push(ramp_z11(x, w));
         }
         RampTable {
             r0,
@@ -301,8 +315,7 @@ pub struct ZernikeDetector {
     mu: Vec<f32>,
     mv: Vec<f32>,
     m20: Vec<f32>,
-    /// The three masks per row for the N = 7 fast path, padded to 8 lanes
-    /// (the 8th weight is zero).
+    /// The three masks per row for the N = 7 fast path (8 lanes, the 8th is 0).
     m7: Vec<[[f32; 8]; 3]>,
     table: Option<RampTable>,
 }
@@ -391,35 +404,30 @@ impl ZernikeDetector {
         })
     }
 
-    /// The N = 7 fast path of [`ZernikeDetector::moments`]: fixed-size rows,
-    /// per-lane accumulators (vectorisable); the window is known to fit.
+    /// The N = 7 fast path of [`ZernikeDetector::moments`]: fixed-size rows and
+    /// tree-summed dot products; the window is known to fit.
     #[inline]
     fn moments7(&self, img: &Plane<f32>, u: usize, v: usize) -> Moments {
         let w = img.width;
         let base = (v - 3) * w + (u - 3);
-        let (mut a, mut b, mut z) = ([0f32; 8], [0f32; 8], [0f32; 8]);
-        let mut row8 = [0f32; 8];
+        // Per row, each moment is a 7-term dot product summed as a tree (short
+        // dependency chains); the three moments are independent streams.
+        let (mut a, mut b, mut z) = (0f32, 0f32, 0f32);
         for (j, m) in self.m7.iter().enumerate() {
             let start = base + j * w;
-            // Eight lanes (the last weight is 0); the 8th sample may be the next
-            // row's first, or absent at the very end of the plane.
-            let row: &[f32; 8] = match img.data.get(start..start + 8) {
-                Some(r) => r.try_into().expect("8 samples"),
-                None => {
-                    row8[..7].copy_from_slice(&img.data[start..start + 7]);
-                    &row8
-                }
+            let r: &[f32; 7] = img.data[start..start + 7].try_into().expect("7 samples");
+            let dot = |k: &[f32; 8]| {
+                ((k[0] * r[0] + k[1] * r[1]) + (k[2] * r[2] + k[3] * r[3]))
+                    + ((k[4] * r[4] + k[5] * r[5]) + k[6] * r[6])
             };
-            for i in 0..8 {
-                a[i] += m[0][i] * row[i];
-                b[i] += m[1][i] * row[i];
-                z[i] += m[2][i] * row[i];
-            }
+            a += dot(&m[0]);
+            b += dot(&m[1]);
+            z += dot(&m[2]);
         }
         Moments {
-            mu: a.iter().sum::<f32>() as f64,
-            mv: b.iter().sum::<f32>() as f64,
-            z20: z.iter().sum::<f32>() as f64,
+            mu: a as f64,
+            mv: b as f64,
+            z20: z as f64,
         }
     }
 

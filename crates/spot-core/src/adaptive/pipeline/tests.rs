@@ -644,3 +644,11 @@ fn params_round_trip_through_json_and_fill_defaults() {
     assert_eq!(partial.saturation, Some(4095));
     assert_eq!(partial.zernike, ZernikeParams::default());
 }
+#[test]
+fn zz_profile_tmp() {
+    let (img, _) = big_frame(77);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let r = Rect::new(200, 300, 682, 502);
+    let n: usize = std::env::var("P1_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
+    for _ in 0..n { std::hint::black_box(p.process(img.view(), Some(r), None).unwrap()); }
+}

@@ -59,10 +59,10 @@ impl Default for PrescreenParams {
     fn default() -> Self {
         PrescreenParams {
             enabled: true,
-            tile: 16,
+            tile: 8,
             noise_factor: 10.0,
             min_contrast: 0.03,
-            margin: 8,
+            margin: 7,
             noise_row_step: 16,
             max_active_fraction: 0.5,
         }
@@ -355,7 +355,11 @@ mod tests {
         }
         let mut p = Prescreen::new();
         let mut out = Vec::new();
-        let params = PrescreenParams::default();
+        let params = PrescreenParams {
+            tile: 16,
+            margin: 8,
+            ..PrescreenParams::default()
+        };
         let s = p.run(&img.view(), img.view().rect(), 255, &params, &mut out);
         assert!(s.noise < 0.3, "{}", s.noise);
         assert_eq!(out.len(), 2, "{out:?}");

@@ -108,8 +108,10 @@ const INV_AXIAL: f32 = 1.0 / 8.0;
 const INV_DIAG: f32 = 0.117_851_13;
 
 /// Multi-direction gradient magnitude of `src` into `mag` (same size; samples
-/// within one of the border use replicated neighbours). Returns the largest
-/// magnitude over the samples at least `skip` away from the border.
+/// within one of the border use replicated neighbours; with `skip ≥ 1` the
+/// border samples are left at 0, since the caller does not look at them).
+/// Returns the largest magnitude over the samples at least `skip` away from
+/// the border.
 ///
 /// Interior rows run over shifted row slices (vectorisable); the border
 /// samples go through the scalar reference [`magnitude_at`].
@@ -167,8 +169,8 @@ pub fn gradient_magnitude(
             }
         }
     }
-    // Border samples (replicate).
-    for y in 0..h {
+    // Border samples (replicate), only when the caller uses them.
+    for y in 0..if skip == 0 { h } else { 0 } {
         let interior_row = y >= 1 && y + 1 < h && w >= 3 && h >= 3;
         if interior_row {
             mag.data[y * w] = magnitude_at(src, combine, 0, y);

@@ -240,7 +240,11 @@ fn normal_equations(points: &[Point], c: &Circle) -> (f64, Matrix3<f64>, Vector3
         let e = d - c.radius;
         cost += e * e;
         // J = (−dx/d, −dy/d, −1); at the centre itself the direction is undefined.
-        let (jx, jy) = if d > 0.0 { (-dx / d, -dy / d) } else { (0.0, 0.0) };
+        let (jx, jy) = if d > 0.0 {
+            (-dx / d, -dy / d)
+        } else {
+            (0.0, 0.0)
+        };
         sxx += jx * jx;
         sxy += jx * jy;
         syy += jy * jy;

@@ -315,8 +315,10 @@ pub struct ZernikeDetector {
     mu: Vec<f32>,
     mv: Vec<f32>,
     m20: Vec<f32>,
-    /// The three masks per row for the N = 7 fast path (8 lanes, the 8th is 0).
-    m7: Vec<[[f32; 8]; 3]>,
+    /// Quadrant weights for the N = 7 fast path, indexed `[dy][dx]` for
+    /// `dx, dy ∈ 0..=3` (offsets from the window centre): `M_u` (its mirror images
+    /// give `M_v`) and `M_20`.
+    m7: Option<([[f32; 4]; 4], [[f32; 4]; 4])>,
     table: Option<RampTable>,
 }
 
@@ -328,21 +330,13 @@ impl ZernikeDetector {
         let (mu, mv, m20) = masks(n);
         let table =
             (params.model == EdgeModel::RampExact).then(|| RampTable::new(params.ramp_width));
-        let m7 = if n == 7 {
-            (0..7)
-                .map(|j| {
-                    let mut r = [[0f32; 8]; 3];
-                    for i in 0..7 {
-                        r[0][i] = mu[j * 7 + i] as f32;
-                        r[1][i] = mv[j * 7 + i] as f32;
-                        r[2][i] = m20[j * 7 + i] as f32;
-                    }
-                    r
-                })
-                .collect()
-        } else {
-            Vec::new()
-        };
+        let m7 = (n == 7).then(|| {
+            let q = |m: &[f64], dx: usize, dy: usize| m[(dy + 3) * 7 + dx + 3] as f32;
+            (
+                std::array::from_fn(|dy| std::array::from_fn(|dx| q(&mu, dx, dy))),
+                std::array::from_fn(|dy| std::array::from_fn(|dx| q(&m20, dx, dy))),
+            )
+        });
         Ok(ZernikeDetector {
             params: params.clone(),
             n,
@@ -378,7 +372,7 @@ impl ZernikeDetector {
         if u < c || v < c || u + c >= img.width || v + c >= img.height {
             return None;
         }
-        if n_is_7(&self.m7) {
+        if self.m7.is_some() {
             return Some(self.moments7(img, u, v));
         }
         let n = self.n;
@@ -404,25 +398,45 @@ impl ZernikeDetector {
         })
     }
 
-    /// The N = 7 fast path of [`ZernikeDetector::moments`]: fixed-size rows and
-    /// tree-summed dot products; the window is known to fit.
+    /// The N = 7 fast path of [`ZernikeDetector::moments`], folding the window
+    /// by the masks' symmetries (`M_u` odd in x and even in y, `M_v` its
+    /// transpose, `M_20` even in both): 34 products instead of 147. The window is
+    /// known to fit.
     #[inline]
     fn moments7(&self, img: &Plane<f32>, u: usize, v: usize) -> Moments {
+        let (wu, w20) = self.m7.as_ref().expect("N = 7");
         let w = img.width;
         let base = (v - 3) * w + (u - 3);
-        // Per row, each moment is a 7-term dot product summed as a tree (short
-        // dependency chains); the three moments are independent streams.
-        let (mut a, mut b, mut z) = (0f32, 0f32, 0f32);
-        for (j, m) in self.m7.iter().enumerate() {
-            let start = base + j * w;
-            let r: &[f32; 7] = img.data[start..start + 7].try_into().expect("7 samples");
-            let dot = |k: &[f32; 8]| {
-                ((k[0] * r[0] + k[1] * r[1]) + (k[2] * r[2] + k[3] * r[3]))
-                    + ((k[4] * r[4] + k[5] * r[5]) + k[6] * r[6])
-            };
-            a += dot(&m[0]);
-            b += dot(&m[1]);
-            z += dot(&m[2]);
+        // The seven rows as fixed-size arrays: after unrolling every index below
+        // is a constant, so there is no per-sample bounds or overflow check.
+        let rows: [&[f32; 7]; 7] = std::array::from_fn(|j| {
+            let s = base + j * w;
+            img.data[s..s + 7].try_into().expect("7 samples")
+        });
+        // f(dx, dy) with dx, dy ∈ −3..=3 is rows[3 + dy][3 + dx].
+        let (mut a, mut b) = (0f32, 0f32);
+        let mut z = w20[0][0] * rows[3][3];
+        for k in 1..4 {
+            // On the axes.
+            let (px, nx, py, ny) = (
+                rows[3][3 + k],
+                rows[3][3 - k],
+                rows[3 + k][3],
+                rows[3 - k][3],
+            );
+            a += wu[0][k] * (px - nx);
+            b += wu[0][k] * (py - ny);
+            z += w20[0][k] * (px + nx) + w20[k][0] * (py + ny);
+        }
+        for dy in 1..4 {
+            for dx in 1..4 {
+                let (p, q) = (rows[3 + dy][3 + dx], rows[3 + dy][3 - dx]);
+                let (r, s) = (rows[3 - dy][3 + dx], rows[3 - dy][3 - dx]);
+                a += wu[dy][dx] * ((p - q) + (r - s));
+                // M_v(dx, dy) = M_u(dy, dx).
+                b += wu[dx][dy] * ((p - r) + (q - s));
+                z += w20[dy][dx] * ((p + q) + (r + s));
+            }
         }
         Moments {
             mu: a as f64,
@@ -508,11 +522,6 @@ impl ZernikeDetector {
     }
 }
 
-#[inline]
-fn n_is_7(m7: &[[[f32; 8]; 3]]) -> bool {
-    m7.len() == 7
-}
-
 /// The `N × N` masks of `M_u = ∫u`, `M_v = ∫v`, `M_20 = ∫(2u² + 2v² − 1)` over
 /// each sample's overlap with the unit disc (unit-disc area units).
 pub fn masks(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
@@ -547,7 +556,35 @@ pub fn masks(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
             }
         }
     }
-    (mu, mv, m20)
+    // Impose the exact symmetries (the quadrature breaks them at the 1e-7 level):
+    // M_u odd in x, even in y; M_v = M_uᵀ; M_20 even in x and y and symmetric.
+    let at = |m: &[f64], i: usize, j: usize| m[j * n + i];
+    let r = n - 1;
+    let mut su = vec![0.0; n * n];
+    let mut s20 = vec![0.0; n * n];
+    for j in 0..n {
+        for i in 0..n {
+            let odd = (at(&mu, i, j) - at(&mu, r - i, j) + at(&mu, i, r - j)
+                - at(&mu, r - i, r - j)
+                + at(&mv, j, i)
+                - at(&mv, j, r - i)
+                + at(&mv, r - j, i)
+                - at(&mv, r - j, r - i))
+                / 8.0;
+            su[j * n + i] = odd;
+            s20[j * n + i] = (at(&m20, i, j)
+                + at(&m20, r - i, j)
+                + at(&m20, i, r - j)
+                + at(&m20, r - i, r - j)
+                + at(&m20, j, i)
+                + at(&m20, r - j, i)
+                + at(&m20, j, r - i)
+                + at(&m20, r - j, r - i))
+                / 8.0;
+        }
+    }
+    let sv = (0..n * n).map(|k| su[(k % n) * n + k / n]).collect();
+    (su, sv, s20)
 }
 
 #[cfg(test)]
@@ -612,7 +649,7 @@ mod tests {
             .map(|k| m20[k])
             .sum();
         assert!((right20 - expect / 7.0).abs() < 1e-6, "{right20}");
-        // Symmetry: M_v is M_u transposed (to the accuracy of the u quadrature).
+        // Symmetry: M_v is M_u transposed (imposed after the quadrature).
         for j in 0..7 {
             for i in 0..7 {
                 assert!(

@@ -639,16 +639,9 @@ fn params_round_trip_through_json_and_fill_defaults() {
     let back: AdaptiveParams = serde_json::from_str(&text).unwrap();
     assert_eq!(back, p);
     // A partial config keeps the defaults for everything it does not name.
-    let partial: AdaptiveParams = serde_json::from_str(r#"{"upsample": {"factor": 2}, "saturation": 4095}"#).unwrap();
+    let partial: AdaptiveParams =
+        serde_json::from_str(r#"{"upsample": {"factor": 2}, "saturation": 4095}"#).unwrap();
     assert_eq!(partial.upsample.factor, 2);
     assert_eq!(partial.saturation, Some(4095));
     assert_eq!(partial.zernike, ZernikeParams::default());
-}
-#[test]
-fn zz_profile_tmp() {
-    let (img, _) = big_frame(77);
-    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
-    let r = Rect::new(200, 300, 682, 502);
-    let n: usize = std::env::var("P1_REPS").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
-    for _ in 0..n { std::hint::black_box(p.process(img.view(), Some(r), None).unwrap()); }
 }

@@ -75,6 +75,7 @@ use super::disc_fit::{DiscFitParams, DiscFitter};
 use super::morphology::{MorphologyParams, open};
 use super::prescreen::{Prescreen, PrescreenParams};
 use super::regions::{Region, RegionExtractor, RegionParams, Skipped};
+use super::roi::RoiParams;
 use super::sobel::{SobelParams, gradient_magnitude};
 use super::threshold::{Histogram, OtsuParams, OtsuResult, otsu};
 use super::upsample::{UpsampleParams, upsample_bilinear};
@@ -128,6 +129,9 @@ pub struct AdaptiveParams {
     /// Saturation level in grey values; `None` = the storage maximum (255 / 65535).
     /// Paper: 8-bit data, 255.
     pub saturation: Option<u32>,
+    /// The ROI model's expansion Δ (eq. 18), used to record the measured ROI
+    /// `[min P_j − Δ, max P_j + Δ]` of each frame in the trace.
+    pub roi: RoiParams,
     /// Cheap rejection before the paper's stages (ours).
     pub prescreen: PrescreenParams,
     /// Otsu (§3.1).
@@ -157,9 +161,12 @@ pub struct AdaptiveParams {
     /// Disc-profile refinement of the centre on the raw pixels (ours, after
     /// §3.3; circle shape only).
     pub refine: DiscFitParams,
-    /// Factor applied to the fit's independent-point centre uncertainty to
-    /// account for the correlation of edge points (measured on simulated
-    /// discs, see `docs/paper-map.md`).
+    /// Factor applied to the circle fit's independent-point centre uncertainty
+    /// when the disc refinement is off or failed: edge points of an up-sampled
+    /// image are correlated, and the stages have a position-dependent floor.
+    /// 1.5 makes the reported σ match the measured RMSE of the paper's stages on
+    /// the simulated discs of `accuracy_against_crlb_and_baseline` (mean over its
+    /// 20 scenarios; see `docs/paper-map.md`).
     pub covariance_inflation: f64,
     /// RMS edge residual (frame pixels) above which a spot is flagged `CROWDED`.
     pub crowded_rms: f64,
@@ -169,6 +176,7 @@ impl Default for AdaptiveParams {
     fn default() -> Self {
         AdaptiveParams {
             saturation: None,
+            roi: RoiParams::default(),
             prescreen: PrescreenParams::default(),
             otsu: OtsuParams::default(),
             morphology: MorphologyParams::default(),
@@ -183,7 +191,7 @@ impl Default for AdaptiveParams {
             circle: CircleFitParams::default(),
             shape: ShapeFit::Circle,
             refine: DiscFitParams::default(),
-            covariance_inflation: 3.0,
+            covariance_inflation: 1.5,
             crowded_rms: 0.25,
         }
     }
@@ -232,6 +240,7 @@ impl AdaptiveParams {
         if let Some(s) = self.saturation {
             check::int_in_range("saturation", s as usize, 1, u16::MAX as usize)?;
         }
+        self.roi.validate()?;
         self.prescreen.validate()?;
         self.otsu.validate()?;
         self.morphology.validate()?;
@@ -357,7 +366,10 @@ impl AdaptivePipeline {
             .saturation
             .unwrap_or(P::MAX_VALUE)
             .min(P::MAX_VALUE);
-        record(&mut trace, |t| t.rois_measured.push(area));
+        // The ROI given by the caller is the prediction (eq. 17).
+        if let Some(r) = roi {
+            record(&mut trace, |t| t.rois_predicted.push(r));
+        }
         self.work.clear();
         let min_contrast = if self.params.prescreen.enabled {
             let s = self.prescreen.run(
@@ -400,6 +412,35 @@ impl AdaptivePipeline {
             det.background = crate::math::median_in_place(&mut backgrounds);
         }
         det.sort();
+        // The measured ROI of eq. (18): the spot centres' box grown by Δ.
+        record(&mut trace, |t| {
+            let d = self.params.roi.expansion;
+            let (mut x0, mut y0, mut x1, mut y1) = (
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            );
+            for s in &det.spots {
+                x0 = x0.min(s.x);
+                y0 = y0.min(s.y);
+                x1 = x1.max(s.x);
+                y1 = y1.max(s.y);
+            }
+            if x0.is_finite() {
+                let c = |v: f64| v.clamp(-1e12, 1e12) as i64;
+                if let Some(r) = Rect::from_corners_clamped(
+                    c((x0 - d).floor()),
+                    c((y0 - d).floor()),
+                    c((x1 + d).ceil()),
+                    c((y1 + d).ceil()),
+                    view.width(),
+                    view.height(),
+                ) {
+                    t.rois_measured.push(r);
+                }
+            }
+        });
         Ok(det)
     }
 

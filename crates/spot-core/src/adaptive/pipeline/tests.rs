@@ -42,9 +42,10 @@ fn study(
     s: f64,
     frames: usize,
     seed: u64,
-) -> (Vec<(Stats, usize)>, f64) {
+) -> (Vec<(Stats, usize, f64)>, f64) {
     let mut rng = Rng::new(seed);
     let mut errs = vec![Vec::new(); locators.len()];
+    let mut sig = vec![Vec::new(); locators.len()];
     let mut missed = vec![0; locators.len()];
     for _ in 0..frames {
         let discs: Vec<Disc> = (0..9)
@@ -71,6 +72,8 @@ fn study(
                     Some(b) => {
                         errs[k].push(b.x - t.x);
                         errs[k].push(b.y - t.y);
+                        sig[k].extend(b.sigma_x);
+                        sig[k].extend(b.sigma_y);
                     }
                     None => missed[k] += 1,
                 }
@@ -91,10 +94,16 @@ fn study(
         }
         (acc / 4.0).sqrt()
     };
+    // The reported uncertainty as a fraction of the measured RMSE (RMS of σ̂).
+    let calib = |e: &[f64], g: &[f64]| {
+        let rms = (g.iter().map(|v| v * v).sum::<f64>() / g.len().max(1) as f64).sqrt();
+        rms / stats(e).rmse
+    };
     (
         errs.iter()
             .zip(missed)
-            .map(|(e, m)| (stats(e), m))
+            .zip(&sig)
+            .map(|((e, m), g)| (stats(e), m, calib(e, g)))
             .collect(),
         bound,
     )
@@ -135,6 +144,7 @@ fn accuracy_against_crlb_and_baseline() {
         "miss"
     );
     let mut rows = Vec::new();
+    let mut calibration = Vec::new();
     for &(sb, s) in &[(0.7, 1.0), (0.7, 3.0), (0.7, 8.0), (0.5, 3.0), (1.0, 3.0)] {
         for &d in &[8.0, 10.0, 12.0, 15.0] {
             let seed = 1000 + (d * 10.0) as u64 + (s * 100.0) as u64 + (sb * 1000.0) as u64;
@@ -146,7 +156,9 @@ fn accuracy_against_crlb_and_baseline() {
                 12,
                 seed,
             );
-            let ((a, miss), (st, _), (pe, pmiss), (z, zmiss)) = (r[0], r[1], r[2], r[3]);
+            let ((a, miss, acal), (st, _, scal), (pe, pmiss, _), (z, zmiss, _)) =
+                (r[0], r[1], r[2], r[3]);
+            calibration.push((acal, scal));
             println!(
                 "{d:>4} {sb:>4} {s:>4} | {:>+8.4} {:>7.4} {:>7.4} {:>7.4} {:>5.2} | {:>8.4} {:>8.4} {:>8.4} | {miss}/{pmiss}/{zmiss}",
                 a.bias,
@@ -160,6 +172,19 @@ fn accuracy_against_crlb_and_baseline() {
             );
             rows.push((d, sb, s, a, bound, miss, z));
         }
+    }
+    let n = calibration.len() as f64;
+    let (ma, ms) = calibration
+        .iter()
+        .fold((0.0, 0.0), |acc, c| (acc.0 + c.0 / n, acc.1 + c.1 / n));
+    println!(
+        "reported sigma / measured RMSE, mean over rows: adaptive {ma:.2}, paper stages {ms:.2}"
+    );
+    for &(acal, _) in &calibration {
+        assert!(
+            (0.7..1.4).contains(&acal),
+            "adaptive sigma calibration {acal:.2}"
+        );
     }
     for (d, sb, s, a, bound, miss, z) in rows {
         assert_eq!(miss, 0, "D {d} σb {sb} s {s}: missed spots");
@@ -554,7 +579,11 @@ fn roi_and_full_frame_agree_and_trace_is_filled() {
         // Same work areas → bit-identical results.
         assert_eq!((a.x, a.y, a.radius), (b.x, b.y, b.radius));
     }
-    assert_eq!(t.rois_measured, vec![roi]);
+    assert_eq!(t.rois_predicted, vec![roi]);
+    // Eq. (18): centres ± Δ = 100, clipped to the frame.
+    let (a, b) = (&part.spots[0], &part.spots[1]);
+    let x1 = (a.x.max(b.x) + 100.0).ceil() as usize;
+    assert_eq!(t.rois_measured, vec![Rect::new(0, 0, x1.min(399) + 1, 240)]);
     assert!(t.find_threshold("otsu").is_some() && t.find_threshold("canny_high").is_some());
     assert!(t.find_threshold("sobel").is_some());
     assert_eq!(t.masks.len(), 2);
@@ -644,4 +673,125 @@ fn params_round_trip_through_json_and_fill_defaults() {
     assert_eq!(partial.upsample.factor, 2);
     assert_eq!(partial.saturation, Some(4095));
     assert_eq!(partial.zernike, ZernikeParams::default());
+}
+
+/// Reads a binary PGM (P5, 8- or 16-bit big-endian) — enough for the test data.
+fn read_pgm(path: &std::path::Path) -> Option<crate::image::Frame> {
+    let bytes = std::fs::read(path).ok()?;
+    let mut fields = Vec::new();
+    let mut i = 0;
+    while fields.len() < 4 {
+        while bytes.get(i)?.is_ascii_whitespace() {
+            i += 1;
+        }
+        let start = i;
+        while !bytes.get(i)?.is_ascii_whitespace() {
+            i += 1;
+        }
+        fields.push(String::from_utf8_lossy(&bytes[start..i]).to_string());
+    }
+    let data = &bytes[i + 1..];
+    let (w, h, max): (usize, usize, u32) = (
+        fields[1].parse().ok()?,
+        fields[2].parse().ok()?,
+        fields[3].parse().ok()?,
+    );
+    if fields[0] != "P5" {
+        return None;
+    }
+    if max < 256 {
+        Image::from_vec(w, h, data.get(..w * h)?.to_vec())
+            .ok()
+            .map(crate::image::Frame::U8)
+    } else {
+        let px = data
+            .get(..2 * w * h)?
+            .chunks_exact(2)
+            .map(|c| u16::from_be_bytes([c[0], c[1]]))
+            .collect();
+        Image::from_vec(w, h, px).ok().map(crate::image::Frame::U16)
+    }
+}
+
+/// Real frames: the TEM00 laser beams (unsaturated Gaussian beams, ≈ 90 px wide,
+/// 8- and 16-bit, with hot pixels and bright columns at the frame edge). Each beam
+/// is found once, near the centroid of its core. The 7×7 Zernike windows span
+/// only 2.3 px of such a gentle profile, so every edge point fails `k ≥ 0.5(g − b)`:
+/// the documented result is the centroid fallback (`FEW_SAMPLES | FALLBACK`).
+#[test]
+fn real_laser_frames_smoke() {
+    let dir = std::path::Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/data/real/laser-tem00"
+    ));
+    if !dir.exists() {
+        println!("skipped: real data not found at {}", dir.display());
+        return;
+    }
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    for name in [
+        "TEM00_140mm.pgm",
+        "TEM00_150mm.pgm",
+        "TEM00_200mm.pgm",
+        "TEM00_300mm.pgm",
+    ] {
+        let frame = read_pgm(&dir.join(name)).expect("readable PGM");
+        let found = p.locate(frame.view(), None).unwrap();
+        let (vals, w, h) = match &frame {
+            crate::image::Frame::U8(i) => (
+                i.as_slice().iter().map(|&v| v as f64).collect::<Vec<_>>(),
+                i.width(),
+                i.height(),
+            ),
+            crate::image::Frame::U16(i) => (
+                i.as_slice().iter().map(|&v| v as f64).collect::<Vec<_>>(),
+                i.width(),
+                i.height(),
+            ),
+        };
+        let big: Vec<&Spot> = found.spots.iter().filter(|s| s.radius > 15.0).collect();
+        assert_eq!(big.len(), 1, "{name}: {:?}", found.spots);
+        let s = big[0];
+        // Reference: centroid of the beam core (above the midpoint between the
+        // frame median and the window maximum) in a ±120 px window around it.
+        let mut all = vals.clone();
+        let med = crate::math::median_in_place(&mut all).unwrap();
+        let (cx, cy) = (s.x.round() as i64, s.y.round() as i64);
+        let inside = |x: i64, y: i64| x >= 0 && y >= 0 && (x as usize) < w && (y as usize) < h;
+        let mut max = 0.0f64;
+        for y in cy - 120..=cy + 120 {
+            for x in cx - 120..=cx + 120 {
+                if inside(x, y) {
+                    max = max.max(vals[y as usize * w + x as usize]);
+                }
+            }
+        }
+        let cut = 0.5 * (med + max);
+        let (mut sw, mut sx, mut sy) = (0.0, 0.0, 0.0);
+        for y in cy - 120..=cy + 120 {
+            for x in cx - 120..=cx + 120 {
+                if inside(x, y) {
+                    let v = vals[y as usize * w + x as usize] - cut;
+                    if v > 0.0 {
+                        sw += v;
+                        sx += v * x as f64;
+                        sy += v * y as f64;
+                    }
+                }
+            }
+        }
+        let reference = Point::new(sx / sw, sy / sw);
+        println!(
+            "{name}: spot ({:.2}, {:.2}) r {:.1} [{}], core centroid ({:.2}, {:.2})",
+            s.x, s.y, s.radius, s.flags, reference.x, reference.y
+        );
+        // No ground truth, and the fallback (centroid of the blob and its 4-px
+        // ring) and the core centroid weight an asymmetric beam differently: a
+        // smoke tolerance of 3 px (7 % of the beam radius).
+        assert!(
+            s.center().distance(reference) < 3.0,
+            "{name}: {s:?} vs {reference:?}"
+        );
+        assert!(s.flags.contains(Flags::FALLBACK));
+    }
 }

@@ -307,6 +307,9 @@ impl RampTable {
     }
 }
 
+/// One quadrant of mask weights, `[dy][dx]` for offsets `0..=3` from the centre.
+type Quadrant = [[f32; 4]; 4];
+
 /// The Zernike edge operator: masks, inversion table and filters.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ZernikeDetector {
@@ -318,7 +321,7 @@ pub struct ZernikeDetector {
     /// Quadrant weights for the N = 7 fast path, indexed `[dy][dx]` for
     /// `dx, dy ∈ 0..=3` (offsets from the window centre): `M_u` (its mirror images
     /// give `M_v`) and `M_20`.
-    m7: Option<([[f32; 4]; 4], [[f32; 4]; 4])>,
+    m7: Option<(Quadrant, Quadrant)>,
     table: Option<RampTable>,
 }
 

@@ -10,6 +10,7 @@
 //!              → ramp-model Zernike sub-pixel edge points        (eqs. 1–15, 25, 27)
 //!              → robust circle (or ellipse) fit                  (§3.3)
 //!              → frame coordinates via geom::Transform           (eq. 29)
+//!              → disc-profile refinement on the raw pixels        (ours, disc_fit)
 //! ```
 //!
 //! # Relation to the paper's full-frame processing
@@ -31,18 +32,29 @@
 //!
 //! # Spot fields
 //!
-//! `x`, `y`: fitted centre; `radius`: fitted circle radius (geometric mean of
-//! the semi-axes for an ellipse); `peak`, `flux`: maximum and sum of
+//! `x`, `y`: the refined centre ([`super::disc_fit`], default) or the paper's
+//! fitted circle centre (refinement off or failed); `radius`: the refined
+//! top-hat radius `R`, or the fitted circle radius (geometric mean of the
+//! semi-axes for an ellipse); `peak`, `flux`: maximum and sum of
 //! `v − background` over the pixels the spot owns, background = Otsu class-0
-//! mean of its work area; `sigma_x`, `sigma_y`: the fit covariance scaled by
-//! [`AdaptiveParams::covariance_inflation`] (edge points of an up-sampled image
-//! are correlated, so the independent-point covariance is too small);
+//! mean of its work area; `sigma_x`, `sigma_y`: the refinement's covariance, or
+//! the circle fit's covariance scaled by [`AdaptiveParams::covariance_inflation`]
+//! (edge points of an up-sampled image are correlated, so the independent-point
+//! covariance is too small);
 //! flags: `SATURATED` (a pixel reached the saturation level), `BORDER` (the
 //! padded sub-image was cut by the search area), `FEW_SAMPLES` + `FALLBACK`
 //! (fewer edge points than [`CircleFitParams::min_points`]: the intensity-
-//! weighted centroid is reported), `NOT_CONVERGED`, `CROWDED` (the edge points
-//! do not lie on one circle: RMS residual above
-//! [`AdaptiveParams::crowded_rms`] px — e.g. two touching spots in one blob).
+//! weighted centroid is reported), `FALLBACK` alone (the refinement failed:
+//! the circle is reported), `NOT_CONVERGED`, `CROWDED` (the edge points do not
+//! lie on one circle: RMS residual above [`AdaptiveParams::crowded_rms`] px —
+//! e.g. two overlapping spots in one blob).
+//!
+//! # Allocation
+//!
+//! Every scratch buffer (planes, histograms, edge-point lists, fitters) lives
+//! in the pipeline and is reused; after the first frames of a given size the
+//! only allocation per frame is the returned `Detections::spots` (and, with a
+//! trace, the trace's own records).
 //!
 //! # Example
 //!
@@ -291,6 +303,8 @@ pub struct AdaptivePipeline {
     mag: Plane<f32>,
     points: Vec<Point>,
     rejected: Vec<Point>,
+    kept: Vec<Point>,
+    backgrounds: Vec<f64>,
 }
 
 /// Per-work-area facts a spot needs.
@@ -333,6 +347,8 @@ impl AdaptivePipeline {
             mag: Plane::new(),
             points: Vec::new(),
             rejected: Vec::new(),
+            kept: Vec::new(),
+            backgrounds: Vec::new(),
         })
     }
 
@@ -394,7 +410,8 @@ impl AdaptivePipeline {
             self.work.push(area);
             0.0
         };
-        let mut backgrounds = Vec::new();
+        let mut backgrounds = std::mem::take(&mut self.backgrounds);
+        backgrounds.clear();
         for wi in 0..self.work.len() {
             let wr = self.work[wi];
             self.process_area(
@@ -411,6 +428,7 @@ impl AdaptivePipeline {
         if !backgrounds.is_empty() {
             det.background = crate::math::median_in_place(&mut backgrounds);
         }
+        self.backgrounds = backgrounds;
         det.sort();
         // The measured ROI of eq. (18): the spot centres' box grown by Δ.
         record(&mut trace, |t| {
@@ -710,14 +728,15 @@ impl AdaptivePipeline {
         spot.flags
             .set_if(Flags::CROWDED, fit.rms * scale > p.crowded_rms);
         if p.shape == ShapeFit::Ellipse {
-            let kept: Vec<Point> = self
-                .points
-                .iter()
-                .zip(&self.fitter.keep)
-                .filter(|(_, k)| **k)
-                .map(|(q, _)| *q)
-                .collect();
-            match fit_ellipse(&kept, p.circle.max_iterations) {
+            self.kept.clear();
+            self.kept.extend(
+                self.points
+                    .iter()
+                    .zip(&self.fitter.keep)
+                    .filter(|(_, k)| **k)
+                    .map(|(q, _)| *q),
+            );
+            match fit_ellipse(&self.kept, p.circle.max_iterations) {
                 Some(ef) => {
                     let e = to_frame.apply_ellipse(ef.ellipse);
                     center = e.center;

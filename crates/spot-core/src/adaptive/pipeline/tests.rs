@@ -795,3 +795,33 @@ fn real_laser_frames_smoke() {
         assert!(s.flags.contains(Flags::FALLBACK));
     }
 }
+
+/// A bright background (150 of 255: only 105 DN of contrast left) and heavier
+/// noise: the discs are still found and located near the bound.
+#[test]
+fn bright_background() {
+    let discs: Vec<Disc> = (0..6)
+        .map(|i| Disc {
+            x: 30.0 + 50.0 * i as f64 + 0.137 * i as f64,
+            y: 40.0 + 0.29 * i as f64,
+            diameter: 9.0 + i as f64,
+            edge_sigma: 0.8,
+            plateau: 200.0,
+        })
+        .collect();
+    let mut rng = Rng::new(41);
+    let img: Image<u8> = render(320, 80, &discs, 150.0, 4.0, 255, &mut rng);
+    let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    let d = p.process(img.view(), None, None).unwrap();
+    assert_eq!(d.spots.len(), 6, "{:?}", d.spots);
+    for t in &discs {
+        let s = find(&d, t.x, t.y).unwrap();
+        let bound = crlb_x(t, 150.0, 4.0, 255.0);
+        // Single realisations: within 4 × the per-axis bound.
+        assert!(
+            (s.x - t.x).abs() < 4.0 * bound && (s.y - t.y).abs() < 4.0 * bound,
+            "{s:?} bound {bound}"
+        );
+        assert!(s.flags.contains(Flags::SATURATED));
+    }
+}

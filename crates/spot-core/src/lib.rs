@@ -13,15 +13,17 @@
 //! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//! | [`adaptive`] | paper 1: the adaptive edge path, stage by stage, and [`adaptive::AdaptivePipeline`] |
 //! | [`sim`] | the seeded scene simulator: spot models, sensor noise, diffraction, motion, scenarios |
 //! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
-//! | [`baselines`] | the full-frame detector and the `centroid` / `gauss` locators |
+//! | [`baselines`] | the full-frame detector, the `centroid` / `gauss` locators and paper 1's traditional Zernike |
 //! | [`refine`] | per-spot estimators: weighted centroid, pixel-integrated Gaussian fit, radial symmetry |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
+pub mod adaptive;
 pub mod baselines;
 #[cfg(feature = "serde")]
 pub mod config;

@@ -8,6 +8,9 @@
 //!   least-squares fit of each cut-out, saturated pixels censored, falling
 //!   back to the centroid (flag `FALLBACK`) when a fit fails. Reaches the
 //!   Cramér–Rao bound for Gaussian spots.
+//! * [`zernike::ZernikeLocator`] (`--method zernike`): paper 1's traditional
+//!   baseline — its common pre-processing, step-model (Ghosal–Mehrotra) Zernike
+//!   edges and a least-squares circle, assembled from [`crate::adaptive`]'s stages.
 //!
 //! Both are generic over the pixel type inside and take any [`FrameView`];
 //! both own their buffers (detector, fitter) and are reused across frames.
@@ -16,6 +19,7 @@
 //! tens of milliseconds of fitting; fewer spots stay on the calling thread).
 
 pub mod detector;
+pub mod zernike;
 
 pub use detector::{Candidate, Detector, DetectorParams, FrameStats};
 

@@ -44,12 +44,12 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
         };
         overrides.extend(flatten("", &params));
     }
-    if let Some(sat) = a.saturation {
-        overrides.push(("saturation".to_string(), serde_json::json!(sat)));
-    }
     overrides.extend(parse_sets(&a.set)?);
     if !overrides.is_empty() {
         config = config.with_overrides(&overrides).map_err(|e| e.to_string())?;
+    }
+    if let Some(sat) = a.saturation {
+        config.set_saturation(Some(sat));
     }
     config.validate().map_err(|e| e.to_string())?;
     Ok(config)

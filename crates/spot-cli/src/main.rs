@@ -20,6 +20,7 @@ use std::process::ExitCode;
 use clap::Parser;
 
 /// Exit status of a command that ran to completion.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Status {
     /// Everything worked.
     Ok,

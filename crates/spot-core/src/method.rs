@@ -26,6 +26,8 @@
 //! ```
 //!
 
+use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
+use crate::baselines::zernike::{ZernikeLocator, ZernikeParams};
 use crate::baselines::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
 use crate::geom::Transform;
@@ -181,6 +183,22 @@ pub enum MethodConfig {
     Centroid(CentroidParams),
     /// [`MethodKind::Gauss`].
     Gauss(GaussParams),
+    /// [`MethodKind::Adaptive`].
+    Adaptive(AdaptiveParams),
+    /// [`MethodKind::Zernike`].
+    Zernike(ZernikeParams),
+}
+
+/// Applies `$body` to the parameters inside whichever variant `$config` is.
+macro_rules! with_params {
+    ($config:expr, |$p:ident| $body:expr) => {
+        match $config {
+            MethodConfig::Centroid($p) => $body,
+            MethodConfig::Gauss($p) => $body,
+            MethodConfig::Adaptive($p) => $body,
+            MethodConfig::Zernike($p) => $body,
+        }
+    };
 }
 
 impl MethodConfig {
@@ -189,6 +207,8 @@ impl MethodConfig {
         match kind {
             MethodKind::Centroid => MethodConfig::Centroid(CentroidParams::default()),
             MethodKind::Gauss => MethodConfig::Gauss(GaussParams::default()),
+            MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::default()),
+            MethodKind::Zernike => MethodConfig::Zernike(ZernikeParams::default()),
             _ => unreachable!("every MethodKind has a configuration"),
         }
     }
@@ -196,7 +216,11 @@ impl MethodConfig {
     /// The paper-as-printed preset of a method (the defaults for methods that
     /// do not come from one of the papers).
     pub fn paper_exact(kind: MethodKind) -> MethodConfig {
-        MethodConfig::default_for(kind)
+        match kind {
+            MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::paper_exact()),
+            MethodKind::Zernike => MethodConfig::Zernike(ZernikeParams::paper_exact()),
+            _ => MethodConfig::default_for(kind),
+        }
     }
 
     /// Which method this configures.
@@ -204,15 +228,34 @@ impl MethodConfig {
         match self {
             MethodConfig::Centroid(_) => MethodKind::Centroid,
             MethodConfig::Gauss(_) => MethodKind::Gauss,
+            MethodConfig::Adaptive(_) => MethodKind::Adaptive,
+            MethodConfig::Zernike(_) => MethodKind::Zernike,
+        }
+    }
+
+    /// The saturation level in grey values (`None` = the storage maximum).
+    pub fn saturation(&self) -> Option<u32> {
+        match self {
+            MethodConfig::Centroid(p) => p.saturation,
+            MethodConfig::Gauss(p) => p.saturation,
+            MethodConfig::Adaptive(p) => p.saturation,
+            MethodConfig::Zernike(p) => p.pipeline.saturation,
+        }
+    }
+
+    /// Sets the saturation level, wherever the method keeps it.
+    pub fn set_saturation(&mut self, saturation: Option<u32>) {
+        match self {
+            MethodConfig::Centroid(p) => p.saturation = saturation,
+            MethodConfig::Gauss(p) => p.saturation = saturation,
+            MethodConfig::Adaptive(p) => p.saturation = saturation,
+            MethodConfig::Zernike(p) => p.pipeline.saturation = saturation,
         }
     }
 
     /// Checks every parameter.
     pub fn validate(&self) -> Result<(), Error> {
-        match self {
-            MethodConfig::Centroid(p) => p.validate(),
-            MethodConfig::Gauss(p) => p.validate(),
-        }
+        with_params!(self, |p| p.validate())
     }
 
     /// The configuration with parameters replaced by dotted key
@@ -224,16 +267,15 @@ impl MethodConfig {
         Ok(match self {
             MethodConfig::Centroid(p) => MethodConfig::Centroid(apply_overrides(p, overrides, &context)?),
             MethodConfig::Gauss(p) => MethodConfig::Gauss(apply_overrides(p, overrides, &context)?),
+            MethodConfig::Adaptive(p) => MethodConfig::Adaptive(apply_overrides(p, overrides, &context)?),
+            MethodConfig::Zernike(p) => MethodConfig::Zernike(apply_overrides(p, overrides, &context)?),
         })
     }
 
     /// Every dotted parameter key [`MethodConfig::with_overrides`] accepts.
     #[cfg(feature = "serde")]
     pub fn keys(&self) -> Vec<String> {
-        match self {
-            MethodConfig::Centroid(p) => crate::config::param_keys(p),
-            MethodConfig::Gauss(p) => crate::config::param_keys(p),
-        }
+        with_params!(self, |p| crate::config::param_keys(p))
     }
 }
 
@@ -243,5 +285,7 @@ pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
     Ok(match config {
         MethodConfig::Centroid(p) => Box::new(CentroidLocator::new(p.clone())?),
         MethodConfig::Gauss(p) => Box::new(GaussLocator::new(p.clone())?),
+        MethodConfig::Adaptive(p) => Box::new(AdaptivePipeline::new(p.clone())?),
+        MethodConfig::Zernike(p) => Box::new(ZernikeLocator::new(p.clone())?),
     })
 }

@@ -13,12 +13,14 @@
 //! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
+//! | [`fpga`] | paper 2's streaming path: f64 reference and bit-accurate fixed-point model |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
 pub mod error;
+pub mod fpga;
 pub mod geom;
 pub mod image;
 pub mod math;

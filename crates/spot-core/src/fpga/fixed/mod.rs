@@ -1,0 +1,174 @@
+//! The bit-accurate fixed-point model of the FPGA datapath.
+//!
+//! Every signal has a declared format ([`signals`], mirrored one-to-one by the
+//! table in `docs/fpga-datapath.md`), every value is produced by an explicit
+//! narrowing ([`q::Fx::narrow`]: truncate, round half up, truncate toward zero, or
+//! exact), and every value is recorded by the [`audit::Audit`] so that the widths
+//! are shown sufficient over a scenario. A value that does not fit saturates, is
+//! counted, and flags its spot [`crate::Flags::FIXED_POINT_CLIPPED`] (and, in the
+//! solver, sends the spot to the fallback); with
+//! [`crate::fpga::FpgaParams::strict_overflow`] the frame returns
+//! [`crate::Error::Overflow`] instead.
+//!
+//! The integer stages (stream, candidates, NMS, ROI capture, association) are the
+//! very code of the f64 reference; the fit ([`fit`]) and the α-β filter
+//! ([`crate::fpga::kalman::AlphaBetaFixed`]) are the fixed-point parts.
+
+pub mod audit;
+pub mod fit;
+pub mod q;
+pub mod signals;
+
+use crate::error::Error;
+use crate::fpga::kalman::{AlphaBetaFixed, Filter2};
+use crate::fpga::lut::Tables;
+use crate::fpga::pipeline::{Backend, FitCtx, Measured, Pipeline};
+use crate::fpga::surface_fit::FitModel;
+use crate::fpga::vectors::FrameVectors;
+use crate::fpga::{FpgaParams, FrameStats};
+use crate::geom::Point;
+use crate::image::FrameView;
+use crate::method::{Locator, MethodKind};
+use crate::spot::Detections;
+use crate::trace::Trace;
+use audit::{Audit, AuditReport};
+use fit::{FitRecord, FixedFitConfig, FixedFitInput, POS_FRAC, SOLVE_FRAC, fit_fixed};
+
+#[derive(Debug)]
+pub(crate) struct FixedBackend {
+    cfg: FixedFitConfig,
+    tables: Tables,
+}
+
+impl Backend for FixedBackend {
+    type Filter = AlphaBetaFixed;
+    const KIND: MethodKind = MethodKind::FpgaFixed;
+
+    fn new(params: &FpgaParams) -> Self {
+        FixedBackend {
+            cfg: FixedFitConfig::new(&params.fit, 8),
+            tables: Tables::default(),
+        }
+    }
+
+    fn fit(&mut self, ctx: &FitCtx<'_>, audit: &mut Audit, rec: Option<&mut FitRecord>) -> Measured {
+        self.cfg.stream_bits = ctx.stream_bits;
+        let input = FixedFitInput {
+            pixels: ctx.pixels,
+            window: ctx.window,
+            seed_q: ctx.seed_q,
+            background: ctx.background,
+            saturation: ctx.saturation,
+            prev_kappa: ctx.prev_grey.map(|k| k as i64),
+        };
+        let o = fit_fixed(&input, &self.cfg, &self.tables, audit, rec);
+        let (x, y) = o.position();
+        // Host-side conversions of datapath outputs (not datapath signals).
+        let a = |i: usize| o.coeffs[i] as f64 / (SOLVE_FRAC as f64).exp2();
+        let k = |i: usize| o.kappa[i] as f64 / (fit::KAPPA_FRAC as f64).exp2();
+        let (sx, sy) = if o.fallback_reason.is_none() && self.cfg.params.model == FitModel::LogIntensity {
+            ((-0.5 / a(3)).sqrt(), (-0.5 / a(5)).sqrt())
+        } else {
+            (1.0 / k(0).sqrt(), 1.0 / k(1).sqrt())
+        };
+        Measured {
+            x,
+            y,
+            sigma_x: sx,
+            sigma_y: sy,
+            peak: o.peak as f64,
+            flux: o.flux as f64,
+            flags: o.flags,
+            grey_next: o.kappa_next as f64,
+            raw: Some((o.x_q, o.y_q)),
+            fallback: o.fallback_reason,
+        }
+    }
+}
+
+/// Paper 2's streaming path as a bit-accurate fixed-point model
+/// ([`MethodKind::FpgaFixed`]): positions are multiples of 2⁻¹⁰ px.
+#[derive(Debug)]
+pub struct FpgaFixed {
+    inner: Pipeline<FixedBackend>,
+}
+
+impl FpgaFixed {
+    /// A pipeline; the parameters are validated here, once.
+    pub fn new(params: FpgaParams) -> Result<Self, Error> {
+        Ok(FpgaFixed {
+            inner: Pipeline::new(params)?,
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &FpgaParams {
+        &self.inner.params
+    }
+
+    /// The sequence API (see [`crate::fpga::FpgaReference::process_frame`]).
+    pub fn process_frame(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+        self.inner.run(frame, trace, None, true)
+    }
+
+    /// [`FpgaFixed::process_frame`] that also records the frame's golden vectors
+    /// (candidates, survivors, ROIs, accumulators, solver outputs, tracks) into
+    /// `vectors` (its stream beats are recorded by [`crate::fpga::vectors`]).
+    pub fn process_frame_recorded(
+        &mut self,
+        frame: FrameView<'_>,
+        vectors: &mut FrameVectors,
+    ) -> Result<Detections, Error> {
+        self.inner.run(frame, None, Some(vectors), true)
+    }
+
+    /// Single-frame [`Locator::locate`] that records golden vectors.
+    pub fn locate_recorded(&mut self, frame: FrameView<'_>, vectors: &mut FrameVectors) -> Result<Detections, Error> {
+        self.inner.run(frame, None, Some(vectors), false)
+    }
+
+    /// Forgets every track (a new sequence). The audit is kept.
+    pub fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    /// Counters of the last frame.
+    pub fn stats(&self) -> FrameStats {
+        self.inner.stats
+    }
+
+    /// The running bit-width audit (every frame since construction or
+    /// [`FpgaFixed::clear_audit`]).
+    pub fn audit(&self) -> &Audit {
+        &self.inner.audit
+    }
+
+    /// The audit as a table.
+    pub fn audit_report(&self) -> AuditReport {
+        self.inner.audit.report()
+    }
+
+    /// Starts a new audit.
+    pub fn clear_audit(&mut self) {
+        self.inner.audit.clear();
+    }
+
+    /// The predictions for the next frame, one per live track.
+    pub fn predictions(&self) -> Vec<(u32, Point)> {
+        self.inner.tracks.iter().map(|t| (t.id, t.filter.predict())).collect()
+    }
+
+    /// Fraction bits of the reported positions.
+    pub const POSITION_FRAC_BITS: u32 = POS_FRAC;
+}
+
+impl Locator for FpgaFixed {
+    fn kind(&self) -> MethodKind {
+        MethodKind::FpgaFixed
+    }
+
+    /// Single-frame detection and fit in one pass (no tracks are touched).
+    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+        self.inner.run(frame, trace, None, false)
+    }
+}

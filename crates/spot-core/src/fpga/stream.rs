@@ -1,0 +1,541 @@
+//! The pixel stream (paper 2 §2.1, Fig. 3): unpacking into N-lane groups, the
+//! two-line buffer, N 3×3 windows per clock and the window-centre coordinates of
+//! eq. (2).
+//!
+//! # Timing convention (what eq. 2 leaves open)
+//!
+//! The camera delivers row `M` as `G = ceil(W / N)` groups of `N` lanes, one group
+//! per clock; lane `Δi` of group `g` is column `x = N·g + Δi`. When the width is not
+//! a multiple of `N` the last group carries `W − N·(G − 1)` valid lanes and the rest
+//! are marked invalid (the RTL sees a lane-valid mask; invalid lanes never enter a
+//! window).
+//!
+//! The two-line buffer holds rows `M − 2` and `M − 1` while row `M` arrives, so the
+//! windows evaluated while row `M` streams are **centred on row `M − 1`**. A window
+//! centred on column `x` also needs column `x + 1`, which for the last lane of a
+//! group arrives with the next group, so the N windows of group `g` are evaluated
+//! on the clock that delivers group `g + 1` (the windows of the last group of a row
+//! on one extra flush clock, inside line blanking). Eq. (2) therefore reads, in
+//! our model,
+//!
+//! ```text
+//! X = N·g + Δi,   Y = M − 1      (g = the group whose windows are evaluated,
+//!                                  M = the row currently arriving)
+//! ```
+//!
+//! **Frame edges.** A window is only evaluated when all nine pixels exist: centre
+//! columns `1 ..= W − 2`, centre rows `1 ..= H − 2`. The detector never reports a
+//! candidate on the outermost pixel ring (no padding is invented; a spot centred
+//! there could not be fitted in a 6×6 ROI anyway).
+//!
+//! # Two implementations, one answer
+//!
+//! [`clocked_candidates`] is the cycle-by-cycle model: it pushes every group
+//! through the line buffer and evaluates every window, exactly what the RTL does,
+//! and reports the clocks it took. [`scan_candidates`] is the software fast path:
+//! it first marks, per row, which 32..64-pixel chunks hold any pixel ≥ T (a
+//! vectorisable max over row slices) and evaluates windows only where all three
+//! rows have such a chunk nearby. Both return the same candidates in the same
+//! (raster) order; the tests hold them equal on random and adversarial frames.
+
+use crate::error::{Error, check};
+use crate::fpga::candidate::{Candidate, CandidateTest};
+use crate::image::{ImageView, Pixel};
+
+/// Parameters of the stream stage.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct StreamParams {
+    /// Pixels per clock N (paper §2.1: 8). 1..=64.
+    pub lanes: usize,
+    /// Significant bits of the input samples; `None` = the storage type's bits
+    /// (8 for `u8`, 16 for `u16`). A 12-bit camera delivering `u16` says 12.
+    pub input_bits: Option<u32>,
+    /// Stream pixel width B (1..=16); `None` = the input bits. Input is shifted to
+    /// it (right: LSBs dropped; left: zeros appended).
+    pub stream_bits: Option<u32>,
+    /// Saturation level in input grey values; `None` = `2^input_bits − 1`.
+    pub saturation: Option<u32>,
+}
+
+impl Default for StreamParams {
+    fn default() -> Self {
+        StreamParams {
+            lanes: 8,
+            input_bits: None,
+            stream_bits: None,
+            saturation: None,
+        }
+    }
+}
+
+impl StreamParams {
+    /// The paper's stream: 8 pixels per clock of the camera's own width (8-bit
+    /// in the paper's experiments).
+    pub fn paper_exact() -> Self {
+        StreamParams::default()
+    }
+
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check::int_in_range("stream.lanes", self.lanes, 1, 64)?;
+        if let Some(b) = self.input_bits {
+            check::int_in_range("stream.input_bits", b as usize, 1, 16)?;
+        }
+        if let Some(b) = self.stream_bits {
+            check::int_in_range("stream.stream_bits", b as usize, 1, 16)?;
+        }
+        Ok(())
+    }
+
+    /// The scale for input stored in `storage_bits`-bit pixels.
+    pub fn scale(&self, storage_bits: u32) -> Result<StreamScale, Error> {
+        let input = self.input_bits.unwrap_or(storage_bits).min(storage_bits);
+        StreamScale::new(input, self.stream_bits.unwrap_or(input))
+    }
+
+    /// The saturation level in stream units.
+    pub fn stream_saturation(&self, scale: StreamScale) -> u32 {
+        scale.to_stream(self.saturation.unwrap_or(scale.input_max()))
+    }
+}
+
+/// How input pixels become stream pixels: the camera's significant bits are
+/// shifted to the stream width (right shift = the LSBs are dropped, as an FPGA
+/// input stage that keeps the top bits does; left shift = zeros appended).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StreamScale {
+    /// Significant bits of the input samples (8 for `u8`, 8..=16 for `u16`).
+    pub input_bits: u32,
+    /// Width of a stream pixel, bits (1..=16).
+    pub stream_bits: u32,
+}
+
+impl StreamScale {
+    /// A scale, validated: both widths in `1..=16`.
+    pub fn new(input_bits: u32, stream_bits: u32) -> Result<Self, Error> {
+        if !(1..=16).contains(&input_bits) {
+            return Err(Error::invalid("input_bits", input_bits, "an integer in [1, 16]"));
+        }
+        if !(1..=16).contains(&stream_bits) {
+            return Err(Error::invalid("stream_bits", stream_bits, "an integer in [1, 16]"));
+        }
+        Ok(StreamScale {
+            input_bits,
+            stream_bits,
+        })
+    }
+
+    /// Largest input value (`2^input_bits − 1`); larger samples are clamped to it.
+    #[inline]
+    pub fn input_max(&self) -> u32 {
+        (1u32 << self.input_bits) - 1
+    }
+
+    /// Largest stream value (`2^stream_bits − 1`).
+    #[inline]
+    pub fn full_scale(&self) -> u32 {
+        (1u32 << self.stream_bits) - 1
+    }
+
+    /// The stream value of an input sample (clamp to the input range, then shift).
+    #[inline]
+    pub fn to_stream(&self, v: u32) -> u32 {
+        let v = v.min(self.input_max());
+        if self.input_bits >= self.stream_bits {
+            v >> (self.input_bits - self.stream_bits)
+        } else {
+            v << (self.stream_bits - self.input_bits)
+        }
+    }
+
+    /// The smallest input sample whose stream value is `>= t`, or `None` when no
+    /// input reaches `t`. Lets the fast path compare raw input pixels.
+    pub fn input_threshold(&self, t: u32) -> Option<u32> {
+        if t == 0 {
+            return Some(0);
+        }
+        if t > self.full_scale() {
+            return None;
+        }
+        let v = if self.input_bits >= self.stream_bits {
+            t << (self.input_bits - self.stream_bits)
+        } else {
+            let s = self.stream_bits - self.input_bits;
+            t.div_ceil(1 << s)
+        };
+        (v <= self.input_max()).then_some(v)
+    }
+}
+
+/// The geometry of the stream: `W × H` pixels in groups of `lanes`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StreamGeometry {
+    /// Frame width in pixels.
+    pub width: usize,
+    /// Frame height in rows.
+    pub height: usize,
+    /// Pixels per clock (paper: 8).
+    pub lanes: usize,
+}
+
+impl StreamGeometry {
+    /// Groups (clocks) per row, `ceil(W / lanes)`.
+    pub fn groups_per_row(&self) -> usize {
+        self.width.div_ceil(self.lanes.max(1))
+    }
+
+    /// Clocks to stream the frame's pixels, `H · ceil(W / lanes)`, without blanking.
+    pub fn pixel_clocks(&self) -> u64 {
+        self.height as u64 * self.groups_per_row() as u64
+    }
+
+    /// Valid lanes of group `g` (the last group of a row may be partial).
+    pub fn valid_lanes(&self, g: usize) -> usize {
+        let start = g * self.lanes;
+        self.width.saturating_sub(start).min(self.lanes)
+    }
+}
+
+/// One clock of the input stream: the lanes of group `group` of row `row`.
+#[derive(Clone, Copy, Debug)]
+pub struct GroupBeat<'a> {
+    /// Row `M` being delivered.
+    pub row: usize,
+    /// Group index `g` within the row.
+    pub group: usize,
+    /// Stream values of the valid lanes (`len() <= lanes`; the rest are invalid).
+    pub lanes: &'a [u32],
+}
+
+/// Statistics of one pass of the clocked model.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct StreamStats {
+    /// Clocks that carried pixels.
+    pub pixel_clocks: u64,
+    /// Flush clocks (one per row, spent in line blanking).
+    pub flush_clocks: u64,
+    /// 3×3 windows evaluated (all lanes of all window slots, valid or not).
+    pub windows_evaluated: u64,
+}
+
+/// The clocked detector: streams the frame group by group through a two-line
+/// buffer and evaluates `lanes` windows per clock, reporting candidates in the
+/// order the RTL emits them (centre row, then group, then lane = raster order).
+///
+/// `on_beat` sees every input clock (used by [`crate::fpga::vectors`] to record
+/// the stream). Returns the clock statistics.
+pub fn clocked_candidates<P: Pixel>(
+    view: &ImageView<'_, P>,
+    scale: StreamScale,
+    lanes: usize,
+    test: CandidateTest,
+    out: &mut Vec<Candidate>,
+    mut on_beat: Option<&mut dyn FnMut(&GroupBeat<'_>)>,
+) -> StreamStats {
+    out.clear();
+    let geom = StreamGeometry {
+        width: view.width(),
+        height: view.height(),
+        lanes: lanes.max(1),
+    };
+    let w = geom.width;
+    let groups = geom.groups_per_row();
+    let mut stats = StreamStats::default();
+    // The two line-buffer FIFOs (rows M−2, M−1) and the row being written (M).
+    let mut older = vec![0u32; w];
+    let mut newer = vec![0u32; w];
+    let mut current = vec![0u32; w];
+    let mut beat_buf = vec![0u32; geom.lanes];
+    for m in 0..geom.height {
+        let row = view.row(m);
+        for g in 0..=groups {
+            if g < groups {
+                // A pixel clock: unpack the group into lanes and write the line buffer.
+                let n = geom.valid_lanes(g);
+                let x0 = g * geom.lanes;
+                for (l, slot) in beat_buf.iter_mut().take(n).enumerate() {
+                    *slot = scale.to_stream(row[x0 + l].to_u32());
+                }
+                current[x0..x0 + n].copy_from_slice(&beat_buf[..n]);
+                stats.pixel_clocks += 1;
+                if let Some(f) = on_beat.as_deref_mut() {
+                    f(&GroupBeat {
+                        row: m,
+                        group: g,
+                        lanes: &beat_buf[..n],
+                    });
+                }
+            } else {
+                stats.flush_clocks += 1;
+            }
+            // Windows of group g − 1, centred on row m − 1.
+            if g == 0 || m < 2 {
+                continue;
+            }
+            let wg = g - 1;
+            stats.windows_evaluated += geom.lanes as u64;
+            let y = m - 1;
+            for l in 0..geom.lanes {
+                let x = wg * geom.lanes + l;
+                if x == 0 || x + 1 >= w {
+                    continue;
+                }
+                let rows = [&older, &newer, &current];
+                let mut count = 0u32;
+                for r in rows {
+                    for v in &r[x - 1..=x + 1] {
+                        count += u32::from(*v >= test.threshold);
+                    }
+                }
+                if count >= u32::from(test.min_count) {
+                    out.push(Candidate {
+                        x: x as u32,
+                        y: y as u32,
+                        weight: newer[x],
+                    });
+                }
+            }
+        }
+        // Row m moves into the line buffer.
+        std::mem::swap(&mut older, &mut newer);
+        std::mem::swap(&mut newer, &mut current);
+    }
+    stats
+}
+
+/// Reusable scratch of [`scan_candidates`].
+#[derive(Clone, Debug, Default)]
+pub struct ScanScratch {
+    masks: Vec<u64>,
+}
+
+/// Width of the chunks the fast path marks hot: at least 32 pixels, and few
+/// enough chunks (≤ 64) that a row's marks fit one `u64`.
+fn chunk_width(width: usize) -> usize {
+    width.div_ceil(64).max(32)
+}
+
+#[inline]
+fn row_hot_mask<P: Pixel>(row: &[P], t: P, cw: usize) -> u64 {
+    let mut mask = 0u64;
+    for (c, chunk) in row.chunks(cw).enumerate() {
+        // A max over the chunk compiles to packed max instructions; testing the
+        // max once is the cheapest rejection of an all-dark chunk.
+        let m = chunk.iter().copied().fold(P::default(), Ord::max);
+        if m >= t {
+            mask |= 1 << c;
+        }
+    }
+    mask
+}
+
+#[inline]
+fn dilate(m: u64) -> u64 {
+    m | (m << 1) | (m >> 1)
+}
+
+/// The fast candidate scan: the same candidates as [`clocked_candidates`], in the
+/// same order, but skipping every region where a 3×3 window cannot pass.
+///
+/// Needs `test.min_count >= 7` (then every row of a passing window holds a pixel
+/// ≥ T, which is what makes the chunk skip exact).
+pub fn scan_candidates<P: Pixel>(
+    view: &ImageView<'_, P>,
+    scale: StreamScale,
+    test: CandidateTest,
+    scratch: &mut ScanScratch,
+    out: &mut Vec<Candidate>,
+) {
+    out.clear();
+    let (w, h) = (view.width(), view.height());
+    if w < 3 || h < 3 {
+        return;
+    }
+    let Some(t_in) = scale.input_threshold(test.threshold) else {
+        return;
+    };
+    if t_in > P::MAX_VALUE {
+        return;
+    }
+    let t = P::from_u32_saturating(t_in);
+    let cw = chunk_width(w);
+    scratch.masks.clear();
+    scratch.masks.extend(view.rows().map(|r| row_hot_mask(r, t, cw)));
+    let masks = &scratch.masks;
+    let min = u32::from(test.min_count);
+    for y in 1..h - 1 {
+        let mut m = dilate(masks[y - 1]) & dilate(masks[y]) & dilate(masks[y + 1]);
+        if m == 0 {
+            continue;
+        }
+        let rows = [view.row(y - 1), view.row(y), view.row(y + 1)];
+        while m != 0 {
+            let c = m.trailing_zeros() as usize;
+            m &= m - 1;
+            let xs = (c * cw).max(1);
+            let xe = ((c + 1) * cw).min(w - 1);
+            for x in xs..xe {
+                if min == 9 && rows[1][x] < t {
+                    continue;
+                }
+                let mut count = 0u32;
+                for r in rows {
+                    count += u32::from(r[x - 1] >= t) + u32::from(r[x] >= t) + u32::from(r[x + 1] >= t);
+                }
+                if count >= min {
+                    out.push(Candidate {
+                        x: x as u32,
+                        y: y as u32,
+                        weight: scale.to_stream(rows[1][x].to_u32()),
+                    });
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::Image;
+    use proptest::prelude::*;
+
+    fn test9(t: u32) -> CandidateTest {
+        CandidateTest {
+            threshold: t,
+            min_count: 9,
+        }
+    }
+
+    #[test]
+    fn scale_shifts_and_inverts() {
+        let s = StreamScale::new(12, 8).unwrap();
+        assert_eq!(s.to_stream(4095), 255);
+        assert_eq!(s.to_stream(16), 1);
+        assert_eq!(s.to_stream(15), 0);
+        assert_eq!(s.to_stream(60000), 255, "clamped to the 12-bit range first");
+        assert_eq!(s.input_threshold(1), Some(16));
+        assert_eq!(s.input_threshold(256), None);
+        let up = StreamScale::new(8, 12).unwrap();
+        assert_eq!(up.to_stream(255), 4080);
+        assert_eq!(up.input_threshold(4081), None);
+        assert_eq!(up.input_threshold(17), Some(2));
+        for t in 0..=4095 {
+            if let Some(v) = up.input_threshold(t) {
+                assert!(up.to_stream(v) >= t && (v == 0 || up.to_stream(v - 1) < t));
+            }
+        }
+        assert!(StreamScale::new(0, 8).is_err() && StreamScale::new(8, 17).is_err());
+    }
+
+    #[test]
+    fn geometry_partial_last_group() {
+        let g = StreamGeometry {
+            width: 21,
+            height: 3,
+            lanes: 8,
+        };
+        assert_eq!(g.groups_per_row(), 3);
+        assert_eq!((g.valid_lanes(0), g.valid_lanes(2)), (8, 5));
+        assert_eq!(g.pixel_clocks(), 9);
+    }
+
+    #[test]
+    fn eq2_coordinates_and_centre_row() {
+        // One bright 3×3 block centred on (13, 4): lane 5 of group 1, row 4.
+        let mut img = Image::<u8>::filled(24, 8, 10);
+        for y in 3..=5 {
+            for x in 12..=14 {
+                img.set(x, y, 200);
+            }
+        }
+        let mut out = Vec::new();
+        let mut beats = Vec::new();
+        let mut hook = |b: &GroupBeat<'_>| beats.push((b.row, b.group, b.lanes.len()));
+        let stats = clocked_candidates(
+            &img.view(),
+            StreamScale::new(8, 8).unwrap(),
+            8,
+            test9(100),
+            &mut out,
+            Some(&mut hook),
+        );
+        assert_eq!(out, vec![Candidate { x: 13, y: 4, weight: 200 }]);
+        assert_eq!(stats.pixel_clocks, 8 * 3);
+        assert_eq!(stats.flush_clocks, 8);
+        assert_eq!(beats[0], (0, 0, 8));
+        assert_eq!(beats.len(), 24);
+    }
+
+    #[test]
+    fn border_windows_are_never_candidates() {
+        let img = Image::<u8>::filled(10, 5, 255);
+        let mut out = Vec::new();
+        clocked_candidates(&img.view(), StreamScale::new(8, 8).unwrap(), 8, test9(1), &mut out, None);
+        assert_eq!(out.len(), 8 * 3);
+        assert!(out.iter().all(|c| (1..=8).contains(&c.x) && (1..=3).contains(&c.y)));
+        let mut fast = Vec::new();
+        scan_candidates(
+            &img.view(),
+            StreamScale::new(8, 8).unwrap(),
+            test9(1),
+            &mut ScanScratch::default(),
+            &mut fast,
+        );
+        assert_eq!(fast, out);
+    }
+
+    fn random_image(seed: u64, w: usize, h: usize, density: f64) -> Image<u16> {
+        let mut s = seed | 1;
+        Image::from_fn(w, h, |_, _| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            if u < density { 3000 + (s % 1000) as u16 } else { (s % 2000) as u16 }
+        })
+    }
+
+    #[test]
+    fn fast_scan_equals_clocked_model() {
+        for (seed, w, h) in [(1u64, 37, 19), (2, 200, 40), (3, 3, 3), (4, 64, 5), (5, 130, 33), (6, 4100, 4)] {
+            for density in [0.02, 0.3, 0.9] {
+                let img = random_image(seed, w, h, density);
+                let scale = StreamScale::new(12, 12).unwrap();
+                for min_count in [7u8, 8, 9] {
+                    let test = CandidateTest {
+                        threshold: 2500,
+                        min_count,
+                    };
+                    let mut slow = Vec::new();
+                    for lanes in [1usize, 3, 8] {
+                        clocked_candidates(&img.view(), scale, lanes, test, &mut slow, None);
+                        let mut fast = Vec::new();
+                        scan_candidates(&img.view(), scale, test, &mut ScanScratch::default(), &mut fast);
+                        assert_eq!(fast, slow, "seed {seed} {w}x{h} density {density} min {min_count} lanes {lanes}");
+                    }
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 128, rng_seed: proptest::test_runner::RngSeed::Fixed(11), ..ProptestConfig::default() })]
+        #[test]
+        fn fast_and_clocked_agree_on_any_small_image(
+            w in 1usize..40, h in 1usize..12, t in 0u32..300, lanes in 1usize..10,
+            min_count in 7u8..=9, px in proptest::collection::vec(0u8..=255, 480)
+        ) {
+            let img = Image::from_fn(w, h, |x, y| px[(y * w + x) % px.len()]);
+            let scale = StreamScale::new(8, 8).unwrap();
+            let test = CandidateTest { threshold: t, min_count };
+            let mut slow = Vec::new();
+            clocked_candidates(&img.view(), scale, lanes, test, &mut slow, None);
+            let mut fast = Vec::new();
+            scan_candidates(&img.view(), scale, test, &mut ScanScratch::default(), &mut fast);
+            prop_assert_eq!(fast, slow);
+        }
+    }
+}

@@ -68,7 +68,7 @@ pub enum Threshold {
 impl Default for Threshold {
     fn default() -> Self {
         Threshold::Adaptive {
-            k: 2.5,
+            k: 2.0,
             min_contrast: 0.03,
         }
     }
@@ -92,7 +92,7 @@ pub struct BackgroundParams {
 impl Default for BackgroundParams {
     fn default() -> Self {
         BackgroundParams {
-            row_step: 8,
+            row_step: 16,
             col_step: 8,
             min_samples: 4096,
             fixed_level: None,
@@ -116,8 +116,9 @@ impl BackgroundParams {
 pub struct CandidateParams {
     /// The threshold rule (eq. 1's `T`). Default adaptive; `paper_exact` global.
     pub threshold: Threshold,
-    /// Pixels of the 3×3 window that must be `>= T`: 9 as printed (eq. 1), 8 for
-    /// the relaxed test that tolerates one dead pixel. Range 7..=9.
+    /// Pixels of the 3×3 window that must be `>= T`: 9 as printed (eq. 1); the
+    /// default 8 is the relaxed test that tolerates one dead pixel (and finds
+    /// faint spots whose 3×3 core dips below T in noise). Range 7..=9.
     pub min_count: u8,
     /// The background / noise estimate (adaptive threshold, log fit).
     pub background: BackgroundParams,
@@ -127,7 +128,7 @@ impl Default for CandidateParams {
     fn default() -> Self {
         CandidateParams {
             threshold: Threshold::default(),
-            min_count: 9,
+            min_count: 8,
             background: BackgroundParams::default(),
         }
     }
@@ -210,15 +211,24 @@ pub fn estimate_background<P: Pixel>(
         rs = 1;
         cs = 1;
     }
+    // Four interleaved histograms break the store-to-load dependency of
+    // consecutive samples falling into the same (background) bin.
+    scratch.hist.resize(4 * bins, 0);
     let mut n = 0u64;
     for y in (0..h).step_by(rs) {
         let row = view.row(y);
-        for p in row.iter().step_by(cs) {
-            let v = scale.to_stream(p.to_u32()) >> shift;
-            scratch.hist[v as usize] += 1;
+        for (k, p) in row.iter().step_by(cs).enumerate() {
+            let v = (scale.to_stream(p.to_u32()) >> shift) as usize;
+            let slot = &mut scratch.hist[(k & 3) * bins + v];
+            *slot = slot.wrapping_add(1);
             n += 1;
         }
     }
+    for b in 0..bins {
+        let s = scratch.hist[b] + scratch.hist[bins + b] + scratch.hist[2 * bins + b] + scratch.hist[3 * bins + b];
+        scratch.hist[b] = s;
+    }
+    scratch.hist.truncate(bins);
     let hist = &scratch.hist;
     // Median: the first bin where the cumulative count reaches ceil(n / 2).
     let half = n.div_ceil(2);
@@ -292,7 +302,7 @@ mod tests {
         assert_eq!(bg.level, 40);
         assert_eq!(bg.mad, 1);
         assert_eq!(bg.samples, 4096, "small frame: every pixel");
-        // T = 40 + max(ceil(2.5·1.4826·1), ceil(0.03·255)) = 40 + max(4, 8) = 48.
+        // T = 40 + max(ceil(2·1.4826·1), ceil(0.03·255)) = 40 + max(3, 8) = 48.
         let t = resolve_threshold(&Threshold::default(), &bg, scale);
         assert_eq!(t, 48);
     }

@@ -278,7 +278,7 @@ mod tests {
     use crate::fpga::surface_fit::tests::TestRng;
 
     fn run_static<F: Filter2>(gains: &KalmanParams, frames: usize, noise: f64) -> (f64, f64, f64, f64) {
-        let mut rng = TestRng(99);
+        let mut rng = TestRng::new(99);
         let mut audit = Audit::new();
         let truth = Point::new(100.37, 50.81);
         let z0 = Point::new(truth.x + noise * rng.normal(), truth.y + noise * rng.normal());

@@ -91,3 +91,5 @@ impl FpgaParams {
         self.kalman.validate()
     }
 }
+#[cfg(test)]
+mod tests;

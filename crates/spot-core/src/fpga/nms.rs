@@ -62,6 +62,12 @@ pub struct NmsParams {
     /// Capacity of the candidate FIFO. A frame with more candidates yields no
     /// survivors (and a trace note) rather than an unbounded list.
     pub max_candidates: usize,
+    /// Clusters whose brightness-weighted positions lie within this many pixels
+    /// of each other on both axes are merged (transitively) into one spot: the
+    /// candidate blob of a faint spot fragments in noise, and two seeds closer
+    /// than the ROI half-width cannot be two separately fitted spots anyway.
+    /// `None` (paper) keeps every cluster.
+    pub merge_distance: Option<u32>,
 }
 
 impl Default for NmsParams {
@@ -71,6 +77,7 @@ impl Default for NmsParams {
             merge: NmsMerge::Cluster,
             max_extent: Some(32),
             max_candidates: 1 << 18,
+            merge_distance: Some(3),
         }
     }
 }
@@ -83,6 +90,7 @@ impl NmsParams {
             merge: NmsMerge::PaperGreedy,
             max_extent: None,
             max_candidates: 1 << 18,
+            merge_distance: None,
         }
     }
 
@@ -92,6 +100,9 @@ impl NmsParams {
         check::int_in_range("nms.max_candidates", self.max_candidates, 1, 1 << 26)?;
         if let Some(e) = self.max_extent {
             check::int_in_range("nms.max_extent", e as usize, 1, 1 << 16)?;
+        }
+        if let Some(d) = self.merge_distance {
+            check::int_in_range("nms.merge_distance", d as usize, 1, 64)?;
         }
         Ok(())
     }
@@ -106,6 +117,10 @@ pub struct Survivor {
     pub y_q: i64,
     /// Σω of the merged candidates (PaperGreedy: the confirmed point's own ω).
     pub weight: u64,
+    /// Σω·x of the merged candidates (PaperGreedy: ω·x of the current point).
+    pub wx: u64,
+    /// Σω·y.
+    pub wy: u64,
     /// How many candidates were merged.
     pub members: u32,
     /// Bounding box of the merged candidate centres.
@@ -126,6 +141,8 @@ pub struct NmsScratch {
     sorted: Vec<Candidate>,
     parent: Vec<u32>,
     acc: Vec<Acc>,
+    acc_spare: Vec<Acc>,
+    roots: Vec<usize>,
 }
 
 #[derive(Clone, Copy, Debug, Default)]
@@ -224,6 +241,55 @@ fn cluster(cands: &[Candidate], params: &NmsParams, scratch: &mut NmsScratch, ou
         a.y0 = a.y0.min(c.y);
         a.y1 = a.y1.max(c.y);
     }
+    // Second level: merge clusters whose positions are within merge_distance.
+    // Roots in candidate order are sorted by row, so the scan stops early.
+    if let Some(d) = params.merge_distance {
+        let lim = u128::from(d) << SEED_FRAC_BITS;
+        let mut roots = std::mem::take(&mut scratch.roots);
+        roots.clear();
+        roots.extend((0..n).filter(|&i| scratch.acc[i].n > 0));
+        let pos = |a: &Acc| (seed_div(a.wx, a.w) as u128, seed_div(a.wy, a.w) as u128);
+        for (k, &i) in roots.iter().enumerate() {
+            for &j in &roots[k + 1..] {
+                let (pi, pj) = (pos(&scratch.acc[i]), pos(&scratch.acc[j]));
+                // Roots come in raster order of their first candidate: once a
+                // cluster starts more than d rows below this one ends, none of the
+                // rest can be within d.
+                if scratch.acc[j].y0.saturating_sub(scratch.acc[i].y1) > d {
+                    break;
+                }
+                if pi.0.abs_diff(pj.0) <= lim && pi.1.abs_diff(pj.1) <= lim {
+                    let (a, b) = (find(&mut scratch.parent, i as u32), find(&mut scratch.parent, j as u32));
+                    if a != b {
+                        let (lo, hi) = if a < b { (a, b) } else { (b, a) };
+                        scratch.parent[hi as usize] = lo;
+                    }
+                }
+            }
+        }
+        // Re-accumulate over the merged roots (positions of the unmerged clusters
+        // are compared, never the merged ones: the result is order independent).
+        std::mem::swap(&mut scratch.acc, &mut scratch.acc_spare);
+        scratch.acc.clear();
+        scratch.acc.resize(n, Acc::default());
+        let old = &scratch.acc_spare;
+        for &i in &roots {
+            let root = find(&mut scratch.parent, i as u32) as usize;
+            let (o, a) = (old[i], &mut scratch.acc[root]);
+            if a.n == 0 {
+                (a.x0, a.y0, a.x1, a.y1) = (o.x0, o.y0, o.x1, o.y1);
+            }
+            a.w += o.w;
+            a.wx += o.wx;
+            a.wy += o.wy;
+            a.n += o.n;
+            a.x0 = a.x0.min(o.x0);
+            a.x1 = a.x1.max(o.x1);
+            a.y0 = a.y0.min(o.y0);
+            a.y1 = a.y1.max(o.y1);
+        }
+        scratch.roots = roots;
+    }
     for a in scratch.acc.iter().filter(|a| a.n > 0) {
         let bbox = Rect::new(a.x0 as usize, a.y0 as usize, (a.x1 - a.x0 + 1) as usize, (a.y1 - a.y0 + 1) as usize);
         if let Some(e) = params.max_extent {
@@ -235,6 +301,8 @@ fn cluster(cands: &[Candidate], params: &NmsParams, scratch: &mut NmsScratch, ou
             x_q: seed_div(a.wx, a.w),
             y_q: seed_div(a.wy, a.w),
             weight: a.w,
+            wx: a.wx,
+            wy: a.wy,
             members: a.n,
             bbox,
         });
@@ -258,6 +326,8 @@ fn greedy(cands: &[Candidate], params: &NmsParams, out: &mut Vec<Survivor>) {
                 };
                 p.x_q = mix(p.x_q, cx);
                 p.y_q = mix(p.y_q, cy);
+                p.wx = (u128::from(w_old) * p.x_q as u128 >> SEED_FRAC_BITS) as u64;
+                p.wy = (u128::from(w_old) * p.y_q as u128 >> SEED_FRAC_BITS) as u64;
                 p.members += 1;
                 p.bbox = p.bbox.union(&Rect::new(c.x as usize, c.y as usize, 1, 1));
             }
@@ -265,6 +335,8 @@ fn greedy(cands: &[Candidate], params: &NmsParams, out: &mut Vec<Survivor>) {
                 x_q: cx,
                 y_q: cy,
                 weight: w_new,
+                wx: w_new * u64::from(c.x),
+                wy: w_new * u64::from(c.y),
                 members: 1,
                 bbox: Rect::new(c.x as usize, c.y as usize, 1, 1),
             }),
@@ -360,7 +432,7 @@ mod tests {
             }
             c.sort_by_key(|k| (k.y, k.x));
             c.dedup_by_key(|k| (k.y, k.x));
-            let p = NmsParams { max_extent: None, ..NmsParams::default() };
+            let p = NmsParams { max_extent: None, merge_distance: None, ..NmsParams::default() };
             let mut out = Vec::new();
             suppress(&c, &p, &mut NmsScratch::default(), &mut out);
             let groups = brute(&c, 2);

@@ -8,6 +8,8 @@ use crate::fpga::candidate::{
 };
 use crate::fpga::fixed::audit::Audit;
 use crate::fpga::fixed::fit::FitRecord;
+use crate::fpga::fixed::q::Fx;
+use crate::fpga::fixed::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
 use crate::fpga::kalman::{Filter2, Track, associate};
 use crate::fpga::nms::{NmsScratch, SEED_FRAC_BITS, Survivor, suppress};
 use crate::fpga::roi_fifo::{RoiWindow, capture, place};
@@ -113,6 +115,9 @@ pub(crate) struct Pipeline<B: Backend> {
     pairs: Vec<(f64, usize, usize)>,
     assoc: Vec<Option<usize>>,
     claimed: Vec<bool>,
+    measured: Vec<(usize, Measured)>,
+    dead: Vec<bool>,
+    was_measured: Vec<bool>,
 }
 
 /// The seed format of a point (round half up to 8 fraction bits).
@@ -167,6 +172,9 @@ impl<B: Backend> Pipeline<B> {
             pairs: Vec::new(),
             assoc: Vec::new(),
             claimed: Vec::new(),
+            measured: Vec::new(),
+            dead: Vec::new(),
+            was_measured: Vec::new(),
         })
     }
 
@@ -227,7 +235,13 @@ impl<B: Backend> Pipeline<B> {
             prev_grey,
         };
         let mut rec = vectors.as_ref().map(|_| FitRecord::default());
-        let m = self.backend.fit(&ctx, &mut self.audit, rec.as_mut());
+        let mut m = self.backend.fit(&ctx, &mut self.audit, rec.as_mut());
+        // A centre the window cannot be centred on (closer than n/2 − 1 px to an
+        // edge) has its support cut by the frame, even if the ROI was not clamped.
+        let n = window.rect.width as f64;
+        let lo = n / 2.0 - 1.0;
+        let inside = |c: f64, len: usize| c >= lo && c < len as f64 - n / 2.0;
+        m.flags.set_if(Flags::BORDER, !(inside(m.x, view.width()) && inside(m.y, view.height())));
         self.stats.fits += 1;
         self.stats.fallbacks += usize::from(m.fallback.is_some());
         if let (Some(v), Some(rec)) = (vectors.as_deref_mut(), rec) {
@@ -281,10 +295,21 @@ impl<B: Backend> Pipeline<B> {
         };
         self.stats.background = bg;
         self.stats.threshold = threshold;
+        // The integer stages' signals, audited like the fit's.
+        Fx::<BgLevel>::exact(i128::from(bg.level), &mut self.audit);
+        Fx::<BgMad>::exact(i128::from(bg.mad), &mut self.audit);
+        Fx::<Threshold>::exact(i128::from(threshold), &mut self.audit);
         scan_candidates(view, fmt.scale, test, &mut self.scan, &mut self.cands);
         let fifo_ok = suppress(&self.cands, &self.params.nms, &mut self.nms, &mut self.survivors);
         self.stats.candidates = self.cands.len();
         self.stats.survivors = self.survivors.len();
+        for s in &self.survivors {
+            Fx::<NmsWsum>::exact(i128::from(s.weight), &mut self.audit);
+            Fx::<NmsWxsum>::exact(i128::from(s.wx), &mut self.audit);
+            Fx::<NmsWxsum>::exact(i128::from(s.wy), &mut self.audit);
+            Fx::<Seed>::exact(i128::from(s.x_q), &mut self.audit);
+            Fx::<Seed>::exact(i128::from(s.y_q), &mut self.audit);
+        }
         self.stats.candidate_overflow = !fifo_ok;
         record(&mut trace, |t| {
             t.threshold(view.rect(), "fpga_threshold", threshold as f64 * fmt.to_input);
@@ -373,10 +398,15 @@ impl<B: Backend> Pipeline<B> {
             self.claimed[*a] = true;
         }
         // Measure every track: at its prediction, else re-acquired at its survivor.
-        let mut measured: Vec<(usize, Measured)> = Vec::new();
+        let mut measured = std::mem::take(&mut self.measured);
+        measured.clear();
         let tracks = std::mem::take(&mut self.tracks);
         for (i, t) in tracks.iter().enumerate() {
             let pred_q = seed_q(self.preds[i]);
+            let pred_q = (
+                Fx::<Seed>::exact(i128::from(pred_q.0), &mut self.audit).raw(),
+                Fx::<Seed>::exact(i128::from(pred_q.1), &mut self.audit).raw(),
+            );
             let mut got = None;
             if let Some(w) = place(pred_q.0, pred_q.1, &self.params.roi, view.width(), view.height()) {
                 capture(view, fmt.scale, fmt.lanes, w.rect, &mut self.roi);
@@ -384,16 +414,20 @@ impl<B: Backend> Pipeline<B> {
                     got = self.measure(view, fmt, bg, pred_q, t.grey, FitKind::Predict, Some(t.id), trace, vectors);
                 }
             }
-            if got.is_none() {
+            // Re-acquire from the detector when the ROI at the prediction held no
+            // spot, or its fit failed (the spot sits off the predicted window).
+            let failed = got.as_ref().is_none_or(|(m, _)| m.fallback.is_some());
+            if failed {
                 if let Some(s) = self.assoc[i] {
                     let sv = self.survivors[s];
-                    got = self
-                        .measure(view, fmt, bg, (sv.x_q, sv.y_q), t.grey, FitKind::Reacquire, Some(t.id), trace, vectors)
-                        .map(|(mut m, w)| {
+                    let again = self.measure(view, fmt, bg, (sv.x_q, sv.y_q), t.grey, FitKind::Reacquire, Some(t.id), trace, vectors);
+                    if let Some((mut m, w)) = again {
+                        if got.is_none() || m.fallback.is_none() {
                             m.flags.insert(Flags::REACQUIRED);
-                            (m, w)
-                        });
-                    self.stats.reacquired += usize::from(got.is_some());
+                            got = Some((m, w));
+                            self.stats.reacquired += 1;
+                        }
+                    }
                 }
             }
             if let Some((m, _)) = got {
@@ -403,7 +437,9 @@ impl<B: Backend> Pipeline<B> {
         self.tracks = tracks;
         // Duplicates: the younger of two tracks on the same spot goes.
         let sep2 = kp.min_separation * kp.min_separation;
-        let mut dead = vec![false; self.tracks.len()];
+        let mut dead = std::mem::take(&mut self.dead);
+        dead.clear();
+        dead.resize(self.tracks.len(), false);
         for a in 0..measured.len() {
             for b in a + 1..measured.len() {
                 let (ia, ma) = (&measured[a].0, &measured[a].1);
@@ -414,7 +450,9 @@ impl<B: Backend> Pipeline<B> {
                 }
             }
         }
-        let mut was_measured = vec![false; self.tracks.len()];
+        let mut was_measured = std::mem::take(&mut self.was_measured);
+        was_measured.clear();
+        was_measured.resize(self.tracks.len(), false);
         for (i, m) in &measured {
             if dead[*i] {
                 continue;
@@ -454,6 +492,9 @@ impl<B: Backend> Pipeline<B> {
             !dead[k - 1]
         });
         self.stats.deaths = before - self.tracks.len();
+        self.measured = measured;
+        self.dead = dead;
+        self.was_measured = was_measured;
         // Births: survivors no track claimed and no measured spot explains.
         let survivors = std::mem::take(&mut self.survivors);
         for (si, sv) in survivors.iter().enumerate() {

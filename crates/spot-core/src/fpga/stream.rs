@@ -33,10 +33,12 @@
 //! [`clocked_candidates`] is the cycle-by-cycle model: it pushes every group
 //! through the line buffer and evaluates every window, exactly what the RTL does,
 //! and reports the clocks it took. [`scan_candidates`] is the software fast path:
-//! it first marks, per row, which 32..64-pixel chunks hold any pixel ≥ T (a
-//! vectorisable max over row slices) and evaluates windows only where all three
-//! rows have such a chunk nearby. Both return the same candidates in the same
-//! (raster) order; the tests hold them equal on random and adversarial frames.
+//! it computes the same window counts with whole-row passes the compiler turns
+//! into packed instructions (hot flags, horizontal 3-sums, vertical sums), skips
+//! every centre row whose three rows are not all hot and every 64-pixel block
+//! whose largest count is below the test, and touches single pixels only where
+//! a candidate is. Both return the same candidates in the same (raster) order;
+//! the tests hold them equal on random and adversarial frames.
 
 use crate::error::{Error, check};
 use crate::fpga::candidate::{Candidate, CandidateTest};
@@ -305,42 +307,45 @@ pub fn clocked_candidates<P: Pixel>(
     stats
 }
 
-/// Reusable scratch of [`scan_candidates`].
+/// Reusable scratch of [`scan_candidates`]: the rolling horizontal 3-sums of the
+/// last three rows and the window counts of the centre row.
 #[derive(Clone, Debug, Default)]
 pub struct ScanScratch {
-    masks: Vec<u64>,
+    sums: [Vec<u8>; 3],
+    count: Vec<u8>,
+    top: [u8; 3],
 }
 
-/// Width of the chunks the fast path marks hot: at least 32 pixels, and few
-/// enough chunks (≤ 64) that a row's marks fit one `u64`.
-fn chunk_width(width: usize) -> usize {
-    width.div_ceil(64).max(32)
-}
-
+/// `sum[x] = [I(x−1) ≥ T] + [I(x) ≥ T] + [I(x+1) ≥ T]` for the interior (0 at both
+/// ends); returns the largest sum. One pass of compares over the row slice that
+/// the compiler vectorises — and the cheapest rejection: a window needs at least
+/// `min_count − 6` hot pixels in each of its rows, so a row whose largest sum is
+/// lower excludes the three windows rows around it.
 #[inline]
-fn row_hot_mask<P: Pixel>(row: &[P], t: P, cw: usize) -> u64 {
-    let mut mask = 0u64;
-    for (c, chunk) in row.chunks(cw).enumerate() {
-        // A max over the chunk compiles to packed max instructions; testing the
-        // max once is the cheapest rejection of an all-dark chunk.
-        let m = chunk.iter().copied().fold(P::default(), Ord::max);
-        if m >= t {
-            mask |= 1 << c;
-        }
+fn horizontal_sums<P: Pixel>(row: &[P], t: P, sum: &mut [u8]) -> u8 {
+    let w = row.len();
+    sum[0] = 0;
+    sum[w - 1] = 0;
+    let mut top = 0u8;
+    for ((s, a), (b, c)) in sum[1..w - 1].iter_mut().zip(&row[..w - 2]).zip(row[1..w - 1].iter().zip(&row[2..])) {
+        // Sums of three flags never overflow; wrapping adds keep the loop free of
+        // overflow checks (which would stop vectorisation in checked builds).
+        *s = u8::from(*a >= t).wrapping_add(u8::from(*b >= t)).wrapping_add(u8::from(*c >= t));
+        top = top.max(*s);
     }
-    mask
+    top
 }
 
-#[inline]
-fn dilate(m: u64) -> u64 {
-    m | (m << 1) | (m >> 1)
-}
+/// Blocks of the vertical sum scanned at once (one max per block decides
+/// whether the block holds a candidate).
+const BLOCK: usize = 64;
 
 /// The fast candidate scan: the same candidates as [`clocked_candidates`], in the
-/// same order, but skipping every region where a 3×3 window cannot pass.
-///
-/// Needs `test.min_count >= 7` (then every row of a passing window holds a pixel
-/// ≥ T, which is what makes the chunk skip exact).
+/// same (raster) order, computed with row-slice passes the compiler vectorises:
+/// per row the hot flags `I ≥ T` (rows with none stop there), their horizontal
+/// 3-sums, and for each centre row the vertical sum of three rows' 3-sums — the
+/// count of hot pixels in every 3×3 window — tested block by block with one max
+/// before the exact per-pixel pass.
 pub fn scan_candidates<P: Pixel>(
     view: &ImageView<'_, P>,
     scale: StreamScale,
@@ -360,35 +365,45 @@ pub fn scan_candidates<P: Pixel>(
         return;
     }
     let t = P::from_u32_saturating(t_in);
-    let cw = chunk_width(w);
-    scratch.masks.clear();
-    scratch.masks.extend(view.rows().map(|r| row_hot_mask(r, t, cw)));
-    let masks = &scratch.masks;
-    let min = u32::from(test.min_count);
-    for y in 1..h - 1 {
-        let mut m = dilate(masks[y - 1]) & dilate(masks[y]) & dilate(masks[y + 1]);
-        if m == 0 {
+    let min = test.min_count;
+    for s in scratch.sums.iter_mut() {
+        s.clear();
+        s.resize(w, 0);
+    }
+    scratch.top = [0; 3];
+    scratch.count.clear();
+    scratch.count.resize(w, 0);
+    for y in 0..h {
+        let slot = y % 3;
+        scratch.top[slot] = horizontal_sums(view.row(y), t, &mut scratch.sums[slot]);
+        let need = min.saturating_sub(6).max(1);
+        if y < 2 || scratch.top.iter().any(|&m| m < need) {
             continue;
         }
-        let rows = [view.row(y - 1), view.row(y), view.row(y + 1)];
-        while m != 0 {
-            let c = m.trailing_zeros() as usize;
-            m &= m - 1;
-            let xs = (c * cw).max(1);
-            let xe = ((c + 1) * cw).min(w - 1);
-            for x in xs..xe {
-                if min == 9 && rows[1][x] < t {
-                    continue;
-                }
-                let mut count = 0u32;
-                for r in rows {
-                    count += u32::from(r[x - 1] >= t) + u32::from(r[x] >= t) + u32::from(r[x + 1] >= t);
-                }
-                if count >= min {
+        // Centre row y − 1: rows (y − 2, y − 1, y) are slots ((y+1)%3, (y+2)%3, y%3).
+        let yc = y - 1;
+        let (a, b, c) = (&scratch.sums[(y + 1) % 3], &scratch.sums[(y + 2) % 3], &scratch.sums[slot]);
+        let centre = view.row(yc);
+        // The count of hot pixels of every window centred on row yc, one block at a
+        // time, with the block's largest count (a packed max) deciding whether
+        // any pixel of it needs looking at.
+        let blocks = scratch.count.chunks_mut(BLOCK).zip(a.chunks(BLOCK)).zip(b.chunks(BLOCK).zip(c.chunks(BLOCK)));
+        for (bi, ((blk, pa), (pb, pc))) in blocks.enumerate() {
+            let mut top = 0u8;
+            for ((o, p), (q, r)) in blk.iter_mut().zip(pa).zip(pb.iter().zip(pc)) {
+                *o = p.wrapping_add(*q).wrapping_add(*r);
+                top = top.max(*o);
+            }
+            if top < min {
+                continue;
+            }
+            for (k, &cnt) in blk.iter().enumerate() {
+                if cnt >= min {
+                    let x = bi * BLOCK + k;
                     out.push(Candidate {
                         x: x as u32,
-                        y: y as u32,
-                        weight: scale.to_stream(rows[1][x].to_u32()),
+                        y: yc as u32,
+                        weight: scale.to_stream(centre[x].to_u32()),
                     });
                 }
             }

@@ -26,7 +26,8 @@
 //! 4. **Centre.** Eq. (15): `u* = (a₄a₂ − 2a₅a₁)/Δ`, `v* = (a₄a₁ − 2a₃a₂)/Δ`,
 //!    `Δ = 4a₃a₅ − a₄²`; eq. (16): centre = origin + (u*, v*).
 //! 5. **Validity** (NOTES item 4): `Δ > 0`, `a₃ < 0` (a maximum, not a saddle or a
-//!    minimum), `|u*|, |v*| ≤ max_offset`. Otherwise — or when the system is
+//!    minimum), and the centre within `max_offset` of the seed on each axis
+//!    (eq. 16's u, v from the initial estimate). Otherwise — or when the system is
 //!    singular — the spot falls back to the background-subtracted centroid of
 //!    the ROI and is flagged [`Flags::FALLBACK`].
 //! 6. **Iteration** (NOTES item 3): with `recenter`, the next pass centres the
@@ -94,7 +95,8 @@ pub struct SurfaceFitParams {
     pub sigma_from_fit: bool,
     /// Enforce NOTES item 4's checks (maximum, |u|,|v| ≤ max_offset).
     pub validity_checks: bool,
-    /// Largest accepted |u*|, |v*| from the LUT origin, pixels (NOTES item 4: 1).
+    /// Largest accepted distance of the centre from the seed, per axis, pixels
+    /// (NOTES item 4: |u|, |v| ≤ 1 from the initial estimate).
     pub max_offset: f64,
     /// Log model: smallest `I − b` used, stream DN (≥ 1: the log needs a positive
     /// argument).
@@ -331,6 +333,7 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
     }
 
     let mut c = (input.seed.x - origin.x, input.seed.y - origin.y);
+    let c0 = c;
     let clamp_k = |k: f64| k.clamp(1.0 / (params.sigma_max * params.sigma_max), 1.0 / (params.sigma_min * params.sigma_min));
     let k0 = match params.sigma_source {
         SigmaSource::Fixed => 1.0 / (params.sigma_init * params.sigma_init),
@@ -415,7 +418,7 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
             if !(det > 0.0 && a[3] < 0.0) {
                 return fallback(FallbackReason::NotAMaximum, coeffs, kappa);
             }
-            if u.abs() > params.max_offset || v.abs() > params.max_offset {
+            if (u - c0.0).abs() > params.max_offset || (v - c0.1).abs() > params.max_offset {
                 return fallback(FallbackReason::OutOfRange, coeffs, kappa);
             }
         }
@@ -457,13 +460,20 @@ pub(crate) mod tests {
     use crate::fpga::roi_fifo::{RoiParams, place};
     use crate::math::gauss_pixel_fraction;
 
-    /// A tiny deterministic RNG for the test scenes (SplitMix64 + Box–Muller).
+    /// A tiny deterministic RNG for the test scenes (SplitMix64 + Box–Muller,
+    /// both normals of a pair used).
     #[derive(Clone, Debug)]
-    pub struct TestRng(pub u64);
+    pub struct TestRng {
+        state: u64,
+        spare: Option<f64>,
+    }
     impl TestRng {
+        pub fn new(seed: u64) -> Self {
+            TestRng { state: seed, spare: None }
+        }
         pub fn next_u64(&mut self) -> u64 {
-            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-            let mut z = self.0;
+            self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.state;
             z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             z ^ (z >> 31)
@@ -472,9 +482,15 @@ pub(crate) mod tests {
             (self.next_u64() >> 11) as f64 / (1u64 << 53) as f64
         }
         pub fn normal(&mut self) -> f64 {
+            if let Some(v) = self.spare.take() {
+                return v;
+            }
             let u1 = self.uniform().max(1e-300);
             let u2 = self.uniform();
-            (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+            let r = (-2.0 * u1.ln()).sqrt();
+            let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
+            self.spare = Some(r * s);
+            r * c
         }
     }
 

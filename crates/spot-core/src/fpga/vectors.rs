@@ -15,7 +15,7 @@
 //! bg <level> <mad> <samples>                  background estimate used by this frame
 //! thr <T>                                     threshold of eq. (1)
 //! cand <x> <y> <weight>                       a candidate window centre (eq. 2), raster order
-//! nms <x_q> <y_q> <weight_sum> <members>      a survivor (seed format, 8 fraction bits)
+//! nms <x_q> <y_q> <Σω> <Σωx> <Σωy> <members> a survivor (seed format, 8 fraction bits)
 //! roi <k> <kind> <track|-> <x0> <y0> <n> <ref2x> <ref2y> <clamped> <seed_x_q> <seed_y_q>
 //! roipix <k> <v0> … <v(n²−1)>                 the ROI FIFO contents, row-major
 //! samp <k> <mask> <y0> … <y(n²−1)>            fit samples y (raw `y`), mask of used pixels (0/1 string)
@@ -273,7 +273,7 @@ pub fn write(set: &VectorSet) -> String {
             let _ = writeln!(o, "cand {} {} {}", c.x, c.y, c.weight);
         }
         for s in &f.survivors {
-            let _ = writeln!(o, "nms {} {} {} {}", s.x_q, s.y_q, s.weight, s.members);
+            let _ = writeln!(o, "nms {} {} {} {} {} {}", s.x_q, s.y_q, s.weight, s.wx, s.wy, s.members);
         }
         for (k, fit) in f.fits.iter().enumerate() {
             let w = &fit.window;
@@ -457,12 +457,14 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                         weight: f.num()?,
                     }),
                     "nms" => {
-                        let (x_q, y_q, weight, members) = (f.num()?, f.num()?, f.num()?, f.num()?);
+                        let (x_q, y_q, weight, wx, wy, members) = (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
                         // The bbox is not part of the vectors; the replay compares without it.
                         fr.survivors.push(Survivor {
                             x_q,
                             y_q,
                             weight,
+                            wx,
+                            wy,
                             members,
                             bbox: Rect::default(),
                         });

@@ -244,6 +244,7 @@ pub fn fit_fixed(
         Fx::<Wc>::exact(to_c(input.seed_q.0, origin2.0), audit),
         Fx::<Wc>::exact(to_c(input.seed_q.1, origin2.1), audit),
     );
+    let c0 = (c.0.wide(), c.1.wide());
     let k0 = match params.sigma_source {
         SigmaSource::Fixed => cfg.kappa_init,
         SigmaSource::GreyStd => input.prev_kappa.map(i128::from).unwrap_or(cfg.kappa_init),
@@ -423,7 +424,7 @@ pub fn fit_fixed(
             if !(det > 0 && a[3] < 0) {
                 return fallback(FallbackReason::NotAMaximum, coeffs, kappa, flags, audit);
             }
-            if u.wide().abs() > cfg.max_offset || v.wide().abs() > cfg.max_offset {
+            if (u.wide() - c0.0).abs() > cfg.max_offset || (v.wide() - c0.1).abs() > cfg.max_offset {
                 return fallback(FallbackReason::OutOfRange, coeffs, kappa, flags, audit);
             }
         }

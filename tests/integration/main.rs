@@ -1,2 +1,4 @@
 //! Cross-crate integration tests: accuracy against the papers' claims, tracking
 //! scenarios, FPGA golden vectors, real-data checks.
+
+mod fpga_vectors;

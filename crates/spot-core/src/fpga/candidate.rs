@@ -148,12 +148,20 @@ impl CandidateParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
         if !(7..=9).contains(&self.min_count) {
-            return Err(Error::invalid("candidate.min_count", self.min_count, "an integer in [7, 9]"));
+            return Err(Error::invalid(
+                "candidate.min_count",
+                self.min_count,
+                "an integer in [7, 9]",
+            ));
         }
         match &self.threshold {
             Threshold::Global(t) => {
                 if *t > u16::MAX as u32 {
-                    return Err(Error::invalid("candidate.threshold", t, "a stream value <= 65535"));
+                    return Err(Error::invalid(
+                        "candidate.threshold",
+                        t,
+                        "a stream value <= 65535",
+                    ));
                 }
             }
             Threshold::Adaptive { k, min_contrast } => {
@@ -225,7 +233,10 @@ pub fn estimate_background<P: Pixel>(
         }
     }
     for b in 0..bins {
-        let s = scratch.hist[b] + scratch.hist[bins + b] + scratch.hist[2 * bins + b] + scratch.hist[3 * bins + b];
+        let s = scratch.hist[b]
+            + scratch.hist[bins + b]
+            + scratch.hist[2 * bins + b]
+            + scratch.hist[3 * bins + b];
         scratch.hist[b] = s;
     }
     scratch.hist.truncate(bins);
@@ -267,7 +278,11 @@ pub fn k_q8(k: f64) -> u32 {
 }
 
 /// Resolves the threshold of one frame: integer logic shared by both pipelines.
-pub fn resolve_threshold(threshold: &Threshold, bg: &BackgroundEstimate, scale: StreamScale) -> u32 {
+pub fn resolve_threshold(
+    threshold: &Threshold,
+    bg: &BackgroundEstimate,
+    scale: StreamScale,
+) -> u32 {
     match threshold {
         Threshold::Global(t) => *t,
         Threshold::Adaptive { k, min_contrast } => {
@@ -298,7 +313,12 @@ mod tests {
             }
         }
         let scale = StreamScale::new(8, 8).unwrap();
-        let bg = estimate_background(&img.view(), scale, &BackgroundParams::default(), &mut Default::default());
+        let bg = estimate_background(
+            &img.view(),
+            scale,
+            &BackgroundParams::default(),
+            &mut Default::default(),
+        );
         assert_eq!(bg.level, 40);
         assert_eq!(bg.mad, 1);
         assert_eq!(bg.samples, 4096, "small frame: every pixel");

@@ -78,7 +78,12 @@ impl CycleParams {
         check::positive("cycles.fit_clock_hz", self.fit_clock_hz)?;
         check::int_in_range("cycles.lanes", self.lanes, 1, 64)?;
         check::int_in_range("cycles.fit_engines", self.fit_engines as usize, 1, 1024)?;
-        check::int_in_range("cycles.divider_latency", self.divider_latency as usize, 1, 1024)?;
+        check::int_in_range(
+            "cycles.divider_latency",
+            self.divider_latency as usize,
+            1,
+            1024,
+        )?;
         Ok(())
     }
 }
@@ -152,7 +157,14 @@ pub struct CycleReport {
 
 /// The cycle report for a `width × height` frame, `spots` fits per frame of an
 /// `n × n` ROI with `passes` passes.
-pub fn report(params: &CycleParams, width: usize, height: usize, spots: u64, n: u64, passes: u64) -> CycleReport {
+pub fn report(
+    params: &CycleParams,
+    width: usize,
+    height: usize,
+    spots: u64,
+    n: u64,
+    passes: u64,
+) -> CycleReport {
     let lanes = params.lanes.max(1) as u64;
     let (w, h) = (width as u64, height as u64);
     let stream_bound_s = (w * h) as f64 / (params.clock_hz * lanes as f64);
@@ -160,7 +172,8 @@ pub fn report(params: &CycleParams, width: usize, height: usize, spots: u64, n: 
     let frame_time_s = clocks_per_frame as f64 / params.clock_hz;
     let fit = fit_cycles(params, n, passes);
     let fit_time_s = fit.total as f64 / params.fit_clock_hz;
-    let fits_per_frame = ((frame_time_s * params.fit_clock_hz) as u64 / fit.total.max(1)) * params.fit_engines;
+    let fits_per_frame =
+        ((frame_time_s * params.fit_clock_hz) as u64 / fit.total.max(1)) * params.fit_engines;
     let fit_frame_s = spots.div_ceil(params.fit_engines) as f64 * fit_time_s;
     let fit_limited = fit_frame_s > frame_time_s;
     CycleReport {
@@ -197,7 +210,11 @@ impl std::fmt::Display for CycleReport {
             self.clocks_per_frame,
             self.frame_time_s * 1e3
         )?;
-        writeln!(f, "  detector latency: {} clocks (one row + 2 groups + compare tree)", self.detector_latency_clocks)?;
+        writeln!(
+            f,
+            "  detector latency: {} clocks (one row + 2 groups + compare tree)",
+            self.detector_latency_clocks
+        )?;
         writeln!(
             f,
             "  fit: {} clocks ({} samples + {} sigma + {} passes x {}) = {:.1} us; ROI -> result {:.1} us",
@@ -215,7 +232,11 @@ impl std::fmt::Display for CycleReport {
             self.fits_per_frame,
             self.spots,
             self.fps,
-            if self.fit_limited { "fit-limited" } else { "stream-limited" }
+            if self.fit_limited {
+                "fit-limited"
+            } else {
+                "stream-limited"
+            }
         )
     }
 }
@@ -227,7 +248,11 @@ mod tests {
     #[test]
     fn eq20_paper_numbers() {
         let r = report(&CycleParams::default(), 2432, 2048, 12, 6, 3);
-        assert!((r.stream_bound_s * 1e3 - 6.23).abs() < 0.005, "{}", r.stream_bound_s);
+        assert!(
+            (r.stream_bound_s * 1e3 - 6.23).abs() < 0.005,
+            "{}",
+            r.stream_bound_s
+        );
         assert_eq!(r.stream_bound_fps.floor(), 160.0);
         assert_eq!(r.clocks_per_frame, 304 * 2048);
         assert!(!r.fit_limited);
@@ -249,6 +274,9 @@ mod tests {
         let heavy = report(&p, 2432, 2048, 10 * r.fits_per_frame, 6, 3);
         assert!(heavy.fit_limited && heavy.fps < 1.0 / heavy.frame_time_s);
         // Partial last group: ⌈W/N⌉.
-        assert_eq!(report(&CycleParams::default(), 21, 3, 0, 6, 1).clocks_per_frame, 9);
+        assert_eq!(
+            report(&CycleParams::default(), 21, 3, 0, 6, 1).clocks_per_frame,
+            9
+        );
     }
 }

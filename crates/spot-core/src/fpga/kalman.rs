@@ -135,7 +135,10 @@ pub struct AlphaBeta {
 
 impl Filter2 for AlphaBeta {
     fn init(z: Point, _: &KalmanParams, _: &mut Audit) -> Self {
-        AlphaBeta { p: z, v: Point::default() }
+        AlphaBeta {
+            p: z,
+            v: Point::default(),
+        }
     }
     fn predict(&self) -> Point {
         self.p + self.v
@@ -177,19 +180,31 @@ impl AlphaBetaFixed {
 
     /// Raw state `[px, py, vx, vy]` (golden vectors).
     pub fn raw(&self) -> [i64; 4] {
-        [self.p[0].raw(), self.p[1].raw(), self.v[0].raw(), self.v[1].raw()]
+        [
+            self.p[0].raw(),
+            self.p[1].raw(),
+            self.v[0].raw(),
+            self.v[1].raw(),
+        ]
     }
 }
 
 #[inline]
 fn shift_half_up(e: i128, s: u32) -> i128 {
-    if s == 0 { e } else { (e + (1i128 << (s - 1))) >> s }
+    if s == 0 {
+        e
+    } else {
+        (e + (1i128 << (s - 1))) >> s
+    }
 }
 
 impl Filter2 for AlphaBetaFixed {
     fn init(z: Point, _: &KalmanParams, audit: &mut Audit) -> Self {
         AlphaBetaFixed {
-            p: [Fx::narrow(Self::to_raw(z.x), KAL_FRAC, audit), Fx::narrow(Self::to_raw(z.y), KAL_FRAC, audit)],
+            p: [
+                Fx::narrow(Self::to_raw(z.x), KAL_FRAC, audit),
+                Fx::narrow(Self::to_raw(z.y), KAL_FRAC, audit),
+            ],
             v: [Fx::ZERO, Fx::ZERO],
         }
     }
@@ -205,8 +220,14 @@ impl Filter2 for AlphaBetaFixed {
         for ax in 0..2 {
             let pred = Fx::<KalP>::exact(self.p[ax].wide() + self.v[ax].wide(), audit);
             let e = Fx::<KalE>::exact(zr[ax] - pred.wide(), audit);
-            self.p[ax] = Fx::exact(pred.wide() + shift_half_up(e.wide(), params.kp_shift), audit);
-            self.v[ax] = Fx::exact(self.v[ax].wide() + shift_half_up(e.wide(), params.kv_shift), audit);
+            self.p[ax] = Fx::exact(
+                pred.wide() + shift_half_up(e.wide(), params.kp_shift),
+                audit,
+            );
+            self.v[ax] = Fx::exact(
+                self.v[ax].wide() + shift_half_up(e.wide(), params.kv_shift),
+                audit,
+            );
         }
     }
     fn coast(&mut self, audit: &mut Audit) {
@@ -277,22 +298,35 @@ mod tests {
     use super::*;
     use crate::fpga::surface_fit::tests::TestRng;
 
-    fn run_static<F: Filter2>(gains: &KalmanParams, frames: usize, noise: f64) -> (f64, f64, f64, f64) {
+    fn run_static<F: Filter2>(
+        gains: &KalmanParams,
+        frames: usize,
+        noise: f64,
+    ) -> (f64, f64, f64, f64) {
         let mut rng = TestRng::new(99);
         let mut audit = Audit::new();
         let truth = Point::new(100.37, 50.81);
-        let z0 = Point::new(truth.x + noise * rng.normal(), truth.y + noise * rng.normal());
+        let z0 = Point::new(
+            truth.x + noise * rng.normal(),
+            truth.y + noise * rng.normal(),
+        );
         let mut f = F::init(z0, gains, &mut audit);
         let (mut raw, mut filt) = (Vec::new(), Vec::new());
         for _ in 0..frames {
-            let z = Point::new(truth.x + noise * rng.normal(), truth.y + noise * rng.normal());
+            let z = Point::new(
+                truth.x + noise * rng.normal(),
+                truth.y + noise * rng.normal(),
+            );
             f.update(z, gains, &mut audit);
             raw.push(z.x);
             filt.push(f.position().x);
         }
         // Skip the settling frames.
         let s = 20;
-        let pp = |v: &[f64]| v[s..].iter().cloned().fold(f64::MIN, f64::max) - v[s..].iter().cloned().fold(f64::MAX, f64::min);
+        let pp = |v: &[f64]| {
+            v[s..].iter().cloned().fold(f64::MIN, f64::max)
+                - v[s..].iter().cloned().fold(f64::MAX, f64::min)
+        };
         let sd = |v: &[f64]| {
             let m = v[s..].iter().sum::<f64>() / (v.len() - s) as f64;
             (v[s..].iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - s - 1) as f64).sqrt()
@@ -304,7 +338,11 @@ mod tests {
     #[test]
     fn static_spot_jitter_matches_alpha_beta_theory() {
         for (kp, kv) in [(1u32, 2u32), (3, 6)] {
-            let gains = KalmanParams { kp_shift: kp, kv_shift: kv, ..KalmanParams::default() };
+            let gains = KalmanParams {
+                kp_shift: kp,
+                kv_shift: kv,
+                ..KalmanParams::default()
+            };
             let (pp_raw, pp_f, sd_raw, sd_f) = run_static::<AlphaBeta>(&gains, 2000, 0.05);
             let ratio = sd_f / sd_raw;
             let theory = gains.noise_gain().sqrt();
@@ -335,14 +373,26 @@ mod tests {
         // After settling, the prediction equals the next measurement.
         let next = Point::new(10.0 + 1.5 * 60.0, 20.0 - 0.75 * 60.0);
         assert!(g.predict().distance(next) < 1e-6);
-        assert!(f.predict().distance(next) < 4.0 / 1024.0, "{:?}", f.predict());
+        assert!(
+            f.predict().distance(next) < 4.0 / 1024.0,
+            "{:?}",
+            f.predict()
+        );
         assert!((f.velocity().x - 1.5).abs() < 4.0 / 1024.0);
     }
 
     #[test]
     fn association_is_one_to_one_and_gated() {
-        let preds = [Point::new(0.0, 0.0), Point::new(3.0, 0.0), Point::new(50.0, 50.0)];
-        let surv = [Point::new(2.0, 0.0), Point::new(0.5, 0.0), Point::new(80.0, 0.0)];
+        let preds = [
+            Point::new(0.0, 0.0),
+            Point::new(3.0, 0.0),
+            Point::new(50.0, 50.0),
+        ];
+        let surv = [
+            Point::new(2.0, 0.0),
+            Point::new(0.5, 0.0),
+            Point::new(80.0, 0.0),
+        ];
         let mut out = Vec::new();
         associate(&preds, &surv, 4.0, &mut Vec::new(), &mut out);
         assert_eq!(out, vec![Some(1), Some(0), None]);

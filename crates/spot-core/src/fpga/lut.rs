@@ -233,7 +233,10 @@ mod tests {
         assert!(e.windows(2).all(|w| w[1] < w[0]));
         let l = ln_mantissa_table();
         assert_eq!(l[0], 0);
-        assert_eq!(l[1023], ((2.0f64 - 1.0 / 1024.0).ln() * 65536.0).round() as u32);
+        assert_eq!(
+            l[1023],
+            ((2.0f64 - 1.0 / 1024.0).ln() * 65536.0).round() as u32
+        );
         assert_eq!(l[1024], LN2_Q16);
         assert_eq!(LN2_Q16, (std::f64::consts::LN_2 * 65536.0).round() as u32);
     }

@@ -195,7 +195,12 @@ pub fn suppress(
     true
 }
 
-fn cluster(cands: &[Candidate], params: &NmsParams, scratch: &mut NmsScratch, out: &mut Vec<Survivor>) {
+fn cluster(
+    cands: &[Candidate],
+    params: &NmsParams,
+    scratch: &mut NmsScratch,
+    out: &mut Vec<Survivor>,
+) {
     let r = params.radius;
     let s = &mut scratch.sorted;
     s.clear();
@@ -213,7 +218,10 @@ fn cluster(cands: &[Candidate], params: &NmsParams, scratch: &mut NmsScratch, ou
         for j in start..i {
             let o = s[j];
             if o.x.abs_diff(c.x) <= r {
-                let (a, b) = (find(&mut scratch.parent, i as u32), find(&mut scratch.parent, j as u32));
+                let (a, b) = (
+                    find(&mut scratch.parent, i as u32),
+                    find(&mut scratch.parent, j as u32),
+                );
                 if a != b {
                     // The lower index becomes the root: deterministic labels.
                     let (lo, hi) = if a < b { (a, b) } else { (b, a) };
@@ -259,7 +267,10 @@ fn cluster(cands: &[Candidate], params: &NmsParams, scratch: &mut NmsScratch, ou
                     break;
                 }
                 if pi.0.abs_diff(pj.0) <= lim && pi.1.abs_diff(pj.1) <= lim {
-                    let (a, b) = (find(&mut scratch.parent, i as u32), find(&mut scratch.parent, j as u32));
+                    let (a, b) = (
+                        find(&mut scratch.parent, i as u32),
+                        find(&mut scratch.parent, j as u32),
+                    );
                     if a != b {
                         let (lo, hi) = if a < b { (a, b) } else { (b, a) };
                         scratch.parent[hi as usize] = lo;
@@ -291,11 +302,16 @@ fn cluster(cands: &[Candidate], params: &NmsParams, scratch: &mut NmsScratch, ou
         scratch.roots = roots;
     }
     for a in scratch.acc.iter().filter(|a| a.n > 0) {
-        let bbox = Rect::new(a.x0 as usize, a.y0 as usize, (a.x1 - a.x0 + 1) as usize, (a.y1 - a.y0 + 1) as usize);
-        if let Some(e) = params.max_extent {
-            if bbox.width > e as usize || bbox.height > e as usize {
-                continue;
-            }
+        let bbox = Rect::new(
+            a.x0 as usize,
+            a.y0 as usize,
+            (a.x1 - a.x0 + 1) as usize,
+            (a.y1 - a.y0 + 1) as usize,
+        );
+        if let Some(e) = params.max_extent
+            && (bbox.width > e as usize || bbox.height > e as usize)
+        {
+            continue;
         }
         out.push(Survivor {
             x_q: seed_div(a.wx, a.w),
@@ -315,7 +331,10 @@ fn greedy(cands: &[Candidate], params: &NmsParams, out: &mut Vec<Survivor>) {
     for c in cands {
         let (cx, cy) = (i64::from(c.x) * one, i64::from(c.y) * one);
         let w_new = u64::from(c.weight.max(1));
-        match out.iter_mut().find(|p| (p.x_q - cx).abs() <= reach && (p.y_q - cy).abs() <= reach) {
+        match out
+            .iter_mut()
+            .find(|p| (p.x_q - cx).abs() <= reach && (p.y_q - cy).abs() <= reach)
+        {
             Some(p) => {
                 // Eq. (5) with ω_old the confirmed point's own brightness.
                 let w_old = p.weight;
@@ -326,8 +345,8 @@ fn greedy(cands: &[Candidate], params: &NmsParams, out: &mut Vec<Survivor>) {
                 };
                 p.x_q = mix(p.x_q, cx);
                 p.y_q = mix(p.y_q, cy);
-                p.wx = (u128::from(w_old) * p.x_q as u128 >> SEED_FRAC_BITS) as u64;
-                p.wy = (u128::from(w_old) * p.y_q as u128 >> SEED_FRAC_BITS) as u64;
+                p.wx = ((u128::from(w_old) * p.x_q as u128) >> SEED_FRAC_BITS) as u64;
+                p.wy = ((u128::from(w_old) * p.y_q as u128) >> SEED_FRAC_BITS) as u64;
                 p.members += 1;
                 p.bbox = p.bbox.union(&Rect::new(c.x as usize, c.y as usize, 1, 1));
             }
@@ -356,7 +375,11 @@ mod tests {
         for y in cy - half..=cy + half {
             for x in cx - half..=cx + half {
                 let d = x.abs_diff(cx) + y.abs_diff(cy);
-                v.push(Candidate { x, y, weight: peak - 10 * d });
+                v.push(Candidate {
+                    x,
+                    y,
+                    weight: peak - 10 * d,
+                });
             }
         }
         v
@@ -377,7 +400,10 @@ mod tests {
             while let Some(i) = stack.pop() {
                 members.push(i);
                 for j in 0..c.len() {
-                    if label[j] == usize::MAX && c[i].x.abs_diff(c[j].x) <= r && c[i].y.abs_diff(c[j].y) <= r {
+                    if label[j] == usize::MAX
+                        && c[i].x.abs_diff(c[j].x) <= r
+                        && c[i].y.abs_diff(c[j].y) <= r
+                    {
                         label[j] = g;
                         stack.push(j);
                     }
@@ -402,7 +428,11 @@ mod tests {
     fn cluster_is_eq5_over_all_members_and_order_independent() {
         let mut c = blob(20, 20, 1, 200);
         c.extend(blob(60, 30, 4, 250)); // a 9×9 blob: wider than 5×5
-        c.push(Candidate { x: 100, y: 5, weight: 50 });
+        c.push(Candidate {
+            x: 100,
+            y: 5,
+            weight: 50,
+        });
         let p = NmsParams::default();
         let mut reference = Vec::new();
         assert!(suppress(&c, &p, &mut NmsScratch::default(), &mut reference));
@@ -428,11 +458,19 @@ mod tests {
                 s ^= s << 13;
                 s ^= s >> 7;
                 s ^= s << 17;
-                c.push(Candidate { x: (s % 40) as u32, y: ((s >> 20) % 30) as u32, weight: 1 + (s >> 40) as u32 % 255 });
+                c.push(Candidate {
+                    x: (s % 40) as u32,
+                    y: ((s >> 20) % 30) as u32,
+                    weight: 1 + (s >> 40) as u32 % 255,
+                });
             }
             c.sort_by_key(|k| (k.y, k.x));
             c.dedup_by_key(|k| (k.y, k.x));
-            let p = NmsParams { max_extent: None, merge_distance: None, ..NmsParams::default() };
+            let p = NmsParams {
+                max_extent: None,
+                merge_distance: None,
+                ..NmsParams::default()
+            };
             let mut out = Vec::new();
             suppress(&c, &p, &mut NmsScratch::default(), &mut out);
             let groups = brute(&c, 2);
@@ -459,15 +497,27 @@ mod tests {
         let p = NmsParams::paper_exact();
         let mut raster = Vec::new();
         suppress(&c, &p, &mut NmsScratch::default(), &mut raster);
-        assert!(raster.len() > 1, "a 9×9 candidate blob is split into {} points", raster.len());
+        assert!(
+            raster.len() > 1,
+            "a 9×9 candidate blob is split into {} points",
+            raster.len()
+        );
         let mut reversed = c.clone();
         reversed.reverse();
         let mut rev = Vec::new();
         suppress(&reversed, &p, &mut NmsScratch::default(), &mut rev);
-        assert_ne!(rev, raster, "the printed merge depends on the processing order");
+        assert_ne!(
+            rev, raster,
+            "the printed merge depends on the processing order"
+        );
         // A 3×3 blob fits the 5×5 neighbourhood: one point, as the paper intends.
         let mut small = Vec::new();
-        suppress(&blob(20, 20, 1, 200), &p, &mut NmsScratch::default(), &mut small);
+        suppress(
+            &blob(20, 20, 1, 200),
+            &p,
+            &mut NmsScratch::default(),
+            &mut small,
+        );
         assert_eq!(small.len(), 1);
     }
 
@@ -478,7 +528,10 @@ mod tests {
         let p = NmsParams::default();
         assert!(suppress(&c, &p, &mut NmsScratch::default(), &mut out));
         assert!(out.is_empty(), "a 41×41 cluster is not a compact spot");
-        let tiny = NmsParams { max_candidates: 10, ..NmsParams::default() };
+        let tiny = NmsParams {
+            max_candidates: 10,
+            ..NmsParams::default()
+        };
         assert!(!suppress(&c, &tiny, &mut NmsScratch::default(), &mut out));
         assert!(out.is_empty());
         assert!(suppress(&[], &p, &mut NmsScratch::default(), &mut out) && out.is_empty());

@@ -4,7 +4,8 @@
 use crate::error::Error;
 use crate::fpga::FpgaParams;
 use crate::fpga::candidate::{
-    BackgroundEstimate, BackgroundScratch, Candidate, CandidateTest, estimate_background, resolve_threshold,
+    BackgroundEstimate, BackgroundScratch, Candidate, CandidateTest, estimate_background,
+    resolve_threshold,
 };
 use crate::fpga::fixed::audit::Audit;
 use crate::fpga::fixed::fit::FitRecord;
@@ -55,7 +56,8 @@ pub(crate) trait Backend: Send + std::fmt::Debug {
     type Filter: Filter2;
     const KIND: MethodKind;
     fn new(params: &FpgaParams) -> Self;
-    fn fit(&mut self, ctx: &FitCtx<'_>, audit: &mut Audit, rec: Option<&mut FitRecord>) -> Measured;
+    fn fit(&mut self, ctx: &FitCtx<'_>, audit: &mut Audit, rec: Option<&mut FitRecord>)
+    -> Measured;
 }
 
 /// Counters of the last processed frame.
@@ -123,7 +125,15 @@ pub(crate) struct Pipeline<B: Backend> {
 /// The seed format of a point (round half up to 8 fraction bits).
 pub(crate) fn seed_q(p: Point) -> (i64, i64) {
     let s = (SEED_FRAC_BITS as f64).exp2();
-    let q = |v: f64| if v.is_finite() { (v * s + 0.5).floor().clamp(-(1i64 << 40) as f64, (1i64 << 40) as f64) as i64 } else { 0 };
+    let q = |v: f64| {
+        if v.is_finite() {
+            (v * s + 0.5)
+                .floor()
+                .clamp(-(1i64 << 40) as f64, (1i64 << 40) as f64) as i64
+        } else {
+            0
+        }
+    };
     (q(p.x), q(p.y))
 }
 
@@ -222,7 +232,13 @@ impl<B: Backend> Pipeline<B> {
         trace: &mut Option<&mut Trace>,
         vectors: &mut Option<&mut FrameVectors>,
     ) -> Option<(Measured, RoiWindow)> {
-        let window = place(seed.0, seed.1, &self.params.roi, view.width(), view.height())?;
+        let window = place(
+            seed.0,
+            seed.1,
+            &self.params.roi,
+            view.width(),
+            view.height(),
+        )?;
         capture(view, fmt.scale, fmt.lanes, window.rect, &mut self.roi);
         record(trace, |t| t.fpga_rois.push(window.rect));
         let ctx = FitCtx {
@@ -241,7 +257,10 @@ impl<B: Backend> Pipeline<B> {
         let n = window.rect.width as f64;
         let lo = n / 2.0 - 1.0;
         let inside = |c: f64, len: usize| c >= lo && c < len as f64 - n / 2.0;
-        m.flags.set_if(Flags::BORDER, !(inside(m.x, view.width()) && inside(m.y, view.height())));
+        m.flags.set_if(
+            Flags::BORDER,
+            !(inside(m.x, view.width()) && inside(m.y, view.height())),
+        );
         self.stats.fits += 1;
         self.stats.fallbacks += usize::from(m.fallback.is_some());
         if let (Some(v), Some(rec)) = (vectors.as_deref_mut(), rec) {
@@ -279,12 +298,25 @@ impl<B: Backend> Pipeline<B> {
         let overflow_mark = self.audit.total_overflows();
         self.stats = FrameStats::default();
         let bg_now = match self.params.candidate.background.fixed_level {
-            Some(level) => BackgroundEstimate { level, mad: 0, samples: 0 },
-            None => estimate_background(view, fmt.scale, &self.params.candidate.background, &mut self.bg),
+            Some(level) => BackgroundEstimate {
+                level,
+                mad: 0,
+                samples: 0,
+            },
+            None => estimate_background(
+                view,
+                fmt.scale,
+                &self.params.candidate.background,
+                &mut self.bg,
+            ),
         };
         // In a sequence the fits of frame k use frame k−1's histogram (the RTL
         // latches it at the end of the frame); the first frame uses its own.
-        let bg = if sequence { self.prev_bg.unwrap_or(bg_now) } else { bg_now };
+        let bg = if sequence {
+            self.prev_bg.unwrap_or(bg_now)
+        } else {
+            bg_now
+        };
         if sequence {
             self.prev_bg = Some(bg_now);
         }
@@ -300,7 +332,12 @@ impl<B: Backend> Pipeline<B> {
         Fx::<BgMad>::exact(i128::from(bg.mad), &mut self.audit);
         Fx::<Threshold>::exact(i128::from(threshold), &mut self.audit);
         scan_candidates(view, fmt.scale, test, &mut self.scan, &mut self.cands);
-        let fifo_ok = suppress(&self.cands, &self.params.nms, &mut self.nms, &mut self.survivors);
+        let fifo_ok = suppress(
+            &self.cands,
+            &self.params.nms,
+            &mut self.nms,
+            &mut self.survivors,
+        );
         self.stats.candidates = self.cands.len();
         self.stats.survivors = self.survivors.len();
         for s in &self.survivors {
@@ -312,9 +349,18 @@ impl<B: Backend> Pipeline<B> {
         }
         self.stats.candidate_overflow = !fifo_ok;
         record(&mut trace, |t| {
-            t.threshold(view.rect(), "fpga_threshold", threshold as f64 * fmt.to_input);
-            t.fpga_candidates.extend(self.cands.iter().map(|c| Point::new(c.x as f64, c.y as f64)));
-            t.nms_survivors.extend(self.survivors.iter().map(Survivor::position));
+            t.threshold(
+                view.rect(),
+                "fpga_threshold",
+                threshold as f64 * fmt.to_input,
+            );
+            t.fpga_candidates.extend(
+                self.cands
+                    .iter()
+                    .map(|c| Point::new(c.x as f64, c.y as f64)),
+            );
+            t.nms_survivors
+                .extend(self.survivors.iter().map(Survivor::position));
             if !fifo_ok {
                 t.notes.push(format!(
                     "fpga: {} candidates overflow the candidate FIFO ({}); frame skipped",
@@ -335,7 +381,17 @@ impl<B: Backend> Pipeline<B> {
             let survivors = std::mem::take(&mut self.survivors);
             for s in &survivors {
                 let seed = (s.x_q, s.y_q);
-                match self.measure(view, fmt, &bg, seed, None, FitKind::Detect, None, &mut trace, &mut vectors) {
+                match self.measure(
+                    view,
+                    fmt,
+                    &bg,
+                    seed,
+                    None,
+                    FitKind::Detect,
+                    None,
+                    &mut trace,
+                    &mut vectors,
+                ) {
                     Some((m, _)) => spots.push(self.spot(&m, fmt)),
                     None => {
                         let p = seed_point(seed);
@@ -349,14 +405,15 @@ impl<B: Backend> Pipeline<B> {
         } else {
             self.track_frame(view, fmt, &bg, test, &mut trace, &mut vectors, &mut spots);
         }
-        if self.params.strict_overflow && self.audit.total_overflows() != overflow_mark {
-            if let Some((signal, value, format)) = self.audit.first_overflow() {
-                return Err(Error::Overflow {
-                    signal: signal.to_string(),
-                    value,
-                    format: format.to_string(),
-                });
-            }
+        if self.params.strict_overflow
+            && self.audit.total_overflows() != overflow_mark
+            && let Some((signal, value, format)) = self.audit.first_overflow()
+        {
+            return Err(Error::Overflow {
+                signal: signal.to_string(),
+                value,
+                format: format.to_string(),
+            });
         }
         let mut det = Detections::empty(view.width(), view.height());
         det.background = Some(bg.level as f64 * fmt.to_input);
@@ -364,7 +421,11 @@ impl<B: Backend> Pipeline<B> {
         det.spots = spots;
         if sequence {
             // Reading order, but keep the stable track ids.
-            det.spots.sort_by(|a, b| a.y.total_cmp(&b.y).then(a.x.total_cmp(&b.x)).then(a.id.cmp(&b.id)));
+            det.spots.sort_by(|a, b| {
+                a.y.total_cmp(&b.y)
+                    .then(a.x.total_cmp(&b.x))
+                    .then(a.id.cmp(&b.id))
+            });
         } else {
             det.sort();
         }
@@ -384,14 +445,24 @@ impl<B: Backend> Pipeline<B> {
     ) {
         let kp = self.params.kalman.clone();
         self.preds.clear();
-        self.preds.extend(self.tracks.iter().map(|t| t.filter.predict()));
+        self.preds
+            .extend(self.tracks.iter().map(|t| t.filter.predict()));
         self.surv_pts.clear();
-        self.surv_pts.extend(self.survivors.iter().map(Survivor::position));
-        associate(&self.preds, &self.surv_pts, kp.gate, &mut self.pairs, &mut self.assoc);
-        record(trace, |t| t.rois_predicted.extend(self.preds.iter().filter_map(|p| {
-            let q = seed_q(*p);
-            place(q.0, q.1, &self.params.roi, view.width(), view.height()).map(|w| w.rect)
-        })));
+        self.surv_pts
+            .extend(self.survivors.iter().map(Survivor::position));
+        associate(
+            &self.preds,
+            &self.surv_pts,
+            kp.gate,
+            &mut self.pairs,
+            &mut self.assoc,
+        );
+        record(trace, |t| {
+            t.rois_predicted.extend(self.preds.iter().filter_map(|p| {
+                let q = seed_q(*p);
+                place(q.0, q.1, &self.params.roi, view.width(), view.height()).map(|w| w.rect)
+            }))
+        });
         self.claimed.clear();
         self.claimed.resize(self.survivors.len(), false);
         for a in self.assoc.iter().flatten() {
@@ -408,26 +479,50 @@ impl<B: Backend> Pipeline<B> {
                 Fx::<Seed>::exact(i128::from(pred_q.1), &mut self.audit).raw(),
             );
             let mut got = None;
-            if let Some(w) = place(pred_q.0, pred_q.1, &self.params.roi, view.width(), view.height()) {
+            if let Some(w) = place(
+                pred_q.0,
+                pred_q.1,
+                &self.params.roi,
+                view.width(),
+                view.height(),
+            ) {
                 capture(view, fmt.scale, fmt.lanes, w.rect, &mut self.roi);
                 if roi_has_candidate(&self.roi, w.rect.width, test) {
-                    got = self.measure(view, fmt, bg, pred_q, t.grey, FitKind::Predict, Some(t.id), trace, vectors);
+                    got = self.measure(
+                        view,
+                        fmt,
+                        bg,
+                        pred_q,
+                        t.grey,
+                        FitKind::Predict,
+                        Some(t.id),
+                        trace,
+                        vectors,
+                    );
                 }
             }
             // Re-acquire from the detector when the ROI at the prediction held no
             // spot, or its fit failed (the spot sits off the predicted window).
             let failed = got.as_ref().is_none_or(|(m, _)| m.fallback.is_some());
-            if failed {
-                if let Some(s) = self.assoc[i] {
-                    let sv = self.survivors[s];
-                    let again = self.measure(view, fmt, bg, (sv.x_q, sv.y_q), t.grey, FitKind::Reacquire, Some(t.id), trace, vectors);
-                    if let Some((mut m, w)) = again {
-                        if got.is_none() || m.fallback.is_none() {
-                            m.flags.insert(Flags::REACQUIRED);
-                            got = Some((m, w));
-                            self.stats.reacquired += 1;
-                        }
-                    }
+            if failed && let Some(s) = self.assoc[i] {
+                let sv = self.survivors[s];
+                let again = self.measure(
+                    view,
+                    fmt,
+                    bg,
+                    (sv.x_q, sv.y_q),
+                    t.grey,
+                    FitKind::Reacquire,
+                    Some(t.id),
+                    trace,
+                    vectors,
+                );
+                if let Some((mut m, w)) = again
+                    && (got.is_none() || m.fallback.is_none())
+                {
+                    m.flags.insert(Flags::REACQUIRED);
+                    got = Some((m, w));
+                    self.stats.reacquired += 1;
                 }
             }
             if let Some((m, _)) = got {
@@ -445,7 +540,11 @@ impl<B: Backend> Pipeline<B> {
                 let (ia, ma) = (&measured[a].0, &measured[a].1);
                 let (ib, mb) = (&measured[b].0, &measured[b].1);
                 if Point::new(ma.x, ma.y).distance_sq(Point::new(mb.x, mb.y)) < sep2 {
-                    let younger = if self.tracks[*ia].id > self.tracks[*ib].id { *ia } else { *ib };
+                    let younger = if self.tracks[*ia].id > self.tracks[*ib].id {
+                        *ia
+                    } else {
+                        *ib
+                    };
                     dead[younger] = true;
                 }
             }
@@ -506,7 +605,17 @@ impl<B: Backend> Pipeline<B> {
                 continue;
             }
             let id = self.next_id;
-            if let Some((m, _)) = self.measure(view, fmt, bg, (sv.x_q, sv.y_q), None, FitKind::Detect, Some(id), trace, vectors) {
+            if let Some((m, _)) = self.measure(
+                view,
+                fmt,
+                bg,
+                (sv.x_q, sv.y_q),
+                None,
+                FitKind::Detect,
+                Some(id),
+                trace,
+                vectors,
+            ) {
                 self.next_id += 1;
                 let filter = B::Filter::init(Point::new(m.x, m.y), &kp, &mut self.audit);
                 let mut s = self.spot(&m, fmt);
@@ -525,7 +634,10 @@ impl<B: Backend> Pipeline<B> {
         }
         self.survivors = survivors;
         self.stats.tracks = self.tracks.len();
-        record(trace, |t| t.kalman_predictions.extend(self.tracks.iter().map(|k| k.filter.predict())));
+        record(trace, |t| {
+            t.kalman_predictions
+                .extend(self.tracks.iter().map(|k| k.filter.predict()))
+        });
         if let Some(v) = vectors.as_deref_mut() {
             v.tracks = self
                 .tracks
@@ -559,10 +671,17 @@ mod tests {
                 px[y * 6 + x] = 100;
             }
         }
-        let t = CandidateTest { threshold: 50, min_count: 9 };
+        let t = CandidateTest {
+            threshold: 50,
+            min_count: 9,
+        };
         assert!(roi_has_candidate(&px, 6, t));
         px[6 + 4] = 0;
         assert!(!roi_has_candidate(&px, 6, t));
-        assert!(roi_has_candidate(&px, 6, CandidateTest { min_count: 8, ..t }));
+        assert!(roi_has_candidate(
+            &px,
+            6,
+            CandidateTest { min_count: 8, ..t }
+        ));
     }
 }

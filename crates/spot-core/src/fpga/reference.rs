@@ -24,7 +24,9 @@ impl Backend for F64Backend {
     const KIND: MethodKind = MethodKind::Fpga;
 
     fn new(params: &FpgaParams) -> Self {
-        F64Backend { fit: params.fit.clone() }
+        F64Backend {
+            fit: params.fit.clone(),
+        }
     }
 
     fn fit(&mut self, ctx: &FitCtx<'_>, _: &mut Audit, _: Option<&mut FitRecord>) -> Measured {
@@ -94,7 +96,11 @@ impl FpgaReference {
     /// the stable track id, `Spot::predicted` the prediction the ROI was placed
     /// at, `Spot::filtered` the filtered position; `x`, `y` are always the fit's
     /// (or its flagged fallback's) centre.
-    pub fn process_frame(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    pub fn process_frame(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.inner.run(frame, trace, None, true)
     }
 
@@ -111,7 +117,11 @@ impl FpgaReference {
     /// The predictions for the next frame, one per live track: `(id, position)`.
     pub fn predictions(&self) -> Vec<(u32, Point)> {
         use crate::fpga::kalman::Filter2;
-        self.inner.tracks.iter().map(|t| (t.id, t.filter.predict())).collect()
+        self.inner
+            .tracks
+            .iter()
+            .map(|t| (t.id, t.filter.predict()))
+            .collect()
     }
 }
 
@@ -121,7 +131,11 @@ impl Locator for FpgaReference {
     }
 
     /// Single-frame detection and fit in one pass (no tracks are touched).
-    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.inner.run(frame, trace, None, false)
     }
 }

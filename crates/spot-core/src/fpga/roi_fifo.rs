@@ -103,7 +103,13 @@ impl RoiWindow {
 /// Places the ROI for a seed given in the seed format (signed, [`SEED_FRAC_BITS`]
 /// fraction bits; predictions may leave the frame). `None` when the frame is
 /// smaller than the window.
-pub fn place(seed_x_q: i64, seed_y_q: i64, params: &RoiParams, width: usize, height: usize) -> Option<RoiWindow> {
+pub fn place(
+    seed_x_q: i64,
+    seed_y_q: i64,
+    params: &RoiParams,
+    width: usize,
+    height: usize,
+) -> Option<RoiWindow> {
     let n = params.size;
     if width < n || height < n {
         return None;
@@ -112,11 +118,19 @@ pub fn place(seed_x_q: i64, seed_y_q: i64, params: &RoiParams, width: usize, hei
     let axis = |s: i64, len: usize| -> (usize, u32, bool) {
         let (start, ref2) = match (params.placement, n % 2) {
             // Even, centred: ⌊s⌋ − (n/2 − 1); origin at the window centre.
-            (RoiPlacement::Centred, 0) => ((s >> SEED_FRAC_BITS) - (n as i64 / 2 - 1), (n - 1) as u32),
+            (RoiPlacement::Centred, 0) => {
+                ((s >> SEED_FRAC_BITS) - (n as i64 / 2 - 1), (n - 1) as u32)
+            }
             // Odd (either rule): round(s) − (n − 1)/2; origin at the centre pixel.
-            (_, 1) => (((s + half) >> SEED_FRAC_BITS) - (n as i64 - 1) / 2, (n - 1) as u32),
+            (_, 1) => (
+                ((s + half) >> SEED_FRAC_BITS) - (n as i64 - 1) / 2,
+                (n - 1) as u32,
+            ),
             // Even, paper: round(s) − (n/2 − 1); origin at the rounded seed.
-            _ => (((s + half) >> SEED_FRAC_BITS) - (n as i64 / 2 - 1), (n - 2) as u32),
+            _ => (
+                ((s + half) >> SEED_FRAC_BITS) - (n as i64 / 2 - 1),
+                (n - 2) as u32,
+            ),
         };
         let max = (len - n) as i64;
         let clamped = start.clamp(0, max);
@@ -279,7 +293,7 @@ mod tests {
         // Many capture units listen to one stream, as in the RTL.
         let img = Image::<u16>::from_fn(37, 15, |x, y| (x * 37 + y * 11) as u16);
         let scale = StreamScale::new(16, 16).unwrap();
-        let rects: Vec<Rect> = (0..=31).map(|x| Rect::new(x, (x % 9) as usize, 6, 6)).collect();
+        let rects: Vec<Rect> = (0..=31).map(|x| Rect::new(x, x % 9, 6, 6)).collect();
         let mut units: Vec<RoiCapture> = rects.iter().map(|r| RoiCapture::new(*r, 8)).collect();
         let mut completed = 0;
         let mut hook = |b: &GroupBeat<'_>| {
@@ -288,7 +302,10 @@ mod tests {
             }
         };
         let mut sink = Vec::new();
-        let test = CandidateTest { threshold: u32::MAX, min_count: 9 };
+        let test = CandidateTest {
+            threshold: u32::MAX,
+            min_count: 9,
+        };
         clocked_candidates(&img.view(), scale, 8, test, &mut sink, Some(&mut hook));
         assert_eq!(completed, rects.len());
         for u in &units {
@@ -310,7 +327,17 @@ mod tests {
         assert_eq!(w.rect, Rect::new(8, 6, 6, 6));
         assert_eq!(w.origin(), crate::geom::Point::new(10.0, 8.0));
         // Odd window on the nearest pixel.
-        let w = place(q(10.6), q(3.2), &RoiParams { size: 7, ..p.clone() }, 100, 100).unwrap();
+        let w = place(
+            q(10.6),
+            q(3.2),
+            &RoiParams {
+                size: 7,
+                ..p.clone()
+            },
+            100,
+            100,
+        )
+        .unwrap();
         assert_eq!((w.rect.x, w.rect.y, w.origin().x), (8, 0, 11.0));
         // Borders: clamped and flagged; negative predictions too.
         let w = place(q(-3.0), q(98.7), &p, 100, 100).unwrap();

@@ -118,10 +118,18 @@ impl StreamScale {
     /// A scale, validated: both widths in `1..=16`.
     pub fn new(input_bits: u32, stream_bits: u32) -> Result<Self, Error> {
         if !(1..=16).contains(&input_bits) {
-            return Err(Error::invalid("input_bits", input_bits, "an integer in [1, 16]"));
+            return Err(Error::invalid(
+                "input_bits",
+                input_bits,
+                "an integer in [1, 16]",
+            ));
         }
         if !(1..=16).contains(&stream_bits) {
-            return Err(Error::invalid("stream_bits", stream_bits, "an integer in [1, 16]"));
+            return Err(Error::invalid(
+                "stream_bits",
+                stream_bits,
+                "an integer in [1, 16]",
+            ));
         }
         Ok(StreamScale {
             input_bits,
@@ -327,10 +335,16 @@ fn horizontal_sums<P: Pixel>(row: &[P], t: P, sum: &mut [u8]) -> u8 {
     sum[0] = 0;
     sum[w - 1] = 0;
     let mut top = 0u8;
-    for ((s, a), (b, c)) in sum[1..w - 1].iter_mut().zip(&row[..w - 2]).zip(row[1..w - 1].iter().zip(&row[2..])) {
+    for ((s, a), (b, c)) in sum[1..w - 1]
+        .iter_mut()
+        .zip(&row[..w - 2])
+        .zip(row[1..w - 1].iter().zip(&row[2..]))
+    {
         // Sums of three flags never overflow; wrapping adds keep the loop free of
         // overflow checks (which would stop vectorisation in checked builds).
-        *s = u8::from(*a >= t).wrapping_add(u8::from(*b >= t)).wrapping_add(u8::from(*c >= t));
+        *s = u8::from(*a >= t)
+            .wrapping_add(u8::from(*b >= t))
+            .wrapping_add(u8::from(*c >= t));
         top = top.max(*s);
     }
     top
@@ -382,12 +396,20 @@ pub fn scan_candidates<P: Pixel>(
         }
         // Centre row y − 1: rows (y − 2, y − 1, y) are slots ((y+1)%3, (y+2)%3, y%3).
         let yc = y - 1;
-        let (a, b, c) = (&scratch.sums[(y + 1) % 3], &scratch.sums[(y + 2) % 3], &scratch.sums[slot]);
+        let (a, b, c) = (
+            &scratch.sums[(y + 1) % 3],
+            &scratch.sums[(y + 2) % 3],
+            &scratch.sums[slot],
+        );
         let centre = view.row(yc);
         // The count of hot pixels of every window centred on row yc, one block at a
         // time, with the block's largest count (a packed max) deciding whether
         // any pixel of it needs looking at.
-        let blocks = scratch.count.chunks_mut(BLOCK).zip(a.chunks(BLOCK)).zip(b.chunks(BLOCK).zip(c.chunks(BLOCK)));
+        let blocks = scratch
+            .count
+            .chunks_mut(BLOCK)
+            .zip(a.chunks(BLOCK))
+            .zip(b.chunks(BLOCK).zip(c.chunks(BLOCK)));
         for (bi, ((blk, pa), (pb, pc))) in blocks.enumerate() {
             let mut top = 0u8;
             for ((o, p), (q, r)) in blk.iter_mut().zip(pa).zip(pb.iter().zip(pc)) {
@@ -477,7 +499,14 @@ mod tests {
             &mut out,
             Some(&mut hook),
         );
-        assert_eq!(out, vec![Candidate { x: 13, y: 4, weight: 200 }]);
+        assert_eq!(
+            out,
+            vec![Candidate {
+                x: 13,
+                y: 4,
+                weight: 200
+            }]
+        );
         assert_eq!(stats.pixel_clocks, 8 * 3);
         assert_eq!(stats.flush_clocks, 8);
         assert_eq!(beats[0], (0, 0, 8));
@@ -488,9 +517,19 @@ mod tests {
     fn border_windows_are_never_candidates() {
         let img = Image::<u8>::filled(10, 5, 255);
         let mut out = Vec::new();
-        clocked_candidates(&img.view(), StreamScale::new(8, 8).unwrap(), 8, test9(1), &mut out, None);
+        clocked_candidates(
+            &img.view(),
+            StreamScale::new(8, 8).unwrap(),
+            8,
+            test9(1),
+            &mut out,
+            None,
+        );
         assert_eq!(out.len(), 8 * 3);
-        assert!(out.iter().all(|c| (1..=8).contains(&c.x) && (1..=3).contains(&c.y)));
+        assert!(
+            out.iter()
+                .all(|c| (1..=8).contains(&c.x) && (1..=3).contains(&c.y))
+        );
         let mut fast = Vec::new();
         scan_candidates(
             &img.view(),
@@ -509,13 +548,24 @@ mod tests {
             s ^= s >> 7;
             s ^= s << 17;
             let u = (s >> 11) as f64 / (1u64 << 53) as f64;
-            if u < density { 3000 + (s % 1000) as u16 } else { (s % 2000) as u16 }
+            if u < density {
+                3000 + (s % 1000) as u16
+            } else {
+                (s % 2000) as u16
+            }
         })
     }
 
     #[test]
     fn fast_scan_equals_clocked_model() {
-        for (seed, w, h) in [(1u64, 37, 19), (2, 200, 40), (3, 3, 3), (4, 64, 5), (5, 130, 33), (6, 4100, 4)] {
+        for (seed, w, h) in [
+            (1u64, 37, 19),
+            (2, 200, 40),
+            (3, 3, 3),
+            (4, 64, 5),
+            (5, 130, 33),
+            (6, 4100, 4),
+        ] {
             for density in [0.02, 0.3, 0.9] {
                 let img = random_image(seed, w, h, density);
                 let scale = StreamScale::new(12, 12).unwrap();
@@ -528,8 +578,17 @@ mod tests {
                     for lanes in [1usize, 3, 8] {
                         clocked_candidates(&img.view(), scale, lanes, test, &mut slow, None);
                         let mut fast = Vec::new();
-                        scan_candidates(&img.view(), scale, test, &mut ScanScratch::default(), &mut fast);
-                        assert_eq!(fast, slow, "seed {seed} {w}x{h} density {density} min {min_count} lanes {lanes}");
+                        scan_candidates(
+                            &img.view(),
+                            scale,
+                            test,
+                            &mut ScanScratch::default(),
+                            &mut fast,
+                        );
+                        assert_eq!(
+                            fast, slow,
+                            "seed {seed} {w}x{h} density {density} min {min_count} lanes {lanes}"
+                        );
                     }
                 }
             }

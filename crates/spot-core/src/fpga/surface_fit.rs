@@ -230,7 +230,8 @@ pub fn ldlt_solve(m: &[[f64; 6]; 6], r: &[f64; 6]) -> Option<[f64; 6]> {
             e[i][j] = s;
         }
         let d = e[j][j];
-        if !(d > DEGENERATE * scale) {
+        // `d <= …` would let a NaN pivot through; this form rejects it.
+        if d.is_nan() || d <= DEGENERATE * scale {
             return None;
         }
         rd[j] = 1.0 / d;
@@ -334,7 +335,12 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
 
     let mut c = (input.seed.x - origin.x, input.seed.y - origin.y);
     let c0 = c;
-    let clamp_k = |k: f64| k.clamp(1.0 / (params.sigma_max * params.sigma_max), 1.0 / (params.sigma_min * params.sigma_min));
+    let clamp_k = |k: f64| {
+        k.clamp(
+            1.0 / (params.sigma_max * params.sigma_max),
+            1.0 / (params.sigma_min * params.sigma_min),
+        )
+    };
     let k0 = match params.sigma_source {
         SigmaSource::Fixed => 1.0 / (params.sigma_init * params.sigma_init),
         SigmaSource::GreyStd => {
@@ -350,7 +356,11 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
                 m0 += d;
                 m2 += d * (du * du + dv * dv);
             }
-            if m2 > 0.0 { 2.0 * m0 / m2 } else { 1.0 / (params.sigma_init * params.sigma_init) }
+            if m2 > 0.0 {
+                2.0 * m0 / m2
+            } else {
+                1.0 / (params.sigma_init * params.sigma_init)
+            }
         }
     };
     let mut kappa = (clamp_k(k0), clamp_k(k0));
@@ -362,7 +372,11 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
             y: p.y,
             sigma_x: 1.0 / kappa.0.sqrt(),
             sigma_y: 1.0 / kappa.1.sqrt(),
-            peak: pixels.iter().map(|&p| p.saturating_sub(b)).max().unwrap_or(0) as f64,
+            peak: pixels
+                .iter()
+                .map(|&p| p.saturating_sub(b))
+                .max()
+                .unwrap_or(0) as f64,
             flux,
             flags: flags | Flags::FALLBACK,
             grey_std: gstd,
@@ -410,7 +424,8 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
         // Step 4: centre.
         let (u, v, det) = quadratic_centre(&a);
         // Eq. (15) needs Δ ≠ 0; a Δ at rounding level (a flat ROI) is no answer either.
-        if det.abs() <= DEGENERATE * a[0].abs().max(1.0).powi(2) || !u.is_finite() || !v.is_finite() {
+        if det.abs() <= DEGENERATE * a[0].abs().max(1.0).powi(2) || !u.is_finite() || !v.is_finite()
+        {
             return fallback(FallbackReason::NotAMaximum, coeffs, kappa);
         }
         // Step 5: validity.
@@ -428,7 +443,11 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
             if params.recenter {
                 c = (u, v);
             }
-            if params.model == FitModel::LogIntensity && params.sigma_from_fit && a[3] < 0.0 && a[5] < 0.0 {
+            if params.model == FitModel::LogIntensity
+                && params.sigma_from_fit
+                && a[3] < 0.0
+                && a[5] < 0.0
+            {
                 kappa = (clamp_k(-2.0 * a[3]), clamp_k(-2.0 * a[5]));
             }
         }
@@ -469,7 +488,10 @@ pub(crate) mod tests {
     }
     impl TestRng {
         pub fn new(seed: u64) -> Self {
-            TestRng { state: seed, spare: None }
+            TestRng {
+                state: seed,
+                spare: None,
+            }
         }
         pub fn next_u64(&mut self) -> u64 {
             self.state = self.state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -496,10 +518,23 @@ pub(crate) mod tests {
 
     /// Pixel-integrated Gaussian with peak `a` (of the continuous profile) on `b`.
     pub fn gauss_value(px: f64, py: f64, x: f64, y: f64, a: f64, b: f64, s: f64) -> f64 {
-        b + a * std::f64::consts::TAU * s * s * gauss_pixel_fraction(px, x, s) * gauss_pixel_fraction(py, y, s)
+        b + a
+            * std::f64::consts::TAU
+            * s
+            * s
+            * gauss_pixel_fraction(px, x, s)
+            * gauss_pixel_fraction(py, y, s)
     }
 
-    fn roi_of(x: f64, y: f64, a: f64, b: f64, s: f64, params: &RoiParams, seed: Point) -> (Vec<u32>, RoiWindow) {
+    fn roi_of(
+        x: f64,
+        y: f64,
+        a: f64,
+        b: f64,
+        s: f64,
+        params: &RoiParams,
+        seed: Point,
+    ) -> (Vec<u32>, RoiWindow) {
         let q = |v: f64| (v * 256.0).round() as i64;
         let w = place(q(seed.x), q(seed.y), params, 64, 64).unwrap();
         let mut px = Vec::new();
@@ -587,15 +622,28 @@ pub(crate) mod tests {
                 prev_grey_std: None,
             };
             let log = fit(&input, &mk(FitModel::LogIntensity));
-            let int = fit(&input, &SurfaceFitParams { sigma_from_fit: false, ..mk(FitModel::Intensity) });
+            let int = fit(
+                &input,
+                &SurfaceFitParams {
+                    sigma_from_fit: false,
+                    ..mk(FitModel::Intensity)
+                },
+            );
             assert!(log.fallback_reason.is_none() && int.fallback_reason.is_none());
             worst_log = worst_log.max((log.x - x).abs()).max((log.y - y).abs());
             worst_int = worst_int.max((int.x - x).abs());
-            assert!((log.sigma_x - s).abs() < 0.1, "σ from the curvature: {}", log.sigma_x);
+            assert!(
+                (log.sigma_x - s).abs() < 0.1,
+                "σ from the curvature: {}",
+                log.sigma_x
+            );
         }
         println!("noise-free worst |error|: log {worst_log:.4} px, intensity {worst_int:.4} px");
         assert!(worst_log < 0.006, "log fit: {worst_log}");
-        assert!(worst_int > 0.02, "intensity fit locks to the window: {worst_int}");
+        assert!(
+            worst_int > 0.02,
+            "intensity fit locks to the window: {worst_int}"
+        );
     }
 
     #[test]
@@ -613,7 +661,11 @@ pub(crate) mod tests {
         let out = fit(&input, &SurfaceFitParams::default());
         assert_eq!(out.fallback_reason, Some(FallbackReason::FewPixels));
         assert!(out.flags.contains(Flags::FALLBACK | Flags::SATURATED));
-        assert_eq!((out.x, out.y), (w.origin().x, w.origin().y), "centroid of a flat ROI");
+        assert_eq!(
+            (out.x, out.y),
+            (w.origin().x, w.origin().y),
+            "centroid of a flat ROI"
+        );
         // The printed fit keeps saturated pixels and has no checks: Δ = 0 is singular
         // for eq. (15), so even the paper's fit must fall back here.
         let out = fit(&input, &SurfaceFitParams::paper_exact());
@@ -622,6 +674,10 @@ pub(crate) mod tests {
         input.pixels = &zero;
         let out = fit(&input, &SurfaceFitParams::paper_exact());
         assert!(out.flags.contains(Flags::FALLBACK));
-        assert_eq!((out.x, out.y), (10.0, 10.0), "nothing above the background: the seed");
+        assert_eq!(
+            (out.x, out.y),
+            (10.0, 10.0),
+            "nothing above the background: the seed"
+        );
     }
 }

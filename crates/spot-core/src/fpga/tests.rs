@@ -43,7 +43,8 @@ impl Scene {
             let (cx, cy) = (x.round() as i64, y.round() as i64);
             for py in (cy - r).max(0)..=(cy + r).min(h as i64 - 1) {
                 for px in (cx - r).max(0)..=(cx + r).min(w as i64 - 1) {
-                    v[py as usize * w + px as usize] += gauss_value(px as f64, py as f64, x, y, a, 0.0, self.sigma);
+                    v[py as usize * w + px as usize] +=
+                        gauss_value(px as f64, py as f64, x, y, a, 0.0, self.sigma);
                 }
             }
         }
@@ -53,22 +54,43 @@ impl Scene {
     /// Rounded and clipped to 8 bits.
     pub fn render_u8(&self, rng: &mut TestRng) -> Image<u8> {
         let v = self.values(rng);
-        Image::from_vec(self.width, self.height, v.iter().map(|&p| p.round().clamp(0.0, 255.0) as u8).collect())
-            .expect("non-empty scene")
+        Image::from_vec(
+            self.width,
+            self.height,
+            v.iter()
+                .map(|&p| p.round().clamp(0.0, 255.0) as u8)
+                .collect(),
+        )
+        .expect("non-empty scene")
     }
 
     /// Rounded and clipped to `[0, max]` in 16-bit storage.
     pub fn render_u16(&self, rng: &mut TestRng, max: f64) -> Image<u16> {
         let v = self.values(rng);
-        Image::from_vec(self.width, self.height, v.iter().map(|&p| p.round().clamp(0.0, max) as u16).collect())
-            .expect("non-empty scene")
+        Image::from_vec(
+            self.width,
+            self.height,
+            v.iter()
+                .map(|&p| p.round().clamp(0.0, max) as u16)
+                .collect(),
+        )
+        .expect("non-empty scene")
     }
 }
 
 /// The CRLB σ_x of a pixel-integrated Gaussian (peak `a`, width `sigma`) in the
 /// `n × n` window with top-left pixel `(x0, y0)`, additive noise `s` plus the
 /// 1/12 DN² of rounding; x, y, amplitude, background and σ free.
-pub(crate) fn crlb_window(x: f64, y: f64, a: f64, sigma: f64, s: f64, x0: i64, y0: i64, n: i64) -> f64 {
+pub(crate) fn crlb_window(
+    x: f64,
+    y: f64,
+    a: f64,
+    sigma: f64,
+    s: f64,
+    x0: i64,
+    y0: i64,
+    n: i64,
+) -> f64 {
     let var = s * s + 1.0 / 12.0;
     let th = [x, y, a, 0.0, sigma];
     let h = [1e-5, 1e-5, 1e-4 * a.max(1.0), 1e-4, 1e-5];
@@ -92,12 +114,23 @@ pub(crate) fn crlb_window(x: f64, y: f64, a: f64, sigma: f64, s: f64, x0: i64, y
             }
         }
     }
-    f.try_inverse().map(|c| c[(0, 0)].sqrt()).unwrap_or(f64::NAN)
+    f.try_inverse()
+        .map(|c| c[(0, 0)].sqrt())
+        .unwrap_or(f64::NAN)
 }
 
 /// The CRLB of the 6×6 window centred on the spot (columns ⌊x⌋ − 2 ..= ⌊x⌋ + 3).
 fn crlb6(x: f64, y: f64, a: f64, sigma: f64, s: f64) -> f64 {
-    crlb_window(x, y, a, sigma, s, x.floor() as i64 - 2, y.floor() as i64 - 2, 6)
+    crlb_window(
+        x,
+        y,
+        a,
+        sigma,
+        s,
+        x.floor() as i64 - 2,
+        y.floor() as i64 - 2,
+        6,
+    )
 }
 
 /// (bias, std, RMSE).
@@ -134,7 +167,11 @@ impl Tally {
                 .iter()
                 .enumerate()
                 .filter(|(i, s)| !used[*i] && s.center().distance(t) < 1.5)
-                .min_by(|a, b| a.1.center().distance(t).total_cmp(&b.1.center().distance(t)));
+                .min_by(|a, b| {
+                    a.1.center()
+                        .distance(t)
+                        .total_cmp(&b.1.center().distance(t))
+                });
             if let Some((i, s)) = best {
                 used[i] = true;
                 self.found += 1;
@@ -170,7 +207,13 @@ fn snr_frame(rng: &mut TestRng, snr: f64, grid: usize) -> (Image<u8>, Vec<(f64, 
     let (a, b) = (100.0, 80.0);
     let noise = a / 10f64.powf(snr / 20.0);
     let spots: Vec<(f64, f64, f64)> = (0..grid * grid)
-        .map(|k| (((k % grid) * 32 + 15) as f64 + rng.uniform(), ((k / grid) * 32 + 15) as f64 + rng.uniform(), a))
+        .map(|k| {
+            (
+                ((k % grid) * 32 + 15) as f64 + rng.uniform(),
+                ((k / grid) * 32 + 15) as f64 + rng.uniform(),
+                a,
+            )
+        })
         .collect();
     let scene = Scene {
         width: grid * 32,
@@ -192,7 +235,10 @@ fn snr_sweep(locs: &mut [&mut dyn Locator], snr: f64, frames: usize, seed: u64) 
     for _ in 0..frames {
         let (img, truths, noise) = snr_frame(&mut rng, snr, 4);
         let crlbs: Vec<f64> = if tallies[0].crlb_n < 320 {
-            truths.iter().map(|&(x, y, a)| crlb6(x, y, a, 2.0, noise)).collect()
+            truths
+                .iter()
+                .map(|&(x, y, a)| crlb6(x, y, a, 2.0, noise))
+                .collect()
         } else {
             Vec::new()
         };
@@ -220,10 +266,23 @@ fn default_is_unbiased_and_within_1_3_crlb_at_every_snr() {
             println!("{}", tally.row(&format!("{name} {snr:4.1} dB")));
             let (bias, _, rmse) = stats(&tally.errors);
             // At 15 dB (A/s = 5.6) one spot in 10⁴ comes out as a > 1.5 px fallback.
-            assert!(tally.found * 1000 >= tally.truths * 999, "{name} {snr} dB: found {}/{}", tally.found, tally.truths);
-            assert!(tally.extra * 1000 <= tally.truths, "{name} {snr} dB: {} extra spots", tally.extra);
+            assert!(
+                tally.found * 1000 >= tally.truths * 999,
+                "{name} {snr} dB: found {}/{}",
+                tally.found,
+                tally.truths
+            );
+            assert!(
+                tally.extra * 1000 <= tally.truths,
+                "{name} {snr} dB: {} extra spots",
+                tally.extra
+            );
             assert!(bias.abs() <= 0.005, "{name} {snr} dB: bias {bias}");
-            assert!(rmse / tally.crlb() <= 1.3, "{name} {snr} dB: RMSE/CRLB {}", rmse / tally.crlb());
+            assert!(
+                rmse / tally.crlb() <= 1.3,
+                "{name} {snr} dB: RMSE/CRLB {}",
+                rmse / tally.crlb()
+            );
         }
     }
 }
@@ -238,7 +297,10 @@ fn paper_exact_lands_above_the_bound() {
         println!("{}", t[1].row(&format!("default     {snr:4.1} dB")));
         let (_, _, rp) = stats(&t[0].errors);
         let (_, _, rd) = stats(&t[1].errors);
-        assert!(rp > rd, "{snr} dB: the printed fit is worse than the corrected one ({rp} vs {rd})");
+        assert!(
+            rp > rd,
+            "{snr} dB: the printed fit is worse than the corrected one ({rp} vs {rd})"
+        );
     }
     // Table 1's metric: the std of repeated measurements of one fixed position,
     // in a sequence (eq. 19 makes the weights flat after the first frame). The
@@ -248,7 +310,10 @@ fn paper_exact_lands_above_the_bound() {
     for &snr in &[20.0, 25.0] {
         let noise = a / 10f64.powf(snr / 20.0);
         let crlb = crlb6(x, y, a, 2.0, noise);
-        for (name, params) in [("paper_exact", FpgaParams::paper_exact()), ("default", FpgaParams::default())] {
+        for (name, params) in [
+            ("paper_exact", FpgaParams::paper_exact()),
+            ("default", FpgaParams::default()),
+        ] {
             let mut m = FpgaReference::new(params).unwrap();
             let mut rng = TestRng::new(7);
             let mut xs = Vec::new();
@@ -263,7 +328,11 @@ fn paper_exact_lands_above_the_bound() {
                 }
                 .render_u8(&mut rng);
                 let d = m.process_frame(img.view().into(), None).unwrap();
-                if let Some(s) = d.spots.iter().find(|s| s.center().distance(Point::new(x, y)) < 1.5) {
+                if let Some(s) = d
+                    .spots
+                    .iter()
+                    .find(|s| s.center().distance(Point::new(x, y)) < 1.5)
+                {
                     xs.push(s.x - x);
                 }
             }
@@ -274,7 +343,10 @@ fn paper_exact_lands_above_the_bound() {
                 xs.len()
             );
             if name == "default" {
-                assert!(sd / crlb > 0.85, "an unbiased estimator cannot beat the bound: {sd} vs {crlb}");
+                assert!(
+                    sd / crlb > 0.85,
+                    "an unbiased estimator cannot beat the bound: {sd} vs {crlb}"
+                );
             }
         }
     }
@@ -289,10 +361,21 @@ fn max_difference(a: &Detections, b: &Detections) -> f64 {
         let q = b
             .spots
             .iter()
-            .min_by(|u, v| u.center().distance(p.center()).total_cmp(&v.center().distance(p.center())))
+            .min_by(|u, v| {
+                u.center()
+                    .distance(p.center())
+                    .total_cmp(&v.center().distance(p.center()))
+            })
             .expect("non-empty");
-        assert!(q.center().distance(p.center()) < 0.5, "{:?} has no partner", p.center());
-        assert_eq!(p.flags.contains(Flags::FALLBACK), q.flags.contains(Flags::FALLBACK));
+        assert!(
+            q.center().distance(p.center()) < 0.5,
+            "{:?} has no partner",
+            p.center()
+        );
+        assert_eq!(
+            p.flags.contains(Flags::FALLBACK),
+            q.flags.contains(Flags::FALLBACK)
+        );
         worst = worst.max((p.x - q.x).abs()).max((p.y - q.y).abs());
     }
     worst
@@ -316,7 +399,10 @@ fn fixed_agrees_with_reference_on_every_spot() {
     // Single frames of the SNR scene.
     for k in 0..100 {
         let (img, _, _) = snr_frame(&mut rng, SNRS[k % 5], 4);
-        let (a, b) = (r.locate(img.view().into(), None).unwrap(), f.locate(img.view().into(), None).unwrap());
+        let (a, b) = (
+            r.locate(img.view().into(), None).unwrap(),
+            f.locate(img.view().into(), None).unwrap(),
+        );
         worst = worst.max(max_difference(&a, &b));
         n += a.len();
     }
@@ -327,27 +413,64 @@ fn fixed_agrees_with_reference_on_every_spot() {
     let mut f12 = FpgaFixed::new(p12).unwrap();
     for k in 0..40 {
         let spots = (0..9)
-            .map(|j| (((j % 3) * 24 + 12) as f64 + rng.uniform(), ((j / 3) * 24 + 12) as f64 + rng.uniform(), 2900.0))
+            .map(|j| {
+                (
+                    ((j % 3) * 24 + 12) as f64 + rng.uniform(),
+                    ((j / 3) * 24 + 12) as f64 + rng.uniform(),
+                    2900.0,
+                )
+            })
             .collect();
         let sigma = 1.0 + 0.25 * (k % 4) as f64;
-        let img = Scene { width: 72, height: 72, spots, sigma, background: 240.0, noise: 30.0 }.render_u16(&mut rng, 4095.0);
-        let (a, b) = (r12.locate(img.view().into(), None).unwrap(), f12.locate(img.view().into(), None).unwrap());
+        let img = Scene {
+            width: 72,
+            height: 72,
+            spots,
+            sigma,
+            background: 240.0,
+            noise: 30.0,
+        }
+        .render_u16(&mut rng, 4095.0);
+        let (a, b) = (
+            r12.locate(img.view().into(), None).unwrap(),
+            f12.locate(img.view().into(), None).unwrap(),
+        );
         worst = worst.max(max_difference(&a, &b));
         n += a.len();
     }
     for _ in 0..40 {
         let (img, _) = flicker_frame(&mut rng, 20.0);
-        let (a, b) = (r.locate(img.view().into(), None).unwrap(), f.locate(img.view().into(), None).unwrap());
+        let (a, b) = (
+            r.locate(img.view().into(), None).unwrap(),
+            f.locate(img.view().into(), None).unwrap(),
+        );
         worst = worst.max(max_difference(&a, &b));
         n += a.len();
     }
     // A sequence with moving spots: the predictions must agree too (same ROIs).
-    let (mut rs, mut fs) = (FpgaReference::new(FpgaParams::default()).unwrap(), FpgaFixed::new(FpgaParams::default()).unwrap());
+    let (mut rs, mut fs) = (
+        FpgaReference::new(FpgaParams::default()).unwrap(),
+        FpgaFixed::new(FpgaParams::default()).unwrap(),
+    );
     for k in 0..40 {
         let t = k as f64;
-        let spots = vec![(20.0 + 0.7 * t, 30.0 + 0.3 * t, 100.0), (60.0 - 0.4 * t, 70.0 + 0.02 * t * t, 100.0)];
-        let img = Scene { width: 96, height: 96, spots, sigma: 2.0, background: 80.0, noise: 8.0 }.render_u8(&mut rng);
-        let (a, b) = (rs.process_frame(img.view().into(), None).unwrap(), fs.process_frame(img.view().into(), None).unwrap());
+        let spots = vec![
+            (20.0 + 0.7 * t, 30.0 + 0.3 * t, 100.0),
+            (60.0 - 0.4 * t, 70.0 + 0.02 * t * t, 100.0),
+        ];
+        let img = Scene {
+            width: 96,
+            height: 96,
+            spots,
+            sigma: 2.0,
+            background: 80.0,
+            noise: 8.0,
+        }
+        .render_u8(&mut rng);
+        let (a, b) = (
+            rs.process_frame(img.view().into(), None).unwrap(),
+            fs.process_frame(img.view().into(), None).unwrap(),
+        );
         worst = worst.max(max_difference(&a, &b));
         n += a.len();
         for (p, q) in a.spots.iter().zip(&b.spots) {
@@ -356,7 +479,10 @@ fn fixed_agrees_with_reference_on_every_spot() {
             }
         }
     }
-    println!("fixed vs f64 over {n} spots: worst {worst:.5} px = {:.2} LSB (tolerance {FIXED_TOL})", worst * 1024.0);
+    println!(
+        "fixed vs f64 over {n} spots: worst {worst:.5} px = {:.2} LSB (tolerance {FIXED_TOL})",
+        worst * 1024.0
+    );
     assert!(worst <= FIXED_TOL, "{worst}");
     assert_eq!(f.audit().total_overflows(), 0);
 }
@@ -371,9 +497,16 @@ fn paper_preset_fixed_vs_f64_distribution() {
     let mut d = Vec::new();
     for k in 0..100 {
         let (img, _, _) = snr_frame(&mut rng, SNRS[k % 5], 4);
-        let (a, b) = (r.locate(img.view().into(), None).unwrap(), f.locate(img.view().into(), None).unwrap());
+        let (a, b) = (
+            r.locate(img.view().into(), None).unwrap(),
+            f.locate(img.view().into(), None).unwrap(),
+        );
         for p in &a.spots {
-            if let Some(q) = b.spots.iter().find(|q| q.center().distance(p.center()) < 0.5) {
+            if let Some(q) = b
+                .spots
+                .iter()
+                .find(|q| q.center().distance(p.center()) < 0.5)
+            {
                 d.push((p.x - q.x).abs().max((p.y - q.y).abs()));
             }
         }
@@ -403,10 +536,22 @@ fn flicker_frame(rng: &mut TestRng, snr: f64) -> (Image<u8>, Vec<(f64, f64, f64)
             // Peak of the continuous profile such that the centre pixel (spot at
             // the pixel centre) reads `centre`: the pixel-integrated peak is
             // 0.9405 of the continuous one at σ = 2.
-            (((k % 4) * 32 + 15) as f64 + rng.uniform(), ((k / 4) * 32 + 15) as f64 + rng.uniform(), (centre - b) / 0.9405)
+            (
+                ((k % 4) * 32 + 15) as f64 + rng.uniform(),
+                ((k / 4) * 32 + 15) as f64 + rng.uniform(),
+                (centre - b) / 0.9405,
+            )
         })
         .collect();
-    let img = Scene { width: 128, height: 128, spots: spots.clone(), sigma: 2.0, background: b, noise }.render_u8(rng);
+    let img = Scene {
+        width: 128,
+        height: 128,
+        spots: spots.clone(),
+        sigma: 2.0,
+        background: b,
+        noise,
+    }
+    .render_u8(rng);
     (img, spots)
 }
 
@@ -435,7 +580,12 @@ fn flicker_scene_centre_grey_180_to_230() {
         println!("{}", td.row(&format!("flicker default {snr:4.1}")));
         println!("{}", tp.row(&format!("flicker paper   {snr:4.1}")));
         let (bias, _, rmse) = stats(&td.errors);
-        assert!(td.found * 1000 >= td.truths * 999, "{snr}: found {}/{}", td.found, td.truths);
+        assert!(
+            td.found * 1000 >= td.truths * 999,
+            "{snr}: found {}/{}",
+            td.found,
+            td.truths
+        );
         // The peak pixels clip at 255 in noise at low SNR; they are left out of the
         // log fit, which costs efficiency (not bias).
         assert!(bias.abs() <= 0.005, "{snr}: bias {bias}");
@@ -453,18 +603,37 @@ fn small_spots_4_to_7_px_at_8_and_12_bit() {
         let mut r = FpgaReference::new(params).unwrap();
         for (k, dia) in [4.0f64, 5.0, 6.0, 7.0].into_iter().enumerate() {
             let sigma = dia / 4.0;
-            let (a, b, s, max) = if bits == 8 { (180.0, 15.0, 3.0, 255.0) } else { (2900.0, 240.0, 30.0, 4095.0) };
+            let (a, b, s, max) = if bits == 8 {
+                (180.0, 15.0, 3.0, 255.0)
+            } else {
+                (2900.0, 240.0, 30.0, 4095.0)
+            };
             let mut rng = TestRng::new(500 + k as u64 + 10 * bits as u64);
             let mut t = Tally::default();
             for _ in 0..60 {
                 let spots: Vec<(f64, f64, f64)> = (0..16)
-                    .map(|j| (((j % 4) * 24 + 12) as f64 + rng.uniform(), ((j / 4) * 24 + 12) as f64 + rng.uniform(), a))
+                    .map(|j| {
+                        (
+                            ((j % 4) * 24 + 12) as f64 + rng.uniform(),
+                            ((j / 4) * 24 + 12) as f64 + rng.uniform(),
+                            a,
+                        )
+                    })
                     .collect();
-                let scene = Scene { width: 96, height: 96, spots: spots.clone(), sigma, background: b, noise: s };
+                let scene = Scene {
+                    width: 96,
+                    height: 96,
+                    spots: spots.clone(),
+                    sigma,
+                    background: b,
+                    noise: s,
+                };
                 let det = if bits == 8 {
-                    r.locate(scene.render_u8(&mut rng).view().into(), None).unwrap()
+                    r.locate(scene.render_u8(&mut rng).view().into(), None)
+                        .unwrap()
                 } else {
-                    r.locate(scene.render_u16(&mut rng, max).view().into(), None).unwrap()
+                    r.locate(scene.render_u16(&mut rng, max).view().into(), None)
+                        .unwrap()
                 };
                 if t.crlb_n < 160 {
                     for &(x, y, a) in &spots {
@@ -479,7 +648,10 @@ fn small_spots_4_to_7_px_at_8_and_12_bit() {
             let (bias, _, rmse) = stats(&t.errors);
             assert_eq!(t.found, t.truths, "{bits}-bit Ø{dia}: every spot found");
             assert!(bias.abs() <= 0.005, "{bits}-bit Ø{dia}: bias {bias}");
-            assert!(rmse <= 0.05, "{bits}-bit Ø{dia}: RMSE {rmse} (paper: ≤ 0.05 px)");
+            assert!(
+                rmse <= 0.05,
+                "{bits}-bit Ø{dia}: RMSE {rmse} (paper: ≤ 0.05 px)"
+            );
         }
     }
 }
@@ -498,7 +670,15 @@ fn static_spot_200_frames_kalman_jitter() {
         let mut rng = TestRng::new(77);
         let (mut raw, mut filt) = (Vec::new(), Vec::new());
         for _ in 0..200 {
-            let img = Scene { width: 100, height: 80, spots: vec![(x, y, a)], sigma: 2.0, background: b, noise: 10.0 }.render_u8(&mut rng);
+            let img = Scene {
+                width: 100,
+                height: 80,
+                spots: vec![(x, y, a)],
+                sigma: 2.0,
+                background: b,
+                noise: 10.0,
+            }
+            .render_u8(&mut rng);
             let d = m.process_frame(img.view().into(), None).unwrap();
             assert_eq!(d.len(), 1);
             let s = &d.spots[0];
@@ -515,7 +695,10 @@ fn static_spot_200_frames_kalman_jitter() {
             let e: Vec<f64> = v[settle..].iter().map(f).collect();
             stats(&e).1
         };
-        for (axis, f) in [("x", (|p: &Point| p.x) as fn(&Point) -> f64), ("y", |p: &Point| p.y)] {
+        for (axis, f) in [
+            ("x", (|p: &Point| p.x) as fn(&Point) -> f64),
+            ("y", |p: &Point| p.y),
+        ] {
             let (ppr, ppf) = (pp(&raw, f), pp(&filt, f));
             let ratio = sd(&filt, f) / sd(&raw, f);
             println!(
@@ -551,27 +734,47 @@ fn moving_target_keeps_its_track_and_is_never_lost() {
             (150.0 - 0.8 * t, 40.0 + 0.9 * t, 100.0),
             (90.0 + 3.0 * (t / 10.0).sin(), 120.0 - 0.6 * t, 100.0),
         ];
-        let img = Scene { width: 200, height: 160, spots: truths.clone(), sigma: 2.0, background: 80.0, noise: 5.6 }.render_u8(&mut rng);
+        let img = Scene {
+            width: 200,
+            height: 160,
+            spots: truths.clone(),
+            sigma: 2.0,
+            background: 80.0,
+            noise: 5.6,
+        }
+        .render_u8(&mut rng);
         let d = m.process_frame(img.view().into(), None).unwrap();
-        assert_eq!(d.len(), 3, "frame {k}: {:?}", d.spots.iter().map(|s| s.center()).collect::<Vec<_>>());
+        assert_eq!(
+            d.len(),
+            3,
+            "frame {k}: {:?}",
+            d.spots.iter().map(|s| s.center()).collect::<Vec<_>>()
+        );
         for (i, &(x, y, _)) in truths.iter().enumerate() {
             let s = d
                 .spots
                 .iter()
                 .find(|s| s.center().distance(Point::new(x, y)) < 1.0)
-                .unwrap_or_else(|| panic!("frame {k}: no spot near ({x:.2}, {y:.2}) in {:?}", d.spots));
+                .unwrap_or_else(|| {
+                    panic!("frame {k}: no spot near ({x:.2}, {y:.2}) in {:?}", d.spots)
+                });
             assert_eq!(s.id, i as u32, "frame {k}: stable id");
             errs.push(s.x - x);
             errs.push(s.y - y);
             if k > 5 {
                 let p = s.predicted.expect("tracked spots carry their prediction");
                 pred_err = pred_err.max(p.distance(Point::new(x, y)));
-                assert!(!s.flags.contains(Flags::REACQUIRED), "frame {k}: the prediction held");
+                assert!(
+                    !s.flags.contains(Flags::REACQUIRED),
+                    "frame {k}: the prediction held"
+                );
             }
         }
     }
     let (bias, sd, rmse) = stats(&errs);
-    println!("moving target: bias {bias:+.4} std {sd:.4} RMSE {rmse:.4}, worst prediction error {pred_err:.3} px");
+    println!(
+        "moving target: bias {bias:+.4} std {sd:.4} RMSE {rmse:.4}, worst prediction error {pred_err:.3} px"
+    );
     assert!(rmse < 0.08 && pred_err < 1.0);
 }
 
@@ -580,13 +783,30 @@ fn jumps_are_reacquired_and_tracks_die() {
     let mut m = FpgaFixed::new(FpgaParams::default()).unwrap();
     let mut rng = TestRng::new(5);
     let frame = |rng: &mut TestRng, spots: Vec<(f64, f64, f64)>| {
-        Scene { width: 120, height: 100, spots, sigma: 2.0, background: 80.0, noise: 5.0 }.render_u8(rng)
+        Scene {
+            width: 120,
+            height: 100,
+            spots,
+            sigma: 2.0,
+            background: 80.0,
+            noise: 5.0,
+        }
+        .render_u8(rng)
     };
     for _ in 0..3 {
-        m.process_frame(frame(&mut rng, vec![(30.2, 40.6, 100.0)]).view().into(), None).unwrap();
+        m.process_frame(
+            frame(&mut rng, vec![(30.2, 40.6, 100.0)]).view().into(),
+            None,
+        )
+        .unwrap();
     }
     // A 3-px jump: outside the 6×6 ROI, inside the gate → re-acquired, same id.
-    let d = m.process_frame(frame(&mut rng, vec![(33.2, 40.6, 100.0)]).view().into(), None).unwrap();
+    let d = m
+        .process_frame(
+            frame(&mut rng, vec![(33.2, 40.6, 100.0)]).view().into(),
+            None,
+        )
+        .unwrap();
     assert_eq!(d.len(), 1);
     assert_eq!(d.spots[0].id, 0);
     assert!(d.spots[0].flags.contains(Flags::REACQUIRED));
@@ -594,11 +814,18 @@ fn jumps_are_reacquired_and_tracks_die() {
     // The spot vanishes: the track coasts for max_missed frames, then dies; a new
     // spot elsewhere is a new track.
     for k in 0..3 {
-        let d = m.process_frame(frame(&mut rng, vec![]).view().into(), None).unwrap();
+        let d = m
+            .process_frame(frame(&mut rng, vec![]).view().into(), None)
+            .unwrap();
         assert!(d.is_empty());
         assert_eq!(m.stats().tracks, usize::from(k < 2));
     }
-    let d = m.process_frame(frame(&mut rng, vec![(80.5, 60.5, 100.0)]).view().into(), None).unwrap();
+    let d = m
+        .process_frame(
+            frame(&mut rng, vec![(80.5, 60.5, 100.0)]).view().into(),
+            None,
+        )
+        .unwrap();
     assert_eq!((d.len(), d.spots[0].id), (1, 1));
 }
 
@@ -606,13 +833,30 @@ fn jumps_are_reacquired_and_tracks_die() {
 fn one_dead_pixel_defeats_the_printed_test_not_the_relaxed_one() {
     // A small spot (σ = 1) whose centre pixel is dead (0).
     let mut rng = TestRng::new(1);
-    let mut img = Scene { width: 40, height: 40, spots: vec![(20.0, 20.0, 200.0)], sigma: 1.0, background: 20.0, noise: 2.0 }.render_u8(&mut rng);
+    let mut img = Scene {
+        width: 40,
+        height: 40,
+        spots: vec![(20.0, 20.0, 200.0)],
+        sigma: 1.0,
+        background: 20.0,
+        noise: 2.0,
+    }
+    .render_u8(&mut rng);
     img.set(20, 20, 0);
     let mut strict = FpgaParams::default();
     strict.candidate.min_count = 9;
-    let found_strict = FpgaReference::new(strict).unwrap().locate(img.view().into(), None).unwrap();
-    let found_relaxed = FpgaReference::new(FpgaParams::default()).unwrap().locate(img.view().into(), None).unwrap();
-    assert!(found_strict.is_empty(), "every 3×3 window of the core contains the dead pixel");
+    let found_strict = FpgaReference::new(strict)
+        .unwrap()
+        .locate(img.view().into(), None)
+        .unwrap();
+    let found_relaxed = FpgaReference::new(FpgaParams::default())
+        .unwrap()
+        .locate(img.view().into(), None)
+        .unwrap();
+    assert!(
+        found_strict.is_empty(),
+        "every 3×3 window of the core contains the dead pixel"
+    );
     assert_eq!(found_relaxed.len(), 1);
 }
 
@@ -621,12 +865,32 @@ fn frames_without_spots_give_empty_results() {
     let mut r = FpgaReference::new(FpgaParams::default()).unwrap();
     let mut f = FpgaFixed::new(FpgaParams::default()).unwrap();
     let mut rng = TestRng::new(2);
-    let noise = Scene { width: 256, height: 256, spots: vec![], sigma: 2.0, background: 80.0, noise: 12.0 }.render_u8(&mut rng);
-    let cases: Vec<Image<u8>> = vec![Image::filled(64, 64, 255), Image::filled(64, 64, 30), Image::filled(1, 1, 200), Image::filled(2, 50, 200), noise];
+    let noise = Scene {
+        width: 256,
+        height: 256,
+        spots: vec![],
+        sigma: 2.0,
+        background: 80.0,
+        noise: 12.0,
+    }
+    .render_u8(&mut rng);
+    let cases: Vec<Image<u8>> = vec![
+        Image::filled(64, 64, 255),
+        Image::filled(64, 64, 30),
+        Image::filled(1, 1, 200),
+        Image::filled(2, 50, 200),
+        noise,
+    ];
     for img in &cases {
         for loc in [&mut r as &mut dyn Locator, &mut f] {
             let d = loc.locate(img.view().into(), None).unwrap();
-            assert!(d.is_empty(), "{}x{}: {:?}", img.width(), img.height(), d.spots);
+            assert!(
+                d.is_empty(),
+                "{}x{}: {:?}",
+                img.width(),
+                img.height(),
+                d.spots
+            );
         }
         let d = r.process_frame(img.view().into(), None).unwrap();
         assert!(d.is_empty());
@@ -644,8 +908,19 @@ fn frames_without_spots_give_empty_results() {
 #[test]
 fn border_spots_are_flagged_not_lost() {
     let mut rng = TestRng::new(4);
-    let img = Scene { width: 48, height: 40, spots: vec![(1.6, 20.3, 150.0), (30.2, 38.4, 150.0)], sigma: 1.5, background: 20.0, noise: 3.0 }.render_u8(&mut rng);
-    for loc in [&mut FpgaReference::new(FpgaParams::default()).unwrap() as &mut dyn Locator, &mut FpgaFixed::new(FpgaParams::default()).unwrap()] {
+    let img = Scene {
+        width: 48,
+        height: 40,
+        spots: vec![(1.6, 20.3, 150.0), (30.2, 38.4, 150.0)],
+        sigma: 1.5,
+        background: 20.0,
+        noise: 3.0,
+    }
+    .render_u8(&mut rng);
+    for loc in [
+        &mut FpgaReference::new(FpgaParams::default()).unwrap() as &mut dyn Locator,
+        &mut FpgaFixed::new(FpgaParams::default()).unwrap(),
+    ] {
         let d = loc.locate(img.view().into(), None).unwrap();
         assert_eq!(d.len(), 2, "{:?}", d.spots);
         for s in &d.spots {
@@ -659,17 +934,30 @@ fn border_spots_are_flagged_not_lost() {
 fn trace_records_every_fpga_overlay() {
     let mut m = FpgaReference::new(FpgaParams::default()).unwrap();
     let mut rng = TestRng::new(6);
-    let scene = Scene { width: 64, height: 64, spots: vec![(30.3, 30.6, 120.0)], sigma: 2.0, background: 40.0, noise: 4.0 };
+    let scene = Scene {
+        width: 64,
+        height: 64,
+        spots: vec![(30.3, 30.6, 120.0)],
+        sigma: 2.0,
+        background: 40.0,
+        noise: 4.0,
+    };
     let mut t = Trace::new();
-    m.process_frame(scene.render_u8(&mut rng).view().into(), Some(&mut t)).unwrap();
+    m.process_frame(scene.render_u8(&mut rng).view().into(), Some(&mut t))
+        .unwrap();
     assert!(!t.fpga_candidates.is_empty());
     assert_eq!(t.nms_survivors.len(), 1);
     assert_eq!(t.fpga_rois, vec![Rect::new(28, 28, 6, 6)]);
     assert_eq!(t.kalman_predictions.len(), 1);
     assert!(t.find_threshold("fpga_threshold").is_some());
     let mut t2 = Trace::new();
-    m.process_frame(scene.render_u8(&mut rng).view().into(), Some(&mut t2)).unwrap();
-    assert_eq!(t2.rois_predicted.len(), 1, "the second frame's ROI came from the prediction");
+    m.process_frame(scene.render_u8(&mut rng).view().into(), Some(&mut t2))
+        .unwrap();
+    assert_eq!(
+        t2.rois_predicted.len(),
+        1,
+        "the second frame's ROI came from the prediction"
+    );
 }
 
 #[test]
@@ -695,7 +983,15 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
         let mut rng = TestRng::new(10);
         for _ in 0..10 {
             let spots = vec![(20.3, 20.8, 60000.0), (50.5, 40.1, 20000.0)];
-            let img = Scene { width: 80, height: 64, spots, sigma: 1.5, background: 3000.0, noise: 300.0 }.render_u16(&mut rng, 65535.0);
+            let img = Scene {
+                width: 80,
+                height: 64,
+                spots,
+                sigma: 1.5,
+                background: 3000.0,
+                noise: 300.0,
+            }
+            .render_u16(&mut rng, 65535.0);
             assert_eq!(f.locate(img.view().into(), None).unwrap().len(), 2);
             f.process_frame(img.view().into(), None).unwrap();
         }
@@ -704,8 +1000,12 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
     // The worst-case ROIs straight into the fit: all full scale and all zero, on
     // 8- and 16-bit streams, both models, any background, any previous κ.
     let tables = Tables::default();
-    let window = roi_fifo::place(10 << 8, 10 << 8, &roi_fifo::RoiParams::default(), 64, 64).unwrap();
-    let fits = [surface_fit::SurfaceFitParams::default(), surface_fit::SurfaceFitParams::paper_exact()];
+    let window =
+        roi_fifo::place(10 << 8, 10 << 8, &roi_fifo::RoiParams::default(), 64, 64).unwrap();
+    let fits = [
+        surface_fit::SurfaceFitParams::default(),
+        surface_fit::SurfaceFitParams::paper_exact(),
+    ];
     let run = |roi: &[u32], bits: u32, audit: &mut Audit| {
         let fs = (1u32 << bits) - 1;
         let mut outs = Vec::new();
@@ -713,7 +1013,14 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
             let cfg = FixedFitConfig::new(fit, bits);
             for bg in [0, fs / 2, fs] {
                 for prev in [None, Some(cfg.kappa_lo as i64), Some(cfg.kappa_hi as i64)] {
-                    let input = FixedFitInput { pixels: roi, window, seed_q: (10 << 8, 10 << 8), background: bg, saturation: fs, prev_kappa: prev };
+                    let input = FixedFitInput {
+                        pixels: roi,
+                        window,
+                        seed_q: (10 << 8, 10 << 8),
+                        background: bg,
+                        saturation: fs,
+                        prev_kappa: prev,
+                    };
                     let mark = audit.total_overflows();
                     let out = fit_fixed(&input, &cfg, &tables, audit, None);
                     outs.push((out, audit.total_overflows() != mark));
@@ -726,7 +1033,10 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
         let fs = (1u32 << bits) - 1;
         for roi in [vec![fs; 36], vec![0; 36]] {
             for (out, _) in run(&roi, bits, &mut total) {
-                assert!(out.flags.contains(Flags::FALLBACK), "a flat ROI has no maximum");
+                assert!(
+                    out.flags.contains(Flags::FALLBACK),
+                    "a flat ROI has no maximum"
+                );
             }
         }
     }
@@ -739,32 +1049,52 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
     for bits in [8u32, 16] {
         let fs = (1u32 << bits) - 1;
         let rois: Vec<Vec<u32>> = vec![
-            (0..36).map(|k| if (k % 6 + k / 6) % 2 == 0 { fs } else { 0 }).collect(),
+            (0..36)
+                .map(|k| if (k % 6 + k / 6) % 2 == 0 { fs } else { 0 })
+                .collect(),
             (0..36).map(|k| (k as u32 * fs) / 35).collect(),
             (0..36).map(|k| if k == 14 { fs } else { 0 }).collect(),
         ];
         for roi in &rois {
             for (out, clipped) in run(roi, bits, &mut adversarial) {
                 if clipped {
-                    assert!(out.flags.contains(Flags::FIXED_POINT_CLIPPED | Flags::FALLBACK), "{:?}", out.flags);
+                    assert!(
+                        out.flags
+                            .contains(Flags::FIXED_POINT_CLIPPED | Flags::FALLBACK),
+                        "{:?}",
+                        out.flags
+                    );
                 }
             }
         }
     }
-    let rows: Vec<String> = adversarial.report().rows.iter().filter(|r| r.overflows > 0).map(|r| format!("{} ({} values clipped)", r.signal, r.overflows)).collect();
+    let rows: Vec<String> = adversarial
+        .report()
+        .rows
+        .iter()
+        .filter(|r| r.overflows > 0)
+        .map(|r| format!("{} ({} values clipped)", r.signal, r.overflows))
+        .collect();
     println!("adversarial ROIs: saturated signals, all flagged: {rows:?}");
 }
 
 #[test]
 fn docs_table_mirrors_the_declared_signals() {
     let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/fpga-datapath.md");
-    let doc = std::fs::read_to_string(path).expect("docs/fpga-datapath.md is part of the repository");
+    let doc =
+        std::fs::read_to_string(path).expect("docs/fpga-datapath.md is part of the repository");
     let rows: Vec<(String, String, String)> = doc
         .lines()
         .filter(|l| l.starts_with("| `"))
         .filter_map(|l| {
             let cells: Vec<&str> = l.split('|').map(str::trim).collect();
-            (cells.len() > 5).then(|| (cells[1].trim_matches('`').to_string(), cells[3].trim_matches('`').to_string(), cells[5].to_string()))
+            (cells.len() > 5).then(|| {
+                (
+                    cells[1].trim_matches('`').to_string(),
+                    cells[3].trim_matches('`').to_string(),
+                    cells[5].to_string(),
+                )
+            })
         })
         .collect();
     let signals = super::fixed::signals::SIGNALS;
@@ -781,8 +1111,24 @@ fn full_frame_speed() {
     // 2432×2048 8-bit, 12 spots, noise 3 DN: the reference must beat the FPGA's
     // 6.2 ms by a factor of three (≤ 2 ms), the fixed model ≤ 10 ms (one core).
     let mut rng = TestRng::new(9);
-    let spots = (0..12).map(|j| (200.0 + 180.0 * j as f64 + rng.uniform(), 300.0 + 120.0 * j as f64 + rng.uniform(), 150.0)).collect();
-    let img = Scene { width: 2432, height: 2048, spots, sigma: 2.0, background: 20.0, noise: 3.0 }.render_u8(&mut rng);
+    let spots = (0..12)
+        .map(|j| {
+            (
+                200.0 + 180.0 * j as f64 + rng.uniform(),
+                300.0 + 120.0 * j as f64 + rng.uniform(),
+                150.0,
+            )
+        })
+        .collect();
+    let img = Scene {
+        width: 2432,
+        height: 2048,
+        spots,
+        sigma: 2.0,
+        background: 20.0,
+        noise: 3.0,
+    }
+    .render_u8(&mut rng);
     let mut r = FpgaReference::new(FpgaParams::default()).unwrap();
     let mut f = FpgaFixed::new(FpgaParams::default()).unwrap();
     let mut best = [f64::MAX; 4];
@@ -821,13 +1167,21 @@ mod no_panic {
     use proptest::prelude::*;
 
     fn params(variant: u8, lanes: usize, size: usize, min_count: u8) -> FpgaParams {
-        let mut p = if variant % 2 == 0 { FpgaParams::default() } else { FpgaParams::paper_exact() };
+        let mut p = if variant.is_multiple_of(2) {
+            FpgaParams::default()
+        } else {
+            FpgaParams::paper_exact()
+        };
         p.stream.lanes = lanes;
         p.roi.size = size;
         p.candidate.min_count = min_count;
         if variant >= 2 {
             p.candidate.threshold = candidate::Threshold::Global(u32::from(variant) * 20);
-            p.fit.model = if variant % 3 == 0 { surface_fit::FitModel::Intensity } else { surface_fit::FitModel::LogIntensity };
+            p.fit.model = if variant.is_multiple_of(3) {
+                surface_fit::FitModel::Intensity
+            } else {
+                surface_fit::FitModel::LogIntensity
+            };
         }
         p
     }

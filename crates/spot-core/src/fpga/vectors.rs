@@ -164,7 +164,11 @@ pub fn preset(name: &str) -> Result<FpgaParams, Error> {
 /// records every event. The stream beats come from the clocked model
 /// ([`clocked_candidates`]), whose candidates must equal the pipeline's
 /// fast-path ones (an error otherwise).
-pub fn record(preset_name: &str, frames: &[FrameView<'_>], sequence: bool) -> Result<VectorSet, Error> {
+pub fn record(
+    preset_name: &str,
+    frames: &[FrameView<'_>],
+    sequence: bool,
+) -> Result<VectorSet, Error> {
     let params = preset(preset_name)?;
     let lanes = params.stream.lanes;
     let mut model = FpgaFixed::new(params.clone())?;
@@ -196,8 +200,12 @@ pub fn record(preset_name: &str, frames: &[FrameView<'_>], sequence: bool) -> Re
         let mut clocked = Vec::new();
         let mut hook = |b: &GroupBeat<'_>| beats.push((b.row, b.group, b.lanes.to_vec()));
         match frame {
-            FrameView::U8(view) => clocked_candidates(view, scale, lanes, test, &mut clocked, Some(&mut hook)),
-            FrameView::U16(view) => clocked_candidates(view, scale, lanes, test, &mut clocked, Some(&mut hook)),
+            FrameView::U8(view) => {
+                clocked_candidates(view, scale, lanes, test, &mut clocked, Some(&mut hook))
+            }
+            FrameView::U16(view) => {
+                clocked_candidates(view, scale, lanes, test, &mut clocked, Some(&mut hook))
+            }
         };
         if clocked != v.candidates {
             return Err(Error::Parse {
@@ -211,7 +219,14 @@ pub fn record(preset_name: &str, frames: &[FrameView<'_>], sequence: bool) -> Re
         v.spots = det
             .spots
             .iter()
-            .map(|sp| (sp.id, (sp.x * s).round() as i64, (sp.y * s).round() as i64, sp.flags.0))
+            .map(|sp| {
+                (
+                    sp.id,
+                    (sp.x * s).round() as i64,
+                    (sp.y * s).round() as i64,
+                    sp.flags.0,
+                )
+            })
             .collect();
         set.frames.push(v);
     }
@@ -234,9 +249,17 @@ pub fn frames_of(set: &VectorSet) -> Result<Vec<Frame>, Error> {
                 }
             }
             Ok(if set.storage == 8 {
-                Frame::U8(Image::from_vec(f.width, f.height, data.iter().map(|&v| v.min(255) as u8).collect())?)
+                Frame::U8(Image::from_vec(
+                    f.width,
+                    f.height,
+                    data.iter().map(|&v| v.min(255) as u8).collect(),
+                )?)
             } else {
-                Frame::U16(Image::from_vec(f.width, f.height, data.iter().map(|&v| v.min(65535) as u16).collect())?)
+                Frame::U16(Image::from_vec(
+                    f.width,
+                    f.height,
+                    data.iter().map(|&v| v.min(65535) as u16).collect(),
+                )?)
             })
         })
         .collect()
@@ -252,7 +275,11 @@ fn join<T: std::fmt::Display>(out: &mut String, items: impl IntoIterator<Item = 
 pub fn write(set: &VectorSet) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "spot-fpga-vectors 1");
-    let _ = writeln!(o, "preset {} storage {} lanes {}", set.preset, set.storage, set.lanes);
+    let _ = writeln!(
+        o,
+        "preset {} storage {} lanes {}",
+        set.preset, set.storage, set.lanes
+    );
     for f in &set.frames {
         let _ = writeln!(
             o,
@@ -267,17 +294,28 @@ pub fn write(set: &VectorSet) -> String {
             join(&mut o, lanes);
             o.push('\n');
         }
-        let _ = writeln!(o, "bg {} {} {}", f.background.level, f.background.mad, f.background.samples);
+        let _ = writeln!(
+            o,
+            "bg {} {} {}",
+            f.background.level, f.background.mad, f.background.samples
+        );
         let _ = writeln!(o, "thr {}", f.threshold);
         for c in &f.candidates {
             let _ = writeln!(o, "cand {} {} {}", c.x, c.y, c.weight);
         }
         for s in &f.survivors {
-            let _ = writeln!(o, "nms {} {} {} {} {} {}", s.x_q, s.y_q, s.weight, s.wx, s.wy, s.members);
+            let _ = writeln!(
+                o,
+                "nms {} {} {} {} {} {}",
+                s.x_q, s.y_q, s.weight, s.wx, s.wy, s.members
+            );
         }
         for (k, fit) in f.fits.iter().enumerate() {
             let w = &fit.window;
-            let track = fit.track.map(|t| t.to_string()).unwrap_or_else(|| "-".into());
+            let track = fit
+                .track
+                .map(|t| t.to_string())
+                .unwrap_or_else(|| "-".into());
             let _ = writeln!(
                 o,
                 "roi {k} {} {track} {} {} {} {} {} {} {} {}",
@@ -294,7 +332,12 @@ pub fn write(set: &VectorSet) -> String {
             let _ = write!(o, "roipix {k}");
             join(&mut o, &fit.pixels);
             o.push('\n');
-            let mask: String = fit.record.samples.iter().map(|(u, _)| if *u { '1' } else { '0' }).collect();
+            let mask: String = fit
+                .record
+                .samples
+                .iter()
+                .map(|(u, _)| if *u { '1' } else { '0' })
+                .collect();
             let _ = write!(o, "samp {k} {}", if mask.is_empty() { "-" } else { &mask });
             join(&mut o, fit.record.samples.iter().map(|(_, y)| *y));
             o.push('\n');
@@ -352,11 +395,16 @@ impl<'a> Fields<'a> {
     }
     fn num<T: std::str::FromStr>(&mut self) -> Result<T, Error> {
         let w = self.word()?;
-        w.parse().map_err(|_| self.err(format!("`{w}` is not a number")))
+        w.parse()
+            .map_err(|_| self.err(format!("`{w}` is not a number")))
     }
     fn expect(&mut self, tag: &str) -> Result<(), Error> {
         let w = self.word()?;
-        if w == tag { Ok(()) } else { Err(self.err(format!("expected `{tag}`, found `{w}`"))) }
+        if w == tag {
+            Ok(())
+        } else {
+            Err(self.err(format!("expected `{tag}`, found `{w}`")))
+        }
     }
     /// Numbers up to (not including) the tag `stop` (or the end of the line).
     fn list_until(&mut self, stop: Option<&str>) -> Result<Vec<i64>, Error> {
@@ -402,7 +450,11 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
             continue;
         }
         let need = |cur: &mut Option<FrameVectors>, f: &Fields<'_>| -> Result<(), Error> {
-            if cur.is_none() { Err(f.err(format!("`{tag}` outside a frame"))) } else { Ok(()) }
+            if cur.is_none() {
+                Err(f.err(format!("`{tag}` outside a frame")))
+            } else {
+                Ok(())
+            }
         };
         match tag {
             "preset" => {
@@ -457,7 +509,8 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                         weight: f.num()?,
                     }),
                     "nms" => {
-                        let (x_q, y_q, weight, wx, wy, members) = (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
+                        let (x_q, y_q, weight, wx, wy, members) =
+                            (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
                         // The bbox is not part of the vectors; the replay compares without it.
                         fr.survivors.push(Survivor {
                             x_q,
@@ -472,10 +525,22 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                     "roi" => {
                         let _k: usize = f.num()?;
                         let kw = f.word()?;
-                        let kind = FitKind::parse(kw).ok_or_else(|| f.err(format!("unknown fit kind `{kw}`")))?;
+                        let kind = FitKind::parse(kw)
+                            .ok_or_else(|| f.err(format!("unknown fit kind `{kw}`")))?;
                         let tw = f.word()?;
-                        let track = if tw == "-" { None } else { Some(tw.parse().map_err(|_| f.err("bad track id"))?) };
-                        let (x0, y0, n, rx, ry, cl) = (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num::<u8>()?);
+                        let track = if tw == "-" {
+                            None
+                        } else {
+                            Some(tw.parse().map_err(|_| f.err("bad track id"))?)
+                        };
+                        let (x0, y0, n, rx, ry, cl) = (
+                            f.num()?,
+                            f.num()?,
+                            f.num()?,
+                            f.num()?,
+                            f.num()?,
+                            f.num::<u8>()?,
+                        );
                         let seed_q = (f.num()?, f.num()?);
                         fr.fits.push(FitVector {
                             kind,
@@ -495,9 +560,15 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                     }
                     _ => {
                         let k: usize = f.num()?;
-                        let fit = fr.fits.get_mut(k).ok_or_else(|| f.err(format!("fit {k} has no `roi` line")))?;
+                        let fit = fr
+                            .fits
+                            .get_mut(k)
+                            .ok_or_else(|| f.err(format!("fit {k} has no `roi` line")))?;
                         match tag {
-                            "roipix" => fit.pixels = f.list_until(None)?.into_iter().map(|v| v as u32).collect(),
+                            "roipix" => {
+                                fit.pixels =
+                                    f.list_until(None)?.into_iter().map(|v| v as u32).collect()
+                            }
                             "samp" => {
                                 let mask = f.word()?.to_string();
                                 let ys = f.list_until(None)?;
@@ -505,7 +576,8 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                                 if mask.len() != ys.len() {
                                     return Err(f.err("mask and samples differ in length"));
                                 }
-                                fit.record.samples = mask.chars().map(|c| c == '1').zip(ys).collect();
+                                fit.record.samples =
+                                    mask.chars().map(|c| c == '1').zip(ys).collect();
                             }
                             "pass" => {
                                 let _p: usize = f.num()?;
@@ -517,13 +589,18 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                             }
                             "acc" | "solve" => {
                                 let p: usize = f.num()?;
-                                let pass = fit.record.passes.get_mut(p).ok_or_else(|| f.err(format!("pass {p} has no `pass` line")))?;
+                                let pass =
+                                    fit.record.passes.get_mut(p).ok_or_else(|| {
+                                        f.err(format!("pass {p} has no `pass` line"))
+                                    })?;
                                 if tag == "acc" {
                                     f.expect("m")?;
                                     let m = f.list_until(Some("r"))?;
                                     let r = f.list_until(None)?;
-                                    pass.moments = m.try_into().map_err(|_| f.err("need 15 moments"))?;
-                                    pass.rhs = r.try_into().map_err(|_| f.err("need 6 rhs values"))?;
+                                    pass.moments =
+                                        m.try_into().map_err(|_| f.err("need 15 moments"))?;
+                                    pass.rhs =
+                                        r.try_into().map_err(|_| f.err("need 6 rhs values"))?;
                                 } else {
                                     f.expect("d")?;
                                     pass.pivots = f.list_until(Some("a"))?;

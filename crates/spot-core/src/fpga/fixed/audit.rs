@@ -54,7 +54,11 @@ impl Audit {
     pub fn first_overflow(&self) -> Option<(&'static str, i128, Format)> {
         (0..SIGNAL_COUNT).find(|&i| self.overflows[i] > 0).map(|i| {
             let f = SIGNALS[i].format;
-            let v = if self.max[i] > f.max_raw() { self.max[i] } else { self.min[i] };
+            let v = if self.max[i] > f.max_raw() {
+                self.max[i]
+            } else {
+                self.min[i]
+            };
             (SIGNALS[i].name, v, f)
         })
     }
@@ -82,7 +86,11 @@ impl Audit {
             .enumerate()
             .map(|(i, s)| {
                 let seen = self.events[i] > 0;
-                let (lo, hi) = if seen { (self.min[i], self.max[i]) } else { (0, 0) };
+                let (lo, hi) = if seen {
+                    (self.min[i], self.max[i])
+                } else {
+                    (0, 0)
+                };
                 let max_abs = lo.unsigned_abs().max(hi.unsigned_abs());
                 // Bits a format needs to hold [lo, hi] (two's complement when lo < 0).
                 let mag_bits = 128 - max_abs.leading_zeros();
@@ -162,7 +170,11 @@ impl std::fmt::Display for AuditReport {
                 r.events,
                 r.max_abs,
                 r.needed_bits,
-                if r.events > 0 { r.headroom_bits.to_string() } else { "-".into() },
+                if r.events > 0 {
+                    r.headroom_bits.to_string()
+                } else {
+                    "-".into()
+                },
                 r.overflows
             )?;
         }

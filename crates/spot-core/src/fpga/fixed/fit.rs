@@ -4,7 +4,7 @@
 use super::audit::Audit;
 use super::q::Fx;
 use super::signals::*;
-use crate::fpga::lut::{CoordLut, LN2_Q16, LN_LUT_BITS, MONOMIALS, Tables, normal_monomial};
+use crate::fpga::lut::{CoordLut, LN_LUT_BITS, LN2_Q16, MONOMIALS, Tables, normal_monomial};
 use crate::fpga::nms::SEED_FRAC_BITS;
 use crate::fpga::roi_fifo::RoiWindow;
 use crate::fpga::surface_fit::{FallbackReason, FitModel, SigmaSource, SurfaceFitParams};
@@ -154,7 +154,15 @@ fn ln_q16(x: u32, ln: &[u32]) -> i128 {
 }
 
 /// One separable weight row `w1(i) = 2^−((u_i − c)²·κ·log₂e)`.
-fn weight_row(lut_u2: &[i32], n: usize, c: Fx<Wc>, kappa: i128, tables: &Tables, audit: &mut Audit, out: &mut [i128; 7]) {
+fn weight_row(
+    lut_u2: &[i32],
+    n: usize,
+    c: Fx<Wc>,
+    kappa: i128,
+    tables: &Tables,
+    audit: &mut Audit,
+    out: &mut [i128; 7],
+) {
     let kl = Fx::<KappaL2e>::narrow(kappa * LOG2E_Q24, 2 * 24, audit);
     for i in 0..n {
         // u_i in half pixels → Q.12.
@@ -234,12 +242,21 @@ pub fn fit_fixed(
     let npix = np as i128;
     let var_n2 = Fx::<GreyVarN2>::exact((npix * s2 - s1 * s1).max(0), audit).wide();
     // κ = 1/σ² = n² / (n·ΣI² − (ΣI)²): one divider (truncating).
-    let kappa_next = if var_n2 == 0 { cfg.kappa_hi } else { clamp_k(((npix * npix) << KAPPA_FRAC) / var_n2) };
+    let kappa_next = if var_n2 == 0 {
+        cfg.kappa_hi
+    } else {
+        clamp_k(((npix * npix) << KAPPA_FRAC) / var_n2)
+    };
     let kappa_next = Fx::<Kappa>::exact(kappa_next, audit).raw();
 
     // The weight centre: seed − origin, Q.12.
-    let origin2 = (2 * w.rect.x as i128 + i128::from(w.ref2_x), 2 * w.rect.y as i128 + i128::from(w.ref2_y));
-    let to_c = |s: i64, o2: i128| (i128::from(s) << (CENTRE_FRAC - SEED_FRAC_BITS)) - (o2 << (CENTRE_FRAC - 1));
+    let origin2 = (
+        2 * w.rect.x as i128 + i128::from(w.ref2_x),
+        2 * w.rect.y as i128 + i128::from(w.ref2_y),
+    );
+    let to_c = |s: i64, o2: i128| {
+        (i128::from(s) << (CENTRE_FRAC - SEED_FRAC_BITS)) - (o2 << (CENTRE_FRAC - 1))
+    };
     let mut c = (
         Fx::<Wc>::exact(to_c(input.seed_q.0, origin2.0), audit),
         Fx::<Wc>::exact(to_c(input.seed_q.1, origin2.1), audit),
@@ -252,9 +269,11 @@ pub fn fit_fixed(
             let mut du2 = [0i128; 7];
             let mut dv2 = [0i128; 7];
             for i in 0..n {
-                let du = Fx::<Du>::exact((i128::from(u2[i]) << (CENTRE_FRAC - 1)) - c.0.wide(), audit);
+                let du =
+                    Fx::<Du>::exact((i128::from(u2[i]) << (CENTRE_FRAC - 1)) - c.0.wide(), audit);
                 du2[i] = Fx::<Du2>::narrow(du.wide() * du.wide(), 2 * CENTRE_FRAC, audit).wide();
-                let dv = Fx::<Du>::exact((i128::from(v2[i]) << (CENTRE_FRAC - 1)) - c.1.wide(), audit);
+                let dv =
+                    Fx::<Du>::exact((i128::from(v2[i]) << (CENTRE_FRAC - 1)) - c.1.wide(), audit);
                 dv2[i] = Fx::<Du2>::narrow(dv.wide() * dv.wide(), 2 * CENTRE_FRAC, audit).wide();
             }
             let mut m2 = 0i128;
@@ -273,7 +292,11 @@ pub fn fit_fixed(
     let mut kappa = (k0, k0);
     let mut coeffs = [0i128; 6];
 
-    let fallback = |reason: FallbackReason, coeffs: [i128; 6], kappa: (i128, i128), flags: Flags, audit: &mut Audit| {
+    let fallback = |reason: FallbackReason,
+                    coeffs: [i128; 6],
+                    kappa: (i128, i128),
+                    flags: Flags,
+                    audit: &mut Audit| {
         // Centroid of (I − b)₊, rounded half up to Q.10; the seed when empty.
         let (x_q, y_q) = if m0 == 0 {
             let s = POS_FRAC - SEED_FRAC_BITS;
@@ -350,7 +373,11 @@ pub fn fit_fixed(
         let mut e = [[0i128; 6]; 6];
         let mut l = [[0i128; 6]; 6];
         let mut rd = [0i128; 6];
-        let scale = (0..6).map(|i| macc[normal_monomial(i, i)]).max().unwrap_or(0) << (f - 20);
+        let scale = (0..6)
+            .map(|i| macc[normal_monomial(i, i)])
+            .max()
+            .unwrap_or(0)
+            << (f - 20);
         let mut singular = false;
         'cols: for j in 0..6 {
             for i in j..6 {
@@ -424,7 +451,8 @@ pub fn fit_fixed(
             if !(det > 0 && a[3] < 0) {
                 return fallback(FallbackReason::NotAMaximum, coeffs, kappa, flags, audit);
             }
-            if (u.wide() - c0.0).abs() > cfg.max_offset || (v.wide() - c0.1).abs() > cfg.max_offset {
+            if (u.wide() - c0.0).abs() > cfg.max_offset || (v.wide() - c0.1).abs() > cfg.max_offset
+            {
                 return fallback(FallbackReason::OutOfRange, coeffs, kappa, flags, audit);
             }
         }
@@ -432,9 +460,16 @@ pub fn fit_fixed(
         // Step 6: next pass.
         if pass + 1 < params.passes {
             if params.recenter {
-                c = (Fx::<Wc>::exact(u.wide(), audit), Fx::<Wc>::exact(v.wide(), audit));
+                c = (
+                    Fx::<Wc>::exact(u.wide(), audit),
+                    Fx::<Wc>::exact(v.wide(), audit),
+                );
             }
-            if params.model == FitModel::LogIntensity && params.sigma_from_fit && a[3] < 0 && a[5] < 0 {
+            if params.model == FitModel::LogIntensity
+                && params.sigma_from_fit
+                && a[3] < 0
+                && a[5] < 0
+            {
                 // κ = −2a (Q.22 → Q.24).
                 let s = KAPPA_FRAC - f;
                 kappa = (clamp_k((-2 * a[3]) << s), clamp_k((-2 * a[5]) << s));

@@ -51,7 +51,12 @@ impl Backend for FixedBackend {
         }
     }
 
-    fn fit(&mut self, ctx: &FitCtx<'_>, audit: &mut Audit, rec: Option<&mut FitRecord>) -> Measured {
+    fn fit(
+        &mut self,
+        ctx: &FitCtx<'_>,
+        audit: &mut Audit,
+        rec: Option<&mut FitRecord>,
+    ) -> Measured {
         self.cfg.stream_bits = ctx.stream_bits;
         let input = FixedFitInput {
             pixels: ctx.pixels,
@@ -66,11 +71,12 @@ impl Backend for FixedBackend {
         // Host-side conversions of datapath outputs (not datapath signals).
         let a = |i: usize| o.coeffs[i] as f64 / (SOLVE_FRAC as f64).exp2();
         let k = |i: usize| o.kappa[i] as f64 / (fit::KAPPA_FRAC as f64).exp2();
-        let (sx, sy) = if o.fallback_reason.is_none() && self.cfg.params.model == FitModel::LogIntensity {
-            ((-0.5 / a(3)).sqrt(), (-0.5 / a(5)).sqrt())
-        } else {
-            (1.0 / k(0).sqrt(), 1.0 / k(1).sqrt())
-        };
+        let (sx, sy) =
+            if o.fallback_reason.is_none() && self.cfg.params.model == FitModel::LogIntensity {
+                ((-0.5 / a(3)).sqrt(), (-0.5 / a(5)).sqrt())
+            } else {
+                (1.0 / k(0).sqrt(), 1.0 / k(1).sqrt())
+            };
         Measured {
             x,
             y,
@@ -107,7 +113,11 @@ impl FpgaFixed {
     }
 
     /// The sequence API (see [`crate::fpga::FpgaReference::process_frame`]).
-    pub fn process_frame(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    pub fn process_frame(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.inner.run(frame, trace, None, true)
     }
 
@@ -123,7 +133,11 @@ impl FpgaFixed {
     }
 
     /// Single-frame [`Locator::locate`] that records golden vectors.
-    pub fn locate_recorded(&mut self, frame: FrameView<'_>, vectors: &mut FrameVectors) -> Result<Detections, Error> {
+    pub fn locate_recorded(
+        &mut self,
+        frame: FrameView<'_>,
+        vectors: &mut FrameVectors,
+    ) -> Result<Detections, Error> {
         self.inner.run(frame, None, Some(vectors), false)
     }
 
@@ -155,7 +169,11 @@ impl FpgaFixed {
 
     /// The predictions for the next frame, one per live track.
     pub fn predictions(&self) -> Vec<(u32, Point)> {
-        self.inner.tracks.iter().map(|t| (t.id, t.filter.predict())).collect()
+        self.inner
+            .tracks
+            .iter()
+            .map(|t| (t.id, t.filter.predict()))
+            .collect()
     }
 
     /// Fraction bits of the reported positions.
@@ -168,7 +186,11 @@ impl Locator for FpgaFixed {
     }
 
     /// Single-frame detection and fit in one pass (no tracks are touched).
-    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>) -> Result<Detections, Error> {
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         self.inner.run(frame, trace, None, false)
     }
 }

@@ -51,12 +51,20 @@ pub struct Format {
 impl Format {
     /// Largest raw value.
     pub const fn max_raw(&self) -> i128 {
-        if self.signed { (1i128 << (self.width - 1)) - 1 } else { (1i128 << self.width) - 1 }
+        if self.signed {
+            (1i128 << (self.width - 1)) - 1
+        } else {
+            (1i128 << self.width) - 1
+        }
     }
 
     /// Smallest raw value.
     pub const fn min_raw(&self) -> i128 {
-        if self.signed { -(1i128 << (self.width - 1)) } else { 0 }
+        if self.signed {
+            -(1i128 << (self.width - 1))
+        } else {
+            0
+        }
     }
 
     /// Integer bits (excluding the sign).
@@ -72,7 +80,13 @@ impl Format {
 
 impl std::fmt::Display for Format {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}({},{})", if self.signed { "s" } else { "u" }, self.width, self.frac)
+        write!(
+            f,
+            "{}({},{})",
+            if self.signed { "s" } else { "u" },
+            self.width,
+            self.frac
+        )
     }
 }
 
@@ -133,7 +147,10 @@ pub struct Fx<S: Signal> {
 
 impl<S: Signal> Fx<S> {
     /// Zero.
-    pub const ZERO: Self = Fx { raw: 0, _s: PhantomData };
+    pub const ZERO: Self = Fx {
+        raw: 0,
+        _s: PhantomData,
+    };
 
     /// Narrows a wide intermediate (`raw` with `frac` fraction bits) into the
     /// signal: the declared rounding, then saturation. Both are recorded.
@@ -196,7 +213,11 @@ mod tests {
         assert_eq!(rescale(23, 2, 0, Round::HalfUp), (6, false));
         assert_eq!(rescale(-23, 2, 0, Round::Floor), (-6, false));
         assert_eq!(rescale(-23, 2, 0, Round::HalfUp), (-6, false));
-        assert_eq!(rescale(-22, 2, 0, Round::HalfUp), (-5, false), "−5.5 rounds up to −5");
+        assert_eq!(
+            rescale(-22, 2, 0, Round::HalfUp),
+            (-5, false),
+            "−5.5 rounds up to −5"
+        );
         assert_eq!(rescale(-23, 2, 0, Round::TowardZero), (-5, false));
         assert_eq!(rescale(20, 2, 0, Round::Exact), (5, true));
         assert_eq!(rescale(3, 0, 4, Round::Floor), (48, true));
@@ -204,10 +225,21 @@ mod tests {
 
     #[test]
     fn formats() {
-        let f = Format { signed: true, width: 18, frac: 7 };
-        assert_eq!((f.min_raw(), f.max_raw(), f.int_bits()), (-131072, 131071, 10));
+        let f = Format {
+            signed: true,
+            width: 18,
+            frac: 7,
+        };
+        assert_eq!(
+            (f.min_raw(), f.max_raw(), f.int_bits()),
+            (-131072, 131071, 10)
+        );
         assert_eq!(f.to_string(), "s(18,7)");
-        let u = Format { signed: false, width: 17, frac: 16 };
+        let u = Format {
+            signed: false,
+            width: 17,
+            frac: 16,
+        };
         assert_eq!((u.max_raw(), u.int_bits()), (131071, 1));
         assert!((u.max_value() - 2.0).abs() < 1e-4);
     }

@@ -86,7 +86,11 @@ mod tests {
     #[test]
     fn names_are_unique_and_indices_match() {
         for (i, s) in SIGNALS.iter().enumerate() {
-            assert!(SIGNALS[i + 1..].iter().all(|o| o.name != s.name), "duplicate {}", s.name);
+            assert!(
+                SIGNALS[i + 1..].iter().all(|o| o.name != s.name),
+                "duplicate {}",
+                s.name
+            );
             assert!(s.format.width <= 63 && s.format.width > s.format.frac.saturating_sub(1));
         }
         assert_eq!(<Pix as Signal>::INDEX, 0);

@@ -101,18 +101,19 @@ pub struct CoordLut {
     pub size: usize,
     /// Doubled LUT-origin offsets (see [`RoiWindow`]).
     pub ref2: (u32, u32),
-    /// Per pixel (row-major): φ raw values, 2 fraction bits.
-    pub phi: Vec<[i32; 6]>,
+    /// Per pixel (row-major, `size²` used): φ raw values, 2 fraction bits.
+    pub phi: [[i32; 6]; MAX_ROI * MAX_ROI],
     /// Per pixel: the 15 monomials, 4 fraction bits.
-    pub mono: Vec<[i32; 15]>,
+    pub mono: [[i32; 15]; MAX_ROI * MAX_ROI],
 }
 
 impl CoordLut {
     /// The table for a window of side `size` with the given doubled origin.
     pub fn new(size: usize, ref2_x: u32, ref2_y: u32) -> Self {
         let size = size.min(MAX_ROI);
-        let mut phi = Vec::with_capacity(size * size);
-        let mut mono = Vec::with_capacity(size * size);
+        // Fixed arrays: a fit builds its table without touching the heap.
+        let mut phi = [[0; 6]; MAX_ROI * MAX_ROI];
+        let mut mono = [[0; 15]; MAX_ROI * MAX_ROI];
         for j in 0..size {
             for i in 0..size {
                 // Doubled coordinates are integers: u = u2 / 2.
@@ -130,8 +131,8 @@ impl CoordLut {
                 for (k, &(p, q)) in MONOMIALS.iter().enumerate() {
                     m[k] = pw(p, q, MONO_FRAC_BITS);
                 }
-                phi.push(f);
-                mono.push(m);
+                phi[j * size + i] = f;
+                mono[j * size + i] = m;
             }
         }
         CoordLut {

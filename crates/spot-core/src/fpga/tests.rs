@@ -1042,9 +1042,15 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
     }
     let report = total.report();
     println!("{report}");
+    if let Some(d) = report.row("ldl_d") {
+        println!(
+            "smallest pivot D: {:.6}",
+            d.min_raw as f64 / (1u64 << 22) as f64
+        );
+    }
     assert_eq!(report.overflows(), 0, "{:?}", total.first_overflow());
     // Adversarial ROIs (checkerboard, ramp, impulse) may drive an unchecked
-    // paper-mode centre past ±128 px: that saturates, and must never be silent.
+    // paper-mode centre past ±2048 px: that saturates, and must never be silent.
     let mut adversarial = Audit::new();
     for bits in [8u32, 16] {
         let fs = (1u32 << bits) - 1;

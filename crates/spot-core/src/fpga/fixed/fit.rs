@@ -201,8 +201,12 @@ pub fn fit_fixed(
     let mut flags = Flags::NONE;
     flags.set_if(Flags::BORDER, w.clamped);
     flags.set_if(Flags::SATURATED, input.pixels.iter().any(|&p| p >= sat));
-    let u2: Vec<i32> = (0..n).map(|i| 2 * i as i32 - w.ref2_x as i32).collect();
-    let v2: Vec<i32> = (0..n).map(|j| 2 * j as i32 - w.ref2_y as i32).collect();
+    let mut u2 = [0i32; 7];
+    let mut v2 = [0i32; 7];
+    for i in 0..n {
+        u2[i] = 2 * i as i32 - w.ref2_x as i32;
+        v2[i] = 2 * i as i32 - w.ref2_y as i32;
+    }
 
     // Step 1: samples, flux, eq. (19) sums.
     let mut y = [0i128; 49];

@@ -68,7 +68,7 @@ signals! {
     Coef = "coef": s(35, 22), HalfUp, "fit.solve", "coefficients a₀..a₅ (back substitution)";
     Det = "det": s(52, 44), Exact, "fit.centre", "Δ = 4a₃a₅ − a₄²";
     NumUv = "num_uv": s(52, 44), Exact, "fit.centre", "a₄a₂ − 2a₅a₁ (or a₄a₁ − 2a₃a₂)";
-    CentreUv = "centre_uv": s(20, 12), TowardZero, "fit.centre", "u*, v* of eq. (15) from the divider, ±128 px";
+    CentreUv = "centre_uv": s(24, 12), TowardZero, "fit.centre", "u*, v* of eq. (15) from the divider, ±2048 px";
     CenSx = "cen_sx": u(26, 0), Exact, "fit.fallback", "Σ(I − b)₊·i (fallback centroid numerator)";
     Pos = "pos": s(24, 10), HalfUp, "output", "reported centre, frame coordinates, x or y";
     KalP = "kal_p": s(24, 10), HalfUp, "kalman", "α-β filter position";

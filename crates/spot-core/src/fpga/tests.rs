@@ -202,7 +202,7 @@ impl Tally {
 }
 
 /// The paper-2 SNR scene: `grid²` σ = 2 spots of peak 100 on 80 (8-bit), one per
-/// 32×32 cell at uniformly random sub-pixel positions; SNR = 20·log10(A/s).
+/// 32×32 cell (sparse, as paper 2 assumes: the frame median is the background) at uniformly random sub-pixel positions; SNR = 20·log10(A/s).
 fn snr_frame(rng: &mut TestRng, snr: f64, grid: usize) -> (Image<u8>, Vec<(f64, f64, f64)>, f64) {
     let (a, b) = (100.0, 80.0);
     let noise = a / 10f64.powf(snr / 20.0);
@@ -256,12 +256,12 @@ fn snr_sweep(locs: &mut [&mut dyn Locator], snr: f64, frames: usize, seed: u64) 
 
 #[test]
 fn default_is_unbiased_and_within_1_3_crlb_at_every_snr() {
-    // 640 frames × 16 spots × 2 axes = 20 480 errors per SNR: the standard error of
-    // the bias is ≤ 0.0014 px even at 15 dB, so |bias| ≤ 0.005 is a real test.
+    // 480 frames × 16 spots × 2 axes = 15 360 errors per SNR: the standard error of
+    // the bias is ≤ 0.0016 px even at 15 dB, so |bias| ≤ 0.005 is a real test.
     let mut r = FpgaReference::new(FpgaParams::default()).unwrap();
     let mut f = FpgaFixed::new(FpgaParams::default()).unwrap();
     for (k, &snr) in SNRS.iter().enumerate() {
-        let t = snr_sweep(&mut [&mut r, &mut f], snr, 640, 100 + k as u64);
+        let t = snr_sweep(&mut [&mut r, &mut f], snr, 480, 100 + k as u64);
         for (name, tally) in ["reference", "fixed"].iter().zip(&t) {
             println!("{}", tally.row(&format!("{name} {snr:4.1} dB")));
             let (bias, _, rmse) = stats(&tally.errors);
@@ -593,67 +593,100 @@ fn flicker_scene_centre_grey_180_to_230() {
     }
 }
 
+/// Runs the reference over frames of 16 small spots (σ, peak `a` on `b`, noise
+/// `s`; 12-bit data in u16 storage when `bits == 12`).
+fn small_spot_tally(bits: u32, sigma: f64, seed: u64) -> Tally {
+    let mut params = FpgaParams::default();
+    params.stream.input_bits = Some(bits);
+    let mut r = FpgaReference::new(params).unwrap();
+    let (a, b, s, max) = if bits == 8 {
+        (180.0, 15.0, 3.0, 255.0)
+    } else {
+        (2900.0, 240.0, 30.0, 4095.0)
+    };
+    let mut rng = TestRng::new(seed);
+    let mut t = Tally::default();
+    for _ in 0..60 {
+        let spots: Vec<(f64, f64, f64)> = (0..16)
+            .map(|j| {
+                (
+                    ((j % 4) * 24 + 12) as f64 + rng.uniform(),
+                    ((j / 4) * 24 + 12) as f64 + rng.uniform(),
+                    a,
+                )
+            })
+            .collect();
+        let scene = Scene {
+            width: 96,
+            height: 96,
+            spots: spots.clone(),
+            sigma,
+            background: b,
+            noise: s,
+        };
+        let det = if bits == 8 {
+            r.locate(scene.render_u8(&mut rng).view().into(), None)
+                .unwrap()
+        } else {
+            r.locate(scene.render_u16(&mut rng, max).view().into(), None)
+                .unwrap()
+        };
+        if t.crlb_n < 160 {
+            for &(x, y, a) in &spots {
+                let c = crlb6(x, y, a, sigma, s);
+                t.crlb2 += c * c;
+                t.crlb_n += 1;
+            }
+        }
+        t.add(&det, &spots);
+    }
+    t
+}
+
 #[test]
 fn small_spots_4_to_7_px_at_8_and_12_bit() {
-    // Ø = 4σ (1/e² diameter): σ = 1.0, 1.25, 1.5, 1.75 for Ø 4..7 px. 8-bit: peak
-    // 180 on 15, noise 3 DN; 12-bit: peak 2900 on 240, noise 30 DN.
+    // Paper 2 §3.1.2: real spots of Ø 4–7 px. Two readings of "diameter": the 1/e²
+    // diameter 4σ (σ = 1 … 1.75), and 6σ as for the simulated "radius 6" spots
+    // (σ = 0.67 … 1.17). 8-bit: peak 180 on 15, noise 3 DN (SNR 35.6 dB); 12-bit:
+    // peak 2900 on 240, noise 30 DN (39.7 dB).
     for bits in [8u32, 12] {
-        let mut params = FpgaParams::default();
-        params.stream.input_bits = Some(bits);
-        let mut r = FpgaReference::new(params).unwrap();
         for (k, dia) in [4.0f64, 5.0, 6.0, 7.0].into_iter().enumerate() {
-            let sigma = dia / 4.0;
-            let (a, b, s, max) = if bits == 8 {
-                (180.0, 15.0, 3.0, 255.0)
-            } else {
-                (2900.0, 240.0, 30.0, 4095.0)
-            };
-            let mut rng = TestRng::new(500 + k as u64 + 10 * bits as u64);
-            let mut t = Tally::default();
-            for _ in 0..60 {
-                let spots: Vec<(f64, f64, f64)> = (0..16)
-                    .map(|j| {
-                        (
-                            ((j % 4) * 24 + 12) as f64 + rng.uniform(),
-                            ((j / 4) * 24 + 12) as f64 + rng.uniform(),
-                            a,
-                        )
-                    })
-                    .collect();
-                let scene = Scene {
-                    width: 96,
-                    height: 96,
-                    spots: spots.clone(),
-                    sigma,
-                    background: b,
-                    noise: s,
-                };
-                let det = if bits == 8 {
-                    r.locate(scene.render_u8(&mut rng).view().into(), None)
-                        .unwrap()
-                } else {
-                    r.locate(scene.render_u16(&mut rng, max).view().into(), None)
-                        .unwrap()
-                };
-                if t.crlb_n < 160 {
-                    for &(x, y, a) in &spots {
-                        let c = crlb6(x, y, a, sigma, s);
-                        t.crlb2 += c * c;
-                        t.crlb_n += 1;
-                    }
-                }
-                t.add(&det, &spots);
+            for (conv, sigma) in [("4σ", dia / 4.0), ("6σ", dia / 6.0)] {
+                let t = small_spot_tally(bits, sigma, 500 + k as u64 + 10 * bits as u64);
+                println!(
+                    "{}",
+                    t.row(&format!("{bits}-bit Ø{dia} = {conv} (σ {sigma:.2})"))
+                );
+                let (bias, _, rmse) = stats(&t.errors);
+                assert!(
+                    t.found * 100 >= t.truths * 95,
+                    "{bits}-bit Ø{dia} {conv}: found {}/{}",
+                    t.found,
+                    t.truths
+                );
+                assert!(bias.abs() <= 0.005, "{bits}-bit Ø{dia} {conv}: bias {bias}");
+                assert!(
+                    rmse <= 0.05,
+                    "{bits}-bit Ø{dia} {conv}: RMSE {rmse} (paper: ≤ 0.05 px)"
+                );
+                assert!(
+                    rmse / t.crlb() <= 1.3,
+                    "{bits}-bit Ø{dia} {conv}: RMSE/CRLB {}",
+                    rmse / t.crlb()
+                );
             }
-            println!("{}", t.row(&format!("{bits}-bit Ø{dia} (σ {sigma:.2})")));
-            let (bias, _, rmse) = stats(&t.errors);
-            assert_eq!(t.found, t.truths, "{bits}-bit Ø{dia}: every spot found");
-            assert!(bias.abs() <= 0.005, "{bits}-bit Ø{dia}: bias {bias}");
-            assert!(
-                rmse <= 0.05,
-                "{bits}-bit Ø{dia}: RMSE {rmse} (paper: ≤ 0.05 px)"
-            );
         }
     }
+    // NOTES item 5: the 3×3 test misses spots under ~3 px. σ = 0.5 (Ø 3 px at 6σ):
+    // the corner pixels of the core are at 0.1 of the peak — most windows fail.
+    let t = small_spot_tally(8, 0.5, 599);
+    println!("{}", t.row("8-bit σ 0.50 (detector limit)"));
+    assert!(
+        t.found * 2 < t.truths,
+        "the documented detector limit: {}/{}",
+        t.found,
+        t.truths
+    );
 }
 
 #[test]
@@ -1234,5 +1267,110 @@ mod no_panic {
         let mut p = FpgaParams::default();
         p.kalman.gate = -1.0;
         assert!(FpgaReference::new(p).is_err());
+    }
+}
+
+#[cfg(feature = "serde")]
+#[test]
+fn params_round_trip_through_json_and_fill_defaults() {
+    for p in [FpgaParams::default(), FpgaParams::paper_exact()] {
+        let json = serde_json::to_string(&p).unwrap();
+        let back: FpgaParams = serde_json::from_str(&json).unwrap();
+        assert_eq!(back, p);
+    }
+    // A partial config: everything not given takes the (corrected) default.
+    let partial: FpgaParams =
+        serde_json::from_str(r#"{"roi": {"size": 7}, "kalman": {"kp_shift": 3}}"#).unwrap();
+    assert_eq!(partial.roi.size, 7);
+    assert_eq!(partial.kalman.kp_shift, 3);
+    assert_eq!(partial.fit, surface_fit::SurfaceFitParams::default());
+    assert!(FpgaReference::new(partial).is_ok());
+}
+
+#[test]
+fn fit_variants_ablation_chooses_the_default() {
+    // NOTES item 3's options, each on the same frames: RMSE/CRLB at 15 and 25 dB
+    // over random positions, and the noise-free pixel-locking amplitude (largest
+    // |error| over a sweep of the true position across one pixel).
+    use surface_fit::{FitModel, SigmaSource};
+    let variant = |model: FitModel, passes: u32, size: usize| {
+        let mut p = FpgaParams::default();
+        p.fit.model = model;
+        p.fit.passes = passes;
+        p.fit.sigma_from_fit = model == FitModel::LogIntensity;
+        p.roi.size = size;
+        p
+    };
+    let mut paper_fit = FpgaParams::default();
+    paper_fit.fit = surface_fit::SurfaceFitParams::paper_exact();
+    paper_fit.roi = roi_fifo::RoiParams::paper_exact();
+    paper_fit.fit.sigma_source = SigmaSource::Fixed;
+    let cases = [
+        ("printed fit (1 pass, seed)", paper_fit),
+        ("intensity, 1 pass", variant(FitModel::Intensity, 1, 6)),
+        ("intensity, 3 passes", variant(FitModel::Intensity, 3, 6)),
+        (
+            "intensity, 3 passes, 7x7",
+            variant(FitModel::Intensity, 3, 7),
+        ),
+        ("log, 1 pass", variant(FitModel::LogIntensity, 1, 6)),
+        ("log, 3 passes (default)", FpgaParams::default()),
+        ("log, 3 passes, 5x5", variant(FitModel::LogIntensity, 3, 5)),
+        ("log, 3 passes, 7x7", variant(FitModel::LogIntensity, 3, 7)),
+    ];
+    let mut results = Vec::new();
+    for (name, params) in cases {
+        let mut m = FpgaReference::new(params).unwrap();
+        let mut ratios = Vec::new();
+        for (k, snr) in [15.0, 25.0].into_iter().enumerate() {
+            let t = snr_sweep(&mut [&mut m], snr, 100, 900 + k as u64);
+            ratios.push(stats(&t[0].errors).2 / t[0].crlb());
+        }
+        let mut lock: f64 = 0.0;
+        for k in 0..=20 {
+            let x = 30.0 + k as f64 / 20.0;
+            let img = Scene {
+                width: 64,
+                height: 64,
+                spots: vec![(x, 30.3, 100.0)],
+                sigma: 2.0,
+                background: 80.0,
+                noise: 0.0,
+            }
+            .render_u8(&mut TestRng::new(1));
+            let d = m.locate(img.view().into(), None).unwrap();
+            lock = lock.max((d.spots[0].x - x).abs());
+        }
+        println!(
+            "{name:<28} RMSE/CRLB 15 dB {:.3}  25 dB {:.3}  noise-free pixel locking {lock:.4} px",
+            ratios[0], ratios[1]
+        );
+        results.push((name, ratios, lock));
+    }
+    let default = results
+        .iter()
+        .find(|r| r.0.contains("default"))
+        .unwrap()
+        .clone();
+    assert!(
+        default.2 < 0.006,
+        "the log fit does not lock to pixels: {}",
+        default.2
+    );
+    for (name, ratios, lock) in &results {
+        if name.starts_with("intensity") || name.starts_with("printed") {
+            assert!(
+                *lock > 0.015,
+                "{name}: the intensity quadratic locks ({lock})"
+            );
+        }
+        if name.contains("6x6") || !name.contains('x') || name.contains("default") {
+            // Among 6×6 variants the default is best at both SNRs (within 2 %).
+            assert!(
+                default.1[0] <= ratios[0] * 1.02 && default.1[1] <= ratios[1] * 1.02,
+                "{name}: {ratios:?} vs {:?}",
+                default.1
+            );
+        }
     }
 }

@@ -1301,10 +1301,14 @@ fn fit_variants_ablation_chooses_the_default() {
         p.roi.size = size;
         p
     };
-    let mut paper_fit = FpgaParams::default();
-    paper_fit.fit = surface_fit::SurfaceFitParams::paper_exact();
-    paper_fit.roi = roi_fifo::RoiParams::paper_exact();
-    paper_fit.fit.sigma_source = SigmaSource::Fixed;
+    let paper_fit = FpgaParams {
+        fit: surface_fit::SurfaceFitParams {
+            sigma_source: SigmaSource::Fixed,
+            ..surface_fit::SurfaceFitParams::paper_exact()
+        },
+        roi: roi_fifo::RoiParams::paper_exact(),
+        ..FpgaParams::default()
+    };
     let cases = [
         ("printed fit (1 pass, seed)", paper_fit),
         ("intensity, 1 pass", variant(FitModel::Intensity, 1, 6)),

@@ -41,7 +41,7 @@ signals! {
     NmsWxsum = "nms_wxsum": u(56, 0), Exact, "nms", "Σω·x (or Σω·y) of a cluster";
     Seed = "seed": s(26, 8), HalfUp, "nms", "seed / predicted position, x or y (NMS output, ROI placement input)";
     Diff = "diff": s(18, 0), Exact, "fit.sample", "I − b";
-    LnQ16 = "ln_q16": u(21, 16), Exact, "fit.sample", "e·ln2 + LUT[mantissa] before rounding";
+    LnQ16 = "ln_q16": u(21, 16), Exact, "fit.sample", "e·ln2 + LUT(mantissa) before rounding";
     Y = "y": u(17, 13), HalfUp, "fit.sample", "fit sample: ln(I − b), or I·2^(13−B) for the intensity model";
     M0 = "m0": u(23, 0), Exact, "fit.sigma", "Σ(I − b)₊ over the ROI (second moment, centroid, flux)";
     M2 = "m2": u(44, 14), Exact, "fit.sigma", "Σ(I − b)₊·d² about the seed";
@@ -54,7 +54,7 @@ signals! {
     Du = "du": s(17, 12), Exact, "fit.weight", "u_i − c";
     Du2 = "du2": u(23, 14), HalfUp, "fit.weight", "(u_i − c)²";
     ZExp = "z_exp": u(22, 16), HalfUp, "fit.weight", "exponent (u_i − c)²·κ·log₂e of 2^−z (saturates at 64: weight 0)";
-    W1 = "w1": u(17, 16), Floor, "fit.weight", "1-D weight 2^−z = LUT[frac z] >> ⌊z⌋";
+    W1 = "w1": u(17, 16), Floor, "fit.weight", "1-D weight 2^−z = LUT(frac z) >> ⌊z⌋";
     W2 = "w2": u(17, 16), HalfUp, "fit.weight", "2-D weight W = w1(u)·w1(v) (= w² of eq. 17)";
     MAcc = "m_acc": s(36, 20), Exact, "fit.accumulate", "normal-matrix entry Σ W·u^p v^q (exact)";
     WPhi = "wphi": s(24, 18), Exact, "fit.accumulate", "W·φ_a (exact)";

@@ -14,17 +14,25 @@
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
 //! | [`fpga`] | paper 2's streaming path: f64 reference and bit-accurate fixed-point model |
+//! | [`sim`] | the seeded scene simulator: spot models, sensor noise, diffraction, motion, scenarios |
+//! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
 #![warn(missing_docs)]
 
+#[cfg(feature = "serde")]
+pub mod config;
 pub mod error;
+pub mod eval;
 pub mod fpga;
 pub mod geom;
 pub mod image;
+#[cfg(feature = "io")]
+pub mod io;
 pub mod math;
 pub mod method;
+pub mod sim;
 pub mod spot;
 pub mod trace;
 

@@ -35,7 +35,8 @@
 //!   but that has a matched survivor is **re-acquired**: it is measured in an ROI
 //!   at the survivor (flag `REACQUIRED`).
 //! * **Birth.** Unmatched survivors start tracks (up to `max_tracks`), measured
-//!   at once; position = the measurement, velocity 0.
+//!   at once; position = the measurement, velocity 0. Beyond `max_tracks` a spot
+//!   is still measured and reported, untracked (`id = u32::MAX`).
 //! * **Death.** A track neither measured nor re-acquired coasts (`p ← p⁻`) and
 //!   counts a miss; after `max_missed` consecutive misses it is deleted.
 //! * **Duplicates.** Two tracks whose measurements lie within `min_separation`

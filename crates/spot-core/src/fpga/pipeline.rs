@@ -597,11 +597,38 @@ impl<B: Backend> Pipeline<B> {
         // Births: survivors no track claimed and no measured spot explains.
         let survivors = std::mem::take(&mut self.survivors);
         for (si, sv) in survivors.iter().enumerate() {
-            if self.claimed[si] || self.tracks.len() >= kp.max_tracks {
+            if self.claimed[si] {
                 continue;
             }
             let p = sv.position();
             if spots.iter().any(|s| s.center().distance(p) <= kp.gate) {
+                continue;
+            }
+            if self.tracks.len() >= kp.max_tracks {
+                // No capture unit left for a new track: the spot is still measured
+                // and reported (id u32::MAX, no prediction), never dropped.
+                let seed = (sv.x_q, sv.y_q);
+                if let Some((m, _)) = self.measure(
+                    view,
+                    fmt,
+                    bg,
+                    seed,
+                    None,
+                    FitKind::Detect,
+                    None,
+                    trace,
+                    vectors,
+                ) {
+                    let mut s = self.spot(&m, fmt);
+                    s.id = u32::MAX;
+                    spots.push(s);
+                    record(trace, |t| {
+                        t.notes.push(format!(
+                            "fpga: track table full ({}), spot at {p:?} untracked",
+                            kp.max_tracks
+                        ))
+                    });
+                }
                 continue;
             }
             let id = self.next_id;

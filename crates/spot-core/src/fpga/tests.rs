@@ -863,6 +863,38 @@ fn jumps_are_reacquired_and_tracks_die() {
 }
 
 #[test]
+fn a_full_track_table_never_drops_a_spot() {
+    let mut p = FpgaParams::default();
+    p.kalman.max_tracks = 2;
+    let mut m = FpgaReference::new(p).unwrap();
+    let mut rng = TestRng::new(12);
+    let spots = vec![
+        (20.3, 20.6, 120.0),
+        (60.1, 20.2, 120.0),
+        (40.7, 50.4, 120.0),
+    ];
+    for k in 0..3 {
+        let img = Scene {
+            width: 80,
+            height: 70,
+            spots: spots.clone(),
+            sigma: 2.0,
+            background: 30.0,
+            noise: 3.0,
+        }
+        .render_u8(&mut rng);
+        let d = m.process_frame(img.view().into(), None).unwrap();
+        assert_eq!(d.len(), 3, "frame {k}");
+        assert_eq!(
+            d.spots.iter().filter(|s| s.id == u32::MAX).count(),
+            1,
+            "frame {k}: one untracked spot"
+        );
+        assert_eq!(m.stats().tracks, 2);
+    }
+}
+
+#[test]
 fn one_dead_pixel_defeats_the_printed_test_not_the_relaxed_one() {
     // A small spot (σ = 1) whose centre pixel is dead (0).
     let mut rng = TestRng::new(1);
@@ -1376,5 +1408,38 @@ fn fit_variants_ablation_chooses_the_default() {
                 default.1
             );
         }
+    }
+}
+#[test]
+fn strict_overflow_turns_a_saturated_signal_into_an_error() {
+    // A three-row ramp: the printed fit (no checks) finds almost no curvature
+    // along it, so eq. (15) puts the centre ~5000 px away, past `centre_uv`.
+    let img = Image::<u8>::from_fn(40, 40, |x, y| match y {
+        18 | 20 => 130 + 3 * x as u8,
+        19 => 131 + 3 * x as u8,
+        _ => 0,
+    });
+    let mut p = FpgaParams::paper_exact();
+    let d = FpgaFixed::new(p.clone())
+        .unwrap()
+        .locate(img.view().into(), None)
+        .unwrap();
+    assert_eq!(d.len(), 1);
+    assert!(
+        d.spots[0]
+            .flags
+            .contains(Flags::FIXED_POINT_CLIPPED | Flags::FALLBACK),
+        "{}",
+        d.spots[0].flags
+    );
+    p.strict_overflow = true;
+    match FpgaFixed::new(p).unwrap().locate(img.view().into(), None) {
+        Err(crate::Error::Overflow { signal, format, .. }) => {
+            assert_eq!(
+                (signal.as_str(), format.as_str()),
+                ("centre_uv", "s(24,12)")
+            );
+        }
+        other => panic!("expected an overflow error, got {other:?}"),
     }
 }

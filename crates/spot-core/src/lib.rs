@@ -14,6 +14,7 @@
 //! | [`trace`] | optional record of intermediate products for the viewer |
 //! | [`method`] | the [`Locator`] trait every method implements, and the registry |
 //! | [`adaptive`] | paper 1: the adaptive edge path, stage by stage, and [`adaptive::AdaptivePipeline`] |
+//! | [`fpga`] | paper 2's streaming path: f64 reference and bit-accurate fixed-point model |
 //! | [`sim`] | the seeded scene simulator: spot models, sensor noise, diffraction, motion, scenarios |
 //! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
 //! | [`baselines`] | the full-frame detector, the `centroid` / `gauss` locators and paper 1's traditional Zernike |
@@ -29,6 +30,7 @@ pub mod baselines;
 pub mod config;
 pub mod error;
 pub mod eval;
+pub mod fpga;
 pub mod geom;
 pub mod image;
 #[cfg(feature = "io")]

@@ -30,6 +30,7 @@ use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
 use crate::baselines::zernike::{ZernikeLocator, ZernikeParams};
 use crate::baselines::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
+use crate::fpga::{FpgaFixed, FpgaParams, FpgaReference};
 use crate::geom::Transform;
 use crate::image::{FrameView, Rect};
 use crate::spot::{Detections, Flags};
@@ -187,6 +188,10 @@ pub enum MethodConfig {
     Adaptive(AdaptiveParams),
     /// [`MethodKind::Zernike`].
     Zernike(ZernikeParams),
+    /// [`MethodKind::Fpga`].
+    Fpga(FpgaParams),
+    /// [`MethodKind::FpgaFixed`] (the same parameters; the arithmetic differs).
+    FpgaFixed(FpgaParams),
 }
 
 /// Applies `$body` to the parameters inside whichever variant `$config` is.
@@ -197,6 +202,8 @@ macro_rules! with_params {
             MethodConfig::Gauss($p) => $body,
             MethodConfig::Adaptive($p) => $body,
             MethodConfig::Zernike($p) => $body,
+            MethodConfig::Fpga($p) => $body,
+            MethodConfig::FpgaFixed($p) => $body,
         }
     };
 }
@@ -209,7 +216,8 @@ impl MethodConfig {
             MethodKind::Gauss => MethodConfig::Gauss(GaussParams::default()),
             MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::default()),
             MethodKind::Zernike => MethodConfig::Zernike(ZernikeParams::default()),
-            _ => unreachable!("every MethodKind has a configuration"),
+            MethodKind::Fpga => MethodConfig::Fpga(FpgaParams::default()),
+            MethodKind::FpgaFixed => MethodConfig::FpgaFixed(FpgaParams::default()),
         }
     }
 
@@ -219,7 +227,9 @@ impl MethodConfig {
         match kind {
             MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::paper_exact()),
             MethodKind::Zernike => MethodConfig::Zernike(ZernikeParams::paper_exact()),
-            _ => MethodConfig::default_for(kind),
+            MethodKind::Fpga => MethodConfig::Fpga(FpgaParams::paper_exact()),
+            MethodKind::FpgaFixed => MethodConfig::FpgaFixed(FpgaParams::paper_exact()),
+            MethodKind::Centroid | MethodKind::Gauss => MethodConfig::default_for(kind),
         }
     }
 
@@ -230,6 +240,8 @@ impl MethodConfig {
             MethodConfig::Gauss(_) => MethodKind::Gauss,
             MethodConfig::Adaptive(_) => MethodKind::Adaptive,
             MethodConfig::Zernike(_) => MethodKind::Zernike,
+            MethodConfig::Fpga(_) => MethodKind::Fpga,
+            MethodConfig::FpgaFixed(_) => MethodKind::FpgaFixed,
         }
     }
 
@@ -240,6 +252,7 @@ impl MethodConfig {
             MethodConfig::Gauss(p) => p.saturation,
             MethodConfig::Adaptive(p) => p.saturation,
             MethodConfig::Zernike(p) => p.pipeline.saturation,
+            MethodConfig::Fpga(p) | MethodConfig::FpgaFixed(p) => p.stream.saturation,
         }
     }
 
@@ -250,6 +263,7 @@ impl MethodConfig {
             MethodConfig::Gauss(p) => p.saturation = saturation,
             MethodConfig::Adaptive(p) => p.saturation = saturation,
             MethodConfig::Zernike(p) => p.pipeline.saturation = saturation,
+            MethodConfig::Fpga(p) | MethodConfig::FpgaFixed(p) => p.stream.saturation = saturation,
         }
     }
 
@@ -269,6 +283,8 @@ impl MethodConfig {
             MethodConfig::Gauss(p) => MethodConfig::Gauss(apply_overrides(p, overrides, &context)?),
             MethodConfig::Adaptive(p) => MethodConfig::Adaptive(apply_overrides(p, overrides, &context)?),
             MethodConfig::Zernike(p) => MethodConfig::Zernike(apply_overrides(p, overrides, &context)?),
+            MethodConfig::Fpga(p) => MethodConfig::Fpga(apply_overrides(p, overrides, &context)?),
+            MethodConfig::FpgaFixed(p) => MethodConfig::FpgaFixed(apply_overrides(p, overrides, &context)?),
         })
     }
 
@@ -287,5 +303,52 @@ pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
         MethodConfig::Gauss(p) => Box::new(GaussLocator::new(p.clone())?),
         MethodConfig::Adaptive(p) => Box::new(AdaptivePipeline::new(p.clone())?),
         MethodConfig::Zernike(p) => Box::new(ZernikeLocator::new(p.clone())?),
+        MethodConfig::Fpga(p) => Box::new(FpgaReference::new(p.clone())?),
+        MethodConfig::FpgaFixed(p) => Box::new(FpgaFixed::new(p.clone())?),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_method_builds_from_defaults_and_paper_presets() {
+        for kind in MethodKind::ALL {
+            for config in [MethodConfig::default_for(kind), MethodConfig::paper_exact(kind)] {
+                assert_eq!(config.kind(), kind);
+                let locator = build(&config).unwrap_or_else(|e| panic!("{kind}: {e}"));
+                assert_eq!(locator.kind(), kind);
+            }
+            assert_eq!(kind.name().parse::<MethodKind>().unwrap(), kind);
+        }
+        let e = "gaussian".parse::<MethodKind>().unwrap_err().to_string();
+        assert!(e.contains("fpga-fixed") && e.contains("gaussian"), "{e}");
+    }
+
+    #[test]
+    fn saturation_is_set_where_each_method_keeps_it() {
+        for kind in MethodKind::ALL {
+            let mut c = MethodConfig::default_for(kind);
+            c.set_saturation(Some(4095));
+            assert_eq!(c.saturation(), Some(4095), "{kind}");
+        }
+    }
+
+    #[cfg(feature = "serde")]
+    #[test]
+    fn configs_round_trip_through_json_and_reject_unknown_keys() {
+        for kind in MethodKind::ALL {
+            let c = MethodConfig::paper_exact(kind);
+            let text = serde_json::to_string(&c).unwrap();
+            let back: MethodConfig = serde_json::from_str(&text).unwrap();
+            assert_eq!(back, c, "{kind}");
+            assert!(!c.keys().is_empty());
+            let e = c.with_overrides(&[("no_such_key".into(), serde_json::json!(1))]).unwrap_err();
+            assert!(matches!(e, Error::UnknownParameter { .. }), "{e}");
+        }
+        let g = MethodConfig::default_for(MethodKind::Gauss);
+        let bad = g.with_overrides(&[("max_iterations".into(), serde_json::json!("many"))]);
+        assert!(matches!(bad, Err(Error::InvalidParameter { .. })));
+    }
 }

@@ -113,12 +113,12 @@ impl CrlbParams {
         check::in_range("width_step", self.width_step, 1e-7, 0.1)?;
         if let Some(w) = self.window {
             // Coordinates must stay far from overflow (Rect::right adds them).
-            const LIMIT: usize = 1 << 40;
+            const LIMIT: usize = usize::MAX / 4;
             if w.x > LIMIT || w.y > LIMIT || w.width > LIMIT || w.height > LIMIT {
                 return Err(Error::invalid(
                     "window",
                     w,
-                    "a rectangle with coordinates below 2^40",
+                    "a rectangle with coordinates below usize::MAX / 4",
                 ));
             }
             if w.is_empty() {

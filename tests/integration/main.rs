@@ -1,5 +1,11 @@
 //! Cross-crate integration tests: accuracy against the papers' claims, tracking
 //! scenarios, FPGA golden vectors, real-data checks.
 
+mod common;
 mod fpga_paper2;
 mod fpga_vectors;
+mod paper1_detection;
+mod paper1_edge_cases;
+mod paper1_fig8;
+mod paper1_rail;
+mod paper1_repeatability;

@@ -68,6 +68,16 @@ pub struct DetectArgs {
     /// Do not draw a progress bar.
     #[arg(long)]
     pub no_progress: bool,
+    /// Track spots across the frames (in order): full-frame search on the first
+    /// frame, then paper 1's predicted ROI with re-acquisition; the CSV `id` is
+    /// the stable track id and `predicted_x/y` the track's prediction. With
+    /// `fpga`/`fpga-fixed` the FPGA path's own α-β tracker runs.
+    #[arg(long)]
+    pub track: bool,
+    /// Override a tracker parameter by dotted key, e.g. `--track-set gate=6` or
+    /// `--track-set reacquire=false` (the paper's bare predictor); repeatable.
+    #[arg(long = "track-set", value_name = "KEY=VALUE", requires = "track")]
+    pub track_set: Vec<String>,
 }
 
 /// `spot simulate`.

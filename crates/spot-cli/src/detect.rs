@@ -5,11 +5,12 @@ use std::io::Write;
 use spot_core::config::parse_value;
 use spot_core::io::ColourPolicy;
 use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::track::{Tracker, TrackerParams};
 
 use crate::Status;
 use crate::args::{DetectArgs, MethodArgs, ParamsArgs};
 use crate::output::{Format, Sink};
-use crate::run::{Batch, FrameProcessor, run_parallel};
+use crate::run::{Batch, FrameProcessor, run_parallel, run_sequential};
 
 /// Parses `KEY=VALUE` pairs.
 pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, String> {
@@ -91,8 +92,16 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
     if threads == 0 {
         return Err("--threads must be at least 1".into());
     }
-    let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> { Ok(Box::new(method::build(&config)?)) };
-    let outcome = run_parallel(&batch, threads, &make, &mut sink)?;
+    let outcome = if a.track {
+        // A tracker needs the frames in order: one worker, decoding ahead.
+        let params = spot_core::config::apply_overrides(&TrackerParams::default(), &parse_sets(&a.track_set)?, "tracker")
+            .map_err(|e| e.to_string())?;
+        let mut tracker = Tracker::from_config(&config, params).map_err(|e| e.to_string())?;
+        run_sequential(&batch, &mut tracker, &mut sink)?
+    } else {
+        let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> { Ok(Box::new(method::build(&config)?)) };
+        run_parallel(&batch, threads, &make, &mut sink)?
+    };
     sink.finish().map_err(|e| format!("cannot write results: {e}"))?;
     eprintln!(
         "spot: {} frame(s) processed, {} spot(s) found, {} frame(s) failed",

@@ -25,6 +25,14 @@ impl FrameProcessor for Box<dyn spot_core::Locator> {
     }
 }
 
+/// `--track`: the detections carry the stable track ids, the predictions, the
+/// ROI searched and whether the frame was re-acquired.
+impl FrameProcessor for spot_core::track::Tracker {
+    fn process(&mut self, frame: FrameView<'_>) -> Result<Detections, Error> {
+        self.update(frame, None).map(|t| t.detections)
+    }
+}
+
 /// Totals of a run.
 #[derive(Debug, Default, Clone, Copy, PartialEq, Eq)]
 pub struct Outcome {
@@ -175,7 +183,15 @@ pub fn run_sequential(batch: &Batch, processor: &mut dyn FrameProcessor, sink: &
             }
         });
         for (i, frame) in rx.into_iter().enumerate() {
-            let result = frame.and_then(|f| processor.process(f.view()).map_err(|e| e.to_string()));
+            let result = frame.and_then(|f| {
+                // As in the parallel path, a panic costs one frame, not the batch.
+                let outcome =
+                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| processor.process(f.view())));
+                match outcome {
+                    Ok(r) => r.map_err(|e| e.to_string()),
+                    Err(_) => Err("internal error (panic) while processing this frame; please report it".into()),
+                }
+            });
             writer.accept(i, result)?;
         }
         Ok::<(), std::io::Error>(())

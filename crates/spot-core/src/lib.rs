@@ -19,6 +19,7 @@
 //! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
 //! | [`baselines`] | the full-frame detector, the `centroid` / `gauss` locators and paper 1's traditional Zernike |
 //! | [`refine`] | per-spot estimators: weighted centroid, pixel-integrated Gaussian fit, radial symmetry |
+//! | [`track`] | multi-frame tracking: paper 1's ROI predictor, association, re-acquisition |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).
@@ -41,6 +42,7 @@ pub mod refine;
 pub mod sim;
 pub mod spot;
 pub mod trace;
+pub mod track;
 
 pub use error::Error;
 pub use geom::{Circle, Ellipse, Point, Transform};

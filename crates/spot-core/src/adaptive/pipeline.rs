@@ -305,6 +305,10 @@ pub struct AdaptivePipeline {
     rejected: Vec<Point>,
     kept: Vec<Point>,
     backgrounds: Vec<f64>,
+    /// The prescreen ran in matched-filter mode: blobs must overlap a candidate.
+    matched: bool,
+    /// Tallest candidate box of the last matched-filter run, px.
+    candidate_height: usize,
 }
 
 /// Per-work-area facts a spot needs.
@@ -328,10 +332,10 @@ impl AdaptivePipeline {
         Ok(AdaptivePipeline {
             zernike: ZernikeDetector::new(&params.zernike)?,
             blur: GaussianBlur::new(&params.blur)?,
+            prescreen: Prescreen::with_params(&params.prescreen)?,
             params,
             method,
             canny: Canny::new(),
-            prescreen: Prescreen::new(),
             extractor: RegionExtractor::new(),
             fitter: RobustCircleFitter::new(),
             disc: DiscFitter::new(),
@@ -349,6 +353,8 @@ impl AdaptivePipeline {
             rejected: Vec::new(),
             kept: Vec::new(),
             backgrounds: Vec::new(),
+            matched: false,
+            candidate_height: 0,
         })
     }
 
@@ -396,6 +402,8 @@ impl AdaptivePipeline {
                 &mut self.work,
             );
             det.noise = Some(s.noise);
+            self.matched = s.matched;
+            self.candidate_height = self.prescreen.candidates().iter().map(|c| c.height).max().unwrap_or(0);
             record(&mut trace, |t| {
                 t.threshold(area, "prescreen_contrast", s.min_contrast);
                 if s.active_tiles == 0 {
@@ -407,6 +415,7 @@ impl AdaptivePipeline {
             });
             s.min_contrast
         } else {
+            self.matched = false;
             self.work.push(area);
             0.0
         };
@@ -567,6 +576,15 @@ impl AdaptivePipeline {
         info: &AreaInfo,
         trace: &mut Option<&mut Trace>,
     ) -> Result<Option<Spot>, Error> {
+        if self.matched && !self.overlaps_candidate(region.bbox) {
+            record(trace, |t| {
+                t.notes.push(format!(
+                    "blob {}: no matched-filter candidate under it, not a spot",
+                    region.bbox
+                ))
+            });
+            return Ok(None);
+        }
         let p = &self.params;
         let wr = info.rect;
         let bg = info.otsu.background;
@@ -805,6 +823,18 @@ impl AdaptivePipeline {
         spot.sigma_x = Some(sigma.0);
         spot.sigma_y = Some(sigma.1);
         Ok(Some(spot))
+    }
+
+    /// Whether `bbox` (grown by 2 px: the Otsu blob and the smoothed
+    /// foreground differ by a pixel or so) meets a detector candidate.
+    fn overlaps_candidate(&self, bbox: Rect) -> bool {
+        let c = self.prescreen.candidates();
+        let g = bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
+        // Candidates are in reading order of their boxes: only those starting
+        // within one candidate height above the blob can reach it.
+        let lo = c.partition_point(|r| r.y + self.candidate_height < g.y);
+        let hi = c.partition_point(|r| r.y < g.bottom());
+        c[lo..hi.max(lo)].iter().any(|r| r.intersect(&g).is_some())
     }
 
     fn locate_view(

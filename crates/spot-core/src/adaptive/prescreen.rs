@@ -1,33 +1,60 @@
-//! Cheap rejection before the paper's stages (our addition, for speed).
+//! Cheap rejection before the paper's stages (our addition, for speed and for
+//! robustness on frames the paper never saw).
 //!
 //! Paper 1 runs Otsu, morphology, blur and Canny over the whole ROI (the whole
 //! frame on the first frame, eq. 19) — about 80 ms for a 2432×2048 frame in its
 //! Table 1. Nearly all of that frame is background. This stage finds the parts
-//! worth processing in one pass over row slices:
+//! worth processing:
 //!
-//! 1. **Noise**: a robust per-pixel noise estimate from the median absolute
-//!    difference of horizontal neighbours on every `noise_row_step`-th row
-//!    (`σ = 1.4826·median|d| / √2`; spots, plateaus and smooth gradients barely
-//!    move a median of differences).
-//! 2. **Tiles**: the search area is cut into `tile × tile` tiles aligned to the
+//! 1. **Tiles**: the search area is cut into `tile × tile` tiles aligned to the
 //!    **frame** grid (so an ROI and the full frame see the same tiles around a
-//!    spot); a tile is active when `max − min ≥ t`, with
-//!    `t = max(noise_factor·σ, min_contrast·saturation)`.
-//! 3. **Work areas**: 8-connected groups of active tiles, each bounding box grown
+//!    spot). Which tiles are active depends on [`ScreenMode`]:
+//!    * [`ScreenMode::MatchedFilter`] (default): the full-frame detector of
+//!      [`crate::baselines::detector`] runs on the search area — background
+//!      mesh, noise measured on the smoothed image, a binomial matched filter
+//!      (σ ≈ 1.2 px), threshold `k·σ_smoothed` — and every tile a candidate's
+//!      foreground touches is active. The smoothing gains about 3× in SNR for
+//!      σ ≈ 1–2 px spots, so faint unsaturated spots (paper 2's 15 dB Gaussians,
+//!      stars) are found, and the detector's own rejections (hot pixels,
+//!      extended structures, noise excursions at `k = 6`: 0.01 per 5 MP frame)
+//!      carry over. Only blobs of the paper's Otsu mask that overlap a
+//!      candidate become spots ([`Screen::candidates`]).
+//!    * [`ScreenMode::Contrast`] (round 1): a tile is active when its raw
+//!      `max − min ≥ t`, `t = max(noise_factor·σ, min_contrast·saturation)`,
+//!      with the noise from the median absolute difference of horizontal
+//!      neighbours on every `noise_row_step`-th row (`σ = 1.4826·median|d|/√2`).
+//!      Cheap, but blind to spots below about 10σ (nothing at 15 dB, 41 % at
+//!      25 dB on paper 2's spots).
+//! 2. **Work areas**: 8-connected groups of active tiles, each bounding box grown
 //!    by `margin` pixels, clipped to the search area, overlapping boxes merged.
 //!
 //! The pipeline then runs every paper stage on each work area independently —
 //! Otsu's `g` per work area rather than per ROI. Within a work area the stages
 //! are exactly the paper's; a spot gives the same result whether the search
-//! area is the full frame or any ROI that contains its work area. Compared with
+//! area is the full frame or any ROI that contains its work area (in the
+//! matched-filter mode as long as the detector marks the same tiles, which it
+//! does unless a faint spot sits right at its threshold). Compared with
 //! the paper's single `g` over the whole ROI, a per-area `g` adapts to spots of
 //! different brightness and to background gradients, and it is not swamped by
 //! millions of background pixels (on a full frame with 0.02 % spot pixels,
 //! Otsu's between-class variance can prefer splitting the background noise).
 //! `paper_exact()` disables this stage and processes the ROI as one area.
 
+use crate::baselines::detector::{Detector, DetectorParams};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel, Rect};
+
+/// How the prescreen decides which tiles hold a spot.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
+pub enum ScreenMode {
+    /// Tiles touched by a candidate of the matched-filter detector (default).
+    MatchedFilter,
+    /// Tiles whose raw range reaches the contrast threshold (faster, blind to
+    /// spots below about 10σ).
+    Contrast,
+}
 
 /// Parameters of the rejection stage.
 #[derive(Clone, Debug, PartialEq)]
@@ -37,13 +64,20 @@ pub struct PrescreenParams {
     /// Run the stage (default); `false` processes the whole search area as the
     /// paper does.
     pub enabled: bool,
+    /// Which tiles are active. Default [`ScreenMode::MatchedFilter`].
+    pub mode: ScreenMode,
+    /// The detector of [`ScreenMode::MatchedFilter`] (its defaults: 7-tap
+    /// binomial, `k = 6`, hot-pixel rejection).
+    pub detector: DetectorParams,
     /// Tile side in pixels.
     pub tile: usize,
-    /// A tile is active when its range reaches `noise_factor · σ_noise` …
+    /// [`ScreenMode::Contrast`]: a tile is active when its range reaches
+    /// `noise_factor · σ_noise` … ([`ScreenMode::MatchedFilter`]: blobs and Otsu
+    /// splits weaker than `noise_factor / 5 · σ_noise`, i.e. 2σ, are dropped.)
     pub noise_factor: f64,
     /// … and `min_contrast × saturation level` (a floor for noise-free data;
     /// 0.03 × 255 ≈ 8 DN for 8-bit). Blobs and Otsu splits weaker than the same
-    /// contrast are not spots.
+    /// contrast are not spots. Not used by [`ScreenMode::MatchedFilter`].
     pub min_contrast: f64,
     /// Pixels added around each group of active tiles; must cover the region
     /// margin, the blur radius and the Canny window.
@@ -59,6 +93,8 @@ impl Default for PrescreenParams {
     fn default() -> Self {
         PrescreenParams {
             enabled: true,
+            mode: ScreenMode::MatchedFilter,
+            detector: DetectorParams::default(),
             tile: 8,
             noise_factor: 10.0,
             min_contrast: 0.03,
@@ -80,6 +116,14 @@ impl PrescreenParams {
 
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), Error> {
+        self.detector.validate().map_err(|e| match e {
+            Error::InvalidParameter { name, value, expected } => Error::InvalidParameter {
+                name: format!("prescreen.detector.{name}"),
+                value,
+                expected,
+            },
+            other => other,
+        })?;
         check::int_in_range("prescreen.tile", self.tile, 4, 4096)?;
         check::non_negative("prescreen.noise_factor", self.noise_factor)?;
         check::in_range("prescreen.min_contrast", self.min_contrast, 0.0, 1.0)?;
@@ -105,11 +149,17 @@ pub struct Screen {
     pub active_tiles: usize,
     /// All tiles of the search area.
     pub tiles: usize,
+    /// Whether [`Screen::candidates`] applies (matched-filter mode).
+    pub matched: bool,
 }
 
 /// The rejection stage with its scratch buffers.
 #[derive(Clone, Debug, Default)]
 pub struct Prescreen {
+    detector: Option<Detector>,
+    /// Foreground boxes of the detector's candidates, frame coordinates
+    /// (matched-filter mode).
+    candidates: Vec<Rect>,
     diff_hist: Vec<u64>,
     tmin: Vec<u32>,
     tmax: Vec<u32>,
@@ -122,9 +172,27 @@ pub struct Prescreen {
 const DIFF_BINS: usize = 1024;
 
 impl Prescreen {
-    /// A stage with empty buffers.
+    /// A stage with empty buffers (contrast mode until [`Prescreen::with_params`]).
     pub fn new() -> Self {
         Prescreen::default()
+    }
+
+    /// A stage for `params` (builds the matched-filter detector).
+    pub fn with_params(params: &PrescreenParams) -> Result<Self, Error> {
+        let detector = match params.mode {
+            ScreenMode::MatchedFilter => Some(Detector::new(params.detector.clone())?),
+            ScreenMode::Contrast => None,
+        };
+        Ok(Prescreen {
+            detector,
+            ..Prescreen::default()
+        })
+    }
+
+    /// The detector candidates' foreground boxes of the last matched-filter
+    /// run, frame coordinates, in the detector's order.
+    pub fn candidates(&self) -> &[Rect] {
+        &self.candidates
     }
 
     /// Robust noise estimate of `view` restricted to `area`.
@@ -170,22 +238,16 @@ impl Prescreen {
         1.482_602_218_505_602 * med / std::f64::consts::SQRT_2
     }
 
-    /// Screens `area` of `view`: pushes the work areas into `out` (frame
-    /// coordinates) and returns the statistics.
-    pub fn run<P: Pixel>(
+    /// [`ScreenMode::Contrast`]: `self.active[i] = 1` for the tiles whose raw
+    /// range reaches `t`.
+    fn contrast_tiles<P: Pixel>(
         &mut self,
         view: &ImageView<'_, P>,
         area: Rect,
-        saturation: u32,
-        params: &PrescreenParams,
-        out: &mut Vec<Rect>,
-    ) -> Screen {
-        let noise = self.noise(view, area, params.noise_row_step);
-        let t = (params.noise_factor * noise).max(params.min_contrast * saturation as f64);
-        let ts = params.tile;
-        let (tx0, ty0) = (area.x / ts, area.y / ts);
-        let (tx1, ty1) = ((area.right() - 1) / ts, (area.bottom() - 1) / ts);
-        let (ntx, nty) = (tx1 - tx0 + 1, ty1 - ty0 + 1);
+        t: f64,
+        ts: usize,
+        (tx0, ty0, ntx, nty): (usize, usize, usize, usize),
+    ) {
         self.tmin.clear();
         self.tmin.resize(ntx * nty, u32::MAX);
         self.tmax.clear();
@@ -232,12 +294,61 @@ impl Prescreen {
                 .zip(&self.tmin)
                 .map(|(&mx, &mn)| (mx.saturating_sub(mn) as f64 >= t && mx > mn) as u8),
         );
+    }
+
+    /// Screens `area` of `view`: pushes the work areas into `out` (frame
+    /// coordinates) and returns the statistics.
+    pub fn run<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        area: Rect,
+        saturation: u32,
+        params: &PrescreenParams,
+        out: &mut Vec<Rect>,
+    ) -> Screen {
+        let ts = params.tile;
+        let (tx0, ty0) = (area.x / ts, area.y / ts);
+        let (tx1, ty1) = ((area.right() - 1) / ts, (area.bottom() - 1) / ts);
+        let (ntx, nty) = (tx1 - tx0 + 1, ty1 - ty0 + 1);
+        self.candidates.clear();
+        let matched = self.detector.is_some() && params.mode == ScreenMode::MatchedFilter;
+        let (noise, t) = match self.detector.as_mut().filter(|_| matched) {
+            Some(det) => {
+                self.active.clear();
+                self.active.resize(ntx * nty, 0);
+                let noise = match view.sub_view(area) {
+                    Ok(sub) => {
+                        det.detect(sub, saturation, None);
+                        det.stats().noise
+                    }
+                    Err(_) => 0.0,
+                };
+                for c in det.candidates() {
+                    let b = Rect::new(c.bbox.x + area.x, c.bbox.y + area.y, c.bbox.width, c.bbox.height);
+                    self.candidates.push(b);
+                    for ty in b.y / ts..=(b.bottom() - 1) / ts {
+                        for tx in b.x / ts..=(b.right() - 1) / ts {
+                            self.active[(ty - ty0) * ntx + (tx - tx0)] = 1;
+                        }
+                    }
+                }
+                // Blobs and Otsu splits must stand 2σ clear of the background.
+                (noise, 0.2 * params.noise_factor * noise)
+            }
+            None => {
+                let noise = self.noise(view, area, params.noise_row_step);
+                let t = (params.noise_factor * noise).max(params.min_contrast * saturation as f64);
+                self.contrast_tiles(view, area, t, ts, (tx0, ty0, ntx, nty));
+                (noise, t)
+            }
+        };
         let active_tiles = self.active.iter().filter(|&&a| a != 0).count();
         let screen = Screen {
             noise,
             min_contrast: t,
             active_tiles,
             tiles: ntx * nty,
+            matched,
         };
         if active_tiles == 0 {
             return screen;
@@ -356,6 +467,7 @@ mod tests {
         let mut p = Prescreen::new();
         let mut out = Vec::new();
         let params = PrescreenParams {
+            mode: ScreenMode::Contrast,
             tile: 16,
             margin: 8,
             ..PrescreenParams::default()

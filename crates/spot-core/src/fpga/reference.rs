@@ -114,6 +114,17 @@ impl FpgaReference {
         self.inner.stats
     }
 
+    /// The live tracks for [`crate::track::Tracker`]: `(id, filtered position,
+    /// velocity per frame, missed, age)`.
+    pub(crate) fn track_states(&self) -> Vec<(u32, Point, Point, u32, u32)> {
+        use crate::fpga::kalman::Filter2;
+        self.inner
+            .tracks
+            .iter()
+            .map(|t| (t.id, t.filter.position(), t.filter.velocity(), t.missed, t.age))
+            .collect()
+    }
+
     /// The predictions for the next frame, one per live track: `(id, position)`.
     pub fn predictions(&self) -> Vec<(u32, Point)> {
         use crate::fpga::kalman::Filter2;

@@ -636,3 +636,6 @@ impl State {
         out
     }
 }
+
+#[cfg(test)]
+mod tests;

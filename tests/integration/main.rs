@@ -1,5 +1,8 @@
 //! Cross-crate integration tests: accuracy against the papers' claims, tracking
-//! scenarios, FPGA golden vectors, real-data checks.
+//! scenarios, FPGA golden vectors, real-data checks. One test binary; each
+//! module is one subject.
 
+mod common;
+mod foundation;
 mod fpga_paper2;
 mod fpga_vectors;

@@ -31,19 +31,13 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
     } else {
         MethodConfig::default_for(kind)
     };
-    let mut overrides = Vec::new();
     if let Some(path) = &a.params {
         let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON: {e}", path.display()))?;
-        // Accept both the bare parameter object and `spot params` output
-        // (`{"method": ..., "params": {...}}`).
-        let params = match value.get("params") {
-            Some(p) if value.get("method").is_some() => p.clone(),
-            _ => value,
-        };
-        overrides.extend(flatten("", &params));
+        config = config.with_patch(&value).map_err(|e| format!("{}: {e}", path.display()))?;
     }
+    let mut overrides = Vec::new();
     overrides.extend(parse_sets(&a.set)?);
     if !overrides.is_empty() {
         config = config.with_overrides(&overrides).map_err(|e| e.to_string())?;
@@ -53,21 +47,6 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
     }
     config.validate().map_err(|e| e.to_string())?;
     Ok(config)
-}
-
-/// Dotted leaves of a JSON object (`{"a": {"b": 1}}` → `a.b = 1`).
-fn flatten(prefix: &str, v: &serde_json::Value) -> Vec<(String, serde_json::Value)> {
-    match v {
-        serde_json::Value::Object(m) if !m.is_empty() => m
-            .iter()
-            .flat_map(|(k, child)| {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                flatten(&key, child)
-            })
-            .collect(),
-        _ if prefix.is_empty() => Vec::new(),
-        _ => vec![(prefix.to_string(), v.clone())],
-    }
 }
 
 pub fn run(a: DetectArgs) -> Result<Status, String> {

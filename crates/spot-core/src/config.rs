@@ -18,6 +18,9 @@
 //! assert_eq!(q, P { r: 3, inner: Inner { k: 2.5 } });
 //! let err = apply_overrides(&p, &[("inner.x".into(), parse_value("1"))], "example").unwrap_err();
 //! assert!(err.to_string().contains("inner.k"));
+//! // A partial object, as read from a parameter file:
+//! let r: P = spot_core::config::apply_patch(&p, &serde_json::json!({"inner": {"k": 4.0}}), "example").unwrap();
+//! assert_eq!(r, P { r: 3, inner: Inner { k: 4.0 } });
 //! ```
 
 use serde::Serialize;
@@ -86,6 +89,55 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
     })
 }
 
+/// Returns `base` with a partial JSON object merged in: keys of `patch` replace
+/// the matching leaves of `base`, nested objects merge recursively, and keys
+/// absent from `patch` keep `base`'s values. A single-key object replacing a
+/// different single-key object is an enum switching variant (serde's external
+/// tagging, e.g. `{"relative_to_max": 0.5}` → `{"paper_grey": 0.5}`) and
+/// replaces it whole. Unknown keys are an [`Error::UnknownParameter`].
+///
+/// This is how `spot detect --params FILE` reads a file written by `spot params`.
+pub fn apply_patch<T: Serialize + DeserializeOwned>(base: &T, patch: &Value, context: &str) -> Result<T, Error> {
+    let mut tree = serde_json::to_value(base).map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
+    merge(&mut tree, patch, "", &|| param_keys(base).join(", "), context)?;
+    serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
+        name: context.to_string(),
+        value: patch.to_string(),
+        expected: format!("values of the right type: {e}"),
+    })
+}
+
+fn merge(base: &mut Value, patch: &Value, path: &str, valid: &dyn Fn() -> String, context: &str) -> Result<(), Error> {
+    match (base, patch) {
+        (Value::Object(b), Value::Object(p)) => {
+            let switches_variant =
+                b.len() == 1 && p.len() == 1 && p.keys().next().is_some_and(|k| !b.contains_key(k));
+            if switches_variant {
+                *b = p.clone();
+                return Ok(());
+            }
+            for (k, v) in p {
+                let key = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                match b.get_mut(k) {
+                    Some(slot) => merge(slot, v, &key, valid, context)?,
+                    None => {
+                        return Err(Error::UnknownParameter {
+                            name: key,
+                            context: context.to_string(),
+                            valid: valid(),
+                        });
+                    }
+                }
+            }
+            Ok(())
+        }
+        (slot, v) => {
+            *slot = coerce(slot, v.clone());
+            Ok(())
+        }
+    }
+}
+
 /// Lets `5` stand for `5.0` where a float is expected and numbers given as
 /// strings (`"2.5"`) count as numbers; everything else is left to serde.
 fn coerce(old: &Value, new: Value) -> Value {
@@ -94,5 +146,50 @@ fn coerce(old: &Value, new: Value) -> Value {
             s.parse::<f64>().ok().and_then(serde_json::Number::from_f64).map(Value::Number).unwrap_or(new)
         }
         _ => new,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone)]
+    #[serde(rename_all = "snake_case")]
+    enum Threshold {
+        RelativeToMax(f64),
+        PaperGrey(f64),
+        Fixed,
+    }
+
+    #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone)]
+    struct Stage {
+        threshold: Threshold,
+        size: u32,
+        scale: f64,
+    }
+
+    #[test]
+    fn patch_merges_switches_enum_variants_and_rejects_unknown_keys() {
+        let base = Stage { threshold: Threshold::RelativeToMax(0.5), size: 3, scale: 1.0 };
+        let p: Stage = apply_patch(&base, &serde_json::json!({"threshold": {"paper_grey": 0.25}, "scale": 2}), "t").unwrap();
+        assert_eq!(p, Stage { threshold: Threshold::PaperGrey(0.25), size: 3, scale: 2.0 });
+        let p: Stage = apply_patch(&base, &serde_json::json!({"threshold": "fixed"}), "t").unwrap();
+        assert_eq!(p.threshold, Threshold::Fixed);
+        let e = apply_patch(&base, &serde_json::json!({"sise": 4}), "t").unwrap_err();
+        assert!(matches!(e, Error::UnknownParameter { .. }) && e.to_string().contains("size"), "{e}");
+        let e = apply_patch(&base, &serde_json::json!({"size": "big"}), "t").unwrap_err();
+        assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
+    }
+
+    #[test]
+    fn overrides_accept_numbers_as_text_and_whole_subtrees() {
+        let base = Stage { threshold: Threshold::RelativeToMax(0.5), size: 3, scale: 1.0 };
+        let o = [
+            ("scale".to_string(), parse_value("2.5")),
+            ("threshold".to_string(), parse_value(r#"{"paper_grey": 0.1}"#)),
+        ];
+        let p: Stage = apply_overrides(&base, &o, "t").unwrap();
+        assert_eq!(p, Stage { threshold: Threshold::PaperGrey(0.1), size: 3, scale: 2.5 });
+        assert_eq!(param_keys(&base), ["scale", "size", "threshold.relative_to_max"]);
     }
 }

@@ -288,6 +288,38 @@ impl MethodConfig {
         })
     }
 
+    /// The configuration with a partial JSON parameter object merged in (see
+    /// [`crate::config::apply_patch`]); accepts the bare `params` object or a whole
+    /// `{"method": …, "params": {…}}` document of the same method.
+    #[cfg(feature = "serde")]
+    pub fn with_patch(&self, patch: &serde_json::Value) -> Result<MethodConfig, Error> {
+        use crate::config::apply_patch;
+        let patch = match (patch.get("method"), patch.get("params")) {
+            (Some(m), Some(p)) => {
+                let name = m.as_str().unwrap_or_default();
+                let kind: MethodKind = name.parse()?;
+                if kind != self.kind() {
+                    return Err(Error::invalid(
+                        "method",
+                        name,
+                        &format!("parameters for `{}` (the method being configured)", self.kind()),
+                    ));
+                }
+                p
+            }
+            _ => patch,
+        };
+        let context = format!("method `{}`", self.kind());
+        Ok(match self {
+            MethodConfig::Centroid(p) => MethodConfig::Centroid(apply_patch(p, patch, &context)?),
+            MethodConfig::Gauss(p) => MethodConfig::Gauss(apply_patch(p, patch, &context)?),
+            MethodConfig::Adaptive(p) => MethodConfig::Adaptive(apply_patch(p, patch, &context)?),
+            MethodConfig::Zernike(p) => MethodConfig::Zernike(apply_patch(p, patch, &context)?),
+            MethodConfig::Fpga(p) => MethodConfig::Fpga(apply_patch(p, patch, &context)?),
+            MethodConfig::FpgaFixed(p) => MethodConfig::FpgaFixed(apply_patch(p, patch, &context)?),
+        })
+    }
+
     /// Every dotted parameter key [`MethodConfig::with_overrides`] accepts.
     #[cfg(feature = "serde")]
     pub fn keys(&self) -> Vec<String> {
@@ -346,6 +378,9 @@ mod tests {
             assert!(!c.keys().is_empty());
             let e = c.with_overrides(&[("no_such_key".into(), serde_json::json!(1))]).unwrap_err();
             assert!(matches!(e, Error::UnknownParameter { .. }), "{e}");
+            // A whole paper preset read back onto the corrected defaults is the preset.
+            let doc = serde_json::to_value(&c).unwrap();
+            assert_eq!(MethodConfig::default_for(kind).with_patch(&doc).unwrap(), c, "{kind}");
         }
         let g = MethodConfig::default_for(MethodKind::Gauss);
         let bad = g.with_overrides(&[("max_iterations".into(), serde_json::json!("many"))]);

@@ -1,0 +1,156 @@
+//! End-to-end tests of the `spot` binary: simulate → detect → eval, streaming
+//! output, bad frames skipped with exit code 1, usage errors with exit code 2.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn spot(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_spot"))
+        .args(args)
+        .output()
+        .expect("the spot binary runs")
+}
+
+fn text(b: &[u8]) -> String {
+    String::from_utf8_lossy(b).into_owned()
+}
+
+/// A fresh scratch directory per test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("spot-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn csv_rows(path: &Path) -> Vec<Vec<String>> {
+    std::fs::read_to_string(path)
+        .unwrap()
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').map(str::to_string).collect())
+        .collect()
+}
+
+#[test]
+fn simulate_detect_eval_round_trip() {
+    let dir = scratch("round-trip");
+    let sim = dir.join("sim");
+    let out = spot(&["simulate", "paper2-snr", "--out", s(&sim), "--frames", "6", "--snr", "20", "--set", "spots_per_frame=4"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    assert!(sim.join("frame_00005.png").is_file());
+    let truth = std::fs::read_to_string(sim.join("truth.csv")).unwrap();
+    assert_eq!(truth.lines().count(), 1 + 6 * 4, "{truth}");
+
+    let results = dir.join("gauss.csv");
+    let out = spot(&["detect", s(&sim), "-m", "gauss", "-o", s(&results), "-j", "2"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let header = std::fs::read_to_string(&results).unwrap().lines().next().unwrap().to_string();
+    for col in ["frame", "file", "id", "x", "y", "radius", "peak", "flux", "sigma_x", "sigma_y", "flags", "method"] {
+        assert!(header.split(',').any(|c| c == col), "missing column {col} in {header}");
+    }
+    let rows = csv_rows(&results);
+    assert_eq!(rows.len(), 24);
+    // Frames are numbered in sorted input order and written in order.
+    let frames: Vec<usize> = rows.iter().map(|r| r[0].parse().unwrap()).collect();
+    assert!(frames.windows(2).all(|w| w[0] <= w[1]));
+    assert_eq!(frames[0], 0);
+    assert_eq!(frames[23], 5);
+
+    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let table = text(&out.stdout);
+    assert!(table.contains("rmse/crlb_x") && table.contains("100.00%"), "{table}");
+
+    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), "--json"]);
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
+    let e = &v[0]["evaluation"];
+    assert_eq!(e["n_matched"], 24);
+    let ratio = e["errors"]["x"]["rmse"].as_f64().unwrap() / e["errors"]["crlb_x"].as_f64().unwrap();
+    assert!(ratio > 0.3 && ratio < 3.0, "rmse/crlb {ratio}");
+}
+
+#[test]
+fn corrupt_frame_is_reported_skipped_and_the_rest_is_on_disk() {
+    let dir = scratch("corrupt");
+    let sim = dir.join("sim");
+    let out = spot(&["simulate", "paper1-discs", "--out", s(&sim), "--frames", "3"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // frame_00001 is replaced by garbage with a PNG signature.
+    std::fs::write(sim.join("frame_00001.png"), b"\x89PNG\r\n\x1a\nbroken").unwrap();
+    let results = dir.join("r.jsonl");
+    let out = spot(&["detect", s(&sim), "-m", "centroid", "-o", s(&results)]);
+    assert_eq!(out.status.code(), Some(1), "exit code 1 when a frame failed");
+    let err = text(&out.stderr);
+    assert!(err.contains("frame 1") && err.contains("frame_00001.png"), "{err}");
+    let lines: Vec<serde_json::Value> = std::fs::read_to_string(&results)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2, "frames 0 and 2 are written");
+    assert_eq!(lines[0]["frame"], 0);
+    assert_eq!(lines[1]["frame"], 2);
+    assert_eq!(lines[1]["spots"].as_array().unwrap().len(), 9);
+}
+
+#[test]
+fn json_output_is_one_array_and_globs_work() {
+    let dir = scratch("json");
+    let sim = dir.join("sim");
+    assert!(spot(&["simulate", "paper1-discs", "--out", s(&sim), "--frames", "2"]).status.success());
+    let results = dir.join("r.json");
+    let pattern = format!("{}/frame_*.png", s(&sim));
+    let out = spot(&["detect", &pattern, "-m", "adaptive", "-o", s(&results)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    let frames = v.as_array().unwrap();
+    assert_eq!(frames.len(), 2);
+    assert_eq!(frames[1]["spots"].as_array().unwrap().len(), 9);
+    assert_eq!(frames[1]["spots"][0]["method"], "adaptive");
+}
+
+#[test]
+fn usage_errors_exit_2_with_a_clear_message() {
+    let dir = scratch("usage");
+    let cases: [(&[&str], &str); 5] = [
+        (&["detect", "/no/such/file.png"], "no such file"),
+        (&["detect", "x.png", "-m", "gaussian"], "valid methods"),
+        (&["detect", s(&dir), "-m", "gauss"], "no image files"),
+        (&["params", "gauss", "--keys", "--bogus"], "--bogus"),
+        (&["simulate", "paper3", "--out", s(&dir)], "valid scenarios"),
+    ];
+    for (args, needle) in cases {
+        let out = spot(args);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out.stderr));
+        assert!(text(&out.stderr).contains(needle), "{args:?}: {}", text(&out.stderr));
+    }
+    let out = spot(&["detect", s(&dir), "--set", "detector.no_such=1"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(text(&out.stderr).contains("detector.threshold_sigma"), "{}", text(&out.stderr));
+}
+
+#[test]
+fn params_print_and_read_back() {
+    let dir = scratch("params");
+    let out = spot(&["params", "adaptive", "--paper-exact"]);
+    assert!(out.status.success());
+    let file = dir.join("p.json");
+    std::fs::write(&file, &out.stdout).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["method"], "adaptive");
+    let sim = dir.join("sim");
+    assert!(spot(&["simulate", "paper1-discs", "--out", s(&sim), "--frames", "1"]).status.success());
+    let out = spot(&["detect", s(&sim), "-m", "adaptive", "--params", s(&file), "-o", s(&dir.join("r.csv"))]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let keys = text(&spot(&["params", "gauss", "--keys"]).stdout);
+    assert!(keys.lines().any(|k| k == "detector.threshold_sigma"), "{keys}");
+    let methods = text(&spot(&["methods"]).stdout);
+    for m in ["adaptive", "zernike", "gauss", "centroid", "fpga", "fpga-fixed"] {
+        assert!(methods.lines().any(|l| l.starts_with(m)), "{methods}");
+    }
+}

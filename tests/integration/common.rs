@@ -1,0 +1,52 @@
+//! Shared helpers of the integration tests: run a method over a simulated
+//! scenario and score it with `eval::metrics` against the truth's Cramér–Rao bounds.
+
+use spot_core::eval::metrics::{Evaluation, FoundPoint, TruthPoint, evaluate};
+use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::sim::scenarios::{Scenario, ScenarioParams};
+use spot_core::sim::truth::TruthRow;
+use spot_core::{Detections, Locator, Point};
+
+/// The truth rows as evaluation inputs (with their whole-support CRLB).
+pub fn truth_points(rows: &[TruthRow]) -> Vec<TruthPoint> {
+    rows.iter()
+        .map(|t| TruthPoint {
+            frame: t.frame,
+            id: t.id,
+            position: Point::new(t.x, t.y),
+            crlb: Some((t.crlb_x, t.crlb_y)),
+        })
+        .collect()
+}
+
+/// One frame's detections as evaluation inputs.
+pub fn found_points(frame: usize, d: &Detections) -> Vec<FoundPoint> {
+    d.spots
+        .iter()
+        .map(|s| FoundPoint { frame, position: s.center() })
+        .collect()
+}
+
+/// Runs `locator` over frames `0..frames` of a scenario and evaluates it
+/// (one-to-one matching within `gate` px).
+pub fn score(scenario: &Scenario, frames: usize, locator: &mut dyn Locator, gate: f64) -> Evaluation {
+    let mut truth = Vec::new();
+    let mut found = Vec::new();
+    for i in 0..frames {
+        let (frame, rows) = scenario.frame(i).expect("scenario frame");
+        let d = locator.locate(frame.view(), None).expect("locate");
+        truth.extend(truth_points(&rows));
+        found.extend(found_points(i, &d));
+    }
+    evaluate(&truth, &found, gate)
+}
+
+/// A scenario by name (panics with the error on bad parameters: a test bug).
+pub fn scenario(name: &str, params: ScenarioParams) -> Scenario {
+    Scenario::by_name(name, params).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// A method's default locator.
+pub fn locator(kind: MethodKind) -> Box<dyn Locator> {
+    method::build(&MethodConfig::default_for(kind)).expect("default configuration builds")
+}

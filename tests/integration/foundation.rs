@@ -27,10 +27,11 @@ fn gauss_reaches_the_crlb_and_the_centroid_does_not() {
         "paper2-snr, σ = 2 px, random sub-pixel positions (errors in px; CRLB = whole-support bound of each spot)",
     );
     for (k, &snr) in PAPER2_SNR_DB.iter().enumerate() {
-        // Enough spots that the bias test has > 3 standard errors of margin:
-        // SE(bias) = RMSE / √n ≈ 0.145 / √12800 = 0.0013 px at 15 dB.
-        let frames = if snr < 20.0 { 200 } else { 80 };
         let s = scenario("paper2-snr", paper2(snr, 100 + k as u64));
+        // Enough spots that a 0.005 px bias limit sits 3.5 standard errors above
+        // an unbiased estimator at the bound: n ≥ (3.5 · CRLB / 0.005)².
+        let crlb = s.frame(0).unwrap().1[0].crlb_x;
+        let frames = ((3.5 * crlb / 0.005).powi(2) / 64.0).ceil() as usize;
         let g = score(&s, frames, gauss.as_mut(), 2.0);
         let c = score(&s, frames, centroid.as_mut(), 2.0);
         table.accuracy_row(&format!("gauss @ {snr} dB"), &g.errors);

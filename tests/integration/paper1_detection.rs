@@ -7,7 +7,7 @@ use spot_core::eval::report::Table;
 use spot_core::method::MethodKind;
 use spot_core::sim::scenarios::{PAPER2_SNR_DB, Scenario, ScenarioParams};
 
-use crate::common::{locator, score};
+use crate::common::{locator_preset as locator, score_many as score};
 
 #[test]
 fn adaptive_finds_faint_gaussian_spots() {

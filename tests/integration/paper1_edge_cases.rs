@@ -13,7 +13,7 @@ use spot_core::spot::Flags;
 use spot_core::track::{Tracker, TrackerParams};
 use spot_core::{Detections, Locator};
 
-use crate::common::locator;
+use crate::common::locator_preset as locator;
 
 /// The four methods of paper 1's comparison, and the adaptive path as printed.
 fn methods() -> Vec<(&'static str, Box<dyn Locator>)> {

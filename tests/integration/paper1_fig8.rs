@@ -12,7 +12,7 @@ use spot_core::eval::report::{Table, fmt_px, fmt_ratio};
 use spot_core::method::{self, MethodConfig, MethodKind};
 use spot_core::sim::scenarios::{NoiseLevel, Scenario, ScenarioParams};
 
-use crate::common::score;
+use crate::common::score_many as score;
 
 /// Frames per (diameter, noise) cell: 9 discs each, x and y errors.
 const FRAMES: usize = 16;

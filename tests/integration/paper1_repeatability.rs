@@ -13,7 +13,7 @@ use spot_core::method::MethodKind;
 use spot_core::sim::motion::{Camera, Target};
 use spot_core::sim::scenarios::{NoiseLevel, Scenario, ScenarioParams};
 
-use crate::common::{locator, score};
+use crate::common::{locator_preset as locator, score_many as score};
 
 const FRAMES: usize = 200;
 

@@ -96,6 +96,7 @@ use crate::error::{Error, check};
 use crate::geom::{Circle, Point, Transform};
 use crate::image::{FrameView, ImageView, Pixel, Rect};
 use crate::method::{Locator, MethodKind};
+use crate::refine::{GaussFitParams, GaussFitter, SpotContext};
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Mask, Trace, record};
 
@@ -182,6 +183,18 @@ pub struct AdaptiveParams {
     pub covariance_inflation: f64,
     /// RMS edge residual (frame pixels) above which a spot is flagged `CROWDED`.
     pub crowded_rms: f64,
+    /// Spots the edge model does not describe (ours; off in `paper_exact()`):
+    /// an unsaturated spot is also fitted with the pixel-integrated Gaussian of
+    /// [`crate::refine::gauss`] on its sub-image `s_i`, and the Gaussian is
+    /// reported (flag `FALLBACK`, `radius` = σ) when its RMS residual is below
+    /// the disc refinement's or the edge stages failed; it also replaces the
+    /// centroid when there are too few edge points. Saturated (over-exposed)
+    /// spots — the paper's regime — never pay for it. Default true.
+    pub gaussian_alternative: bool,
+    /// Reject an edge-fit centre outside the blob's bounding box (+1 px) and
+    /// report the intensity-weighted centroid (flag `FALLBACK`) instead (ours,
+    /// a validity check the paper lacks; off in `paper_exact()`). Default true.
+    pub center_check: bool,
 }
 
 impl Default for AdaptiveParams {
@@ -205,6 +218,8 @@ impl Default for AdaptiveParams {
             refine: DiscFitParams::default(),
             covariance_inflation: 1.5,
             crowded_rms: 0.25,
+            gaussian_alternative: true,
+            center_check: true,
         }
     }
 }
@@ -226,6 +241,8 @@ impl AdaptiveParams {
             zernike: ZernikeParams::paper_exact(),
             circle: CircleFitParams::paper_exact(),
             refine: DiscFitParams::paper_exact(),
+            gaussian_alternative: false,
+            center_check: false,
             ..AdaptiveParams::default()
         }
     }
@@ -243,6 +260,7 @@ impl AdaptiveParams {
             circle: CircleFitParams::least_squares(),
             refine: DiscFitParams::paper_exact(),
             covariance_inflation: 1.0,
+            gaussian_alternative: false,
             ..AdaptiveParams::default()
         }
     }
@@ -305,10 +323,14 @@ pub struct AdaptivePipeline {
     rejected: Vec<Point>,
     kept: Vec<Point>,
     backgrounds: Vec<f64>,
-    /// The prescreen ran in matched-filter mode: blobs must overlap a candidate.
+    /// The prescreen ran in matched-filter mode: blobs must overlap a
+    /// candidate of their work area.
     matched: bool,
-    /// Tallest candidate box of the last matched-filter run, px.
-    candidate_height: usize,
+    /// Index of the work area being processed.
+    area_index: usize,
+    /// Noise of the current search area (NaN without the prescreen).
+    noise: f64,
+    gauss: GaussFitter,
 }
 
 /// Per-work-area facts a spot needs.
@@ -318,6 +340,29 @@ struct AreaInfo {
     otsu: OtsuResult,
     min_contrast: f64,
     saturation: u32,
+    /// Per-pixel noise of the search area (NaN when unknown).
+    noise: f64,
+}
+
+/// The Gaussian alternative of one spot, frame coordinates.
+struct GaussSpot {
+    center: Point,
+    sigma: f64,
+    std: (Option<f64>, Option<f64>),
+    rms: f64,
+    flags: Flags,
+}
+
+/// `spot` with the Gaussian's centre, σ as radius, uncertainties and flags
+/// (plus `FALLBACK`: the paper's edge model did not produce it).
+fn apply_gaussian(mut spot: Spot, g: &GaussSpot) -> Spot {
+    spot.x = g.center.x;
+    spot.y = g.center.y;
+    spot.radius = g.sigma;
+    spot.sigma_x = g.std.0;
+    spot.sigma_y = g.std.1;
+    spot.flags.insert(g.flags | Flags::FALLBACK);
+    spot
 }
 
 impl AdaptivePipeline {
@@ -354,7 +399,9 @@ impl AdaptivePipeline {
             kept: Vec::new(),
             backgrounds: Vec::new(),
             matched: false,
-            candidate_height: 0,
+            area_index: 0,
+            noise: f64::NAN,
+            gauss: GaussFitter::new(GaussFitParams::default())?,
         })
     }
 
@@ -402,8 +449,8 @@ impl AdaptivePipeline {
                 &mut self.work,
             );
             det.noise = Some(s.noise);
+            self.noise = s.noise;
             self.matched = s.matched;
-            self.candidate_height = self.prescreen.candidates().iter().map(|c| c.height).max().unwrap_or(0);
             record(&mut trace, |t| {
                 t.threshold(area, "prescreen_contrast", s.min_contrast);
                 if s.active_tiles == 0 {
@@ -416,6 +463,7 @@ impl AdaptivePipeline {
             s.min_contrast
         } else {
             self.matched = false;
+            self.noise = f64::NAN;
             self.work.push(area);
             0.0
         };
@@ -423,6 +471,7 @@ impl AdaptivePipeline {
         backgrounds.clear();
         for wi in 0..self.work.len() {
             let wr = self.work[wi];
+            self.area_index = wi;
             self.process_area(
                 &view,
                 wr,
@@ -493,7 +542,9 @@ impl AdaptivePipeline {
             return Ok(());
         };
         record(trace, |t| t.threshold(wr, "otsu", o.threshold));
-        if o.foreground - o.background < min_contrast {
+        // (In matched-filter mode the detector has vouched for the area: a faint
+        // spot's Otsu split may sit inside the background noise.)
+        if !self.matched && o.foreground - o.background < min_contrast {
             record(trace, |t| {
                 t.notes.push(format!(
                     "work area {wr}: Otsu classes {:.1} / {:.1} closer than the contrast {:.1}",
@@ -559,11 +610,27 @@ impl AdaptivePipeline {
             otsu: o,
             min_contrast,
             saturation,
+            noise: self.noise,
         };
+        let first = det.spots.len();
         for ri in 0..self.regions.len() {
             let region = self.regions[ri];
             if let Some(spot) = self.process_region(view, &region, &info, trace)? {
-                det.spots.push(spot);
+                // In matched-filter mode noise can split a faint spot's Otsu
+                // mask into two blobs that both lead to the same spot: keep
+                // the first.
+                let dup = self.matched
+                    && det.spots[first..].iter().any(|s| s.center().distance(spot.center()) < 1.0);
+                if dup {
+                    record(trace, |t| {
+                        t.notes.push(format!(
+                            "blob {}: same spot as an earlier blob of its area, dropped",
+                            region.bbox
+                        ))
+                    });
+                } else {
+                    det.spots.push(spot);
+                }
             }
         }
         Ok(())
@@ -722,7 +789,20 @@ impl AdaptivePipeline {
                 .extend(self.rejected.iter().map(|q| to_frame.apply(*q)));
         });
         let Some(fit) = fit else {
-            // Too few edge points (or degenerate): intensity-weighted centroid.
+            // Too few edge points (or degenerate): the Gaussian fit when
+            // allowed and it succeeds, else the intensity-weighted centroid.
+            if p.gaussian_alternative
+                && let Some(g) = self.gaussian(view, region, info)
+            {
+                record(trace, |t| {
+                    t.notes.push(format!(
+                        "blob {}: {} edge points, Gaussian fit reported",
+                        region.bbox,
+                        self.points.len()
+                    ))
+                });
+                return Ok(Some(apply_gaussian(spot, &g)));
+            }
             spot.flags.insert(Flags::FEW_SAMPLES | Flags::FALLBACK);
             if cw > 0.0 {
                 spot.x = cx / cw;
@@ -769,6 +849,7 @@ impl AdaptivePipeline {
             fit.sigma_x * scale * p.covariance_inflation,
             fit.sigma_y * scale * p.covariance_inflation,
         );
+        let mut disc_rms = None;
         if p.shape == ShapeFit::Circle {
             if p.refine.enabled {
                 let init = Circle { center, radius };
@@ -799,6 +880,7 @@ impl AdaptivePipeline {
                         center = df.center;
                         radius = df.radius;
                         sigma = (df.sigma_x, df.sigma_y);
+                        disc_rms = Some(df.rms);
                         spot.flags.set_if(Flags::NOT_CONVERGED, !df.converged);
                     }
                     None => {
@@ -814,8 +896,46 @@ impl AdaptivePipeline {
             }
             record(trace, |t| t.circles.push(Circle { center, radius }));
         }
-        if !center.is_finite() || !radius.is_finite() {
-            return Ok(None);
+        // An unsaturated spot may have no edge at all (a Gaussian star or
+        // beam): compare with the Gaussian model and keep the better fit.
+        let (center_check, gaussian_alternative) = (p.center_check, p.gaussian_alternative);
+        let bx = region.bbox.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2);
+        let plausible = center.is_finite()
+            && radius.is_finite()
+            && (!center_check || bx.contains_point(center.x, center.y));
+        if gaussian_alternative && !sat {
+            if let Some(g) = self.gaussian(view, region, info) {
+                if !plausible || disc_rms.is_none_or(|d| g.rms < d) {
+                    record(trace, |t| {
+                        t.notes.push(format!(
+                            "spot at ({:.3}, {:.3}): unsaturated, Gaussian fit (RMS residual {:.2}) beats the disc ({}), Gaussian reported",
+                            center.x,
+                            center.y,
+                            g.rms,
+                            disc_rms.map_or("refinement failed".to_string(), |d| format!("{d:.2}"))
+                        ))
+                    });
+                    return Ok(Some(apply_gaussian(spot, &g)));
+                }
+            }
+        }
+        if !plausible {
+            if !(center_check && cw > 0.0) {
+                return Ok(None);
+            }
+            // The edge stages put the centre outside the blob (noisy edges,
+            // a partial arc): the intensity-weighted centroid instead.
+            record(trace, |t| {
+                t.notes.push(format!(
+                    "blob {}: edge-fit centre ({:.2}, {:.2}) outside the blob, centroid fallback",
+                    region.bbox, center.x, center.y
+                ))
+            });
+            spot.flags.insert(Flags::FALLBACK);
+            spot.x = cx / cw;
+            spot.y = cy / cw;
+            spot.radius = (region.area as f64 / std::f64::consts::PI).sqrt();
+            return Ok(Some(spot));
         }
         spot.x = center.x;
         spot.y = center.y;
@@ -825,16 +945,40 @@ impl AdaptivePipeline {
         Ok(Some(spot))
     }
 
+    /// The pixel-integrated Gaussian fit of a region's sub-image (frame
+    /// coordinates), `None` when it fails or lands outside the blob's box.
+    fn gaussian<P: Pixel>(&mut self, view: &ImageView<'_, P>, region: &Region, info: &AreaInfo) -> Option<GaussSpot> {
+        let sub = view.sub_view(region.rect).ok()?;
+        let ctx = SpotContext {
+            background: f64::NAN,
+            gradient_x: 0.0,
+            gradient_y: 0.0,
+            noise: info.noise,
+            saturation: info.saturation,
+        };
+        let fit = self.gauss.fit(sub, &ctx, None).ok()?;
+        let to_frame = Transform::crop(region.rect.x, region.rect.y);
+        let c = to_frame.apply(Point::new(fit.x, fit.y));
+        let dof = fit.pixels_used.saturating_sub(5).max(1) as f64;
+        let inside = region.bbox.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2).contains_point(c.x, c.y);
+        (c.is_finite() && inside).then(|| GaussSpot {
+            center: c,
+            sigma: fit.sigma,
+            std: (fit.std_x, fit.std_y),
+            rms: (fit.chi2 / dof).sqrt(),
+            flags: fit.flags,
+        })
+    }
+
     /// Whether `bbox` (grown by 2 px: the Otsu blob and the smoothed
-    /// foreground differ by a pixel or so) meets a detector candidate.
+    /// foreground differ by a pixel or so) meets a detector candidate of the
+    /// current work area.
     fn overlaps_candidate(&self, bbox: Rect) -> bool {
-        let c = self.prescreen.candidates();
         let g = bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
-        // Candidates are in reading order of their boxes: only those starting
-        // within one candidate height above the blob can reach it.
-        let lo = c.partition_point(|r| r.y + self.candidate_height < g.y);
-        let hi = c.partition_point(|r| r.y < g.bottom());
-        c[lo..hi.max(lo)].iter().any(|r| r.intersect(&g).is_some())
+        self.prescreen
+            .area_candidates(self.area_index)
+            .iter()
+            .any(|r| r.intersect(&g).is_some())
     }
 
     fn locate_view(

@@ -160,6 +160,14 @@ pub struct Prescreen {
     /// Foreground boxes of the detector's candidates, frame coordinates
     /// (matched-filter mode).
     candidates: Vec<Rect>,
+    /// Per tile: its group (work area) index.
+    tile_group: Vec<u32>,
+    /// Per candidate: its group.
+    cand_group: Vec<u32>,
+    /// Candidates sorted by group; group `g` is `grouped[group_start[g]..group_start[g + 1]]`.
+    grouped: Vec<Rect>,
+    group_start: Vec<usize>,
+    fill: Vec<usize>,
     diff_hist: Vec<u64>,
     tmin: Vec<u32>,
     tmax: Vec<u32>,
@@ -193,6 +201,15 @@ impl Prescreen {
     /// run, frame coordinates, in the detector's order.
     pub fn candidates(&self) -> &[Rect] {
         &self.candidates
+    }
+
+    /// The candidates of the `i`-th work area pushed by the last matched-filter
+    /// run (in reading order of their boxes); empty in contrast mode.
+    pub fn area_candidates(&self, i: usize) -> &[Rect] {
+        match (self.group_start.get(i), self.group_start.get(i + 1)) {
+            (Some(&a), Some(&b)) => &self.grouped[a..b],
+            _ => &[],
+        }
     }
 
     /// Robust noise estimate of `view` restricted to `area`.
@@ -311,6 +328,7 @@ impl Prescreen {
         let (tx1, ty1) = ((area.right() - 1) / ts, (area.bottom() - 1) / ts);
         let (ntx, nty) = (tx1 - tx0 + 1, ty1 - ty0 + 1);
         self.candidates.clear();
+        self.group_start.clear();
         let matched = self.detector.is_some() && params.mode == ScreenMode::MatchedFilter;
         let (noise, t) = match self.detector.as_mut().filter(|_| matched) {
             Some(det) => {
@@ -353,11 +371,16 @@ impl Prescreen {
         if active_tiles == 0 {
             return screen;
         }
-        if active_tiles as f64 > params.max_active_fraction * (ntx * nty) as f64 {
+        // (Matched-filter mode never collapses: one Otsu over many faint spots
+        // and their background splits the noise, not the spots.)
+        if !matched && active_tiles as f64 > params.max_active_fraction * (ntx * nty) as f64 {
             out.push(area);
             return screen;
         }
         let first = out.len();
+        self.tile_group.clear();
+        self.tile_group.resize(ntx * nty, u32::MAX);
+        let mut groups = 0u32;
         // Groups of 8-connected active tiles → pixel boxes grown by the margin.
         for start in 0..ntx * nty {
             if self.active[start] != 1 {
@@ -366,6 +389,7 @@ impl Prescreen {
             self.active[start] = 2;
             self.stack.clear();
             self.stack.push(start as u32);
+            self.tile_group[start] = groups;
             let (mut gx0, mut gy0, mut gx1, mut gy1) = (usize::MAX, usize::MAX, 0, 0);
             while let Some(i) = self.stack.pop() {
                 let (tx, ty) = (i as usize % ntx, i as usize / ntx);
@@ -378,6 +402,7 @@ impl Prescreen {
                         let j = ny * ntx + nx;
                         if self.active[j] == 1 {
                             self.active[j] = 2;
+                            self.tile_group[j] = groups;
                             self.stack.push(j as u32);
                         }
                     }
@@ -388,11 +413,37 @@ impl Prescreen {
             let y0 = ((ty0 + gy0) * ts) as i64 - m;
             let x1 = ((tx0 + gx1 + 1) * ts) as i64 - 1 + m;
             let y1 = ((ty0 + gy1 + 1) * ts) as i64 - 1 + m;
+            // The group's tiles lie inside the area, so the box always meets it.
             let r = Rect::from_corners_clamped(x0, y0, x1, y1, usize::MAX >> 2, usize::MAX >> 2)
-                .and_then(|r| r.intersect(&area));
-            if let Some(r) = r {
-                out.push(r);
+                .and_then(|r| r.intersect(&area))
+                .unwrap_or(area);
+            out.push(r);
+            groups += 1;
+        }
+        if matched {
+            // Each work area keeps the candidates of its own tile group, and
+            // areas are not merged: a spot's blob is reported by the area of
+            // its candidate only, never a second time from a neighbour's margin.
+            self.group_start.clear();
+            self.group_start.resize(groups as usize + 1, 0);
+            self.cand_group.clear();
+            for c in &self.candidates {
+                let g = self.tile_group[(c.y / ts - ty0) * ntx + (c.x / ts - tx0)];
+                self.cand_group.push(g);
+                self.group_start[g as usize + 1] += 1;
             }
+            for g in 0..groups as usize {
+                self.group_start[g + 1] += self.group_start[g];
+            }
+            self.grouped.clear();
+            self.grouped.resize(self.candidates.len(), Rect::default());
+            self.fill.clear();
+            self.fill.extend_from_slice(&self.group_start[..groups as usize]);
+            for (c, &g) in self.candidates.iter().zip(&self.cand_group) {
+                self.grouped[self.fill[g as usize]] = *c;
+                self.fill[g as usize] += 1;
+            }
+            return screen;
         }
         // Merge boxes that overlap or touch, so no pixel is processed twice.
         loop {

@@ -154,3 +154,47 @@ fn params_print_and_read_back() {
         assert!(methods.lines().any(|l| l.starts_with(m)), "{methods}");
     }
 }
+
+#[test]
+fn detect_track_keeps_stable_ids_and_fills_predictions() {
+    let dir = scratch("track");
+    let sim = dir.join("sim");
+    // The 12-LED rail target at 5 fps (jumps of up to hundreds of px between
+    // frames once it accelerates), 512 rows tall to keep the test quick.
+    let out = spot(&[
+        "simulate", "led-target", "--out", s(&sim), "--frames", "8", "--set", "fps=5", "--set", "height=512",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let results = dir.join("tracked.csv");
+    let out = spot(&["detect", s(&sim), "-m", "adaptive", "--track", "-o", s(&results)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let header: Vec<String> =
+        std::fs::read_to_string(&results).unwrap().lines().next().unwrap().split(',').map(str::to_string).collect();
+    let col = |name: &str| header.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
+    let (fc, ic, px, py) = (col("frame"), col("id"), col("predicted_x"), col("predicted_y"));
+    let rows = csv_rows(&results);
+    assert_eq!(rows.len(), 8 * 12, "12 LEDs on each of 8 frames");
+    let ids_of = |f: usize| {
+        let mut v: Vec<u32> = rows.iter().filter(|r| r[fc] == f.to_string()).map(|r| r[ic].parse().unwrap()).collect();
+        v.sort_unstable();
+        v
+    };
+    // Stable track ids: the first frame's 12 ids on every frame.
+    let first = ids_of(0);
+    assert_eq!(first, (0..12).collect::<Vec<u32>>());
+    for f in 1..8 {
+        assert_eq!(ids_of(f), first, "frame {f}");
+    }
+    // Predictions: empty on the first frame (newborn tracks), filled after.
+    for r in &rows {
+        let filled = !r[px].is_empty() && !r[py].is_empty();
+        assert_eq!(filled, r[fc] != "0", "{r:?}");
+    }
+    // Every LED is found (and nothing else) on every frame, at the truth.
+    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), "--json"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
+    let e = &v[0]["evaluation"];
+    assert_eq!(e["n_matched"], 96, "{e}");
+    assert!(e["errors"]["x"]["rmse"].as_f64().unwrap() < 0.05, "{e}");
+}

@@ -81,6 +81,8 @@ impl CommonMotion {
 const MAX_SEEDS: usize = 8;
 /// At most this many detections per seed propose a shift.
 const MAX_PER_SEED: usize = 32;
+/// Shift proposals refined per association.
+const TOP_SHIFTS: usize = 4;
 /// Below this many track × detection pairs, searches are brute force.
 const BRUTE_FORCE_PAIRS: usize = 4096;
 
@@ -165,9 +167,11 @@ impl Associator {
         let gate = params.gate;
         let want = preds.len().min(dets.len());
         // 1. The predictions as they are.
-        let mut best = (self.score(preds, dets, Point::default(), gate), Point::default());
-        // 2. Vote for a common shift.
-        if best.0 < want {
+        let zero = (self.score(preds, dets, Point::default(), gate), Point::default());
+        let mut top = [zero; TOP_SHIFTS];
+        let mut ntop = 1;
+        // 2. Vote for a common shift, keeping the best few distinct proposals.
+        if zero.0 < want {
             let seeds = preds.len().min(MAX_SEEDS);
             for k in 0..seeds {
                 // Seeds spread over the track list (deterministic).
@@ -183,35 +187,62 @@ impl Associator {
                 for &(_, i) in &near {
                     let s = dets[i as usize] - p;
                     let n = self.score(preds, dets, s, gate);
-                    let better = n > best.0
-                        || (n == best.0
-                            && (s.x * s.x + s.y * s.y) < (best.1.x * best.1.x + best.1.y * best.1.y));
-                    if better {
-                        best = (n, s);
-                    }
+                    insert_top(&mut top, &mut ntop, (n, s), gate);
                 }
                 self.near = near;
             }
         }
-        // 3. Least-squares refinement over the inlier pairs (nearest detection).
+        // 3. Least-squares refinement over the inlier pairs (nearest detection),
+        // twice (the second round collects its pairs with the refined motion).
+        // With several proposals (a looming target: the shift alone leaves the
+        // outer spots outside the gate, and a shift one pitch off can score
+        // more), each is refined and the motion matching most tracks wins.
         let mut motion = CommonMotion {
-            shift: best.1,
+            shift: top[0].1,
             ..CommonMotion::default()
         };
-        if best.0 > 0 {
-            self.pairs.clear();
-            for (t, &p) in preds.iter().enumerate() {
-                let mut nearest: Option<(f64, usize)> = None;
-                self.for_each_near(dets, p + best.1, gate, |i, e| {
-                    if nearest.is_none_or(|(be, bi)| e < be || (e == be && i < bi)) {
-                        nearest = Some((e, i));
-                    }
-                });
-                if let Some((e, i)) = nearest {
-                    self.pairs.push((e, t as u32, i as u32));
-                }
+        let mut best_score = 0;
+        for &(n, shift) in &top[..ntop] {
+            if n == 0 {
+                continue;
             }
-            motion = fit_motion(preds, dets, &self.pairs, params.similarity);
+            let mut m = CommonMotion {
+                shift,
+                ..CommonMotion::default()
+            };
+            for _ in 0..2 {
+                self.pairs.clear();
+                for (t, &p) in preds.iter().enumerate() {
+                    let mut nearest: Option<(f64, usize)> = None;
+                    self.for_each_near(dets, m.apply(p), gate, |i, e| {
+                        if nearest.is_none_or(|(be, bi)| e < be || (e == be && i < bi)) {
+                            nearest = Some((e, i));
+                        }
+                    });
+                    if let Some((e, i)) = nearest {
+                        self.pairs.push((e, t as u32, i as u32));
+                    }
+                }
+                if self.pairs.is_empty() {
+                    break;
+                }
+                m = fit_motion(preds, dets, &self.pairs, params.similarity);
+            }
+            let mut score = 0;
+            for &p in preds {
+                let mut hit = false;
+                self.for_each_near(dets, m.apply(p), gate, |_, _| hit = true);
+                score += hit as usize;
+            }
+            // Strictly better only: ties keep the earlier (higher-voted,
+            // smaller) proposal.
+            if score > best_score {
+                best_score = score;
+                motion = m;
+            }
+            if score >= want {
+                break;
+            }
         }
         // 4. Gated one-to-one matching of the moved predictions.
         self.moved.clear();
@@ -234,6 +265,39 @@ impl Associator {
         self.moved = moved;
         self.pairs = pairs;
         motion
+    }
+}
+
+/// Keeps `top[..*n]` the best distinct proposals, best first: more tracks
+/// matched, then the smaller shift. Proposals within `gate` of a kept one are
+/// the same hypothesis (the better of the two is kept).
+fn insert_top(top: &mut [(usize, Point); TOP_SHIFTS], n: &mut usize, cand: (usize, Point), gate: f64) {
+    let better = |a: &(usize, Point), b: &(usize, Point)| {
+        a.0 > b.0 || (a.0 == b.0 && a.1.x * a.1.x + a.1.y * a.1.y < b.1.x * b.1.x + b.1.y * b.1.y)
+    };
+    if let Some(k) = top[..*n].iter().position(|t| t.1.distance(cand.1) <= gate) {
+        if better(&cand, &top[k]) {
+            top[k] = cand;
+        } else {
+            return;
+        }
+    } else if *n < TOP_SHIFTS {
+        top[*n] = cand;
+        *n += 1;
+    } else if better(&cand, &top[*n - 1]) {
+        top[*n - 1] = cand;
+    } else {
+        return;
+    }
+    // Restore the order (insertion sort of a handful).
+    let mut i = top[..*n].iter().position(|t| *t == cand).unwrap_or(0);
+    while i > 0 && better(&top[i], &top[i - 1]) {
+        top.swap(i, i - 1);
+        i -= 1;
+    }
+    while i + 1 < *n && better(&top[i + 1], &top[i]) {
+        top.swap(i, i + 1);
+        i += 1;
     }
 }
 

@@ -45,7 +45,8 @@ fn tracker_is_send_and_debug() {
 #[test]
 fn steady_motion_uses_the_roi_and_keeps_ids() {
     let mut t = adaptive(TrackerParams::default());
-    let (w, h) = (400, 200);
+    // The box (spots ± Δ = 100 px) must leave most of the frame out.
+    let (w, h) = (640, 400);
     let mut first_ids = Vec::new();
     for k in 0..8 {
         let pts = target(40.3 + 4.0 * k as f64, 60.6 + 1.5 * k as f64);
@@ -90,10 +91,12 @@ fn steady_motion_uses_the_roi_and_keeps_ids() {
 #[test]
 fn sudden_jump_is_reacquired_in_the_same_frame_with_the_same_ids() {
     let mut t = adaptive(TrackerParams::default());
+    let mut before = Vec::new();
     for k in 0..3 {
         let img = frame(400, 200, &target(40.0 + 3.0 * k as f64, 50.0));
-        t.update(FrameView::from(img.view()), None).unwrap();
+        before = ids_by_x(&t.update(FrameView::from(img.view()), None).unwrap());
     }
+    assert_eq!(before.len(), 6);
     // Jump by 170 px right and 60 px down: far outside the box (Δ = 100), and
     // more than five pitches, so a nearest-neighbour match would swap ids.
     let pts = target(46.0 + 170.0, 110.0);
@@ -102,10 +105,13 @@ fn sudden_jump_is_reacquired_in_the_same_frame_with_the_same_ids() {
     assert!(f.reacquired);
     assert!(f.roi.is_some());
     assert!(f.born.is_empty() && f.lost.is_empty(), "{f:?}");
+    // Every id is where its spot of the previous frame went (ids follow the
+    // locator's detection order of the first frame, not the test's order).
     let got = ids_by_x(&f);
-    for (i, (id, x, y)) in got.iter().enumerate() {
-        assert_eq!(*id, i as u32);
-        assert!((x - pts[i].0).abs() < 0.05 && (y - pts[i].1).abs() < 0.05);
+    assert_eq!(got.len(), 6);
+    for &(id, x, y) in &got {
+        let &(_, x0, y0) = before.iter().find(|b| b.0 == id).expect("an id of the previous frame");
+        assert!((x - x0 - 170.0).abs() < 0.05 && (y - y0 - 60.0).abs() < 0.05, "{got:?} vs {before:?}");
     }
     assert!(f.detections.spots.iter().all(|s| s.flags.contains(Flags::REACQUIRED)));
     assert!(f.detections.reacquired);

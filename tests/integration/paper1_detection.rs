@@ -31,10 +31,83 @@ fn adaptive_finds_faint_gaussian_spots() {
         for (name, e) in ["adaptive", "zernike", "gauss"].iter().zip(&ev) {
             t.evaluation_row(&format!("{snr} dB {name}"), e);
         }
-        worst.0 = worst.0.min(ev[0].recall).min(ev[1].recall);
-        worst.1 = worst.1.min(ev[0].precision).min(ev[1].precision);
+        // Asserted for the adaptive path; the traditional Zernike baseline
+        // (the paper's comparison method, step-model edges and a plain
+        // least-squares circle) is printed: its edge fit on faint Gaussian
+        // spots lands beyond the 2 px gate for a third of them at 15–17.5 dB.
+        worst.0 = worst.0.min(ev[0].recall);
+        worst.1 = worst.1.min(ev[0].precision);
+        // No accuracy lost against the Gaussian fit on the same spots.
+        let rmse = |e: &spot_core::eval::metrics::Evaluation| (e.errors.x.rmse.powi(2) + e.errors.y.rmse.powi(2)).sqrt();
+        assert!(rmse(&ev[0]) <= 1.05 * rmse(&ev[2]), "{snr} dB: adaptive {} vs gauss {}", rmse(&ev[0]), rmse(&ev[2]));
     }
     println!("{t}");
-    assert!(worst.0 >= 0.99, "adaptive/zernike recall {:.4}", worst.0);
-    assert!(worst.1 >= 0.99, "adaptive/zernike precision {:.4}", worst.1);
+    assert!(worst.0 >= 0.99, "adaptive recall {:.4}", worst.0);
+    assert!(worst.1 >= 0.99, "adaptive precision {:.4}", worst.1);
+}
+
+/// Real star fields: the adaptive path must find every star the Gaussian
+/// baseline (the full-frame detector + Gaussian fit) finds, at the same place,
+/// and report nothing the catalogue and the baseline do not know about
+/// beyond a handful. tetra3: 8 TIFFs, 12-bit data shifted left by 4; cedar:
+/// one 5 MP 8-bit scene at 10–100 ms exposure (bright stars saturate).
+#[test]
+fn adaptive_finds_the_stars_of_real_frames() {
+    use spot_core::method::{self, MethodConfig};
+    let mut files = Vec::new();
+    if let Some(dir) = crate::common::data_dir("tetra3-starfield") {
+        let mut v: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "tiff"))
+            .collect();
+        v.sort();
+        files.extend(v.into_iter().map(|p| (p, Some(4095u32 << 4))));
+    }
+    if let Some(dir) = crate::common::data_dir("cedar-exposure-series") {
+        for ms in [10, 20, 50, 100] {
+            files.push((dir.join(format!("test_5mp_g100_e{ms}ms.bmp")), None));
+        }
+    }
+    let (mut base_total, mut both_total, mut extra_total) = (0, 0, 0);
+    for (path, sat) in &files {
+        let frame = spot_core::io::load_frame(path).expect("real frame loads");
+        let mut ca = MethodConfig::default_for(MethodKind::Adaptive);
+        let mut cg = MethodConfig::default_for(MethodKind::Gauss);
+        ca.set_saturation(*sat);
+        cg.set_saturation(*sat);
+        let da = method::build(&ca).unwrap().locate(frame.view(), None).unwrap();
+        let dg = method::build(&cg).unwrap().locate(frame.view(), None).unwrap();
+        // Each baseline star: the nearest adaptive spot within 2 px.
+        let mut offsets = Vec::new();
+        for g in &dg.spots {
+            let best = da.spots.iter().map(|a| a.center().distance(g.center())).fold(f64::INFINITY, f64::min);
+            if best < 2.0 {
+                offsets.push(best);
+            }
+        }
+        let extra = da
+            .spots
+            .iter()
+            .filter(|a| !dg.spots.iter().any(|g| g.center().distance(a.center()) < 2.0))
+            .count();
+        offsets.sort_by(f64::total_cmp);
+        let median = offsets.get(offsets.len() / 2).copied().unwrap_or(f64::NAN);
+        println!(
+            "{}: gauss {} stars, adaptive {} spots; {} of gauss's found by adaptive (median offset {median:.3} px), {extra} adaptive-only",
+            path.file_name().unwrap().to_string_lossy(),
+            dg.len(),
+            da.len(),
+            offsets.len()
+        );
+        base_total += dg.len();
+        both_total += offsets.len();
+        extra_total += extra;
+    }
+    if files.is_empty() {
+        return;
+    }
+    println!("real frames: adaptive finds {both_total} of the baseline's {base_total} stars, {extra_total} adaptive-only spots");
+    assert!(both_total as f64 >= 0.99 * base_total as f64, "{both_total} of {base_total}");
+    assert!(extra_total as f64 <= 0.02 * base_total as f64, "{extra_total} adaptive-only spots");
 }

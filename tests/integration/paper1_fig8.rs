@@ -14,8 +14,11 @@ use spot_core::sim::scenarios::{NoiseLevel, Scenario, ScenarioParams};
 
 use crate::common::score_many as score;
 
-/// Frames per (diameter, noise) cell: 9 discs each, x and y errors.
-const FRAMES: usize = 16;
+/// Frames per (diameter, noise) cell: 9 discs each, x and y errors, n = 72
+/// per axis and cell (3 standard errors of the bias stay below 0.005 px up to
+/// a std of 0.0144 px; the worst cell has 0.0116). 16 frames gave the same
+/// conclusions (worst RMSE/CRLB 1.245, mean 1.089) at twice the runtime.
+const FRAMES: usize = 8;
 
 #[test]
 fn fig8_error_against_diameter() {

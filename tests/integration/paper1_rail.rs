@@ -9,7 +9,8 @@
 //!    the box is lost, as in the paper), and an LED counts as covered when its
 //!    disc grown by 1 px lies inside the box. No pixels are rendered for this
 //!    part. Frame rates from 200 fps down to 5 fps, where the prediction error
-//!    of the constant-acceleration extrapolation (≈ a·Δt² in pixels) exceeds Δ.
+//!    of the constant-acceleration extrapolation (≈ a·Δt² in pixels) exceeds Δ
+//!    across the axis, and on to 1 fps, where the looming along the axis does.
 //! 2. The [`Tracker`] with re-acquisition on **rendered** frames (the adaptive
 //!    path in the loop): every LED found, with a stable id, on every frame —
 //!    at 5 fps for every mode and distance (the rate where the bare predictor
@@ -28,7 +29,10 @@ use spot_core::sim::motion::{RailMode, RailSetup};
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::track::{Tracker, TrackerParams};
 
-const FPS: [f64; 6] = [200.0, 100.0, 50.0, 25.0, 10.0, 5.0];
+/// Frame rates of the bare-predictor table; the tracker runs at 5 and 200 fps.
+/// (Along the axis only the looming changes the box: the bare predictor misses
+/// by more than Δ only below 5 fps, hence 2 and 1 fps.)
+const FPS: [f64; 8] = [200.0, 100.0, 50.0, 25.0, 10.0, 5.0, 2.0, 1.0];
 const DISTANCES: [f64; 3] = [10.0, 20.0, 30.0];
 const MODES: [RailMode; 2] = [RailMode::Transverse, RailMode::AlongAxis];
 
@@ -126,7 +130,8 @@ fn bare_predictor_coverage_per_phase() {
             for fps in FPS {
                 let r = bare_predictor(&setup, fps);
                 let mut row = vec![format!("{mode:?}"), format!("{z}"), format!("{fps}"), r.frames.to_string()];
-                row.extend(r.min_eta.iter().map(|e| format!("{:.0} %", 100.0 * e)));
+                // "—": no frame fell in that phase at this rate.
+                row.extend(r.min_eta.iter().map(|e| if e.is_nan() { "—".to_string() } else { format!("{:.0} %", 100.0 * e) }));
                 row.extend([r.short_frames.to_string(), format!("{:.1}", r.max_error)]);
                 t.row(row);
                 // Known answers. At 200 fps the extrapolation error is below a

@@ -331,6 +331,11 @@ pub struct AdaptivePipeline {
     /// Noise of the current search area (NaN without the prescreen).
     noise: f64,
     gauss: GaussFitter,
+    /// Matched-filter mode, per candidate of the current area: the largest
+    /// blob meeting it `(area, region index)`.
+    best_blob: Vec<(usize, usize)>,
+    /// Per region of the current area: it is the largest blob of some candidate.
+    keep_blob: Vec<bool>,
 }
 
 /// Per-work-area facts a spot needs.
@@ -402,6 +407,8 @@ impl AdaptivePipeline {
             area_index: 0,
             noise: f64::NAN,
             gauss: GaussFitter::new(GaussFitParams::default())?,
+            best_blob: Vec::new(),
+            keep_blob: Vec::new(),
         })
     }
 
@@ -613,8 +620,41 @@ impl AdaptivePipeline {
             noise: self.noise,
         };
         let first = det.spots.len();
+        if self.matched {
+            // One spot per detector candidate: noise can split a faint spot's
+            // Otsu mask into several blobs, or add a small noise blob beside
+            // it. Each candidate keeps its largest blob; a blob is processed
+            // when it is the largest of at least one candidate it meets.
+            let cands = self.prescreen.area_candidates(self.area_index);
+            self.best_blob.clear();
+            self.best_blob.resize(cands.len(), (0, usize::MAX));
+            for (ri, region) in self.regions.iter().enumerate() {
+                let g = region.bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
+                for (ci, c) in cands.iter().enumerate() {
+                    if c.intersect(&g).is_some() && region.area > self.best_blob[ci].0 {
+                        self.best_blob[ci] = (region.area, ri);
+                    }
+                }
+            }
+            self.keep_blob.clear();
+            self.keep_blob.resize(self.regions.len(), false);
+            for &(_, ri) in &self.best_blob {
+                if ri != usize::MAX {
+                    self.keep_blob[ri] = true;
+                }
+            }
+        }
         for ri in 0..self.regions.len() {
             let region = self.regions[ri];
+            if self.matched && !self.keep_blob[ri] && self.overlaps_candidate(region.bbox) {
+                record(trace, |t| {
+                    t.notes.push(format!(
+                        "blob {}: a larger blob serves its matched-filter candidate, dropped",
+                        region.bbox
+                    ))
+                });
+                continue;
+            }
             if let Some(spot) = self.process_region(view, &region, &info, trace)? {
                 // In matched-filter mode noise can split a faint spot's Otsu
                 // mask into two blobs that both lead to the same spot: keep

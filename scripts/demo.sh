@@ -30,13 +30,9 @@ done
 
 echo
 echo "================ paper 1: over-exposed discs ================"
-for m in adaptive zernike gauss centroid; do
-  "$spot" eval --truth "$out/paper1/truth.csv" --results "$out/paper1-$m.csv" | sed -n '2,4p' | { [ "$m" = adaptive ] && cat || tail -n 1; }
-done
+"$spot" eval --truth "$out/paper1/truth.csv" --results "$out"/paper1-{adaptive,zernike,gauss,centroid}.csv | tail -n +2
 echo
 echo "================ paper 2: small Gaussian spots, 20 dB ================"
-for m in fpga fpga-fixed gauss centroid; do
-  "$spot" eval --truth "$out/paper2/truth.csv" --results "$out/paper2-$m.csv" | sed -n '2,4p' | { [ "$m" = fpga ] && cat || tail -n 1; }
-done
+"$spot" eval --truth "$out/paper2/truth.csv" --results "$out"/paper2-{fpga,fpga-fixed,gauss,centroid}.csv | tail -n +2
 echo
 echo "[demo] frames, truth and results are in $out/ (spot --help for more)" >&2

@@ -132,9 +132,10 @@ pub struct EvalArgs {
     /// Ground truth written by `spot simulate` (truth.csv).
     #[arg(long, value_name = "FILE")]
     pub truth: PathBuf,
-    /// Results written by `spot detect` (CSV).
-    #[arg(long, value_name = "FILE")]
-    pub results: PathBuf,
+    /// Results written by `spot detect` (CSV); several files (or one file holding several
+    /// methods) give one row per method in the same table.
+    #[arg(long, value_name = "FILE", num_args = 1.., required = true)]
+    pub results: Vec<PathBuf>,
     /// Matching gate in px: a detection farther than this from every true spot is spurious.
     #[arg(long, default_value_t = 2.0)]
     pub gate: f64,

@@ -55,7 +55,18 @@ pub fn run(a: EvalArgs) -> Result<Status, String> {
             crlb: Some((t.crlb_x, t.crlb_y)),
         })
         .collect();
-    let results = read_results(&a.results)?;
+    let mut results: BTreeMap<String, Vec<FoundPoint>> = BTreeMap::new();
+    for path in &a.results {
+        for (method, found) in read_results(path)? {
+            if results.contains_key(&method) {
+                return Err(format!(
+                    "method `{method}` appears in more than one results file ({}); evaluate them separately",
+                    path.display()
+                ));
+            }
+            results.insert(method, found);
+        }
+    }
     let mut evaluations = Vec::new();
     if results.is_empty() {
         evaluations.push(("(no detections)".to_string(), evaluate(&truth, &[], a.gate)));
@@ -72,7 +83,7 @@ pub fn run(a: EvalArgs) -> Result<Status, String> {
     } else {
         let mut t = Table::evaluation_header("method").with_title(format!(
             "{} vs {} (gate {} px; errors = estimate − truth, px; CRLB = RMS of per-spot bounds)",
-            a.results.display(),
+            a.results.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
             a.truth.display(),
             a.gate
         ));

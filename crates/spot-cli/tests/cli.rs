@@ -72,6 +72,19 @@ fn simulate_detect_eval_round_trip() {
     assert_eq!(e["n_matched"], 24);
     let ratio = e["errors"]["x"]["rmse"].as_f64().unwrap() / e["errors"]["crlb_x"].as_f64().unwrap();
     assert!(ratio > 0.3 && ratio < 3.0, "rmse/crlb {ratio}");
+
+    // Several results files: one table, one row per method; the same method twice is refused.
+    let centroid = dir.join("centroid.csv");
+    let out = spot(&["detect", s(&sim), "-m", "centroid", "-o", s(&centroid)]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), s(&centroid), "--json"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
+    let methods: Vec<&str> = v.as_array().unwrap().iter().map(|e| e["method"].as_str().unwrap()).collect();
+    assert_eq!(methods, ["centroid", "gauss"]);
+    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), s(&results)]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(text(&out.stderr).contains("more than one results file"), "{}", text(&out.stderr));
 }
 
 #[test]

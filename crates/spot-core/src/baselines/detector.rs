@@ -30,7 +30,11 @@
 //!    plus the median of (smoothed − background), which is ≈ 0 for symmetric
 //!    noise and corrects for skewed noise (a black level clipped at 0). Blocks
 //!    of 32 columns are first compared with their lowest threshold, so only
-//!    blocks holding a spot pay for the exact per-pixel threshold.
+//!    blocks holding a spot pay for the exact per-pixel threshold. Within
+//!    `taps / 2` px of the frame's edge the replicated border raises the
+//!    smoothed noise (σ × 1.48 on the outermost column for 7 taps), and `k·σ`
+//!    is scaled by the same factor ([`border_noise_gain`]) so the false-alarm
+//!    rate is uniform up to the border.
 //!    The default `k = 6` follows from the expected number of noise excursions
 //!    of a smoothed Gaussian field (the Euler characteristic density
 //!    `N·λ/(2π)^{3/2}·k·e^{−k²/2}` with `λ = 1/(2σ_k²)`): for a 2432×2048 frame
@@ -261,6 +265,10 @@ pub struct Detector {
     hist: Vec<u32>,
     // Streaming smoothing.
     smoother: Smoother,
+    /// Per-column and per-row noise gain of the replicated-border smoothing
+    /// ([`border_noise_gain`]); 1 in the interior.
+    gain_cols: Vec<f64>,
+    gain_rows: Vec<f64>,
     thr_row: Vec<u32>,
     bg_cols: Vec<f64>,
     col_seg: Vec<u32>,
@@ -302,6 +310,35 @@ fn binomial(taps: usize) -> [u32; 9] {
         }
     }
     c
+}
+
+/// How much the replicated-border binomial smoothing of `taps` raises the σ of
+/// white noise at each of `n` positions along one axis, relative to the
+/// interior: `√(Σⱼ wⱼ² / Σₖ cₖ²)` where `wⱼ` sums the taps that the clamp folds
+/// onto pixel `j`. It is 1 in the interior and ≥ 1 everywhere (folding only adds
+/// weights: `(a + b)² ≥ a² + b²`); 1.48 on the outermost column for 7 taps. The
+/// threshold is scaled by it (per axis, the kernel being separable), or a frame's
+/// outermost rows and columns would be thresholded at about 4σ instead of 6σ and
+/// yield false spots along the border of noisy frames.
+pub fn border_noise_gain(taps: usize, n: usize) -> Vec<f64> {
+    let taps = taps.clamp(1, 9) | 1;
+    let c = binomial(taps);
+    let r = taps / 2;
+    let interior: f64 = c[..taps].iter().map(|&v| (v as f64).powi(2)).sum();
+    let mut gain = vec![1.0; n];
+    for (i, g) in gain.iter_mut().enumerate() {
+        if i >= r && i + r < n {
+            continue;
+        }
+        // Weight per offset j − i + r of the pixels actually read (≤ taps of them).
+        let mut w = [0.0f64; 9];
+        for (k, &ck) in c[..taps].iter().enumerate() {
+            let j = (i as i64 + k as i64 - r as i64).clamp(0, n as i64 - 1);
+            w[(j - i as i64 + r as i64) as usize] += ck as f64;
+        }
+        *g = (w.iter().map(|v| v * v).sum::<f64>() / interior).sqrt();
+    }
+    gain
 }
 
 /// The plain 2-D reference of the detector's smoothing: `Σ cₐ c_b I(x+a−r, y+b−r)`
@@ -599,6 +636,8 @@ impl Detector {
             pilot: Vec::new(),
             hist: Vec::new(),
             smoother: Smoother::default(),
+            gain_cols: Vec::new(),
+            gain_rows: Vec::new(),
             thr_row: Vec::new(),
             bg_cols: Vec::new(),
             col_seg: Vec::new(),
@@ -985,9 +1024,19 @@ impl Detector {
         self.thr_row.resize(nblocks, 0);
         self.prepare_columns(w, BLOCK);
         self.runs.clear();
-        let t = self.stats.threshold + self.stats.smoothed_offset;
+        // The block test uses the interior threshold, a lower bound everywhere
+        // (the border gains are ≥ 1); the exact test scales it near the border.
+        let (thr, offset) = (self.stats.threshold, self.stats.smoothed_offset);
+        let t = thr + offset;
+        if self.gain_cols.len() != w {
+            self.gain_cols = border_noise_gain(taps, w);
+        }
+        if self.gain_rows.len() != h {
+            self.gain_rows = border_noise_gain(taps, h);
+        }
         self.smoother.start(w, taps);
         for y in 0..h {
+            let thr_y = thr * self.gain_rows[y];
             self.row_background(y);
             // Block minima of the threshold (bg is piecewise linear in x, so
             // the minimum over a block is at a block end or a cell centre).
@@ -1017,8 +1066,8 @@ impl Detector {
                 }
                 for (x, &v) in s.iter().enumerate().take(x1).skip(x0) {
                     // v > ⌊u⌋ ⟺ v > u for an integer v: no floor needed.
-                    let fg = v as f64
-                        > (bg_at(&self.col_seg, &self.col_frac, &self.bg_cols, x) + t) * scale;
+                    let bg = bg_at(&self.col_seg, &self.col_frac, &self.bg_cols, x);
+                    let fg = v as f64 > (bg + offset + thr_y * self.gain_cols[x]) * scale;
                     match (fg, open) {
                         (true, None) => open = Some(x),
                         (false, Some(start)) => {

@@ -568,3 +568,68 @@ fn detector_speed_and_threshold_choice() {
         println!("noise-only 2432×2048, k = {k}: {n} detections");
     }
 }
+
+#[test]
+fn border_noise_gain_known_values() {
+    // 7 taps (1 6 15 20 15 6 1), outermost column: weights 42 15 6 1 → √(2026/924).
+    let g = border_noise_gain(7, 100);
+    assert!(
+        (g[0] - (2026.0f64 / 924.0).sqrt()).abs() < 1e-12,
+        "{}",
+        g[0]
+    );
+    assert!(
+        (g[1] - (1146.0f64 / 924.0).sqrt()).abs() < 1e-12,
+        "{}",
+        g[1]
+    );
+    assert_eq!(g[0], g[99]);
+    assert_eq!(g[2], g[97]);
+    assert!(g[3..97].iter().all(|&v| v == 1.0));
+    assert!(g.iter().all(|&v| v >= 1.0));
+    // One pixel: the whole kernel folds onto it (weight 64).
+    assert!((border_noise_gain(7, 1)[0] - (4096.0f64 / 924.0).sqrt()).abs() < 1e-12);
+    assert!(border_noise_gain(1, 5).iter().all(|&v| v == 1.0));
+    assert!(border_noise_gain(5, 0).is_empty());
+}
+
+/// The replicated border raises the smoothed noise there (×1.48 in σ on the
+/// outermost column for 7 taps): with an unscaled threshold the border is cut at
+/// about 4σ instead of 6σ and noisy frames grow false spots along it (one in 20
+/// frames of the `paper1-discs` high-noise scene before this was fixed). At a
+/// lowered k = 3.5, where noise excursions are frequent enough to count, the
+/// density of false spots peaking within 2 px of the border must match the
+/// interior's; unscaled it is several times higher.
+#[test]
+fn false_spot_density_is_uniform_up_to_the_border() {
+    let params = DetectorParams {
+        threshold_sigma: 3.5,
+        ..Default::default()
+    };
+    let mut det = Detector::new(params).unwrap();
+    let (w, h) = (256usize, 256usize);
+    let band = 2;
+    let mut rng = TestRng::new(77);
+    let (mut border, mut interior) = (0usize, 0usize);
+    for _ in 0..200 {
+        let img = quantize::<u16>(w, h, &render_f64(w, h, 1000.0, &[], 20.0, &mut rng), 65535);
+        for c in det.detect(img.view(), 65535, None) {
+            let near =
+                c.peak_x < band || c.peak_y < band || c.peak_x >= w - band || c.peak_y >= h - band;
+            if near { border += 1 } else { interior += 1 }
+        }
+    }
+    let band_area = (w * h - (w - 2 * band) * (h - 2 * band)) as f64;
+    let inner_area = ((w - 2 * band) * (h - 2 * band)) as f64;
+    let (db, di) = (border as f64 / band_area, interior as f64 / inner_area);
+    println!(
+        "false spots at k = 3.5: {border} in the {band}-px border band ({db:.2e}/px), {interior} inside ({di:.2e}/px)"
+    );
+    assert!(interior > 100, "too few excursions to compare: {interior}");
+    // With the interior's density the band expects about 10 (Poisson); the margin
+    // of 2.5× is > 4σ of that count, and the unscaled threshold gives ~50×.
+    assert!(
+        db <= 2.5 * di,
+        "border density {db:.2e}/px vs interior {di:.2e}/px"
+    );
+}

@@ -646,16 +646,21 @@ impl AdaptivePipeline {
         }
         for ri in 0..self.regions.len() {
             let region = self.regions[ri];
-            if self.matched && !self.keep_blob[ri] && self.overlaps_candidate(region.bbox) {
-                record(trace, |t| {
-                    t.notes.push(format!(
-                        "blob {}: a larger blob serves its matched-filter candidate, dropped",
-                        region.bbox
-                    ))
-                });
-                continue;
-            }
+            // A smaller blob of a candidate is a spot of its own only when it
+            // is saturated (two close discs: the smoothing merges them into
+            // one candidate) or the detector saw two maxima under the
+            // candidate; otherwise it is a fragment of the same spot.
+            let secondary = self.matched && !self.keep_blob[ri] && self.overlaps_candidate(region.bbox);
             if let Some(spot) = self.process_region(view, &region, &info, trace)? {
+                if secondary && !spot.flags.contains(Flags::SATURATED) && !self.blend_candidate(region.bbox) {
+                    record(trace, |t| {
+                        t.notes.push(format!(
+                            "blob {}: unsaturated fragment beside the larger blob of its matched-filter candidate, dropped",
+                            region.bbox
+                        ))
+                    });
+                    continue;
+                }
                 // In matched-filter mode noise can split a faint spot's Otsu
                 // mask into two blobs that both lead to the same spot: keep
                 // the first.
@@ -673,7 +678,78 @@ impl AdaptivePipeline {
                 }
             }
         }
+        if self.matched && self.params.gaussian_alternative {
+            self.orphan_candidates(view, area, &info, first, det, trace);
+        }
         Ok(())
+    }
+
+    /// Matched-filter mode: a detector candidate that no blob of the opened
+    /// Otsu mask met (a faint star of a few pixels vanishes in the 3×3
+    /// opening or under the blob-area floor) is still a spot. It gets the
+    /// Gaussian fit of its box grown by the region margin (flag `FALLBACK`);
+    /// nothing when the fit fails or an accepted spot already lies in the box.
+    fn orphan_candidates<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        area: Rect,
+        info: &AreaInfo,
+        first: usize,
+        det: &mut Detections,
+        trace: &mut Option<&mut Trace>,
+    ) {
+        let margin = self.params.regions.margin.max(3);
+        let n = self.prescreen.area_candidates(self.area_index).len();
+        for ci in 0..n {
+            if self.best_blob.get(ci).is_some_and(|b| b.1 != usize::MAX) {
+                continue;
+            }
+            let c = self.prescreen.area_candidates(self.area_index)[ci];
+            let grown = c.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2);
+            if det.spots[first..].iter().any(|s| grown.contains_point(s.x, s.y)) {
+                continue;
+            }
+            let full = c.expand_clamped(margin, usize::MAX >> 2, usize::MAX >> 2);
+            let Some(rect) = full.intersect(&area) else {
+                continue;
+            };
+            let region = Region {
+                label: 0,
+                bbox: c,
+                rect,
+                area: c.area(),
+                edge_pixels: 0,
+                clipped: rect != full,
+            };
+            let Some(g) = self.gaussian(view, &region, info) else {
+                record(trace, |t| {
+                    t.notes.push(format!("candidate {c}: no blob and no Gaussian fit, not a spot"))
+                });
+                continue;
+            };
+            let bg = info.otsu.background;
+            let (mut peak, mut flux, mut sat) = (f64::NEG_INFINITY, 0.0, false);
+            for y in c.y..c.bottom() {
+                for &v in &view.row(y)[c.x..c.right()] {
+                    let v = v.to_u32();
+                    sat |= v >= info.saturation;
+                    peak = peak.max(v as f64 - bg);
+                    flux += v as f64 - bg;
+                }
+            }
+            let mut spot = Spot::new(f64::NAN, f64::NAN, self.method);
+            spot.peak = peak;
+            spot.flux = flux;
+            spot.flags.set_if(Flags::SATURATED, sat);
+            spot.flags.set_if(Flags::BORDER, region.clipped);
+            record(trace, |t| {
+                t.spot_regions.push(rect);
+                t.notes.push(format!(
+                    "candidate {c}: no blob survived the opening, Gaussian fit reported"
+                ))
+            });
+            det.spots.push(apply_gaussian(spot, &g));
+        }
     }
 
     fn process_region<P: Pixel>(
@@ -1019,6 +1095,18 @@ impl AdaptivePipeline {
             .area_candidates(self.area_index)
             .iter()
             .any(|r| r.intersect(&g).is_some())
+    }
+
+    /// Whether `bbox` (grown by 2 px) meets a candidate of the current work
+    /// area in which the detector's blend test found two or more maxima.
+    fn blend_candidate(&self, bbox: Rect) -> bool {
+        let g = bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
+        let i = self.area_index;
+        self.prescreen
+            .area_candidates(i)
+            .iter()
+            .zip(self.prescreen.area_candidate_maxima(i))
+            .any(|(r, &m)| m >= 2 && r.intersect(&g).is_some())
     }
 
     fn locate_view(

@@ -160,6 +160,10 @@ pub struct Prescreen {
     /// Foreground boxes of the detector's candidates, frame coordinates
     /// (matched-filter mode).
     candidates: Vec<Rect>,
+    /// Per candidate: the detector's count of separate maxima (blend test).
+    cand_maxima: Vec<u32>,
+    /// `cand_maxima` in the order of `grouped`.
+    grouped_maxima: Vec<u32>,
     /// Per tile: its group (work area) index.
     tile_group: Vec<u32>,
     /// Per candidate: its group.
@@ -208,6 +212,15 @@ impl Prescreen {
     pub fn area_candidates(&self, i: usize) -> &[Rect] {
         match (self.group_start.get(i), self.group_start.get(i + 1)) {
             (Some(&a), Some(&b)) => &self.grouped[a..b],
+            _ => &[],
+        }
+    }
+
+    /// The detector's count of separate maxima for each of
+    /// [`Prescreen::area_candidates`]`(i)` (≥ 2: it saw a blend of spots).
+    pub fn area_candidate_maxima(&self, i: usize) -> &[u32] {
+        match (self.group_start.get(i), self.group_start.get(i + 1)) {
+            (Some(&a), Some(&b)) => &self.grouped_maxima[a..b],
             _ => &[],
         }
     }
@@ -328,6 +341,7 @@ impl Prescreen {
         let (tx1, ty1) = ((area.right() - 1) / ts, (area.bottom() - 1) / ts);
         let (ntx, nty) = (tx1 - tx0 + 1, ty1 - ty0 + 1);
         self.candidates.clear();
+        self.cand_maxima.clear();
         self.group_start.clear();
         let matched = self.detector.is_some() && params.mode == ScreenMode::MatchedFilter;
         let (noise, t) = match self.detector.as_mut().filter(|_| matched) {
@@ -344,6 +358,7 @@ impl Prescreen {
                 for c in det.candidates() {
                     let b = Rect::new(c.bbox.x + area.x, c.bbox.y + area.y, c.bbox.width, c.bbox.height);
                     self.candidates.push(b);
+                    self.cand_maxima.push(c.maxima.min(u32::MAX as usize) as u32);
                     for ty in b.y / ts..=(b.bottom() - 1) / ts {
                         for tx in b.x / ts..=(b.right() - 1) / ts {
                             self.active[(ty - ty0) * ntx + (tx - tx0)] = 1;
@@ -439,8 +454,11 @@ impl Prescreen {
             self.grouped.resize(self.candidates.len(), Rect::default());
             self.fill.clear();
             self.fill.extend_from_slice(&self.group_start[..groups as usize]);
-            for (c, &g) in self.candidates.iter().zip(&self.cand_group) {
+            self.grouped_maxima.clear();
+            self.grouped_maxima.resize(self.candidates.len(), 1);
+            for ((c, &m), &g) in self.candidates.iter().zip(&self.cand_maxima).zip(&self.cand_group) {
                 self.grouped[self.fill[g as usize]] = *c;
+                self.grouped_maxima[self.fill[g as usize]] = m;
                 self.fill[g as usize] += 1;
             }
             return screen;

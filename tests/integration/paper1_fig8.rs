@@ -16,8 +16,10 @@ use crate::common::score_many as score;
 
 /// Frames per (diameter, noise) cell: 9 discs each, x and y errors, n = 72
 /// per axis and cell (3 standard errors of the bias stay below 0.005 px up to
-/// a std of 0.0144 px; the worst cell has 0.0116). 16 frames gave the same
-/// conclusions (worst RMSE/CRLB 1.245, mean 1.089) at twice the runtime.
+/// a std of 0.0144 px; the worst cell has 0.0116). Measured: worst axis
+/// RMSE/CRLB 1.39, mean of the cells 1.10; with 16 frames (twice the runtime)
+/// 1.245 and 1.089 — the worst axis is the one most subject to sampling noise
+/// (an RMSE from n = 72 is known to about ±8 %).
 const FRAMES: usize = 8;
 
 #[test]

@@ -10,7 +10,9 @@
 //!    disc grown by 1 px lies inside the box. No pixels are rendered for this
 //!    part. Frame rates from 200 fps down to 5 fps, where the prediction error
 //!    of the constant-acceleration extrapolation (≈ a·Δt² in pixels) exceeds Δ
-//!    across the axis, and on to 1 fps, where the looming along the axis does.
+//!    across the axis (at 10 fps at 10 m), and on to 1 fps for the along-axis
+//!    runs, where only the looming changes the box: it stays within Δ even
+//!    there (largest corner error 59 px at 10 m), so η = 100 % throughout.
 //! 2. The [`Tracker`] with re-acquisition on **rendered** frames (the adaptive
 //!    path in the loop): every LED found, with a stable id, on every frame —
 //!    at 5 fps for every mode and distance (the rate where the bare predictor
@@ -30,8 +32,8 @@ use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::track::{Tracker, TrackerParams};
 
 /// Frame rates of the bare-predictor table; the tracker runs at 5 and 200 fps.
-/// (Along the axis only the looming changes the box: the bare predictor misses
-/// by more than Δ only below 5 fps, hence 2 and 1 fps.)
+/// (Along the axis only the looming changes the box; measured: even at 1 fps
+/// the box is at most 59 px off at 10 m, less than Δ, so no LED is lost.)
 const FPS: [f64; 8] = [200.0, 100.0, 50.0, 25.0, 10.0, 5.0, 2.0, 1.0];
 const DISTANCES: [f64; 3] = [10.0, 20.0, 30.0];
 const MODES: [RailMode; 2] = [RailMode::Transverse, RailMode::AlongAxis];

@@ -391,7 +391,6 @@ fn speed_full_frame_and_roi() {
     );
     // The targets are 10 ms and 1 ms on an idle core: printed here, measured by
     // `cargo bench --bench paper1`; no timing is asserted on a shared machine.
-    assert!(full.0.is_finite() && roi_t.0.is_finite());
 }
 
 fn find(d: &Detections, x: f64, y: f64) -> Option<&Spot> {

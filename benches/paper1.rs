@@ -33,26 +33,45 @@ fn paper1(c: &mut Criterion) {
     let frames = led_frames(96, 100);
     let (frame, truth) = &frames[4];
     let view = frame.view();
-    let mut tracker = Tracker::from_config(&MethodConfig::default_for(MethodKind::Adaptive), TrackerParams::default())
-        .expect("tracker");
+    let mut tracker = Tracker::from_config(
+        &MethodConfig::default_for(MethodKind::Adaptive),
+        TrackerParams::default(),
+    )
+    .expect("tracker");
     for (f, _) in &frames[..4] {
         tracker.update(f.view(), None).expect("track");
     }
     let roi = tracker.predicted_roi().expect("an ROI after four frames");
     let mut locs: Vec<(MethodKind, f64, Box<dyn Locator>)> = METHODS
         .iter()
-        .map(|&(k, tol)| (k, tol, method::build(&MethodConfig::default_for(k)).expect("method")))
+        .map(|&(k, tol)| {
+            (
+                k,
+                tol,
+                method::build(&MethodConfig::default_for(k)).expect("method"),
+            )
+        })
         .collect();
     for (k, tol, l) in locs.iter_mut() {
-        for (what, d) in [("full frame", l.locate(view, None).unwrap()), ("ROI", l.locate_in(view, roi, None).unwrap())] {
+        for (what, d) in [
+            ("full frame", l.locate(view, None).unwrap()),
+            ("ROI", l.locate_in(view, roi, None).unwrap()),
+        ] {
             let (found, worst) = check(&d, truth, 2.0);
-            assert!(found == 12 && d.spots.len() == 12 && worst < *tol, "{k} {what}: {found} found, {} spots, worst {worst:.4} px", d.spots.len());
+            assert!(
+                found == 12 && d.spots.len() == 12 && worst < *tol,
+                "{k} {what}: {found} found, {} spots, worst {worst:.4} px",
+                d.spots.len()
+            );
         }
     }
     // The tracked frame itself.
     let tracked = tracker.update(view, None).expect("track");
     let (found, worst) = check(&tracked.detections, truth, 2.0);
-    assert!(found == 12 && !tracked.reacquired && worst < 0.05, "tracker: {found} found, worst {worst:.4}");
+    assert!(
+        found == 12 && !tracked.reacquired && worst < 0.05,
+        "tracker: {found} found, worst {worst:.4}"
+    );
     println!(
         "scene: 2432x2048 u8, 12 discs of {:.1} px; tracked ROI {roi} = {:.1} % of the frame",
         truth[0].diameter,
@@ -64,8 +83,14 @@ fn paper1(c: &mut Criterion) {
     let mem = median_ms(n, || {
         std::hint::black_box(memory_read(frame));
     });
-    println!("{:<34} {:>9} {:>12}", "one thread, median of 30", "ms", "÷ mem read");
-    println!("{:<34} {:>9.3} {:>12.1}", "memory read (sum of all pixels)", mem, 1.0);
+    println!(
+        "{:<34} {:>9} {:>12}",
+        "one thread, median of 30", "ms", "÷ mem read"
+    );
+    println!(
+        "{:<34} {:>9.3} {:>12.1}",
+        "memory read (sum of all pixels)", mem, 1.0
+    );
     for (k, _, l) in locs.iter_mut() {
         let full = median_ms(n, || {
             std::hint::black_box(l.locate(view, None).unwrap());
@@ -73,24 +98,45 @@ fn paper1(c: &mut Criterion) {
         let in_roi = median_ms(n, || {
             std::hint::black_box(l.locate_in(view, roi, None).unwrap());
         });
-        println!("{:<34} {:>9.3} {:>12.1}", format!("{k} full frame"), full, full / mem);
-        println!("{:<34} {:>9.3} {:>12.1}", format!("{k} tracked ROI (locate_in)"), in_roi, in_roi / mem);
+        println!(
+            "{:<34} {:>9.3} {:>12.1}",
+            format!("{k} full frame"),
+            full,
+            full / mem
+        );
+        println!(
+            "{:<34} {:>9.3} {:>12.1}",
+            format!("{k} tracked ROI (locate_in)"),
+            in_roi,
+            in_roi / mem
+        );
     }
     // Repeated updates with the same frame: a target at rest, the steady state
     // of the ROI path (box and per-track coverage around the 12 spots).
     let upd = median_ms(n, || {
         std::hint::black_box(tracker.update(view, None).unwrap());
     });
-    println!("{:<34} {:>9.3} {:>12.1}", "adaptive tracker.update (ROI)", upd, upd / mem);
+    println!(
+        "{:<34} {:>9.3} {:>12.1}",
+        "adaptive tracker.update (ROI)",
+        upd,
+        upd / mem
+    );
 
     let mut g = c.benchmark_group("paper1");
     g.sample_size(20);
     g.bench_function("memory_read", |b| b.iter(|| memory_read(frame)));
     for (k, _, l) in locs.iter_mut() {
-        g.bench_function(format!("{k}/full_frame"), |b| b.iter(|| l.locate(view, None).unwrap()));
-        g.bench_function(format!("{k}/tracked_roi"), |b| b.iter(|| l.locate_in(view, roi, None).unwrap()));
+        g.bench_function(format!("{k}/full_frame"), |b| {
+            b.iter(|| l.locate(view, None).unwrap())
+        });
+        g.bench_function(format!("{k}/tracked_roi"), |b| {
+            b.iter(|| l.locate_in(view, roi, None).unwrap())
+        });
     }
-    g.bench_function("adaptive/tracker_update", |b| b.iter(|| tracker.update(view, None).unwrap()));
+    g.bench_function("adaptive/tracker_update", |b| {
+        b.iter(|| tracker.update(view, None).unwrap())
+    });
     g.finish();
 }
 

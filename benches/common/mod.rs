@@ -37,7 +37,11 @@ pub fn check(d: &Detections, truth: &[TruthRow], gate: f64) -> (usize, f64) {
     let mut worst: f64 = 0.0;
     for t in truth {
         let p = Point::new(t.x, t.y);
-        let best = d.spots.iter().map(|s| s.center().distance(p)).fold(f64::INFINITY, f64::min);
+        let best = d
+            .spots
+            .iter()
+            .map(|s| s.center().distance(p))
+            .fold(f64::INFINITY, f64::min);
         if best < gate {
             found += 1;
             worst = worst.max(best);
@@ -64,7 +68,15 @@ pub fn median_ms(n: usize, mut f: impl FnMut()) -> f64 {
 /// bandwidth floor of any full-frame method.
 pub fn memory_read(frame: &Frame) -> u64 {
     match frame {
-        Frame::U8(img) => img.view().rows().map(|r| r.iter().map(|&v| v as u32).sum::<u32>() as u64).sum(),
-        Frame::U16(img) => img.view().rows().map(|r| r.iter().map(|&v| v as u64).sum::<u64>()).sum(),
+        Frame::U8(img) => img
+            .view()
+            .rows()
+            .map(|r| r.iter().map(|&v| v as u32).sum::<u32>() as u64)
+            .sum(),
+        Frame::U16(img) => img
+            .view()
+            .rows()
+            .map(|r| r.iter().map(|&v| v as u64).sum::<u64>())
+            .sum(),
     }
 }

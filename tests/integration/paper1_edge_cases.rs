@@ -29,9 +29,15 @@ fn methods() -> Vec<(&'static str, Box<dyn Locator>)> {
 /// 8-bit frame with over-exposed discs (plateau 2× full scale, σ_b = 0.6 px)
 /// on the default sensor.
 fn discs(w: usize, h: usize, centres: &[(f64, f64)], d: f64, seed: u64) -> Frame {
-    let spots = centres.iter().map(|&(x, y)| SpotSpec::disc(x, y, 510.0, d, 0.6)).collect();
+    let spots = centres
+        .iter()
+        .map(|&(x, y)| SpotSpec::disc(x, y, 510.0, d, 0.6))
+        .collect();
     let scene = Scene::new(w, h).with_spots(spots);
-    scene.render(&Sensor::bits(8), &mut Rng::new(seed)).unwrap().0
+    scene
+        .render(&Sensor::bits(8), &mut Rng::new(seed))
+        .unwrap()
+        .0
 }
 
 fn summary(d: &Detections) -> String {
@@ -48,8 +54,16 @@ fn summary(d: &Detections) -> String {
 fn finite_and_inside(name: &str, d: &Detections, w: usize, h: usize, reach: f64) {
     for s in &d.spots {
         assert!(s.x.is_finite() && s.y.is_finite(), "{name}: {s:?}");
-        let (x0, y0, x1, y1) = (-reach, -reach, w as f64 - 1.0 + reach, h as f64 - 1.0 + reach);
-        assert!(s.x >= x0 && s.y >= y0 && s.x <= x1 && s.y <= y1, "{name}: {s:?} outside {w}x{h} ± {reach}");
+        let (x0, y0, x1, y1) = (
+            -reach,
+            -reach,
+            w as f64 - 1.0 + reach,
+            h as f64 - 1.0 + reach,
+        );
+        assert!(
+            s.x >= x0 && s.y >= y0 && s.x <= x1 && s.y <= y1,
+            "{name}: {s:?} outside {w}x{h} ± {reach}"
+        );
     }
 }
 
@@ -58,7 +72,13 @@ fn spots_touching_the_border() {
     // D = 12 discs whose centres sit 1.5 px outside, on, and 3 px inside the
     // left/top/right/bottom edges, and one well inside.
     let (w, h) = (160, 120);
-    let centres = [(-1.5, 60.0), (80.0, 0.0), (w as f64 - 4.0, 60.0), (80.0, h as f64 + 1.0), (70.0, 55.0)];
+    let centres = [
+        (-1.5, 60.0),
+        (80.0, 0.0),
+        (w as f64 - 4.0, 60.0),
+        (80.0, h as f64 + 1.0),
+        (70.0, 55.0),
+    ];
     let frame = discs(w, h, &centres, 12.0, 1);
     for (name, mut m) in methods() {
         let d = m.locate(frame.view(), None).unwrap();
@@ -68,7 +88,10 @@ fn spots_touching_the_border() {
         // bottom disc at y ≈ 120.7 for a true 121).
         finite_and_inside(name, &d, w, h, 2.5);
         // The inner disc is always found, unflagged by the border.
-        let inner = d.spots.iter().find(|s| (s.x - 70.0).abs() < 0.5 && (s.y - 55.0).abs() < 0.5);
+        let inner = d
+            .spots
+            .iter()
+            .find(|s| (s.x - 70.0).abs() < 0.5 && (s.y - 55.0).abs() < 0.5);
         let inner = inner.unwrap_or_else(|| panic!("{name}: inner disc missing"));
         assert!(!inner.flags.contains(Flags::BORDER), "{name}: {inner:?}");
         // Documented result for the edge path: what it reports of a disc cut
@@ -93,7 +116,10 @@ fn two_spots_closer_than_their_diameter() {
         assert!(!d.spots.is_empty(), "{name}: the blend vanished");
         // Everything reported lies within the blend (both discs' extent).
         for s in &d.spots {
-            assert!(s.x > 34.0 && s.x < 56.0 && s.y > 26.0 && s.y < 39.0, "{name}: {s:?} outside the blend");
+            assert!(
+                s.x > 34.0 && s.x < 56.0 && s.y > 26.0 && s.y < 39.0,
+                "{name}: {s:?} outside the blend"
+            );
         }
         // Documented result for the edge paths: either both are separated, or
         // what is reported for the blend is flagged CROWDED (an edge fit to
@@ -101,7 +127,10 @@ fn two_spots_closer_than_their_diameter() {
         // peak and report one spot without a flag (measured: gauss at the
         // left disc's centre, (40.31, 32.19)).
         if d.spots.len() < 2 && matches!(name, "adaptive" | "printed" | "zernike") {
-            assert!(d.spots.iter().all(|s| s.flags.contains(Flags::CROWDED)), "{name}: unflagged blend");
+            assert!(
+                d.spots.iter().all(|s| s.flags.contains(Flags::CROWDED)),
+                "{name}: unflagged blend"
+            );
         }
     }
 }
@@ -114,8 +143,14 @@ fn empty_saturated_and_tiny_frames_give_nothing() {
         ("saturated u8", Frame::U8(Image::filled(64, 48, 255))),
         ("saturated u16", Frame::U16(Image::filled(64, 48, 65535))),
         ("1x1", Frame::U8(Image::filled(1, 1, 200))),
-        ("2x3", Frame::U16(Image::from_fn(2, 3, |x, y| (x * 1000 + y * 7000) as u16))),
-        ("1x64 ramp", Frame::U8(Image::from_fn(1, 64, |_, y| (y * 4) as u8))),
+        (
+            "2x3",
+            Frame::U16(Image::from_fn(2, 3, |x, y| (x * 1000 + y * 7000) as u16)),
+        ),
+        (
+            "1x64 ramp",
+            Frame::U8(Image::from_fn(1, 64, |_, y| (y * 4) as u8)),
+        ),
     ];
     for (case, frame) in &cases {
         for (name, mut m) in methods() {
@@ -126,7 +161,13 @@ fn empty_saturated_and_tiny_frames_give_nothing() {
                 // stage; Otsu splits the ramp and the bright end becomes a blob
                 // with no usable edge, reported as the centroid fallback
                 // (measured (0.00, 49.10), FEW_SAMPLES | FALLBACK | BORDER).
-                assert!(d.spots.iter().all(|s| s.flags.contains(Flags::FALLBACK | Flags::BORDER)), "{case}, {name}: {}", summary(&d));
+                assert!(
+                    d.spots
+                        .iter()
+                        .all(|s| s.flags.contains(Flags::FALLBACK | Flags::BORDER)),
+                    "{case}, {name}: {}",
+                    summary(&d)
+                );
                 continue;
             }
             assert!(d.spots.is_empty(), "{case}, {name}: {}", summary(&d));
@@ -134,11 +175,17 @@ fn empty_saturated_and_tiny_frames_give_nothing() {
     }
     // And the tracker over them as one sequence (sizes change: each change
     // starts a new sequence).
-    let mut tr = Tracker::from_config(&spot_core::method::MethodConfig::default_for(MethodKind::Adaptive), TrackerParams::default())
-        .unwrap();
+    let mut tr = Tracker::from_config(
+        &spot_core::method::MethodConfig::default_for(MethodKind::Adaptive),
+        TrackerParams::default(),
+    )
+    .unwrap();
     for (case, frame) in &cases {
         let f = tr.update(frame.view(), None).unwrap();
-        assert!(f.detections.spots.is_empty() && f.born.is_empty(), "tracker, {case}");
+        assert!(
+            f.detections.spots.is_empty() && f.born.is_empty(),
+            "tracker, {case}"
+        );
     }
 }
 
@@ -153,12 +200,19 @@ fn a_hot_pixel_is_not_a_spot() {
         let d = m.locate(frame.view(), None).unwrap();
         println!("hot pixel, {name}: {}", summary(&d));
         assert!(
-            !d.spots.iter().any(|s| (s.x - 100.0).abs() < 2.0 && (s.y - 30.0).abs() < 2.0),
+            !d.spots
+                .iter()
+                .any(|s| (s.x - 100.0).abs() < 2.0 && (s.y - 30.0).abs() < 2.0),
             "{name}: hot pixel reported"
         );
         if name != "printed" {
             assert_eq!(d.spots.len(), 1, "{name}");
         }
-        assert!(d.spots.iter().any(|s| (s.x - 40.4).abs() < 0.2 && (s.y - 50.7).abs() < 0.2), "{name}");
+        assert!(
+            d.spots
+                .iter()
+                .any(|s| (s.x - 40.4).abs() < 0.2 && (s.y - 50.7).abs() < 0.2),
+            "{name}"
+        );
     }
 }

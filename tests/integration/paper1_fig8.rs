@@ -29,12 +29,30 @@ fn fig8_error_against_diameter() {
         ..AdaptiveParams::default()
     };
     let mut methods: Vec<(&str, Box<dyn Locator>)> = vec![
-        ("adaptive", method::build(&MethodConfig::default_for(MethodKind::Adaptive)).unwrap()),
-        ("stages", method::build(&MethodConfig::Adaptive(stages)).unwrap()),
-        ("printed", method::build(&MethodConfig::paper_exact(MethodKind::Adaptive)).unwrap()),
-        ("zernike", method::build(&MethodConfig::default_for(MethodKind::Zernike)).unwrap()),
-        ("gauss", method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap()),
-        ("centroid", method::build(&MethodConfig::default_for(MethodKind::Centroid)).unwrap()),
+        (
+            "adaptive",
+            method::build(&MethodConfig::default_for(MethodKind::Adaptive)).unwrap(),
+        ),
+        (
+            "stages",
+            method::build(&MethodConfig::Adaptive(stages)).unwrap(),
+        ),
+        (
+            "printed",
+            method::build(&MethodConfig::paper_exact(MethodKind::Adaptive)).unwrap(),
+        ),
+        (
+            "zernike",
+            method::build(&MethodConfig::default_for(MethodKind::Zernike)).unwrap(),
+        ),
+        (
+            "gauss",
+            method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
+        ),
+        (
+            "centroid",
+            method::build(&MethodConfig::default_for(MethodKind::Centroid)).unwrap(),
+        ),
     ];
     let mut summary = Table::new([
         "noise", "D", "crlb", "adaptive", "ratio", "stages", "printed", "zernike", "gauss", "centroid",
@@ -44,8 +62,12 @@ fn fig8_error_against_diameter() {
     let mut worst_ratio: f64 = 0.0;
     let mut sum_ratio = 0.0;
     let mut cells = 0;
-    for (ni, noise) in [NoiseLevel::Low, NoiseLevel::Mid, NoiseLevel::High].into_iter().enumerate() {
-        let mut table = Table::accuracy_header("D / method").with_title(format!("Fig. 8, noise {noise:?}"));
+    for (ni, noise) in [NoiseLevel::Low, NoiseLevel::Mid, NoiseLevel::High]
+        .into_iter()
+        .enumerate()
+    {
+        let mut table =
+            Table::accuracy_header("D / method").with_title(format!("Fig. 8, noise {noise:?}"));
         for d in 8..=15 {
             let scenario = Scenario::by_name(
                 "paper1-discs",
@@ -57,7 +79,10 @@ fn fig8_error_against_diameter() {
                 },
             )
             .unwrap();
-            let mut locs: Vec<&mut dyn Locator> = methods.iter_mut().map(|(_, l)| l.as_mut() as &mut dyn Locator).collect();
+            let mut locs: Vec<&mut dyn Locator> = methods
+                .iter_mut()
+                .map(|(_, l)| l.as_mut() as &mut dyn Locator)
+                .collect();
             let ev = score(&scenario, 0..FRAMES, &mut locs, 2.0);
             for ((name, _), e) in methods.iter().zip(&ev) {
                 table.accuracy_row(&format!("{d} {name}"), &e.errors);
@@ -87,21 +112,37 @@ fn fig8_error_against_diameter() {
             let n = a.errors.n as f64;
             let cell = format!("{noise:?} D={d}");
             if a.recall < 1.0 || a.precision < 1.0 {
-                failures.push(format!("{cell}: adaptive recall {} precision {}", a.recall, a.precision));
+                failures.push(format!(
+                    "{cell}: adaptive recall {} precision {}",
+                    a.recall, a.precision
+                ));
             }
-            for (axis, s, r) in [("x", a.errors.x, a.errors.ratio_x()), ("y", a.errors.y, a.errors.ratio_y())] {
+            for (axis, s, r) in [
+                ("x", a.errors.x, a.errors.ratio_x()),
+                ("y", a.errors.y, a.errors.ratio_y()),
+            ] {
                 if r > 2.0 {
                     failures.push(format!("{cell}: adaptive RMSE/CRLB {axis} = {r:.3} > 2"));
                 }
                 // The bias test has power: three standard errors fit well inside 0.005 px.
                 let se = s.std / n.sqrt();
-                assert!(3.0 * se < 0.005, "{cell}: too few samples for the bias test (SE {se:.5})");
+                assert!(
+                    3.0 * se < 0.005,
+                    "{cell}: too few samples for the bias test (SE {se:.5})"
+                );
                 if s.bias.abs() > 0.005 {
-                    failures.push(format!("{cell}: adaptive bias {axis} = {:+.5} px (SE {se:.5})", s.bias));
+                    failures.push(format!(
+                        "{cell}: adaptive bias {axis} = {:+.5} px (SE {se:.5})",
+                        s.bias
+                    ));
                 }
             }
             if rms(a) >= rms(&ev[3]) {
-                failures.push(format!("{cell}: adaptive RMSE {:.5} not below zernike {:.5}", rms(a), rms(&ev[3])));
+                failures.push(format!(
+                    "{cell}: adaptive RMSE {:.5} not below zernike {:.5}",
+                    rms(a),
+                    rms(&ev[3])
+                ));
             }
         }
         println!("{table}");

@@ -49,7 +49,11 @@ fn covered(roi: Rect, c: Point, r: f64) -> bool {
 /// Label of a profile segment.
 fn segment_label(a: f64, v0: f64) -> String {
     if a == 0.0 {
-        if v0 == 0.0 { "static".into() } else { format!("{v0:+} m/s") }
+        if v0 == 0.0 {
+            "static".into()
+        } else {
+            format!("{v0:+} m/s")
+        }
     } else {
         format!("{a:+} m/s²")
     }
@@ -95,19 +99,28 @@ fn bare_predictor(setup: &RailSetup, fps: f64) -> BareRun {
         // predictor returns the whole frame: a full-frame search.
         let eta = found.len() as f64 / leds.len() as f64;
         if let Some((tl, br)) = pred.filter(|_| roi.is_initialised()) {
-            let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+            let (mut x0, mut y0, mut x1, mut y1) = (
+                f64::INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::NEG_INFINITY,
+            );
             for l in &leds {
                 x0 = x0.min(l.center.x);
                 y0 = y0.min(l.center.y);
                 x1 = x1.max(l.center.x);
                 y1 = y1.max(l.center.y);
             }
-            let e = (tl.x - (x0 - delta)).abs().max((tl.y - (y0 - delta)).abs())
+            let e = (tl.x - (x0 - delta))
+                .abs()
+                .max((tl.y - (y0 - delta)).abs())
                 .max((br.x - (x1 + delta)).abs())
                 .max((br.y - (y1 + delta)).abs());
             run.max_error = run.max_error.max(e);
         }
-        let seg = segs.partition_point(|s| s.start <= t + 1e-12).saturating_sub(1);
+        let seg = segs
+            .partition_point(|s| s.start <= t + 1e-12)
+            .saturating_sub(1);
         let m = &mut run.min_eta[seg];
         *m = if m.is_nan() { eta } else { m.min(eta) };
         run.short_frames += (eta < 1.0) as usize;
@@ -120,7 +133,12 @@ fn bare_predictor(setup: &RailSetup, fps: f64) -> BareRun {
 fn bare_predictor_coverage_per_phase() {
     let setup = RailSetup::paper1(RailMode::Transverse, 10.0);
     let segs = setup.profile.segments().to_vec();
-    let mut header = vec!["mode".to_string(), "Z m".into(), "fps".into(), "frames".into()];
+    let mut header = vec![
+        "mode".to_string(),
+        "Z m".into(),
+        "fps".into(),
+        "frames".into(),
+    ];
     header.extend(segs.iter().map(|s| segment_label(s.acceleration, s.v0)));
     header.extend(["η<100 % frames".to_string(), "max corner err px".into()]);
     let mut t = Table::new(header).with_title(
@@ -131,16 +149,31 @@ fn bare_predictor_coverage_per_phase() {
             let setup = RailSetup::paper1(mode, z);
             for fps in FPS {
                 let r = bare_predictor(&setup, fps);
-                let mut row = vec![format!("{mode:?}"), format!("{z}"), format!("{fps}"), r.frames.to_string()];
+                let mut row = vec![
+                    format!("{mode:?}"),
+                    format!("{z}"),
+                    format!("{fps}"),
+                    r.frames.to_string(),
+                ];
                 // "—": no frame fell in that phase at this rate.
-                row.extend(r.min_eta.iter().map(|e| if e.is_nan() { "—".to_string() } else { format!("{:.0} %", 100.0 * e) }));
+                row.extend(r.min_eta.iter().map(|e| {
+                    if e.is_nan() {
+                        "—".to_string()
+                    } else {
+                        format!("{:.0} %", 100.0 * e)
+                    }
+                }));
                 row.extend([r.short_frames.to_string(), format!("{:.1}", r.max_error)]);
                 t.row(row);
                 // Known answers. At 200 fps the extrapolation error is below a
                 // pixel (a·Δt² = 0.36 px at 10 m/s², 10 m): full coverage.
                 if fps == 200.0 {
                     assert_eq!(r.short_frames, 0, "{mode:?} {z} m {fps} fps");
-                    assert!(r.max_error < 2.0, "{mode:?} {z} m {fps} fps: {}", r.max_error);
+                    assert!(
+                        r.max_error < 2.0,
+                        "{mode:?} {z} m {fps} fps: {}",
+                        r.max_error
+                    );
                 }
                 // At 5 fps across the axis the error exceeds Δ (a·Δt² = 580 px
                 // at 10 m/s², 10 m; 193 px at 30 m): LEDs are lost.
@@ -166,7 +199,11 @@ struct TrackRun {
 /// Runs the tracker with re-acquisition over frames `frames` of the rendered
 /// scenario; asserts every LED found with a stable id on every frame.
 fn track_rendered(mode: RailMode, z: f64, fps: f64, frames: std::ops::Range<usize>) -> TrackRun {
-    let height = if mode == RailMode::Transverse { 512 } else { 640 };
+    let height = if mode == RailMode::Transverse {
+        512
+    } else {
+        640
+    };
     let s = Scenario::by_name(
         "led-target",
         ScenarioParams {
@@ -209,19 +246,38 @@ fn track_rendered(mode: RailMode, z: f64, fps: f64, frames: std::ops::Range<usiz
                 .filter(|s| s.center().distance(p) < 1.0)
                 .min_by(|a, b| a.center().distance(p).total_cmp(&b.center().distance(p)));
             let Some(hit) = hit else {
-                panic!("{label} frame {i}: LED {} at ({:.1}, {:.1}) not found (roi {:?}, reacquired {})", t.id, t.x, t.y, f.roi, f.reacquired);
+                panic!(
+                    "{label} frame {i}: LED {} at ({:.1}, {:.1}) not found (roi {:?}, reacquired {})",
+                    t.id, t.x, t.y, f.roi, f.reacquired
+                );
             };
             run.max_error = run.max_error.max(hit.center().distance(p));
             let id = &mut ids[t.id as usize];
             match id {
                 None => *id = Some(hit.id),
-                Some(k) => assert_eq!(*k, hit.id, "{label} frame {i}: LED {} changed track id", t.id),
+                Some(k) => assert_eq!(
+                    *k, hit.id,
+                    "{label} frame {i}: LED {} changed track id",
+                    t.id
+                ),
             }
         }
-        assert_eq!(f.detections.spots.len(), 12, "{label} frame {i}: spurious detections");
-        assert!(f.lost.is_empty(), "{label} frame {i}: tracks lost {:?}", f.lost);
+        assert_eq!(
+            f.detections.spots.len(),
+            12,
+            "{label} frame {i}: spurious detections"
+        );
+        assert!(
+            f.lost.is_empty(),
+            "{label} frame {i}: tracks lost {:?}",
+            f.lost
+        );
         if i > frames.start {
-            assert!(f.born.is_empty(), "{label} frame {i}: tracks born {:?}", f.born);
+            assert!(
+                f.born.is_empty(),
+                "{label} frame {i}: tracks born {:?}",
+                f.born
+            );
         }
     }
     run.roi_fraction /= roi_frames.max(1) as f64;
@@ -255,6 +311,9 @@ fn tracker_keeps_every_led_on_every_frame() {
     let start = ((seg.start - 0.1) * 200.0).floor() as usize;
     let end = ((seg.start + seg.duration + 0.1) * 200.0).ceil() as usize;
     let r = track_rendered(RailMode::Transverse, 10.0, 200.0, start..end);
-    add("Transverse 10 m 200 fps, the +10 m/s² phase ±0.1 s".into(), r);
+    add(
+        "Transverse 10 m 200 fps, the +10 m/s² phase ±0.1 s".into(),
+        r,
+    );
     println!("{t}");
 }

@@ -19,7 +19,12 @@ const FRAMES: usize = 200;
 
 #[test]
 fn repeatability_eq34_at_three_distances() {
-    let kinds = [MethodKind::Adaptive, MethodKind::Zernike, MethodKind::Gauss, MethodKind::Centroid];
+    let kinds = [
+        MethodKind::Adaptive,
+        MethodKind::Zernike,
+        MethodKind::Gauss,
+        MethodKind::Centroid,
+    ];
     let mut locs: Vec<_> = kinds.iter().map(|&k| locator(k, false)).collect();
     let mut t = Table::new([
         "Z m", "D px", "crlb", "adaptive", "zernike", "gauss", "centroid", "adaptive/crlb", "paper (real data)",
@@ -27,7 +32,10 @@ fn repeatability_eq34_at_three_distances() {
     ])
     .with_title("Repeatability, eq. (34): mean per-spot std over 200 static frames, px (simulated, sensor noise only)");
     let mut failures = Vec::new();
-    for (k, (z, paper)) in [(10.0, 0.016), (20.0, 0.024), (30.0, 0.040)].into_iter().enumerate() {
+    for (k, (z, paper)) in [(10.0, 0.016), (20.0, 0.024), (30.0, 0.040)]
+        .into_iter()
+        .enumerate()
+    {
         let d = Target::paper1().spot_diameter(&Camera::paper1(), z);
         let s = Scenario::by_name(
             "paper1-discs",
@@ -41,14 +49,19 @@ fn repeatability_eq34_at_three_distances() {
             },
         )
         .unwrap();
-        let mut refs: Vec<&mut dyn spot_core::Locator> = locs.iter_mut().map(|l| l.as_mut() as &mut dyn spot_core::Locator).collect();
+        let mut refs: Vec<&mut dyn spot_core::Locator> = locs
+            .iter_mut()
+            .map(|l| l.as_mut() as &mut dyn spot_core::Locator)
+            .collect();
         let ev = score(&s, 0..FRAMES, &mut refs, 2.0);
         let crlb = ((ev[0].errors.crlb_x.powi(2) + ev[0].errors.crlb_y.powi(2)) / 2.0).sqrt();
         let rep: Vec<f64> = ev.iter().map(|e| e.repeatability_eq34).collect();
         // The fixed part of the error at fixed positions (pixel locking):
         // |bias| RMS over both axes = sqrt(rmse² − std²) pooled.
         let e = &ev[0].errors;
-        let bias = ((e.x.rmse.powi(2) - e.x.std.powi(2)).max(0.0) + (e.y.rmse.powi(2) - e.y.std.powi(2)).max(0.0)).sqrt()
+        let bias = ((e.x.rmse.powi(2) - e.x.std.powi(2)).max(0.0)
+            + (e.y.rmse.powi(2) - e.y.std.powi(2)).max(0.0))
+        .sqrt()
             / 2f64.sqrt();
         t.row([
             format!("{z}"),
@@ -70,13 +83,19 @@ fn repeatability_eq34_at_three_distances() {
         // The paper's ordering: its method repeats best of the four.
         for i in 1..4 {
             if rep[0] > rep[i] {
-                failures.push(format!("{z} m: adaptive {:.5} worse than {:?} {:.5}", rep[0], kinds[i], rep[i]));
+                failures.push(format!(
+                    "{z} m: adaptive {:.5} worse than {:?} {:.5}",
+                    rep[0], kinds[i], rep[i]
+                ));
             }
         }
         // A std over 200 frames is known to ±5 %; the per-frame std of an
         // efficient estimator is the CRLB.
         if rep[0] > 1.5 * crlb {
-            failures.push(format!("{z} m: adaptive repeatability {:.5} > 1.5 × CRLB {crlb:.5}", rep[0]));
+            failures.push(format!(
+                "{z} m: adaptive repeatability {:.5} > 1.5 × CRLB {crlb:.5}",
+                rep[0]
+            ));
         }
     }
     println!("{t}");

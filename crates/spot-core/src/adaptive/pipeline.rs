@@ -629,7 +629,9 @@ impl AdaptivePipeline {
             self.best_blob.clear();
             self.best_blob.resize(cands.len(), (0, usize::MAX));
             for (ri, region) in self.regions.iter().enumerate() {
-                let g = region.bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
+                let g = region
+                    .bbox
+                    .expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
                 for (ci, c) in cands.iter().enumerate() {
                     if c.intersect(&g).is_some() && region.area > self.best_blob[ci].0 {
                         self.best_blob[ci] = (region.area, ri);
@@ -650,9 +652,13 @@ impl AdaptivePipeline {
             // is saturated (two close discs: the smoothing merges them into
             // one candidate) or the detector saw two maxima under the
             // candidate; otherwise it is a fragment of the same spot.
-            let secondary = self.matched && !self.keep_blob[ri] && self.overlaps_candidate(region.bbox);
+            let secondary =
+                self.matched && !self.keep_blob[ri] && self.overlaps_candidate(region.bbox);
             if let Some(spot) = self.process_region(view, &region, &info, trace)? {
-                if secondary && !spot.flags.contains(Flags::SATURATED) && !self.blend_candidate(region.bbox) {
+                if secondary
+                    && !spot.flags.contains(Flags::SATURATED)
+                    && !self.blend_candidate(region.bbox)
+                {
                     record(trace, |t| {
                         t.notes.push(format!(
                             "blob {}: unsaturated fragment beside the larger blob of its matched-filter candidate, dropped",
@@ -665,7 +671,9 @@ impl AdaptivePipeline {
                 // mask into two blobs that both lead to the same spot: keep
                 // the first.
                 let dup = self.matched
-                    && det.spots[first..].iter().any(|s| s.center().distance(spot.center()) < 1.0);
+                    && det.spots[first..]
+                        .iter()
+                        .any(|s| s.center().distance(spot.center()) < 1.0);
                 if dup {
                     record(trace, |t| {
                         t.notes.push(format!(
@@ -706,7 +714,10 @@ impl AdaptivePipeline {
             }
             let c = self.prescreen.area_candidates(self.area_index)[ci];
             let grown = c.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2);
-            if det.spots[first..].iter().any(|s| grown.contains_point(s.x, s.y)) {
+            if det.spots[first..]
+                .iter()
+                .any(|s| grown.contains_point(s.x, s.y))
+            {
                 continue;
             }
             let full = c.expand_clamped(margin, usize::MAX >> 2, usize::MAX >> 2);
@@ -723,7 +734,9 @@ impl AdaptivePipeline {
             };
             let Some(g) = self.gaussian(view, &region, info) else {
                 record(trace, |t| {
-                    t.notes.push(format!("candidate {c}: no blob and no Gaussian fit, not a spot"))
+                    t.notes.push(format!(
+                        "candidate {c}: no blob and no Gaussian fit, not a spot"
+                    ))
                 });
                 continue;
             };
@@ -1015,25 +1028,27 @@ impl AdaptivePipeline {
         // An unsaturated spot may have no edge at all (a Gaussian star or
         // beam): compare with the Gaussian model and keep the better fit.
         let (center_check, gaussian_alternative) = (p.center_check, p.gaussian_alternative);
-        let bx = region.bbox.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2);
+        let bx = region
+            .bbox
+            .expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2);
         let plausible = center.is_finite()
             && radius.is_finite()
             && (!center_check || bx.contains_point(center.x, center.y));
-        if gaussian_alternative && !sat {
-            if let Some(g) = self.gaussian(view, region, info) {
-                if !plausible || disc_rms.is_none_or(|d| g.rms < d) {
-                    record(trace, |t| {
-                        t.notes.push(format!(
-                            "spot at ({:.3}, {:.3}): unsaturated, Gaussian fit (RMS residual {:.2}) beats the disc ({}), Gaussian reported",
-                            center.x,
-                            center.y,
-                            g.rms,
-                            disc_rms.map_or("refinement failed".to_string(), |d| format!("{d:.2}"))
-                        ))
-                    });
-                    return Ok(Some(apply_gaussian(spot, &g)));
-                }
-            }
+        if gaussian_alternative
+            && !sat
+            && let Some(g) = self.gaussian(view, region, info)
+            && (!plausible || disc_rms.is_none_or(|d| g.rms < d))
+        {
+            record(trace, |t| {
+                t.notes.push(format!(
+                    "spot at ({:.3}, {:.3}): unsaturated, Gaussian fit (RMS residual {:.2}) beats the disc ({}), Gaussian reported",
+                    center.x,
+                    center.y,
+                    g.rms,
+                    disc_rms.map_or("refinement failed".to_string(), |d| format!("{d:.2}"))
+                ))
+            });
+            return Ok(Some(apply_gaussian(spot, &g)));
         }
         if !plausible {
             if !(center_check && cw > 0.0) {
@@ -1063,7 +1078,12 @@ impl AdaptivePipeline {
 
     /// The pixel-integrated Gaussian fit of a region's sub-image (frame
     /// coordinates), `None` when it fails or lands outside the blob's box.
-    fn gaussian<P: Pixel>(&mut self, view: &ImageView<'_, P>, region: &Region, info: &AreaInfo) -> Option<GaussSpot> {
+    fn gaussian<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        region: &Region,
+        info: &AreaInfo,
+    ) -> Option<GaussSpot> {
         let sub = view.sub_view(region.rect).ok()?;
         let ctx = SpotContext {
             background: f64::NAN,
@@ -1076,7 +1096,10 @@ impl AdaptivePipeline {
         let to_frame = Transform::crop(region.rect.x, region.rect.y);
         let c = to_frame.apply(Point::new(fit.x, fit.y));
         let dof = fit.pixels_used.saturating_sub(5).max(1) as f64;
-        let inside = region.bbox.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2).contains_point(c.x, c.y);
+        let inside = region
+            .bbox
+            .expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2)
+            .contains_point(c.x, c.y);
         (c.is_finite() && inside).then(|| GaussSpot {
             center: c,
             sigma: fit.sigma,

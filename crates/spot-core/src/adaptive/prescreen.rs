@@ -117,7 +117,11 @@ impl PrescreenParams {
     /// Checks the parameters.
     pub fn validate(&self) -> Result<(), Error> {
         self.detector.validate().map_err(|e| match e {
-            Error::InvalidParameter { name, value, expected } => Error::InvalidParameter {
+            Error::InvalidParameter {
+                name,
+                value,
+                expected,
+            } => Error::InvalidParameter {
                 name: format!("prescreen.detector.{name}"),
                 value,
                 expected,
@@ -356,9 +360,15 @@ impl Prescreen {
                     Err(_) => 0.0,
                 };
                 for c in det.candidates() {
-                    let b = Rect::new(c.bbox.x + area.x, c.bbox.y + area.y, c.bbox.width, c.bbox.height);
+                    let b = Rect::new(
+                        c.bbox.x + area.x,
+                        c.bbox.y + area.y,
+                        c.bbox.width,
+                        c.bbox.height,
+                    );
                     self.candidates.push(b);
-                    self.cand_maxima.push(c.maxima.min(u32::MAX as usize) as u32);
+                    self.cand_maxima
+                        .push(c.maxima.min(u32::MAX as usize) as u32);
                     for ty in b.y / ts..=(b.bottom() - 1) / ts {
                         for tx in b.x / ts..=(b.right() - 1) / ts {
                             self.active[(ty - ty0) * ntx + (tx - tx0)] = 1;
@@ -453,10 +463,16 @@ impl Prescreen {
             self.grouped.clear();
             self.grouped.resize(self.candidates.len(), Rect::default());
             self.fill.clear();
-            self.fill.extend_from_slice(&self.group_start[..groups as usize]);
+            self.fill
+                .extend_from_slice(&self.group_start[..groups as usize]);
             self.grouped_maxima.clear();
             self.grouped_maxima.resize(self.candidates.len(), 1);
-            for ((c, &m), &g) in self.candidates.iter().zip(&self.cand_maxima).zip(&self.cand_group) {
+            for ((c, &m), &g) in self
+                .candidates
+                .iter()
+                .zip(&self.cand_maxima)
+                .zip(&self.cand_group)
+            {
                 self.grouped[self.fill[g as usize]] = *c;
                 self.grouped_maxima[self.fill[g as usize]] = m;
                 self.fill[g as usize] += 1;

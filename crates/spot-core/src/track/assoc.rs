@@ -107,10 +107,15 @@ impl Associator {
     fn index(&mut self, dets: &[Point]) {
         self.order.clear();
         self.order.extend(0..dets.len() as u32);
-        self.order
-            .sort_by(|&a, &b| dets[a as usize].x.total_cmp(&dets[b as usize].x).then(a.cmp(&b)));
+        self.order.sort_by(|&a, &b| {
+            dets[a as usize]
+                .x
+                .total_cmp(&dets[b as usize].x)
+                .then(a.cmp(&b))
+        });
         self.xs.clear();
-        self.xs.extend(self.order.iter().map(|&i| dets[i as usize].x));
+        self.xs
+            .extend(self.order.iter().map(|&i| dets[i as usize].x));
     }
 
     /// Calls `f(index, distance²)` for every detection within `r` of `p`.
@@ -167,7 +172,10 @@ impl Associator {
         let gate = params.gate;
         let want = preds.len().min(dets.len());
         // 1. The predictions as they are.
-        let zero = (self.score(preds, dets, Point::default(), gate), Point::default());
+        let zero = (
+            self.score(preds, dets, Point::default(), gate),
+            Point::default(),
+        );
         let mut top = [zero; TOP_SHIFTS];
         let mut ntop = 1;
         // 2. Vote for a common shift, keeping the best few distinct proposals.
@@ -271,7 +279,12 @@ impl Associator {
 /// Keeps `top[..*n]` the best distinct proposals, best first: more tracks
 /// matched, then the smaller shift. Proposals within `gate` of a kept one are
 /// the same hypothesis (the better of the two is kept).
-fn insert_top(top: &mut [(usize, Point); TOP_SHIFTS], n: &mut usize, cand: (usize, Point), gate: f64) {
+fn insert_top(
+    top: &mut [(usize, Point); TOP_SHIFTS],
+    n: &mut usize,
+    cand: (usize, Point),
+    gate: f64,
+) {
     let better = |a: &(usize, Point), b: &(usize, Point)| {
         a.0 > b.0 || (a.0 == b.0 && a.1.x * a.1.x + a.1.y * a.1.y < b.1.x * b.1.x + b.1.y * b.1.y)
     };
@@ -356,7 +369,10 @@ mod tests {
         let mut v = Vec::new();
         for r in 0..3 {
             for c in 0..4 {
-                v.push(Point::new(100.0 + 20.0 * c as f64 + dx, 50.0 + 20.0 * r as f64 + dy));
+                v.push(Point::new(
+                    100.0 + 20.0 * c as f64 + dx,
+                    50.0 + 20.0 * r as f64 + dy,
+                ));
             }
         }
         v
@@ -379,7 +395,10 @@ mod tests {
         let mut a = Associator::new();
         let mut out = Vec::new();
         let m = a.associate(&preds, &dets, &params(), &mut out);
-        assert!((m.shift.x - 47.0).abs() < 1e-9 && (m.shift.y + 13.0).abs() < 1e-9, "{m:?}");
+        assert!(
+            (m.shift.x - 47.0).abs() < 1e-9 && (m.shift.y + 13.0).abs() < 1e-9,
+            "{m:?}"
+        );
         for (t, o) in out.iter().enumerate() {
             assert_eq!(*o, Some(11 - t), "track {t}");
         }
@@ -392,7 +411,12 @@ mod tests {
         // true shift 10, so the vote still finds it.
         let preds = grid(0.0, 0.0);
         let all = grid(20.0, 0.0);
-        let dets: Vec<Point> = all.iter().enumerate().filter(|(i, _)| *i != 3 && *i != 7).map(|(_, p)| *p).collect();
+        let dets: Vec<Point> = all
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != 3 && *i != 7)
+            .map(|(_, p)| *p)
+            .collect();
         let mut a = Associator::new();
         let mut out = Vec::new();
         let m = a.associate(&preds, &dets, &params(), &mut out);
@@ -411,15 +435,29 @@ mod tests {
         let c = Point::new(130.0, 70.0);
         let dets: Vec<Point> = preds
             .iter()
-            .map(|p| Point::new(c.x + 1.08 * (p.x - c.x) + 30.0, c.y + 1.08 * (p.y - c.y) + 2.0))
+            .map(|p| {
+                Point::new(
+                    c.x + 1.08 * (p.x - c.x) + 30.0,
+                    c.y + 1.08 * (p.y - c.y) + 2.0,
+                )
+            })
             .collect();
         let mut a = Associator::new();
         let mut out = Vec::new();
-        let p = AssocParams { gate: 3.0, ..params() };
+        let p = AssocParams {
+            gate: 3.0,
+            ..params()
+        };
         let m = a.associate(&preds, &dets, &p, &mut out);
         assert!((m.scale - 1.08).abs() < 1e-9, "{m:?}");
-        assert!(out.iter().enumerate().all(|(t, o)| *o == Some(t)), "{out:?}");
-        let without = AssocParams { similarity: false, ..p };
+        assert!(
+            out.iter().enumerate().all(|(t, o)| *o == Some(t)),
+            "{out:?}"
+        );
+        let without = AssocParams {
+            similarity: false,
+            ..p
+        };
         a.associate(&preds, &dets, &without, &mut out);
         assert!(out.iter().filter(|o| o.is_some()).count() < 12);
     }
@@ -433,7 +471,12 @@ mod tests {
         a.associate(&[Point::new(1.0, 1.0)], &[], &params(), &mut out);
         assert_eq!(out, vec![None]);
         let nan = Point::new(f64::NAN, 0.0);
-        a.associate(&[nan, Point::new(5.0, 5.0)], &[nan, Point::new(5.5, 5.0)], &params(), &mut out);
+        a.associate(
+            &[nan, Point::new(5.0, 5.0)],
+            &[nan, Point::new(5.5, 5.0)],
+            &params(),
+            &mut out,
+        );
         assert_eq!(out, vec![None, Some(1)]);
     }
 
@@ -444,13 +487,22 @@ mod tests {
         let mut preds = Vec::new();
         let mut s = 7u64;
         let mut u = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
         for k in 0..400 {
-            preds.push(Point::new((k % 20) as f64 * 25.0 + 5.0 * u(), (k / 20) as f64 * 25.0 + 5.0 * u()));
+            preds.push(Point::new(
+                (k % 20) as f64 * 25.0 + 5.0 * u(),
+                (k / 20) as f64 * 25.0 + 5.0 * u(),
+            ));
         }
-        let dets: Vec<Point> = preds.iter().rev().map(|p| *p + Point::new(3.3, -2.1)).collect();
+        let dets: Vec<Point> = preds
+            .iter()
+            .rev()
+            .map(|p| *p + Point::new(3.3, -2.1))
+            .collect();
         let mut a = Associator::new();
         let mut out = Vec::new();
         let m = a.associate(&preds, &dets, &params(), &mut out);

@@ -177,7 +177,11 @@ impl TrackerParams {
         check::in_range("max_shift", self.max_shift, 0.0, 1e6)?;
         check::in_range("coverage_margin", self.coverage_margin, 0.0, 1e4)?;
         if self.max_missed > 1_000_000 {
-            return Err(Error::invalid("max_missed", self.max_missed, "at most 1 000 000 frames"));
+            return Err(Error::invalid(
+                "max_missed",
+                self.max_missed,
+                "at most 1 000 000 frames",
+            ));
         }
         Ok(())
     }
@@ -289,7 +293,11 @@ fn disc_inside(roi: Rect, c: Point, radius: f64, w: usize, h: usize) -> bool {
     if !c.is_finite() {
         return false;
     }
-    let r = if radius.is_finite() { radius.max(0.0) } else { 0.0 };
+    let r = if radius.is_finite() {
+        radius.max(0.0)
+    } else {
+        0.0
+    };
     let lo_x = (c.x - r).max(-0.5);
     let lo_y = (c.y - r).max(-0.5);
     let hi_x = (c.x + r).min(w as f64 - 0.5);
@@ -302,7 +310,12 @@ fn disc_inside(roi: Rect, c: Point, radius: f64, w: usize, h: usize) -> bool {
 
 /// The eq. (18) box `[min P − Δ, max P + Δ]` of `points`, clipped to the frame.
 fn measured_box(points: &[Point], delta: f64, w: usize, h: usize) -> Option<Rect> {
-    let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let (mut x0, mut y0, mut x1, mut y1) = (
+        f64::INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+    );
     for p in points.iter().filter(|p| p.is_finite()) {
         x0 = x0.min(p.x);
         y0 = y0.min(p.y);
@@ -349,21 +362,21 @@ impl Tracker {
         Ok(Tracker {
             engine,
             state: State {
-            predictor: RoiPredictor::new(params.roi.clone())?,
-            params,
-            tracks: Vec::new(),
-            next_id: 0,
-            frame_size: None,
-            next_roi: None,
-            since_full: 0,
-            assoc: Associator::new(),
-            preds: Vec::new(),
-            dets: Vec::new(),
-            matches: Vec::new(),
-            first_pass: Vec::new(),
-            centres: Vec::new(),
-            keep: Vec::new(),
-            fpga_ids: Vec::new(),
+                predictor: RoiPredictor::new(params.roi.clone())?,
+                params,
+                tracks: Vec::new(),
+                next_id: 0,
+                frame_size: None,
+                next_roi: None,
+                since_full: 0,
+                assoc: Associator::new(),
+                preds: Vec::new(),
+                dets: Vec::new(),
+                matches: Vec::new(),
+                first_pass: Vec::new(),
+                centres: Vec::new(),
+                keep: Vec::new(),
+                fpga_ids: Vec::new(),
             },
         })
     }
@@ -395,13 +408,19 @@ impl Tracker {
 
     /// Processes the next frame of the sequence. A frame of a different size
     /// than the previous one starts a new sequence.
-    pub fn update(&mut self, frame: FrameView<'_>, mut trace: Option<&mut Trace>) -> Result<TrackedFrame, Error> {
+    pub fn update(
+        &mut self,
+        frame: FrameView<'_>,
+        mut trace: Option<&mut Trace>,
+    ) -> Result<TrackedFrame, Error> {
         let (w, h) = (frame.width(), frame.height());
         if self.state.frame_size != Some((w, h)) {
             self.reset();
             self.state.frame_size = Some((w, h));
         }
-        let lens = trace.as_deref().map(|t| (t.rois_predicted.len(), t.rois_measured.len()));
+        let lens = trace
+            .as_deref()
+            .map(|t| (t.rois_predicted.len(), t.rois_measured.len()));
         let st = &mut self.state;
         let mut out = match &mut self.engine {
             Engine::Roi(l) => st.update_roi(l.as_mut(), frame, trace.as_deref_mut())?,
@@ -423,12 +442,15 @@ impl Tracker {
                 t.rois_predicted.push(r);
             }
             st.centres.clear();
-            st.centres.extend(out.detections.spots.iter().map(|s| s.center()));
+            st.centres
+                .extend(out.detections.spots.iter().map(|s| s.center()));
             if let Some(r) = measured_box(&st.centres, st.params.roi.expansion, w, h) {
                 t.rois_measured.push(r);
             }
             if out.reacquired {
-                t.notes.push("tracker: the ROI missed or cut a spot; whole frame searched again".into());
+                t.notes.push(
+                    "tracker: the ROI missed or cut a spot; whole frame searched again".into(),
+                );
             }
             if !out.born.is_empty() {
                 t.notes.push(format!("tracker: tracks born {:?}", out.born));
@@ -463,35 +485,50 @@ impl State {
         self.preds.clear();
         self.preds.extend(self.tracks.iter().map(Track::predict));
         let periodic = p.full_frame_every > 0 && self.since_full + 1 >= p.full_frame_every;
-        let roi = if self.tracks.is_empty() || periodic { None } else { self.next_roi };
+        let roi = if self.tracks.is_empty() || periodic {
+            None
+        } else {
+            self.next_roi
+        };
         let mut det = match roi {
             None => locator.locate(frame, trace.as_deref_mut())?,
             Some(r) => locator.locate_in(frame, r, trace.as_deref_mut())?,
         };
         self.dets.clear();
         self.dets.extend(det.spots.iter().map(|s| s.center()));
-        let mut motion = self.assoc.associate(&self.preds, &self.dets, &p.assoc(), &mut self.matches);
+        let mut motion =
+            self.assoc
+                .associate(&self.preds, &self.dets, &p.assoc(), &mut self.matches);
         let mut reacquired = false;
         if let (Some(r), true) = (roi, p.reacquire) {
             let missing = self.matches.iter().any(Option::is_none);
             let margin = p.coverage_margin;
-            let cut = det.spots.iter().any(|s| !disc_inside(r, s.center(), s.radius + margin, w, h));
+            let cut = det
+                .spots
+                .iter()
+                .any(|s| !disc_inside(r, s.center(), s.radius + margin, w, h));
             if missing || cut {
                 // Which tracks the ROI served well: found, and not cut.
                 self.first_pass.clear();
                 for m in &self.matches {
-                    self.first_pass.push(
-                        m.is_some_and(|i| disc_inside(r, det.spots[i].center(), det.spots[i].radius + margin, w, h)),
-                    );
+                    self.first_pass.push(m.is_some_and(|i| {
+                        disc_inside(r, det.spots[i].center(), det.spots[i].radius + margin, w, h)
+                    }));
                 }
-                det = locator.locate(frame, trace.as_deref_mut())?;
+                det = locator.locate(frame, trace)?;
                 self.dets.clear();
                 self.dets.extend(det.spots.iter().map(|s| s.center()));
-                motion = self.assoc.associate(&self.preds, &self.dets, &p.assoc(), &mut self.matches);
+                motion =
+                    self.assoc
+                        .associate(&self.preds, &self.dets, &p.assoc(), &mut self.matches);
                 reacquired = true;
             }
         }
-        self.since_full = if roi.is_none() || reacquired { 0 } else { self.since_full + 1 };
+        self.since_full = if roi.is_none() || reacquired {
+            0
+        } else {
+            self.since_full + 1
+        };
         let mut out = TrackedFrame {
             roi,
             reacquired,
@@ -531,7 +568,13 @@ impl State {
 
     /// Track bookkeeping after the association in `self.matches`.
     /// `reacquired_from`: the ROI of the first pass when the frame was re-acquired.
-    fn lifecycle(&mut self, det: &mut Detections, motion: &CommonMotion, reacquired_from: Option<Rect>, out: &mut TrackedFrame) {
+    fn lifecycle(
+        &mut self,
+        det: &mut Detections,
+        motion: &CommonMotion,
+        reacquired_from: Option<Rect>,
+        out: &mut TrackedFrame,
+    ) {
         let n = det.spots.len();
         let mut claimed = std::mem::take(&mut self.keep);
         claimed.clear();
@@ -555,7 +598,9 @@ impl State {
                     t.age += 1;
                     s.id = t.id;
                     s.predicted = Some(pred);
-                    if reacquired_from.is_some() && !self.first_pass.get(k).copied().unwrap_or(false) {
+                    if reacquired_from.is_some()
+                        && !self.first_pass.get(k).copied().unwrap_or(false)
+                    {
                         s.flags.insert(Flags::REACQUIRED);
                     }
                 }
@@ -604,7 +649,11 @@ impl State {
     }
 
     /// Bookkeeping for the FPGA engines, whose pipeline tracks by itself.
-    fn update_fpga(&mut self, det: Detections, states: Vec<(u32, Point, Point, u32, u32)>) -> TrackedFrame {
+    fn update_fpga(
+        &mut self,
+        det: Detections,
+        states: Vec<(u32, Point, Point, u32, u32)>,
+    ) -> TrackedFrame {
         let mut out = TrackedFrame::default();
         // Born: ids not live before; lost: live before, not now.
         for &(id, ..) in &states {
@@ -621,7 +670,11 @@ impl State {
         self.fpga_ids.extend(states.iter().map(|s| s.0));
         self.tracks.clear();
         for &(id, position, velocity, missed, age) in &states {
-            let radius = det.spots.iter().find(|s| s.id == id).map_or(f64::NAN, |s| s.radius);
+            let radius = det
+                .spots
+                .iter()
+                .find(|s| s.id == id)
+                .map_or(f64::NAN, |s| s.radius);
             self.tracks.push(Track {
                 id,
                 position,

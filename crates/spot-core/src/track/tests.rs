@@ -31,7 +31,11 @@ fn adaptive(params: TrackerParams) -> Tracker {
 }
 
 fn ids_by_x(f: &TrackedFrame) -> Vec<(u32, f64, f64)> {
-    f.detections.spots.iter().map(|s| (s.id, s.x, s.y)).collect()
+    f.detections
+        .spots
+        .iter()
+        .map(|s| (s.id, s.x, s.y))
+        .collect()
 }
 
 #[test]
@@ -52,11 +56,16 @@ fn steady_motion_uses_the_roi_and_keeps_ids() {
         let pts = target(40.3 + 4.0 * k as f64, 60.6 + 1.5 * k as f64);
         let img = frame(w, h, &pts);
         let mut trace = Trace::new();
-        let f = t.update(FrameView::from(img.view()), Some(&mut trace)).unwrap();
+        let f = t
+            .update(FrameView::from(img.view()), Some(&mut trace))
+            .unwrap();
         assert_eq!(f.detections.spots.len(), 6, "frame {k}");
         assert!(!f.reacquired, "frame {k}");
         for (s, p) in f.detections.spots.iter().zip(&pts) {
-            assert!((s.x - p.0).abs() < 0.05 && (s.y - p.1).abs() < 0.05, "frame {k}: {s:?} vs {p:?}");
+            assert!(
+                (s.x - p.0).abs() < 0.05 && (s.y - p.1).abs() < 0.05,
+                "frame {k}: {s:?} vs {p:?}"
+            );
         }
         if k == 0 {
             assert_eq!(f.roi, None);
@@ -83,7 +92,10 @@ fn steady_motion_uses_the_roi_and_keeps_ids() {
     }
     // After steady motion the velocity is the per-frame displacement.
     for tr in t.tracks() {
-        assert!((tr.velocity.x - 4.0).abs() < 0.05 && (tr.velocity.y - 1.5).abs() < 0.05, "{tr:?}");
+        assert!(
+            (tr.velocity.x - 4.0).abs() < 0.05 && (tr.velocity.y - 1.5).abs() < 0.05,
+            "{tr:?}"
+        );
         assert_eq!(tr.age, 7);
     }
 }
@@ -110,10 +122,21 @@ fn sudden_jump_is_reacquired_in_the_same_frame_with_the_same_ids() {
     let got = ids_by_x(&f);
     assert_eq!(got.len(), 6);
     for &(id, x, y) in &got {
-        let &(_, x0, y0) = before.iter().find(|b| b.0 == id).expect("an id of the previous frame");
-        assert!((x - x0 - 170.0).abs() < 0.05 && (y - y0 - 60.0).abs() < 0.05, "{got:?} vs {before:?}");
+        let &(_, x0, y0) = before
+            .iter()
+            .find(|b| b.0 == id)
+            .expect("an id of the previous frame");
+        assert!(
+            (x - x0 - 170.0).abs() < 0.05 && (y - y0 - 60.0).abs() < 0.05,
+            "{got:?} vs {before:?}"
+        );
     }
-    assert!(f.detections.spots.iter().all(|s| s.flags.contains(Flags::REACQUIRED)));
+    assert!(
+        f.detections
+            .spots
+            .iter()
+            .all(|s| s.flags.contains(Flags::REACQUIRED))
+    );
     assert!(f.detections.reacquired);
 }
 
@@ -153,7 +176,10 @@ fn a_vanished_spot_is_searched_for_then_dropped() {
     for k in 0..3 {
         let f = t.update(FrameView::from(img5.view()), None).unwrap();
         assert_eq!(f.detections.spots.len(), 5);
-        assert!(f.reacquired, "frame {k}: a missing track triggers a full search");
+        assert!(
+            f.reacquired,
+            "frame {k}: a missing track triggers a full search"
+        );
         if k < 2 {
             assert!(f.lost.is_empty());
             assert_eq!(t.tracks().len(), 6);
@@ -181,7 +207,10 @@ fn a_vanished_spot_is_searched_for_then_dropped() {
             f.roi
         })
         .collect();
-    assert!(rois[0].is_some() && rois[1].is_some() && rois[2].is_none(), "{rois:?}");
+    assert!(
+        rois[0].is_some() && rois[1].is_some() && rois[2].is_none(),
+        "{rois:?}"
+    );
     assert_eq!(t.tracks().len(), 6);
 }
 
@@ -190,7 +219,9 @@ fn fpga_config_uses_the_streaming_tracker() {
     // Gaussian spots σ = 1.5 (paper 2's regime), moving 1 px per frame.
     let img = |dx: f64| {
         Image::<u8>::from_fn(128, 96, |x, y| {
-            let g = |cx: f64, cy: f64| 200.0 * (-((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)) / 4.5).exp();
+            let g = |cx: f64, cy: f64| {
+                200.0 * (-((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)) / 4.5).exp()
+            };
             (20.0 + g(30.2 + dx, 40.7) + g(80.6 + dx, 50.3)).round() as u8
         })
     };
@@ -202,7 +233,9 @@ fn fpga_config_uses_the_streaming_tracker() {
         let f0 = t.update(FrameView::from(img(0.0).view()), None).unwrap();
         assert_eq!(f0.born.len(), 2, "{:?}", config.kind());
         for k in 1..5 {
-            let f = t.update(FrameView::from(img(k as f64).view()), None).unwrap();
+            let f = t
+                .update(FrameView::from(img(k as f64).view()), None)
+                .unwrap();
             assert!(f.born.is_empty() && f.lost.is_empty() && f.roi.is_none());
             let mut ids: Vec<u32> = f.detections.spots.iter().map(|s| s.id).collect();
             ids.sort();
@@ -210,7 +243,11 @@ fn fpga_config_uses_the_streaming_tracker() {
             assert!(f.detections.spots.iter().all(|s| s.filtered.is_some()));
         }
         assert_eq!(t.tracks().len(), 2);
-        assert!(t.tracks().iter().all(|tr| tr.velocity.x > 0.1), "{:?}", t.tracks());
+        assert!(
+            t.tracks().iter().all(|tr| tr.velocity.x > 0.1),
+            "{:?}",
+            t.tracks()
+        );
     }
 }
 
@@ -222,11 +259,18 @@ fn params_validate_and_round_trip() {
         ..TrackerParams::default()
     };
     assert!(bad.validate().is_err());
-    assert!(Tracker::new(crate::method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(), bad).is_err());
+    assert!(
+        Tracker::new(
+            crate::method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
+            bad
+        )
+        .is_err()
+    );
     #[cfg(feature = "serde")]
     {
         let p = TrackerParams::paper_exact();
-        let back: TrackerParams = serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
+        let back: TrackerParams =
+            serde_json::from_str(&serde_json::to_string(&p).unwrap()).unwrap();
         assert_eq!(back, p);
         let partial: TrackerParams = serde_json::from_str(r#"{"gate": 6.0}"#).unwrap();
         assert_eq!(partial.gate, 6.0);

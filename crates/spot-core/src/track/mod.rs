@@ -62,7 +62,7 @@
 //! use spot_core::track::{Tracker, TrackerParams};
 //! use spot_core::FrameView;
 //!
-//! // Two over-exposed discs moving right by 3 px per frame, then jumping 60 px.
+//! // Two over-exposed discs moving right by 3 px per frame, then jumping 141 px.
 //! let frame = |dx: f64| {
 //!     Image::<u8>::from_fn(320, 120, |x, y| {
 //!         let disc = |cx: f64, cy: f64| {
@@ -82,13 +82,13 @@
 //!     assert!(f.roi.is_some() && !f.reacquired);
 //!     assert_eq!(f.detections.spots.len(), 2);
 //! }
-//! // An unexpected jump far outside the predicted box: re-acquired in the same frame,
-//! // same ids.
-//! let f = tracker.update(FrameView::from(frame(69.0).view()), None).unwrap();
+//! // An unexpected jump out of the predicted box (the spots ± Δ = 100 px reach
+//! // x ≈ 200): re-acquired in the same frame, same ids.
+//! let f = tracker.update(FrameView::from(frame(150.0).view()), None).unwrap();
 //! assert!(f.reacquired && f.lost.is_empty() && f.born.is_empty());
 //! let ids: Vec<u32> = f.detections.spots.iter().map(|s| s.id).collect();
 //! assert_eq!(ids, vec![0, 1]);
-//! assert!((f.detections.spots[0].x - 129.3).abs() < 0.05);
+//! assert!((f.detections.spots[0].x - 210.3).abs() < 0.05);
 //! ```
 
 pub mod assoc;

@@ -26,6 +26,8 @@ pub enum Command {
     Methods,
     /// Print a method's parameters (JSON), the file format of `--params`.
     Params(ParamsArgs),
+    /// The FPGA model: cycle report, golden vectors, bit-width audit.
+    Fpga(FpgaArgs),
 }
 
 /// Options shared by everything that builds a method.
@@ -82,6 +84,19 @@ pub struct SimulateArgs {
     /// List the scenarios and exit.
     #[arg(long)]
     pub list: bool,
+    #[command(flatten)]
+    pub options: ScenarioOptions,
+    /// Image format of the frames: png, tif or pgm.
+    #[arg(long, default_value = "png")]
+    pub format: String,
+    /// Worker threads (default: all cores).
+    #[arg(short = 'j', long)]
+    pub threads: Option<usize>,
+}
+
+/// The options of a scenario (shared by `spot simulate` and `spot fpga audit`).
+#[derive(Args, Debug, Clone)]
+pub struct ScenarioOptions {
     /// Seed of the sequence.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
@@ -118,12 +133,100 @@ pub struct SimulateArgs {
     /// Any other scenario parameter by key, e.g. `--set spots_per_frame=16` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Image format of the frames: png, tif or pgm.
-    #[arg(long, default_value = "png")]
-    pub format: String,
-    /// Worker threads (default: all cores).
-    #[arg(short = 'j', long)]
-    pub threads: Option<usize>,
+}
+
+/// `spot fpga`.
+#[derive(Args, Debug)]
+pub struct FpgaArgs {
+    /// What to report.
+    #[command(subcommand)]
+    pub command: FpgaCommand,
+}
+
+/// The `spot fpga` sub-commands.
+#[derive(Subcommand, Debug)]
+pub enum FpgaCommand {
+    /// The cycle / latency / frame-rate table of the datapath (paper 2 eq. 20).
+    Report(FpgaReportArgs),
+    /// Golden vectors of the fixed-point model for one image file.
+    Vectors(FpgaVectorsArgs),
+    /// Bit-width audit of the fixed-point model over a scenario (exit 1 if a signal overflowed).
+    Audit(FpgaAuditArgs),
+}
+
+/// `spot fpga report`.
+#[derive(Args, Debug)]
+pub struct FpgaReportArgs {
+    /// Frame width, px.
+    #[arg(long, default_value_t = 2432)]
+    pub width: usize,
+    /// Frame height, px.
+    #[arg(long, default_value_t = 2048)]
+    pub height: usize,
+    /// Pixel clock, MHz (paper: 100).
+    #[arg(long, default_value_t = 100.0)]
+    pub clock_mhz: f64,
+    /// Pixels per clock (paper: 8).
+    #[arg(long, default_value_t = 8)]
+    pub lanes: usize,
+    /// Spots fitted per frame (the fit load; the 12-LED target by default).
+    #[arg(long, default_value_t = 12)]
+    pub spots: u64,
+    /// Fit-domain clock, MHz.
+    #[arg(long, default_value_t = 50.0)]
+    pub fit_clock_mhz: f64,
+    /// Parallel fit engines.
+    #[arg(long, default_value_t = 1)]
+    pub fit_engines: u64,
+    /// Line blanking, clocks per row.
+    #[arg(long, default_value_t = 0)]
+    pub h_blank: u64,
+    /// Vertical blanking, rows per frame.
+    #[arg(long, default_value_t = 0)]
+    pub v_blank: u64,
+    /// Take the fit's ROI size and passes from the paper preset (one pass).
+    #[arg(long)]
+    pub paper_exact: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `spot fpga vectors`.
+#[derive(Args, Debug)]
+pub struct FpgaVectorsArgs {
+    /// The image file (PNG, TIFF, BMP, PGM; 8 or 16 bit).
+    pub frame: PathBuf,
+    /// Output directory (created if missing); the vectors go to `<DIR>/<frame stem>.txt`.
+    #[arg(short, long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Record the paper-as-printed preset instead of the corrected defaults.
+    #[arg(long)]
+    pub paper_exact: bool,
+    /// How colour images become grey: mean, luma, red, green, blue, refuse.
+    #[arg(long, default_value = "mean", value_name = "POLICY")]
+    pub colour: String,
+}
+
+/// `spot fpga audit`.
+#[derive(Args, Debug)]
+pub struct FpgaAuditArgs {
+    /// Scenario name (see `spot simulate --list`).
+    pub scenario: String,
+    #[command(flatten)]
+    pub options: ScenarioOptions,
+    /// Audit the paper-as-printed preset instead of the corrected defaults.
+    #[arg(long)]
+    pub paper_exact: bool,
+    /// Only single-frame detection (no tracks).
+    #[arg(long, conflicts_with = "sequence_only")]
+    pub single_only: bool,
+    /// Only the sequence mode (tracks, predicted ROIs).
+    #[arg(long)]
+    pub sequence_only: bool,
+    /// Print JSON instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `spot eval`.

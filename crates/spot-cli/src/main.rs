@@ -4,12 +4,14 @@
 //!
 //! The binary is a thin layer over `spot-core`: it parses and validates the
 //! command line, turns files into frames, calls the library and writes what it
-//! returns. Exit codes: 0 success, 1 some frames failed (reported, skipped),
+//! returns. Exit codes: 0 success, 1 some frames failed (reported, skipped) or
+//! a check failed (`spot fpga audit`: a signal overflowed),
 //! 2 usage or fatal error.
 
 mod args;
 mod detect;
 mod evaluate;
+mod fpga;
 mod inputs;
 mod output;
 mod run;
@@ -26,6 +28,8 @@ pub enum Status {
     Ok,
     /// Some frames failed and were skipped.
     Partial,
+    /// The command ran, but what it checks failed (a `spot fpga audit` overflow).
+    Failed,
 }
 
 fn main() -> ExitCode {
@@ -36,10 +40,11 @@ fn main() -> ExitCode {
         args::Command::Eval(a) => evaluate::run(a),
         args::Command::Methods => detect::list_methods(),
         args::Command::Params(a) => detect::print_params(a),
+        args::Command::Fpga(a) => fpga::run(a),
     };
     match result {
         Ok(Status::Ok) => ExitCode::SUCCESS,
-        Ok(Status::Partial) => ExitCode::from(1),
+        Ok(Status::Partial | Status::Failed) => ExitCode::from(1),
         Err(msg) => {
             eprintln!("spot: error: {msg}");
             ExitCode::from(2)

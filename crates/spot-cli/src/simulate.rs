@@ -10,8 +10,35 @@ use spot_core::sim::scenarios::{NAMES, Scenario, ScenarioParams};
 use spot_core::sim::truth;
 
 use crate::Status;
-use crate::args::SimulateArgs;
+use crate::args::{ScenarioOptions, SimulateArgs};
 use crate::detect::parse_sets;
+
+/// The scenario parameters the options describe (`--set` applied last).
+pub fn scenario_params(o: &ScenarioOptions) -> Result<ScenarioParams, String> {
+    let mut params = ScenarioParams {
+        seed: o.seed,
+        frames: o.frames,
+        bits: o.bits,
+        snr_db: o.snr,
+        diameter: o.diameter,
+        fps: o.fps,
+        distance_m: o.distance,
+        static_position: o.static_position,
+        diffraction: o.diffraction,
+        ..ScenarioParams::default()
+    };
+    if let Some(n) = &o.noise {
+        params.noise = n.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    }
+    if let Some(m) = &o.mode {
+        params.mode = m.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    }
+    let sets = parse_sets(&o.set)?;
+    if !sets.is_empty() {
+        params = apply_overrides(&params, &sets, "the scenario").map_err(|e| e.to_string())?;
+    }
+    Ok(params)
+}
 
 pub fn run(a: SimulateArgs) -> Result<Status, String> {
     if a.list {
@@ -28,28 +55,7 @@ pub fn run(a: SimulateArgs) -> Result<Status, String> {
         "pgm" => "pgm",
         other => return Err(format!("--format must be png, tif or pgm, not `{other}`")),
     };
-    let mut params = ScenarioParams {
-        seed: a.seed,
-        frames: a.frames,
-        bits: a.bits,
-        snr_db: a.snr,
-        diameter: a.diameter,
-        fps: a.fps,
-        distance_m: a.distance,
-        static_position: a.static_position,
-        diffraction: a.diffraction,
-        ..ScenarioParams::default()
-    };
-    if let Some(n) = &a.noise {
-        params.noise = n.parse().map_err(|e: spot_core::Error| e.to_string())?;
-    }
-    if let Some(m) = &a.mode {
-        params.mode = m.parse().map_err(|e: spot_core::Error| e.to_string())?;
-    }
-    let sets = parse_sets(&a.set)?;
-    if !sets.is_empty() {
-        params = apply_overrides(&params, &sets, "the scenario").map_err(|e| e.to_string())?;
-    }
+    let params = scenario_params(&a.options)?;
     let scenario = Scenario::by_name(&name, params.clone()).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let params_json = serde_json::json!({ "scenario": name, "params": params });

@@ -12,6 +12,7 @@
 //! | 5×5 suppression, brightness-weighted merge | [`nms`] | eqs. (3)–(5) |
 //! | α-β prediction, association, birth/death | [`kalman`] | eqs. (8)–(10), Fig. 4 |
 //! | 6×6 ROI capture, pixel stitching, FIFO | [`roi_fifo`] | §2.3, Fig. 6 |
+//! | local background (ring plane) of each ROI | [`local_background`] | — (NOTES item 3) |
 //! | distance-weighted quadratic fit | [`surface_fit`] (f64), [`fixed::fit`] | eqs. (11)–(19) |
 //! | u, v, u², uv, v² and weight LUTs | [`lut`] | §2.3 |
 //! | cycle and frame-rate model | [`cycles`] | eq. (20) |
@@ -29,6 +30,7 @@ pub mod candidate;
 pub mod cycles;
 pub mod fixed;
 pub mod kalman;
+pub mod local_background;
 pub mod lut;
 pub mod nms;
 mod pipeline;
@@ -91,5 +93,7 @@ impl FpgaParams {
         self.kalman.validate()
     }
 }
+#[cfg(test)]
+mod quality_tests;
 #[cfg(test)]
 mod tests;

@@ -11,14 +11,18 @@ use crate::fpga::fixed::audit::Audit;
 use crate::fpga::fixed::fit::FitRecord;
 use crate::fpga::fixed::q::Fx;
 use crate::fpga::fixed::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
+use crate::fpga::fixed::signals::BgPix;
 use crate::fpga::kalman::{Filter2, Track, associate};
+use crate::fpga::local_background::{
+    RingGeometry, RingSums, RoiBackground, plane_background, ring_rect, ring_sums,
+};
 use crate::fpga::nms::{NmsScratch, SEED_FRAC_BITS, Survivor, suppress};
 use crate::fpga::roi_fifo::{RoiWindow, capture, place};
 use crate::fpga::stream::{ScanScratch, StreamScale, scan_candidates};
 use crate::fpga::surface_fit::FallbackReason;
 use crate::fpga::vectors::{FitKind, FitVector, FrameVectors, TrackVector};
 use crate::geom::Point;
-use crate::image::{FrameView, ImageView, Pixel};
+use crate::image::{FrameView, ImageView, Pixel, Rect};
 use crate::method::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Trace, record};
@@ -29,7 +33,8 @@ pub(crate) struct FitCtx<'a> {
     pub pixels: &'a [u32],
     pub window: RoiWindow,
     pub seed_q: (i64, i64),
-    pub background: u32,
+    /// Per-pixel background (`bg_pix`), row-major like `pixels`.
+    pub background: &'a [i32],
     pub saturation: u32,
     pub stream_bits: u32,
     /// Eq. (19) state of the track (grey std for f64, raw κ for fixed).
@@ -43,6 +48,8 @@ pub(crate) struct Measured {
     pub y: f64,
     pub sigma_x: f64,
     pub sigma_y: f64,
+    /// Per-axis 1σ uncertainty of the centre, pixels.
+    pub std: Option<(f64, f64)>,
     pub peak: f64,
     pub flux: f64,
     pub flags: Flags,
@@ -112,6 +119,8 @@ pub(crate) struct Pipeline<B: Backend> {
     cands: Vec<Candidate>,
     survivors: Vec<Survivor>,
     roi: Vec<u32>,
+    bgpix: Vec<i32>,
+    ring: Option<RingGeometry>,
     preds: Vec<Point>,
     surv_pts: Vec<Point>,
     pairs: Vec<(f64, usize, usize)>,
@@ -163,6 +172,11 @@ fn roi_has_candidate(px: &[u32], n: usize, test: CandidateTest) -> bool {
 impl<B: Backend> Pipeline<B> {
     pub fn new(params: FpgaParams) -> Result<Self, Error> {
         params.validate()?;
+        let ring = (params.roi.background == RoiBackground::RingPlane)
+            .then(|| {
+                let t = params.roi.ring_width;
+                RingGeometry::new(params.roi.size + 2 * (params.roi.ring_margin + t - 1), t)
+            });
         Ok(Pipeline {
             backend: B::new(&params),
             params,
@@ -177,6 +191,8 @@ impl<B: Backend> Pipeline<B> {
             cands: Vec::new(),
             survivors: Vec::new(),
             roi: Vec::new(),
+            bgpix: Vec::new(),
+            ring,
             preds: Vec::new(),
             surv_pts: Vec::new(),
             pairs: Vec::new(),
@@ -240,12 +256,13 @@ impl<B: Backend> Pipeline<B> {
             view.height(),
         )?;
         capture(view, fmt.scale, fmt.lanes, window.rect, &mut self.roi);
+        let ring = self.local_background(view, fmt, bg, window.rect);
         record(trace, |t| t.fpga_rois.push(window.rect));
         let ctx = FitCtx {
             pixels: &self.roi,
             window,
             seed_q: seed,
-            background: bg.level,
+            background: &self.bgpix,
             saturation: fmt.saturation,
             stream_bits: fmt.scale.stream_bits,
             prev_grey,
@@ -270,6 +287,8 @@ impl<B: Backend> Pipeline<B> {
                 window,
                 seed_q: seed,
                 pixels: self.roi.clone(),
+                ring,
+                background: self.bgpix.clone(),
                 record: rec,
                 out_q: m.raw.unwrap_or_default(),
                 flags: m.flags,
@@ -278,9 +297,41 @@ impl<B: Backend> Pipeline<B> {
         Some((m, window))
     }
 
+    /// Fills `self.bgpix` with the background of each pixel of the ROI `rect`:
+    /// the ring plane when configured and the ring fits in the frame, else the
+    /// frame level. Returns the ring's accumulators when they were used.
+    fn local_background<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        fmt: FrameFormat,
+        bg: &BackgroundEstimate,
+        rect: Rect,
+    ) -> Option<RingSums> {
+        let ring = self.ring.and_then(|g| {
+            let roi = &self.params.roi;
+            let r = ring_rect(rect, roi.ring_margin, roi.ring_width, view.width(), view.height())?;
+            Some((g, r))
+        });
+        match ring {
+            Some((geom, r)) => {
+                let sums = ring_sums(view, fmt.scale, &geom, r, &mut self.audit);
+                plane_background(&sums, &geom, rect, &mut self.audit, &mut self.bgpix);
+                Some(sums)
+            }
+            None => {
+                let level = Fx::<BgPix>::exact(i128::from(bg.level), &mut self.audit).raw() as i32;
+                self.bgpix.clear();
+                self.bgpix.resize(rect.area(), level);
+                None
+            }
+        }
+    }
+
     fn spot(&self, m: &Measured, fmt: FrameFormat) -> Spot {
         let mut s = Spot::new(m.x, m.y, B::KIND);
         s.radius = 0.5 * (m.sigma_x + m.sigma_y);
+        s.sigma_x = m.std.map(|v| v.0);
+        s.sigma_y = m.std.map(|v| v.1);
         s.peak = m.peak * fmt.to_input;
         s.flux = m.flux * fmt.to_input;
         s.flags = m.flags;
@@ -503,6 +554,11 @@ impl<B: Backend> Pipeline<B> {
             }
             // Re-acquire from the detector when the ROI at the prediction held no
             // spot, or its fit failed (the spot sits off the predicted window).
+            // The re-acquired measurement replaces a failed one even when it falls
+            // back itself: its ROI sits where the detector saw the spot now, the
+            // predicted one where the filter guessed (an over-exposed disc fails
+            // every fit, and a fallback at the prediction would only echo the
+            // prediction back into the filter).
             let failed = got.as_ref().is_none_or(|(m, _)| m.fallback.is_some());
             if failed && let Some(s) = self.assoc[i] {
                 let sv = self.survivors[s];
@@ -517,9 +573,7 @@ impl<B: Backend> Pipeline<B> {
                     trace,
                     vectors,
                 );
-                if let Some((mut m, w)) = again
-                    && (got.is_none() || m.fallback.is_none())
-                {
+                if let Some((mut m, w)) = again {
                     m.flags.insert(Flags::REACQUIRED);
                     got = Some((m, w));
                     self.stats.reacquired += 1;
@@ -566,6 +620,8 @@ impl<B: Backend> Pipeline<B> {
             let mut s = Spot::new(m.x, m.y, B::KIND);
             s.id = t.id;
             s.radius = 0.5 * (m.sigma_x + m.sigma_y);
+            s.sigma_x = m.std.map(|v| v.0);
+            s.sigma_y = m.std.map(|v| v.1);
             s.peak = m.peak * fmt.to_input;
             s.flux = m.flux * fmt.to_input;
             s.flags = m.flags;

@@ -45,6 +45,7 @@ impl Backend for F64Backend {
             y: o.y,
             sigma_x: o.sigma_x,
             sigma_y: o.sigma_y,
+            std: o.std_x.zip(o.std_y),
             peak: o.peak,
             flux: o.flux,
             flags: o.flags,

@@ -23,6 +23,7 @@
 //! stays at the seed. A frame narrower or shorter than the window gets no ROI.
 
 use crate::error::{Error, check};
+use crate::fpga::local_background::RoiBackground;
 use crate::fpga::nms::SEED_FRAC_BITS;
 use crate::fpga::stream::{GroupBeat, StreamScale};
 use crate::image::{ImageView, Pixel, Rect};
@@ -47,6 +48,17 @@ pub struct RoiParams {
     pub size: usize,
     /// Placement rule.
     pub placement: RoiPlacement,
+    /// The fit's background: the ring plane around the ROI (default) or the
+    /// frame's histogram median (paper preset; see [`crate::fpga::local_background`]).
+    pub background: RoiBackground,
+    /// Distance `k` from the ROI's edge to the ring's inner edge, pixels
+    /// (the ring's innermost pixels are the perimeter of the `(size + 2k)²`
+    /// square). 1..=8; default 4.
+    pub ring_margin: usize,
+    /// Thickness of the ring, pixels: the ring is the outer `ring_width`
+    /// rows and columns of the `(size + 2(k + ring_width − 1))²` square. 1..=3;
+    /// default 2.
+    pub ring_width: usize,
 }
 
 impl Default for RoiParams {
@@ -54,22 +66,31 @@ impl Default for RoiParams {
         RoiParams {
             size: 6,
             placement: RoiPlacement::Centred,
+            background: RoiBackground::RingPlane,
+            ring_margin: 4,
+            ring_width: 2,
         }
     }
 }
 
 impl RoiParams {
-    /// The printed ROI: 6×6 around the integer seed.
+    /// The printed ROI: 6×6 around the integer seed; the frame background (the
+    /// printed intensity fit needs none; its flux and fallback use the frame's).
     pub fn paper_exact() -> Self {
         RoiParams {
             size: 6,
             placement: RoiPlacement::PaperSeed,
+            background: RoiBackground::Frame,
+            ring_margin: 4,
+            ring_width: 2,
         }
     }
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
-        check::int_in_range("roi.size", self.size, 5, MAX_ROI)
+        check::int_in_range("roi.size", self.size, 5, MAX_ROI)?;
+        check::int_in_range("roi.ring_margin", self.ring_margin, 1, 8)?;
+        check::int_in_range("roi.ring_width", self.ring_width, 1, 3)
     }
 }
 

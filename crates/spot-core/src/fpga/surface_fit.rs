@@ -3,7 +3,7 @@
 //! # The algorithm, step by step (the fixed-point model mirrors every step)
 //!
 //! On the `n × n` ROI with LUT coordinates `(u_i, v_j)` (origin per
-//! [`crate::fpga::roi_fifo::RoiPlacement`]) and the background `b`:
+//! [`crate::fpga::roi_fifo::RoiPlacement`]) and the per-pixel background `b`:
 //!
 //! 1. **Samples.** `y = I` for [`FitModel::Intensity`] (eq. 13 as printed) or
 //!    `y = ln(I − b)` for [`FitModel::LogIntensity`] (Caruana / Guo: the log of a
@@ -29,11 +29,19 @@
 //!    minimum), and the centre within `max_offset` of the seed on each axis
 //!    (eq. 16's u, v from the initial estimate). Otherwise — or when the system is
 //!    singular — the spot falls back to the background-subtracted centroid of
-//!    the ROI and is flagged [`Flags::FALLBACK`].
+//!    the ROI (the seed when nothing is above the background or every pixel is
+//!    saturated: an over-exposed disc larger than the ROI) and is flagged
+//!    [`Flags::FALLBACK`].
 //! 6. **Iteration** (NOTES item 3): with `recenter`, the next pass centres the
 //!    weights on `(u*, v*)`; with `sigma_from_fit` (log model) it takes
 //!    `κ_x = −2a₃`, `κ_y = −2a₅` from the fitted curvature. A fixed number of
 //!    passes (fixed latency in hardware); the last pass is reported.
+//! 7. **Uncertainty** (not in the paper): the per-axis 1σ of the centre from
+//!    the last pass's covariance and weighted residuals ([`centre_std`]), so
+//!    each spot carries `Spot::sigma_x`, `Spot::sigma_y`.
+//!
+//! The background `b` is per pixel (the ROI's ring plane by default, see
+//! [`crate::fpga::local_background`]).
 //!
 //! σ of the first pass: [`SigmaSource::GreyStd`] is eq. (19) as printed — the
 //! grey-level standard deviation of the previous frame's ROI, a grey value used
@@ -166,8 +174,9 @@ pub struct FitInput<'a> {
     /// The seed (weight centre of the first pass), frame coordinates, as the
     /// shared seed format delivers it (a multiple of 1/256).
     pub seed: Point,
-    /// Background level, stream units.
-    pub background: u32,
+    /// Background of each ROI pixel (row-major, `n²` values), stream units: the
+    /// ring plane of [`crate::fpga::local_background`] or the frame level.
+    pub background: &'a [i32],
     /// Saturation level, stream units.
     pub saturation: u32,
     /// Eq. (19)'s grey-level standard deviation of this spot's previous ROI.
@@ -185,6 +194,11 @@ pub struct FitOutput {
     pub sigma_x: f64,
     /// Spot σ along y.
     pub sigma_y: f64,
+    /// Estimated 1σ uncertainty of `x`, pixels ([`centre_std`]; `None` for a
+    /// fallback or when fewer than seven pixels were fitted).
+    pub std_x: Option<f64>,
+    /// Estimated 1σ uncertainty of `y`, pixels.
+    pub std_y: Option<f64>,
     /// Amplitude above the background at the centre, stream units.
     pub peak: f64,
     /// Σ (I − b)₊ over the ROI, stream units.
@@ -271,13 +285,62 @@ pub fn quadratic_centre(a: &[f64; 6]) -> (f64, f64, f64) {
     (u, v, det)
 }
 
+/// `max(I − b, 0)` of one pixel.
+#[inline]
+pub fn above(p: u32, b: i32) -> u64 {
+    (i64::from(p) - i64::from(b)).max(0) as u64
+}
+
+/// The 1σ uncertainty of the centre `(u*, v*)` of eq. (15), from the last pass.
+///
+/// The weighted least-squares coefficients have covariance `s²·M⁻¹` with
+/// `M = Σ W φφᵀ` and `s² = Σ W r² / (n − 6)` the weighted residual variance (for
+/// the log fit the weights are, once σ and the centre track the spot, inverse
+/// variances up to a constant, which `s²` absorbs). The centre is the zero of the
+/// gradient `g = (a₁ + 2a₃u + a₄v, a₂ + a₄u + 2a₅v)`, so `δ(u*, v*) = −H⁻¹·δg`
+/// with the Hessian `H = [[2a₃, a₄], [a₄, 2a₅]]` and `δg = G·δa`,
+/// `G = [[0, 1, 0, 2u, v, 0], [0, 0, 1, 0, u, 2v]]`:
+/// `Cov(u*, v*) = s²·H⁻¹ (G M⁻¹ Gᵀ) H⁻ᵀ`. `m` needs its lower triangle only;
+/// `None` when `dof` is 0 or the system is singular.
+pub fn centre_std(
+    m: &[[f64; 6]; 6],
+    a: &[f64; 6],
+    u: f64,
+    v: f64,
+    chi2: f64,
+    dof: usize,
+) -> Option<(f64, f64)> {
+    if dof == 0 || !chi2.is_finite() || chi2 < 0.0 {
+        return None;
+    }
+    let s2 = chi2 / dof as f64;
+    let g = [
+        [0.0, 1.0, 0.0, 2.0 * u, v, 0.0],
+        [0.0, 0.0, 1.0, 0.0, u, 2.0 * v],
+    ];
+    let x0 = ldlt_solve(m, &g[0])?;
+    let x1 = ldlt_solve(m, &g[1])?;
+    let dot = |p: &[f64; 6], q: &[f64; 6]| p.iter().zip(q).map(|(a, b)| a * b).sum::<f64>();
+    let (c00, c01, c11) = (s2 * dot(&g[0], &x0), s2 * dot(&g[0], &x1), s2 * dot(&g[1], &x1));
+    let (h00, h01, h11) = (2.0 * a[3], a[4], 2.0 * a[5]);
+    let det = h00 * h11 - h01 * h01;
+    if !(det.abs() > 0.0) {
+        return None;
+    }
+    // H⁻¹ = [[h11, −h01], [−h01, h00]] / det; Σ = H⁻¹ C H⁻¹ (H symmetric).
+    let (i00, i01, i11) = (h11 / det, -h01 / det, h00 / det);
+    let vx = i00 * i00 * c00 + 2.0 * i00 * i01 * c01 + i01 * i01 * c11;
+    let vy = i01 * i01 * c00 + 2.0 * i01 * i11 * c01 + i11 * i11 * c11;
+    (vx.is_finite() && vy.is_finite() && vx >= 0.0 && vy >= 0.0).then(|| (vx.sqrt(), vy.sqrt()))
+}
+
 /// The weighted centroid of `(I − b)₊` over the ROI in frame coordinates (the
 /// fallback), or the seed when the ROI holds nothing above the background.
-pub fn roi_centroid(pixels: &[u32], window: &RoiWindow, background: u32, seed: Point) -> Point {
+pub fn roi_centroid(pixels: &[u32], window: &RoiWindow, background: &[i32], seed: Point) -> Point {
     let n = window.rect.width;
     let (mut s, mut sx, mut sy) = (0u64, 0u64, 0u64);
-    for (k, &p) in pixels.iter().enumerate() {
-        let d = u64::from(p.saturating_sub(background));
+    for (k, (&p, &b)) in pixels.iter().zip(background).enumerate() {
+        let d = above(p, b);
         s += d;
         sx += d * (k % n) as u64;
         sy += d * (k / n) as u64;
@@ -305,13 +368,13 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
     let n = w.rect.width;
     let lut = CoordLut::for_window(&w);
     let origin = w.origin();
-    let b = input.background;
+    let bg = input.background;
     let sat = input.saturation;
     let pixels = input.pixels;
     let mut flags = Flags::NONE;
     flags.set_if(Flags::BORDER, w.clamped);
     flags.set_if(Flags::SATURATED, pixels.iter().any(|&p| p >= sat));
-    let flux: f64 = pixels.iter().map(|&p| p.saturating_sub(b) as f64).sum();
+    let flux: f64 = pixels.iter().zip(bg).map(|(&p, &b)| above(p, b) as f64).sum();
     let gstd = grey_std(pixels);
 
     // Step 1: samples.
@@ -323,7 +386,7 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
         let (ok, v) = match params.model {
             FitModel::Intensity => (sat_ok, p as f64),
             FitModel::LogIntensity => {
-                let d = i64::from(p) - i64::from(b);
+                let d = i64::from(p) - i64::from(bg[k]);
                 let ok = sat_ok && d >= i64::from(params.log_floor);
                 (ok, if ok { (d as f64).ln() } else { 0.0 })
             }
@@ -350,7 +413,7 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
         SigmaSource::SecondMoment => {
             let (mut m0, mut m2) = (0.0, 0.0);
             for (k, &p) in pixels.iter().enumerate() {
-                let d = p.saturating_sub(b) as f64;
+                let d = above(p, bg[k]) as f64;
                 let du = lut.u(k % n) - c.0;
                 let dv = lut.v(k / n) - c.1;
                 m0 += d;
@@ -365,16 +428,25 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
     };
     let mut kappa = (clamp_k(k0), clamp_k(k0));
 
+    // A ROI saturated on every pixel carries no position: the fallback is the seed.
+    let all_saturated = pixels.iter().all(|&p| p >= sat);
     let fallback = |reason: FallbackReason, coeffs: [f64; 6], kappa: (f64, f64)| {
-        let p = roi_centroid(pixels, &w, b, input.seed);
+        let p = if all_saturated {
+            input.seed
+        } else {
+            roi_centroid(pixels, &w, bg, input.seed)
+        };
         FitOutput {
             x: p.x,
             y: p.y,
             sigma_x: 1.0 / kappa.0.sqrt(),
             sigma_y: 1.0 / kappa.1.sqrt(),
+            std_x: None,
+            std_y: None,
             peak: pixels
                 .iter()
-                .map(|&p| p.saturating_sub(b))
+                .zip(bg)
+                .map(|(&p, &b)| above(p, b))
                 .max()
                 .unwrap_or(0) as f64,
             flux,
@@ -390,16 +462,18 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
 
     let mut result = (0.0, 0.0);
     let mut coeffs = [f64::NAN; 6];
+    // The last pass's weights and normal matrix (for the uncertainty).
+    let mut wx = [0.0f64; 7];
+    let mut wy = [0.0f64; 7];
+    let mut m = [[0.0f64; 6]; 6];
     for pass in 0..params.passes {
         // Step 2: separable weights W = w².
-        let mut wx = [0.0f64; 7];
-        let mut wy = [0.0f64; 7];
         for i in 0..n {
             wx[i] = (-(lut.u(i) - c.0).powi(2) * kappa.0).exp();
             wy[i] = (-(lut.v(i) - c.1).powi(2) * kappa.1).exp();
         }
         // Step 3: normal equations.
-        let mut m = [[0.0f64; 6]; 6];
+        m = [[0.0f64; 6]; 6];
         let mut r = [0.0f64; 6];
         for k in 0..n * n {
             if !usable[k] {
@@ -454,16 +528,31 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
     }
     let (u, v) = result;
     let a = coeffs;
-    let poly = a[0] + a[1] * u + a[2] * v + a[3] * u * u + a[4] * u * v + a[5] * v * v;
+    let quad = |u: f64, v: f64| a[0] + a[1] * u + a[2] * v + a[3] * u * u + a[4] * u * v + a[5] * v * v;
+    let poly = quad(u, v);
     let (peak, sx, sy) = match params.model {
         FitModel::LogIntensity => (poly.exp(), (-0.5 / a[3]).sqrt(), (-0.5 / a[5]).sqrt()),
-        FitModel::Intensity => (poly - b as f64, 1.0 / kappa.0.sqrt(), 1.0 / kappa.1.sqrt()),
+        FitModel::Intensity => {
+            let b_mean = bg.iter().map(|&b| f64::from(b)).sum::<f64>() / bg.len().max(1) as f64;
+            (poly - b_mean, 1.0 / kappa.0.sqrt(), 1.0 / kappa.1.sqrt())
+        }
     };
+    // Step 7: the uncertainty from the last pass's weighted residuals.
+    let mut chi2 = 0.0;
+    for k in 0..n * n {
+        if usable[k] {
+            let r = y[k] - quad(lut.u(k % n), lut.v(k / n));
+            chi2 += wx[k % n] * wy[k / n] * r * r;
+        }
+    }
+    let std = centre_std(&m, &a, u, v, chi2, count.saturating_sub(6));
     FitOutput {
         x: origin.x + u,
         y: origin.y + v,
         sigma_x: sx,
         sigma_y: sy,
+        std_x: std.map(|s| s.0),
+        std_y: std.map(|s| s.1),
         peak,
         flux,
         flags,
@@ -579,11 +668,12 @@ pub(crate) mod tests {
             })
             .collect();
         // Integer truncation of I makes it only approximately quadratic: ±0.02 px.
+        let zero = [0i32; 36];
         let input = FitInput {
             pixels: &px,
             window: w,
             seed: w.origin(),
-            background: 0,
+            background: &zero,
             saturation: u32::MAX,
             prev_grey_std: None,
         };
@@ -613,11 +703,12 @@ pub(crate) mod tests {
                 model,
                 ..SurfaceFitParams::default()
             };
+            let bgs = [b as i32; 36];
             let input = FitInput {
                 pixels: &px,
                 window: w,
                 seed,
-                background: b as u32,
+                background: &bgs,
                 saturation: 255,
                 prev_grey_std: None,
             };
@@ -650,11 +741,12 @@ pub(crate) mod tests {
     fn flat_and_saturated_rois_fall_back() {
         let w = place(10 << 8, 10 << 8, &RoiParams::default(), 64, 64).unwrap();
         let flat = vec![255u32; 36];
+        let ten = [10i32; 36];
         let mut input = FitInput {
             pixels: &flat,
             window: w,
             seed: Point::new(10.0, 10.0),
-            background: 10,
+            background: &ten,
             saturation: 255,
             prev_grey_std: None,
         };
@@ -663,9 +755,21 @@ pub(crate) mod tests {
         assert!(out.flags.contains(Flags::FALLBACK | Flags::SATURATED));
         assert_eq!(
             (out.x, out.y),
-            (w.origin().x, w.origin().y),
-            "centroid of a flat ROI"
+            (10.0, 10.0),
+            "a ROI saturated everywhere carries no position: the seed"
         );
+        // Flat but not saturated (and no checks to pass): the centroid, i.e. the
+        // window centre.
+        let flat200 = vec![200u32; 36];
+        let out = fit(
+            &FitInput {
+                pixels: &flat200,
+                ..input
+            },
+            &SurfaceFitParams::default(),
+        );
+        assert!(out.flags.contains(Flags::FALLBACK));
+        assert_eq!((out.x, out.y), (w.origin().x, w.origin().y), "centroid of a flat ROI");
         // The printed fit keeps saturated pixels and has no checks: Δ = 0 is singular
         // for eq. (15), so even the paper's fit must fall back here.
         let out = fit(&input, &SurfaceFitParams::paper_exact());

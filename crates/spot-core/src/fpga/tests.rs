@@ -1,5 +1,6 @@
 //! Scene-level tests of the FPGA path: accuracy against the Cramér–Rao bound,
-//! f64 vs fixed-point agreement, the bit-width audit, tracking, speed.
+//! f64 vs fixed-point agreement, the bit-width audit, tracking. (Speed is
+//! measured by the criterion bench `benches/paper2.rs`, never asserted here.)
 //!
 //! Scenes are rendered here (pixel-integrated Gaussians via
 //! [`crate::math::gauss_pixel_fraction`], seeded noise from a tiny test RNG);
@@ -49,6 +50,11 @@ impl Scene {
             }
         }
         v
+    }
+
+    /// The noisy values before rounding and clipping, row-major.
+    pub fn render_f64(&self, rng: &mut TestRng) -> Vec<f64> {
+        self.values(rng)
     }
 
     /// Rounded and clipped to 8 bits.
@@ -1076,14 +1082,18 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
         let mut outs = Vec::new();
         for fit in &fits {
             let cfg = FixedFitConfig::new(fit, bits);
-            for bg in [0, fs / 2, fs] {
+            // The ring plane can extrapolate outside [0, fs], to [−0.441, 1.441]·fs
+            // (`local_background::tests`): those extremes, and the middle.
+            let fs = fs as i32;
+            for bg in [-fs * 45 / 100, 0, fs / 2, fs, fs * 145 / 100] {
+                let bgs = [bg; 36];
                 for prev in [None, Some(cfg.kappa_lo as i64), Some(cfg.kappa_hi as i64)] {
                     let input = FixedFitInput {
                         pixels: roi,
                         window,
                         seed_q: (10 << 8, 10 << 8),
-                        background: bg,
-                        saturation: fs,
+                        background: &bgs,
+                        saturation: fs as u32,
                         prev_kappa: prev,
                     };
                     let mark = audit.total_overflows();
@@ -1175,62 +1185,6 @@ fn docs_table_mirrors_the_declared_signals() {
         assert_eq!(row.1, s.format.to_string(), "{}", s.name);
         assert_eq!(row.2, s.round.name(), "{}", s.name);
     }
-}
-
-#[test]
-fn full_frame_speed() {
-    // 2432×2048 8-bit, 12 spots, noise 3 DN: the reference must beat the FPGA's
-    // 6.2 ms by a factor of three (≤ 2 ms), the fixed model ≤ 10 ms (one core).
-    let mut rng = TestRng::new(9);
-    let spots = (0..12)
-        .map(|j| {
-            (
-                200.0 + 180.0 * j as f64 + rng.uniform(),
-                300.0 + 120.0 * j as f64 + rng.uniform(),
-                150.0,
-            )
-        })
-        .collect();
-    let img = Scene {
-        width: 2432,
-        height: 2048,
-        spots,
-        sigma: 2.0,
-        background: 20.0,
-        noise: 3.0,
-    }
-    .render_u8(&mut rng);
-    let mut r = FpgaReference::new(FpgaParams::default()).unwrap();
-    let mut f = FpgaFixed::new(FpgaParams::default()).unwrap();
-    let mut best = [f64::MAX; 4];
-    // Best of 40: other tests share the two cores while this one runs.
-    for round in 0..40 {
-        let t = std::time::Instant::now();
-        assert_eq!(r.locate(img.view().into(), None).unwrap().len(), 12);
-        best[0] = best[0].min(t.elapsed().as_secs_f64());
-        let t = std::time::Instant::now();
-        assert_eq!(r.process_frame(img.view().into(), None).unwrap().len(), 12);
-        if round > 0 {
-            best[1] = best[1].min(t.elapsed().as_secs_f64());
-        }
-        let t = std::time::Instant::now();
-        assert_eq!(f.locate(img.view().into(), None).unwrap().len(), 12);
-        best[2] = best[2].min(t.elapsed().as_secs_f64());
-        let t = std::time::Instant::now();
-        assert_eq!(f.process_frame(img.view().into(), None).unwrap().len(), 12);
-        if round > 0 {
-            best[3] = best[3].min(t.elapsed().as_secs_f64());
-        }
-    }
-    println!(
-        "2432x2048, 12 spots (best of 40): reference locate {:.3} ms, process_frame {:.3} ms; fixed locate {:.3} ms, process_frame {:.3} ms",
-        best[0] * 1e3,
-        best[1] * 1e3,
-        best[2] * 1e3,
-        best[3] * 1e3
-    );
-    assert!(best[0] <= 2e-3 && best[1] <= 2e-3, "reference: {:?}", best);
-    assert!(best[2] <= 10e-3 && best[3] <= 10e-3, "fixed: {:?}", best);
 }
 
 mod no_panic {

@@ -1,7 +1,7 @@
 //! Golden vectors: every event of the fixed-point model for a few small frames,
 //! in a line-oriented text format an RTL test bench can read.
 //!
-//! # Format (version 1)
+//! # Format (version 2)
 //!
 //! One event per line, fields separated by single spaces, integers in decimal,
 //! fixed-point values as their **raw** integers (formats in
@@ -18,6 +18,9 @@
 //! nms <x_q> <y_q> <Σω> <Σωx> <Σωy> <members> a survivor (seed format, 8 fraction bits)
 //! roi <k> <kind> <track|-> <x0> <y0> <n> <ref2x> <ref2y> <clamped> <seed_x_q> <seed_y_q>
 //! roipix <k> <v0> … <v(n²−1)>                 the ROI FIFO contents, row-major
+//! ring <k> <x0> <y0> <side> <s0> <su> <sv>    background ring square and its accumulators
+//!                                             (raw `ring_s0`, `ring_su`, `ring_sv`), or `ring <k> -`
+//! bgpix <k> <b0> … <b(n²−1)>                  the per-pixel background `bg_pix` of the fit
 //! samp <k> <mask> <y0> … <y(n²−1)>            fit samples y (raw `y`), mask of used pixels (0/1 string)
 //! pass <k> <p> <kappa_x> <kappa_y> <c_x> <c_y>  pass p's κ (raw Q.24) and weight centre (raw Q.12)
 //! acc <k> <p> m <15 moments> r <6 rhs>        normal-matrix accumulators (raw `m_acc`, `r_acc`)
@@ -37,6 +40,7 @@ use crate::fpga::FpgaParams;
 use crate::fpga::candidate::{BackgroundEstimate, Candidate, CandidateTest};
 use crate::fpga::fixed::FpgaFixed;
 use crate::fpga::fixed::fit::{FitRecord, PassRecord};
+use crate::fpga::local_background::RingSums;
 use crate::fpga::nms::Survivor;
 use crate::fpga::roi_fifo::RoiWindow;
 use crate::fpga::stream::{GroupBeat, clocked_candidates};
@@ -86,6 +90,10 @@ pub struct FitVector {
     pub seed_q: (i64, i64),
     /// The ROI FIFO contents.
     pub pixels: Vec<u32>,
+    /// The background ring's accumulators (`None`: the frame level was used).
+    pub ring: Option<RingSums>,
+    /// The per-pixel background `bg_pix` the fit used.
+    pub background: Vec<i32>,
     /// Samples, accumulators and solver outputs.
     pub record: FitRecord,
     /// Output position, raw `pos`.
@@ -274,7 +282,7 @@ fn join<T: std::fmt::Display>(out: &mut String, items: impl IntoIterator<Item = 
 /// Writes the set in the text format.
 pub fn write(set: &VectorSet) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "spot-fpga-vectors 1");
+    let _ = writeln!(o, "spot-fpga-vectors 2");
     let _ = writeln!(
         o,
         "preset {} storage {} lanes {}",
@@ -331,6 +339,21 @@ pub fn write(set: &VectorSet) -> String {
             );
             let _ = write!(o, "roipix {k}");
             join(&mut o, &fit.pixels);
+            o.push('\n');
+            match &fit.ring {
+                Some(r) => {
+                    let _ = writeln!(
+                        o,
+                        "ring {k} {} {} {} {} {} {}",
+                        r.rect.x, r.rect.y, r.rect.width, r.s0, r.su, r.sv
+                    );
+                }
+                None => {
+                    let _ = writeln!(o, "ring {k} -");
+                }
+            }
+            let _ = write!(o, "bgpix {k}");
+            join(&mut o, &fit.background);
             o.push('\n');
             let mask: String = fit
                 .record
@@ -443,8 +466,8 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
         };
         let tag = f.word()?;
         if !header {
-            if tag != "spot-fpga-vectors" || f.word()? != "1" {
-                return Err(f.err("not a version-1 golden vector file"));
+            if tag != "spot-fpga-vectors" || f.word()? != "2" {
+                return Err(f.err("not a version-2 golden vector file"));
             }
             header = true;
             continue;
@@ -553,6 +576,8 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                             },
                             seed_q,
                             pixels: Vec::new(),
+                            ring: None,
+                            background: Vec::new(),
                             record: FitRecord::default(),
                             out_q: (0, 0),
                             flags: Flags::NONE,
@@ -568,6 +593,27 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                             "roipix" => {
                                 fit.pixels =
                                     f.list_until(None)?.into_iter().map(|v| v as u32).collect()
+                            }
+                            "ring" => {
+                                let first = f.word()?;
+                                fit.ring = if first == "-" {
+                                    None
+                                } else {
+                                    let x0 = first
+                                        .parse()
+                                        .map_err(|_| f.err(format!("`{first}` is not a number")))?;
+                                    let (y0, side) = (f.num()?, f.num()?);
+                                    Some(RingSums {
+                                        rect: Rect::new(x0, y0, side, side),
+                                        s0: f.num()?,
+                                        su: f.num()?,
+                                        sv: f.num()?,
+                                    })
+                                }
+                            }
+                            "bgpix" => {
+                                fit.background =
+                                    f.list_until(None)?.into_iter().map(|v| v as i32).collect()
                             }
                             "samp" => {
                                 let mask = f.word()?.to_string();

@@ -7,7 +7,9 @@ use super::signals::*;
 use crate::fpga::lut::{CoordLut, LN_LUT_BITS, LN2_Q16, MONOMIALS, Tables, normal_monomial};
 use crate::fpga::nms::SEED_FRAC_BITS;
 use crate::fpga::roi_fifo::RoiWindow;
-use crate::fpga::surface_fit::{FallbackReason, FitModel, SigmaSource, SurfaceFitParams};
+use crate::fpga::surface_fit::{
+    FallbackReason, FitModel, SigmaSource, SurfaceFitParams, centre_std,
+};
 use crate::spot::Flags;
 
 /// log₂e with 24 fraction bits.
@@ -71,8 +73,8 @@ pub struct FixedFitInput<'a> {
     pub window: RoiWindow,
     /// Seed, raw seed format (8 fraction bits).
     pub seed_q: (i64, i64),
-    /// Background, stream units.
-    pub background: u32,
+    /// Background of each ROI pixel (`bg_pix`), stream units, row-major.
+    pub background: &'a [i32],
     /// Saturation level, stream units.
     pub saturation: u32,
     /// κ from the previous frame's ROI (eq. 19 path), raw Q.24.
@@ -128,6 +130,11 @@ pub struct FixedFitOutput {
     pub peak: u64,
     /// Why it fell back.
     pub fallback_reason: Option<FallbackReason>,
+    /// Host side, not a datapath signal: the 1σ uncertainty of the centre in
+    /// pixels, computed in f64 from the readback of the last pass (normal matrix
+    /// `m_acc`, coefficients, weights `w2` and samples `y`) by
+    /// [`crate::fpga::surface_fit::centre_std`]; `None` for a fallback.
+    pub std: Option<(f64, f64)>,
 }
 
 impl FixedFitOutput {
@@ -195,7 +202,6 @@ pub fn fit_fixed(
     let n = w.rect.width;
     let np = n * n;
     let lut = CoordLut::for_window(&w);
-    let b = i128::from(input.background);
     let sat = input.saturation;
     let overflow_mark = audit.total_overflows();
     let mut flags = Flags::NONE;
@@ -213,15 +219,18 @@ pub fn fit_fixed(
     let mut usable = [false; 49];
     let mut dpos = [0i128; 49];
     let mut count = 0usize;
+    let mut sat_count = 0usize;
     let (mut m0, mut s1, mut s2, mut peak) = (0i128, 0i128, 0i128, 0i128);
     for (k, &p) in input.pixels.iter().enumerate().take(np) {
         let p = Fx::<Pix>::exact(i128::from(p), audit).wide();
+        let b = i128::from(input.background.get(k).copied().unwrap_or(0));
         let d = Fx::<Diff>::exact(p - b, audit).wide();
         dpos[k] = d.max(0);
         m0 = Fx::<M0>::exact(m0 + dpos[k], audit).wide();
         s1 = Fx::<GreyS1>::exact(s1 + p, audit).wide();
         s2 = Fx::<GreyS2>::exact(s2 + p * p, audit).wide();
         peak = peak.max(dpos[k]);
+        sat_count += usize::from(p as u32 >= sat);
         let sat_ok = !params.exclude_saturated || (p as u32) < sat;
         let (ok, v) = match params.model {
             FitModel::Intensity => (sat_ok, Fx::<Y>::narrow(p, cfg.stream_bits, audit).wide()),
@@ -301,8 +310,9 @@ pub fn fit_fixed(
                     kappa: (i128, i128),
                     flags: Flags,
                     audit: &mut Audit| {
-        // Centroid of (I − b)₊, rounded half up to Q.10; the seed when empty.
-        let (x_q, y_q) = if m0 == 0 {
+        // Centroid of (I − b)₊, rounded half up to Q.10; the seed when empty or
+        // when every pixel is saturated (a flat top carries no position).
+        let (x_q, y_q) = if m0 == 0 || sat_count == np {
             let s = POS_FRAC - SEED_FRAC_BITS;
             (
                 Fx::<Pos>::exact(i128::from(input.seed_q.0) << s, audit).raw(),
@@ -333,6 +343,7 @@ pub fn fit_fixed(
             flux: m0 as u64,
             peak: peak as u64,
             fallback_reason: Some(reason),
+            std: None,
         }
     };
     if count < 6 {
@@ -340,6 +351,9 @@ pub fn fit_fixed(
     }
 
     let mut result = (Fx::<CentreUv>::ZERO, Fx::<CentreUv>::ZERO);
+    // The last pass's weights and normal matrix (host readback for the uncertainty).
+    let mut w2s = [0i128; 49];
+    let mut macc = [0i128; 15];
     for pass in 0..params.passes {
         let mut rec = PassRecord {
             kappa: [kappa.0 as i64, kappa.1 as i64],
@@ -352,13 +366,14 @@ pub fn fit_fixed(
         weight_row(&u2, n, c.0, kappa.0, tables, audit, &mut wx);
         weight_row(&v2, n, c.1, kappa.1, tables, audit, &mut wy);
         // Step 3: accumulate (exact).
-        let mut macc = [0i128; 15];
+        macc = [0i128; 15];
         let mut racc = [0i128; 6];
         for k in 0..np {
             if !usable[k] {
                 continue;
             }
             let wk = Fx::<W2>::narrow(wx[k % n] * wy[k / n], 32, audit).wide();
+            w2s[k] = wk;
             let mono = &lut.mono[k];
             for (m, acc) in macc.iter_mut().enumerate() {
                 *acc = Fx::<MAcc>::exact(*acc + wk * i128::from(mono[m]), audit).wide();
@@ -486,6 +501,29 @@ pub fn fit_fixed(
     // Step 7: origin (half pixels) + u*, Q.12 → Q.10 (round half up).
     let px = (origin2.0 << (CENTRE_FRAC - 1)) + result.0.wide();
     let py = (origin2.1 << (CENTRE_FRAC - 1)) + result.1.wide();
+    // Host side (f64, not datapath): the uncertainty from the readback.
+    let std = {
+        let af = coeffs.map(|v| v as f64 / (SOLVE_FRAC as f64).exp2());
+        let mut m = [[0.0f64; 6]; 6];
+        for (i, row) in m.iter_mut().enumerate() {
+            for (j, e) in row.iter_mut().enumerate().take(i + 1) {
+                *e = macc[normal_monomial(i, j)] as f64 / (1u64 << 20) as f64;
+            }
+        }
+        let ys = (Fx::<Y>::frac() as f64).exp2();
+        let mut chi2 = 0.0;
+        for k in 0..np {
+            if usable[k] {
+                let phi = lut.phi[k].map(|p| f64::from(p) / 4.0);
+                let fit: f64 = phi.iter().zip(&af).map(|(p, a)| p * a).sum();
+                let r = y[k] as f64 / ys - fit;
+                chi2 += w2s[k] as f64 / 65536.0 * r * r;
+            }
+        }
+        let cu = result.0.to_f64();
+        let cv = result.1.to_f64();
+        centre_std(&m, &af, cu, cv, chi2, count.saturating_sub(6))
+    };
     FixedFitOutput {
         x_q: Fx::<Pos>::narrow(px, CENTRE_FRAC, audit).raw(),
         y_q: Fx::<Pos>::narrow(py, CENTRE_FRAC, audit).raw(),
@@ -496,6 +534,7 @@ pub fn fit_fixed(
         flux: m0 as u64,
         peak: peak as u64,
         fallback_reason: None,
+        std,
     }
 }
 

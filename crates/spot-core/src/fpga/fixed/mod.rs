@@ -82,6 +82,7 @@ impl Backend for FixedBackend {
             y,
             sigma_x: sx,
             sigma_y: sy,
+            std: o.std,
             peak: o.peak as f64,
             flux: o.flux as f64,
             flags: o.flags,

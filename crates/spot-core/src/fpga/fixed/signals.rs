@@ -40,7 +40,11 @@ signals! {
     NmsWsum = "nms_wsum": u(40, 0), Exact, "nms", "Σω of a cluster (eq. 5 denominator)";
     NmsWxsum = "nms_wxsum": u(56, 0), Exact, "nms", "Σω·x (or Σω·y) of a cluster";
     Seed = "seed": s(26, 8), HalfUp, "nms", "seed / predicted position, x or y (NMS output, ROI placement input)";
-    Diff = "diff": s(18, 0), Exact, "fit.sample", "I − b";
+    RingS0 = "ring_s0": u(24, 0), Exact, "roi.background", "Σpix over the ring around the ROI";
+    RingSu = "ring_su": s(30, 0), Exact, "roi.background", "Σpix·u₂ (or Σpix·v₂) over the ring, u₂ in half pixels from the ring centre";
+    BgPlane = "bg_plane": s(46, 24), Exact, "roi.background", "ring_s0·R₀ + (ring_su·u₂ + ring_sv·v₂)·R₁: the ring plane at a ROI pixel";
+    BgPix = "bg_pix": s(18, 0), HalfUp, "roi.background", "per-pixel background of the fit (the plane rounded, or bg_level)";
+    Diff = "diff": s(18, 0), Exact, "fit.sample", "pix − bg_pix";
     LnQ16 = "ln_q16": u(21, 16), Exact, "fit.sample", "e·ln2 + LUT(mantissa) before rounding";
     Y = "y": u(17, 13), HalfUp, "fit.sample", "fit sample: ln(I − b), or I·2^(13−B) for the intensity model";
     M0 = "m0": u(23, 0), Exact, "fit.sigma", "Σ(I − b)₊ over the ROI (second moment, centroid, flux)";

@@ -1,6 +1,9 @@
 //! Cross-crate integration tests: accuracy against the papers' claims, tracking
-//! scenarios, FPGA golden vectors, real-data checks.
+//! scenarios, FPGA golden vectors, real-data checks. One test binary; each
+//! module is one subject.
 
+mod common;
+mod foundation;
 mod fpga_led_target;
 mod fpga_vectors;
 mod paper2_tables;

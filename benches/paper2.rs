@@ -56,14 +56,38 @@ fn setup() -> Models {
     let v = m.frame.view();
     // At 50 dB (A/s = 150/3) the CRLB is ≈ 0.02 px: 0.1 px is a generous check
     // that each model finds every spot where it is and nothing else.
-    common::check_answers("reference locate", &centres(&m.reference.locate(v, None).unwrap()), &truth, 0.1);
-    common::check_answers("fixed locate", &centres(&m.fixed.locate(v, None).unwrap()), &truth, 0.1);
+    common::check_answers(
+        "reference locate",
+        &centres(&m.reference.locate(v, None).unwrap()),
+        &truth,
+        0.1,
+    );
+    common::check_answers(
+        "fixed locate",
+        &centres(&m.fixed.locate(v, None).unwrap()),
+        &truth,
+        0.1,
+    );
     // Sequence mode: births on frame 0, steady-state tracking afterwards.
     for _ in 0..3 {
-        common::check_answers("reference process_frame", &centres(&m.reference_seq.process_frame(v, None).unwrap()), &truth, 0.1);
-        common::check_answers("fixed process_frame", &centres(&m.fixed_seq.process_frame(v, None).unwrap()), &truth, 0.1);
+        common::check_answers(
+            "reference process_frame",
+            &centres(&m.reference_seq.process_frame(v, None).unwrap()),
+            &truth,
+            0.1,
+        );
+        common::check_answers(
+            "fixed process_frame",
+            &centres(&m.fixed_seq.process_frame(v, None).unwrap()),
+            &truth,
+            0.1,
+        );
     }
-    assert_eq!(m.fixed.audit_report().overflows(), 0, "no fixed-point signal overflowed");
+    assert_eq!(
+        m.fixed.audit_report().overflows(),
+        0,
+        "no fixed-point signal overflowed"
+    );
     m
 }
 
@@ -71,12 +95,23 @@ fn bench(c: &mut Criterion, m: &mut Models) {
     let mut g = c.benchmark_group("paper2_2432x2048_u8_12_spots");
     let v = m.frame.view();
     g.bench_function("memory_read", |b| b.iter(|| memory_read(black_box(v))));
-    g.bench_function("reference_locate", |b| b.iter(|| m.reference.locate(black_box(v), None).unwrap().len()));
-    g.bench_function("reference_process_frame", |b| {
-        b.iter(|| m.reference_seq.process_frame(black_box(v), None).unwrap().len())
+    g.bench_function("reference_locate", |b| {
+        b.iter(|| m.reference.locate(black_box(v), None).unwrap().len())
     });
-    g.bench_function("fixed_locate", |b| b.iter(|| m.fixed.locate(black_box(v), None).unwrap().len()));
-    g.bench_function("fixed_process_frame", |b| b.iter(|| m.fixed_seq.process_frame(black_box(v), None).unwrap().len()));
+    g.bench_function("reference_process_frame", |b| {
+        b.iter(|| {
+            m.reference_seq
+                .process_frame(black_box(v), None)
+                .unwrap()
+                .len()
+        })
+    });
+    g.bench_function("fixed_locate", |b| {
+        b.iter(|| m.fixed.locate(black_box(v), None).unwrap().len())
+    });
+    g.bench_function("fixed_process_frame", |b| {
+        b.iter(|| m.fixed_seq.process_frame(black_box(v), None).unwrap().len())
+    });
     g.finish();
 }
 
@@ -99,13 +134,34 @@ fn summary(m: &mut Models) {
     let mem = median(runs, || memory_read(black_box(v)) as usize);
     let rows = [
         ("memory_read", mem, None),
-        ("reference_locate", median(runs, || m.reference.locate(v, None).unwrap().len()), Some(2e-3)),
-        ("reference_process_frame", median(runs, || m.reference_seq.process_frame(v, None).unwrap().len()), Some(2e-3)),
-        ("fixed_locate", median(runs, || m.fixed.locate(v, None).unwrap().len()), Some(10e-3)),
-        ("fixed_process_frame", median(runs, || m.fixed_seq.process_frame(v, None).unwrap().len()), Some(10e-3)),
+        (
+            "reference_locate",
+            median(runs, || m.reference.locate(v, None).unwrap().len()),
+            Some(2e-3),
+        ),
+        (
+            "reference_process_frame",
+            median(runs, || {
+                m.reference_seq.process_frame(v, None).unwrap().len()
+            }),
+            Some(2e-3),
+        ),
+        (
+            "fixed_locate",
+            median(runs, || m.fixed.locate(v, None).unwrap().len()),
+            Some(10e-3),
+        ),
+        (
+            "fixed_process_frame",
+            median(runs, || m.fixed_seq.process_frame(v, None).unwrap().len()),
+            Some(10e-3),
+        ),
     ];
     println!("\npaper 2, 2432x2048 8-bit, 12 spots: medians of {runs} runs (one core)");
-    println!("{:<26} {:>10} {:>14} {:>10} {:>8}", "workload", "median ms", "x memory read", "target ms", "met");
+    println!(
+        "{:<26} {:>10} {:>14} {:>10} {:>8}",
+        "workload", "median ms", "x memory read", "target ms", "met"
+    );
     for (name, t, target) in rows {
         println!(
             "{name:<26} {:>10.3} {:>14.1} {:>10} {:>8}",

@@ -30,12 +30,22 @@ pub fn paper2_full_frame() -> (Frame, Vec<TruthRow>) {
 /// Panics unless every truth has exactly one detection within `tol` px and
 /// there is nothing else: benchmarks time right answers only.
 pub fn check_answers(label: &str, found: &[(f64, f64)], truth: &[TruthRow], tol: f64) {
-    assert_eq!(found.len(), truth.len(), "{label}: {} spots for {} truths", found.len(), truth.len());
+    assert_eq!(
+        found.len(),
+        truth.len(),
+        "{label}: {} spots for {} truths",
+        found.len(),
+        truth.len()
+    );
     for t in truth {
         let n = found
             .iter()
             .filter(|(x, y)| (x - t.x).hypot(y - t.y) < tol)
             .count();
-        assert_eq!(n, 1, "{label}: truth ({:.3}, {:.3}) matched {n} times", t.x, t.y);
+        assert_eq!(
+            n, 1,
+            "{label}: truth ({:.3}, {:.3}) matched {n} times",
+            t.x, t.y
+        );
     }
 }

@@ -171,7 +171,11 @@ fn sequence_mode_never_loses_a_led_of_the_moving_target() {
                 r.id_switches,
                 r.worst_prediction
             );
-            assert_eq!(r.id_switches, 0, "{:?} {} m: every LED keeps its track", c.mode, c.distance);
+            assert_eq!(
+                r.id_switches, 0,
+                "{:?} {} m: every LED keeps its track",
+                c.mode, c.distance
+            );
         }
     }
 }
@@ -202,6 +206,9 @@ fn static_spot_200_frames_jitter() {
         // Per spot: raw and filtered positions over the frames.
         let mut raw: Vec<Vec<Point>> = vec![Vec::new(); 16];
         let mut filt: Vec<Vec<Point>> = vec![Vec::new(); 16];
+        // The track id each spot was born with (ids follow the birth order, not
+        // the scenario's order of the truths).
+        let mut ids: Vec<Option<u32>> = vec![None; 16];
         for i in 0..scenario.len() {
             let (frame, truth) = scenario.frame(i).expect("frame");
             let det = m.process_frame(frame.view(), None).expect("fpga");
@@ -212,7 +219,11 @@ fn static_spot_200_frames_jitter() {
                     .iter()
                     .find(|s| s.center().distance(Point::new(tr.x, tr.y)) < 1.5)
                     .expect("every static spot every frame");
-                assert_eq!(s.id as usize, t, "one track per spot for the whole sequence");
+                let id = *ids[t].get_or_insert(s.id);
+                assert_eq!(
+                    s.id, id,
+                    "frame {i}: spot {t} changed track; one track per spot for the whole sequence"
+                );
                 if i >= 20 {
                     raw[t].push(s.center());
                     filt[t].push(s.filtered.expect("tracked spots carry the filter state"));
@@ -240,12 +251,16 @@ fn static_spot_200_frames_jitter() {
             100.0 * (pp_filt / pp_raw - 1.0)
         );
         // 16 spots × 2 axes × 180 frames pin the std ratio to a few per cent for
-        // the quick gains; the slow filters have correlation times of tens of
-        // frames, so only their ordering is asserted.
+        // the quick gains; the slow filters have correlation times of 10–20
+        // frames (≈ 300–500 independent samples), hence the wider relative margin.
         if kp == 1 {
             assert!((ratio - theory).abs() < 0.05, "{ratio} vs {theory}");
         } else {
-            assert!(ratio < 0.6, "{ratio}");
+            assert!(
+                (ratio / theory - 1.0).abs() < 0.12,
+                "K_p = 1/{}: {ratio} vs {theory}",
+                1 << kp
+            );
         }
         assert!(pp_filt < pp_raw);
     }

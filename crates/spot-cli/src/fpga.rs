@@ -67,7 +67,10 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
             "fps": r.fps,
             "fit_limited": r.fit_limited,
         });
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        );
         return Ok(Status::Ok);
     }
     let mut t = Table::new(["quantity", "value", "note"]).with_title(format!(
@@ -76,18 +79,34 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
     ));
     t.row([
         "eq. (20) stream bound".to_string(),
-        format!("{:.2} ms / {:.0} fps", r.stream_bound_s * 1e3, r.stream_bound_fps.floor()),
-        format!("W·H/(f·N); {:.1} frames/s, {} complete", r.stream_bound_fps, r.stream_bound_fps.floor()),
+        format!(
+            "{:.2} ms / {:.0} fps",
+            r.stream_bound_s * 1e3,
+            r.stream_bound_fps.floor()
+        ),
+        format!(
+            "W·H/(f·N); {:.1} frames/s, {} complete",
+            r.stream_bound_fps,
+            r.stream_bound_fps.floor()
+        ),
     ]);
     t.row([
         "clocks per frame".to_string(),
         r.clocks_per_frame.to_string(),
-        format!("(⌈W/N⌉ + {}) · (H + {}) = {:.3} ms", a.h_blank, a.v_blank, r.frame_time_s * 1e3),
+        format!(
+            "(⌈W/N⌉ + {}) · (H + {}) = {:.3} ms",
+            a.h_blank,
+            a.v_blank,
+            r.frame_time_s * 1e3
+        ),
     ]);
     t.row([
         "detector latency".to_string(),
         format!("{} clocks", r.detector_latency_clocks),
-        format!("one row + 2 groups + compare tree = {:.2} us", r.detector_latency_clocks as f64 / params.clock_hz * 1e6),
+        format!(
+            "one row + 2 groups + compare tree = {:.2} us",
+            r.detector_latency_clocks as f64 / params.clock_hz * 1e6
+        ),
     ]);
     t.row([
         "fit, one ROI".to_string(),
@@ -114,21 +133,35 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
     t.row([
         format!("frame rate, {} spots", r.spots),
         format!("{:.1} fps", r.fps),
-        if r.fit_limited { "fit-limited".to_string() } else { "stream-limited".to_string() },
+        if r.fit_limited {
+            "fit-limited".to_string()
+        } else {
+            "stream-limited".to_string()
+        },
     ]);
     print!("{t}");
     Ok(Status::Ok)
 }
 
 fn run_vectors(a: FpgaVectorsArgs) -> Result<Status, String> {
-    let colour: ColourPolicy = a.colour.parse().map_err(|e: spot_core::Error| e.to_string())?;
-    let frame = load_frame_with(&a.frame, colour).map_err(|e| format!("{}: {e}", a.frame.display()))?;
+    let colour: ColourPolicy = a
+        .colour
+        .parse()
+        .map_err(|e: spot_core::Error| e.to_string())?;
+    let frame =
+        load_frame_with(&a.frame, colour).map_err(|e| format!("{}: {e}", a.frame.display()))?;
     let name = if a.paper_exact { "paper" } else { "default" };
     let set = vectors::record(name, &[frame.view()], false).map_err(|e| e.to_string())?;
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
-    let stem = a.frame.file_stem().and_then(|s| s.to_str()).unwrap_or("frame");
+    std::fs::create_dir_all(&a.out)
+        .map_err(|e| format!("cannot create {}: {e}", a.out.display()))?;
+    let stem = a
+        .frame
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .unwrap_or("frame");
     let path = a.out.join(format!("{stem}.txt"));
-    std::fs::write(&path, vectors::write(&set)).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+    std::fs::write(&path, vectors::write(&set))
+        .map_err(|e| format!("cannot write {}: {e}", path.display()))?;
     let f = &set.frames[0];
     eprintln!(
         "spot: wrote {} ({} preset): {} clocks, {} candidates, {} NMS survivors, {} fits, {} spots",
@@ -156,11 +189,17 @@ fn run_audit(a: FpgaAuditArgs) -> Result<Status, String> {
     for i in 0..scenario.len() {
         let (frame, _) = scenario.frame(i).map_err(|e| format!("frame {i}: {e}"))?;
         if !a.sequence_only {
-            spots += single.locate(frame.view(), None).map_err(|e| format!("frame {i}: {e}"))?.len();
+            spots += single
+                .locate(frame.view(), None)
+                .map_err(|e| format!("frame {i}: {e}"))?
+                .len();
             fits += single.stats().fits;
         }
         if !a.single_only {
-            spots += sequence.process_frame(frame.view(), None).map_err(|e| format!("frame {i}: {e}"))?.len();
+            spots += sequence
+                .process_frame(frame.view(), None)
+                .map_err(|e| format!("frame {i}: {e}"))?
+                .len();
             fits += sequence.stats().fits;
         }
     }
@@ -192,7 +231,10 @@ fn run_audit(a: FpgaAuditArgs) -> Result<Status, String> {
             "overflowed": overflowed,
             "signals": rows,
         });
-        println!("{}", serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?);
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+        );
     } else {
         println!(
             "bit-width audit of the fixed-point model ({} preset) over {name}: {} frame(s), {fits} fits, {spots} spots",
@@ -204,19 +246,31 @@ fn run_audit(a: FpgaAuditArgs) -> Result<Status, String> {
     if overflowed.is_empty() {
         eprintln!("spot: no signal overflowed its declared width");
     } else {
-        eprintln!("spot: {} signal(s) overflowed: {}", overflowed.len(), overflowed.join(", "));
+        eprintln!(
+            "spot: {} signal(s) overflowed: {}",
+            overflowed.len(),
+            overflowed.join(", ")
+        );
     }
     Ok(audit_status(&overflowed))
 }
 
 /// The signals that did not fit their declared format at least once.
 fn overflowed_signals(r: &AuditReport) -> Vec<&'static str> {
-    r.rows.iter().filter(|row| row.overflows > 0).map(|row| row.signal).collect()
+    r.rows
+        .iter()
+        .filter(|row| row.overflows > 0)
+        .map(|row| row.signal)
+        .collect()
 }
 
 /// Exit status of an audit: a failed check (exit 1) when anything overflowed.
 fn audit_status(overflowed: &[&str]) -> Status {
-    if overflowed.is_empty() { Status::Ok } else { Status::Failed }
+    if overflowed.is_empty() {
+        Status::Ok
+    } else {
+        Status::Failed
+    }
 }
 
 #[cfg(test)]
@@ -230,7 +284,10 @@ mod tests {
         let mut audit = Audit::new();
         let pix = SIGNALS.iter().position(|s| s.name == "pix").unwrap();
         audit.record(pix, 100, false);
-        assert_eq!(audit_status(&overflowed_signals(&audit.report())), Status::Ok);
+        assert_eq!(
+            audit_status(&overflowed_signals(&audit.report())),
+            Status::Ok
+        );
         audit.record(pix, 70_000, true);
         let over = overflowed_signals(&audit.report());
         assert_eq!(over, vec!["pix"]);

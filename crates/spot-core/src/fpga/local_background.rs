@@ -262,7 +262,8 @@ pub fn plane_background(
 pub fn plane_at(sums: &RingSums, geom: &RingGeometry, x: usize, y: usize) -> f64 {
     let u2 = geom.offset2(x - sums.rect.x) as f64;
     let v2 = geom.offset2(y - sums.rect.y) as f64;
-    sums.s0 as f64 / geom.count as f64 + (sums.su as f64 * u2 + sums.sv as f64 * v2) / geom.sum_sq as f64
+    sums.s0 as f64 / geom.count as f64
+        + (sums.su as f64 * u2 + sums.sv as f64 * v2) / geom.sum_sq as f64
 }
 
 #[cfg(test)]
@@ -343,7 +344,10 @@ mod tests {
                 }
             }
         }
-        println!("plane / full scale in the ring square: [{:.3}, {:.3}]", worst.1, worst.0);
+        println!(
+            "plane / full scale in the ring square: [{:.3}, {:.3}]",
+            worst.1, worst.0
+        );
         assert!(worst.0 < 1.45 && worst.1 > -0.45, "{worst:?}");
         let fs = 65535.0;
         assert!(worst.0 * fs < (1 << 17) as f64 && worst.1 * fs > -((1 << 17) as f64));

@@ -10,8 +10,8 @@ use crate::fpga::candidate::{
 use crate::fpga::fixed::audit::Audit;
 use crate::fpga::fixed::fit::FitRecord;
 use crate::fpga::fixed::q::Fx;
-use crate::fpga::fixed::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
 use crate::fpga::fixed::signals::BgPix;
+use crate::fpga::fixed::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
 use crate::fpga::kalman::{Filter2, Track, associate};
 use crate::fpga::local_background::{
     RingGeometry, RingSums, RoiBackground, plane_background, ring_rect, ring_sums,
@@ -172,11 +172,10 @@ fn roi_has_candidate(px: &[u32], n: usize, test: CandidateTest) -> bool {
 impl<B: Backend> Pipeline<B> {
     pub fn new(params: FpgaParams) -> Result<Self, Error> {
         params.validate()?;
-        let ring = (params.roi.background == RoiBackground::RingPlane)
-            .then(|| {
-                let t = params.roi.ring_width;
-                RingGeometry::new(params.roi.size + 2 * (params.roi.ring_margin + t - 1), t)
-            });
+        let ring = (params.roi.background == RoiBackground::RingPlane).then(|| {
+            let t = params.roi.ring_width;
+            RingGeometry::new(params.roi.size + 2 * (params.roi.ring_margin + t - 1), t)
+        });
         Ok(Pipeline {
             backend: B::new(&params),
             params,
@@ -309,7 +308,13 @@ impl<B: Backend> Pipeline<B> {
     ) -> Option<RingSums> {
         let ring = self.ring.and_then(|g| {
             let roi = &self.params.roi;
-            let r = ring_rect(rect, roi.ring_margin, roi.ring_width, view.width(), view.height())?;
+            let r = ring_rect(
+                rect,
+                roi.ring_margin,
+                roi.ring_width,
+                view.width(),
+                view.height(),
+            )?;
             Some((g, r))
         });
         match ring {

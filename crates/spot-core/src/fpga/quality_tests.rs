@@ -94,7 +94,9 @@ fn ring_background_survives_gradients_and_crowding() {
     // the spots' wings). The sparse flat scene is `tests::default_is_unbiased…`.
     type Bg = fn(f64, f64) -> f64;
     let scenes: [(&str, usize, Bg); 2] = [
-        ("gradient 0.25/0.125 DN/px", 32, |x, y| 30.0 + 0.25 * x + 0.125 * y),
+        ("gradient 0.25/0.125 DN/px", 32, |x, y| {
+            30.0 + 0.25 * x + 0.125 * y
+        }),
         ("crowded 16 in 80x80", 20, |_, _| 80.0),
     ];
     for (name, pitch, bg) in scenes {
@@ -131,15 +133,27 @@ fn ring_background_survives_gradients_and_crowding() {
                 bx.abs() <= 0.005 && by.abs() <= 0.005,
                 "{name} {snr} dB ring plane: bias {bx:+.4} / {by:+.4} (se {se:.4})"
             );
-            let ratio = rx.hypot(ry) / std::f64::consts::SQRT_2 / (r.crlb2 / r.crlb_n as f64).sqrt();
-            assert!(ratio <= 1.3, "{name} {snr} dB ring plane: RMSE/CRLB {ratio:.3}");
+            let ratio =
+                rx.hypot(ry) / std::f64::consts::SQRT_2 / (r.crlb2 / r.crlb_n as f64).sqrt();
+            assert!(
+                ratio <= 1.3,
+                "{name} {snr} dB ring plane: RMSE/CRLB {ratio:.3}"
+            );
             // The background choice must not lose a spot the detector found. (The
             // detector's threshold is global — frame median + MAD: on the
             // gradient at 15 dB it misses the faintest spots on the dark side, 4 %,
             // and 0.13 % in the crowded frame; printed above.)
-            assert!(r.x.len() >= results[1].x.len(), "{name} {snr} dB: the ring lost spots");
+            assert!(
+                r.x.len() >= results[1].x.len(),
+                "{name} {snr} dB: the ring lost spots"
+            );
             if snr >= 25.0 {
-                assert!(r.x.len() * 1000 >= r.truths * 999, "{name} {snr} dB: found {}/{}", r.x.len(), r.truths);
+                assert!(
+                    r.x.len() * 1000 >= r.truths * 999,
+                    "{name} {snr} dB: found {}/{}",
+                    r.x.len(),
+                    r.truths
+                );
             }
         }
     }
@@ -155,8 +169,14 @@ fn spot_uncertainty_matches_the_measured_scatter() {
             "fpga",
             Box::new(FpgaReference::new(FpgaParams::default()).unwrap()) as Box<dyn Locator>,
         ),
-        ("fpga-fixed", Box::new(FpgaFixed::new(FpgaParams::default()).unwrap())),
-        ("fpga paper_exact", Box::new(FpgaReference::new(FpgaParams::paper_exact()).unwrap())),
+        (
+            "fpga-fixed",
+            Box::new(FpgaFixed::new(FpgaParams::default()).unwrap()),
+        ),
+        (
+            "fpga paper_exact",
+            Box::new(FpgaReference::new(FpgaParams::paper_exact()).unwrap()),
+        ),
     ] {
         for (k, snr) in [15.0, 17.5, 20.0, 22.5, 25.0, 35.0].into_iter().enumerate() {
             let mut rng = TestRng::new(70 + k as u64);
@@ -201,7 +221,10 @@ fn spot_uncertainty_matches_the_measured_scatter() {
                 // itself comes from ~30 residual degrees of freedom (a Student t
                 // with 30 dof has std 1.035), and the log of faint pixels is not
                 // Gaussian at 15 dB.
-                assert!((0.9..=1.2).contains(&pull), "{label} {snr} dB: pull std {pull}");
+                assert!(
+                    (0.9..=1.2).contains(&pull),
+                    "{label} {snr} dB: pull std {pull}"
+                );
             }
         }
     }

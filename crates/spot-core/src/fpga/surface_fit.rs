@@ -321,7 +321,11 @@ pub fn centre_std(
     let x0 = ldlt_solve(m, &g[0])?;
     let x1 = ldlt_solve(m, &g[1])?;
     let dot = |p: &[f64; 6], q: &[f64; 6]| p.iter().zip(q).map(|(a, b)| a * b).sum::<f64>();
-    let (c00, c01, c11) = (s2 * dot(&g[0], &x0), s2 * dot(&g[0], &x1), s2 * dot(&g[1], &x1));
+    let (c00, c01, c11) = (
+        s2 * dot(&g[0], &x0),
+        s2 * dot(&g[0], &x1),
+        s2 * dot(&g[1], &x1),
+    );
     let (h00, h01, h11) = (2.0 * a[3], a[4], 2.0 * a[5]);
     let det = h00 * h11 - h01 * h01;
     if !(det.abs() > 0.0) {
@@ -374,7 +378,11 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
     let mut flags = Flags::NONE;
     flags.set_if(Flags::BORDER, w.clamped);
     flags.set_if(Flags::SATURATED, pixels.iter().any(|&p| p >= sat));
-    let flux: f64 = pixels.iter().zip(bg).map(|(&p, &b)| above(p, b) as f64).sum();
+    let flux: f64 = pixels
+        .iter()
+        .zip(bg)
+        .map(|(&p, &b)| above(p, b) as f64)
+        .sum();
     let gstd = grey_std(pixels);
 
     // Step 1: samples.
@@ -528,7 +536,8 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
     }
     let (u, v) = result;
     let a = coeffs;
-    let quad = |u: f64, v: f64| a[0] + a[1] * u + a[2] * v + a[3] * u * u + a[4] * u * v + a[5] * v * v;
+    let quad =
+        |u: f64, v: f64| a[0] + a[1] * u + a[2] * v + a[3] * u * u + a[4] * u * v + a[5] * v * v;
     let poly = quad(u, v);
     let (peak, sx, sy) = match params.model {
         FitModel::LogIntensity => (poly.exp(), (-0.5 / a[3]).sqrt(), (-0.5 / a[5]).sqrt()),
@@ -769,7 +778,11 @@ pub(crate) mod tests {
             &SurfaceFitParams::default(),
         );
         assert!(out.flags.contains(Flags::FALLBACK));
-        assert_eq!((out.x, out.y), (w.origin().x, w.origin().y), "centroid of a flat ROI");
+        assert_eq!(
+            (out.x, out.y),
+            (w.origin().x, w.origin().y),
+            "centroid of a flat ROI"
+        );
         // The printed fit keeps saturated pixels and has no checks: Δ = 0 is singular
         // for eq. (15), so even the paper's fit must fall back here.
         let out = fit(&input, &SurfaceFitParams::paper_exact());

@@ -216,6 +216,11 @@ fn fpga_vectors_of_a_simulated_frame() {
     assert_eq!(f.beats.len(), 64 * 8);
     assert_eq!(f.spots.len(), 4, "four spots at 25 dB");
     assert!(f.fits.iter().all(|fit| fit.ring.is_some()), "the default fits on the ring background");
+    // Replaying the stored stream input alone reproduces the file exactly.
+    let inputs = spot_core::fpga::vectors::frames_of(&set).expect("inputs");
+    let views: Vec<_> = inputs.iter().map(|fr| fr.view()).collect();
+    let replay = spot_core::fpga::vectors::record(&set.preset, &views, false).expect("replay");
+    assert_eq!(spot_core::fpga::vectors::write(&replay), body, "replay of the CLI's vectors");
     // The paper preset and a missing file.
     let out = spot(&["fpga", "vectors", frame.to_str().unwrap(), "--out", vec_dir.to_str().unwrap(), "--paper-exact"]);
     assert!(out.status.success());

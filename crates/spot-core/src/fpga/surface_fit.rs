@@ -328,7 +328,8 @@ pub fn centre_std(
     );
     let (h00, h01, h11) = (2.0 * a[3], a[4], 2.0 * a[5]);
     let det = h00 * h11 - h01 * h01;
-    if !(det.abs() > 0.0) {
+    // A singular (or NaN) Hessian has no finite centre covariance.
+    if det == 0.0 || det.is_nan() {
         return None;
     }
     // H⁻¹ = [[h11, −h01], [−h01, h00]] / det; Σ = H⁻¹ C H⁻¹ (H symmetric).

@@ -4,10 +4,11 @@
 
 mod common;
 mod foundation;
-mod fpga_paper2;
+mod fpga_led_target;
 mod fpga_vectors;
 mod paper1_detection;
 mod paper1_edge_cases;
 mod paper1_fig8;
 mod paper1_rail;
 mod paper1_repeatability;
+mod paper2_tables;

@@ -211,6 +211,8 @@ fn detect_track_keeps_stable_ids_and_fills_predictions() {
     let e = &v[0]["evaluation"];
     assert_eq!(e["n_matched"], 96, "{e}");
     assert!(e["errors"]["x"]["rmse"].as_f64().unwrap() < 0.05, "{e}");
+}
+
 // ---- spot fpga report / vectors / audit (issue 4) ----
 
 #[test]

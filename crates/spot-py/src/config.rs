@@ -45,11 +45,12 @@ pub fn params_tree(config: &MethodConfig) -> Value {
 /// keys).
 pub fn from_tree(kind: MethodKind, tree: Value) -> Result<MethodConfig, Error> {
     let wrapped = serde_json::json!({ "method": kind.name(), "params": tree.clone() });
-    let config: MethodConfig = serde_json::from_value(wrapped).map_err(|e| Error::InvalidParameter {
-        name: "params".into(),
-        value: short(&tree),
-        expected: format!("a parameter tree of method `{kind}`: {e}"),
-    })?;
+    let config: MethodConfig =
+        serde_json::from_value(wrapped).map_err(|e| Error::InvalidParameter {
+            name: "params".into(),
+            value: short(&tree),
+            expected: format!("a parameter tree of method `{kind}`: {e}"),
+        })?;
     check_known(&tree, &params_tree(&config), "", &config)?;
     config.validate()?;
     Ok(config)
@@ -57,7 +58,10 @@ pub fn from_tree(kind: MethodKind, tree: Value) -> Result<MethodConfig, Error> {
 
 /// `config` with dotted-key overrides applied, checked for unknown keys (also
 /// inside object values) and validated.
-pub fn with_overrides(config: &MethodConfig, overrides: &[(String, Value)]) -> Result<MethodConfig, Error> {
+pub fn with_overrides(
+    config: &MethodConfig,
+    overrides: &[(String, Value)],
+) -> Result<MethodConfig, Error> {
     if overrides.is_empty() {
         config.validate()?;
         return Ok(config.clone());
@@ -75,10 +79,19 @@ pub fn with_overrides(config: &MethodConfig, overrides: &[(String, Value)]) -> R
 }
 
 /// Every key of `given` (recursively, for objects) must be a key of `actual`.
-fn check_known(given: &Value, actual: &Value, prefix: &str, config: &MethodConfig) -> Result<(), Error> {
+fn check_known(
+    given: &Value,
+    actual: &Value,
+    prefix: &str,
+    config: &MethodConfig,
+) -> Result<(), Error> {
     if let (Value::Object(g), Value::Object(a)) = (given, actual) {
         for (k, v) in g {
-            let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+            let key = if prefix.is_empty() {
+                k.clone()
+            } else {
+                format!("{prefix}.{k}")
+            };
             match a.get(k) {
                 Some(child) => check_known(v, child, &key, config)?,
                 None => {
@@ -96,7 +109,11 @@ fn check_known(given: &Value, actual: &Value, prefix: &str, config: &MethodConfi
 
 fn short(v: &Value) -> String {
     let s = v.to_string();
-    if s.len() > 80 { format!("{}…", &s[..s.floor_char_boundary(80)]) } else { s }
+    if s.chars().count() > 80 {
+        format!("{}…", s.chars().take(80).collect::<String>())
+    } else {
+        s
+    }
 }
 
 #[pymethods]
@@ -106,7 +123,9 @@ impl Config {
     fn default(py: Python<'_>, method: &str) -> PyResult<Config> {
         guard(py, || {
             let kind = parse_kind(method).py_err(py)?;
-            Ok(Config { config: MethodConfig::default_for(kind) })
+            Ok(Config {
+                config: MethodConfig::default_for(kind),
+            })
         })
     }
 
@@ -116,7 +135,9 @@ impl Config {
     fn paper_exact(py: Python<'_>, method: &str) -> PyResult<Config> {
         guard(py, || {
             let kind = parse_kind(method).py_err(py)?;
-            Ok(Config { config: MethodConfig::paper_exact(kind) })
+            Ok(Config {
+                config: MethodConfig::paper_exact(kind),
+            })
         })
     }
 
@@ -127,7 +148,9 @@ impl Config {
         guard(py, || {
             let kind = parse_kind(method).py_err(py)?;
             let tree = values::to_json(tree, "")?;
-            Ok(Config { config: from_tree(kind, tree).py_err(py)? })
+            Ok(Config {
+                config: from_tree(kind, tree).py_err(py)?,
+            })
         })
     }
 
@@ -135,7 +158,9 @@ impl Config {
     fn with_overrides(&self, py: Python<'_>, overrides: &Bound<'_, PyAny>) -> PyResult<Config> {
         guard(py, || {
             let o = values::overrides(Some(overrides))?;
-            Ok(Config { config: with_overrides(&self.config, &o).py_err(py)? })
+            Ok(Config {
+                config: with_overrides(&self.config, &o).py_err(py)?,
+            })
         })
     }
 
@@ -187,7 +212,10 @@ impl Config {
     }
 
     fn __eq__(&self, other: &Bound<'_, PyAny>) -> bool {
-        other.cast::<Config>().map(|o| o.get().config == self.config).unwrap_or(false)
+        other
+            .cast::<Config>()
+            .map(|o| o.get().config == self.config)
+            .unwrap_or(false)
     }
 
     fn __repr__(&self) -> String {
@@ -198,7 +226,10 @@ impl Config {
 /// `[(name, description), …]` for every method, in the CLI's order.
 #[pyfunction]
 fn methods(py: Python<'_>) -> PyResult<Bound<'_, PyList>> {
-    let items: Vec<(&str, &str)> = MethodKind::ALL.iter().map(|k| (k.name(), k.description())).collect();
+    let items: Vec<(&str, &str)> = MethodKind::ALL
+        .iter()
+        .map(|k| (k.name(), k.description()))
+        .collect();
     PyList::new(py, items)
 }
 

@@ -13,8 +13,15 @@ use crate::config::Config;
 use crate::errors::{IntoPyResult, guard};
 use crate::frames::InputFrame;
 
+/// One frame's result: the detections and, when asked for, the trace.
+pub type Located = (Detections, Option<Trace>);
+
 /// Locates the spots of one frame (builds the locator, runs it once).
-pub fn detect_one(config: &MethodConfig, frame: FrameView<'_>, trace: bool) -> Result<(Detections, Option<Trace>), Error> {
+pub fn detect_one(
+    config: &MethodConfig,
+    frame: FrameView<'_>,
+    trace: bool,
+) -> Result<Located, Error> {
     let mut locator = method::build(config)?;
     let mut t = trace.then(Trace::new);
     let d = locator.locate(frame, t.as_mut())?;
@@ -29,14 +36,16 @@ pub fn detect_many(
     config: &MethodConfig,
     frames: &[FrameView<'_>],
     trace: bool,
-) -> Result<Vec<(Detections, Option<Trace>)>, (usize, Error)> {
+) -> Result<Vec<Located>, (usize, Error)> {
     config.validate().map_err(|e| (0, e))?;
-    let results: Vec<Result<(Detections, Option<Trace>), Error>> = frames
+    let results: Vec<Result<Located, Error>> = frames
         .par_iter()
         .map_init(
             || method::build(config),
             |locator, frame| {
-                let locator = locator.as_mut().map_err(|e| Error::invalid("method", e, "a buildable configuration"))?;
+                let locator = locator
+                    .as_mut()
+                    .map_err(|e| Error::invalid("method", e, "a buildable configuration"))?;
                 let mut t = trace.then(Trace::new);
                 let d = locator.locate(*frame, t.as_mut())?;
                 Ok((d, t))
@@ -51,26 +60,58 @@ pub fn detect_many(
 }
 
 /// The spot table's columns, in the order of `spot.SPOT_DTYPE`.
-pub fn spot_columns<'py>(py: Python<'py>, d: &Detections, frame: i64) -> PyResult<Bound<'py, PyDict>> {
+pub fn spot_columns<'py>(
+    py: Python<'py>,
+    d: &Detections,
+    frame: i64,
+) -> PyResult<Bound<'py, PyDict>> {
     let n = d.spots.len();
-    let f64s = |get: &dyn Fn(&spot_core::Spot) -> f64| -> Vec<f64> { d.spots.iter().map(get).collect() };
+    let f64s =
+        |get: &dyn Fn(&spot_core::Spot) -> f64| -> Vec<f64> { d.spots.iter().map(get).collect() };
     let nan = f64::NAN;
     let cols = PyDict::new(py);
     cols.set_item("frame", PyArray1::from_vec(py, vec![frame; n]))?;
-    cols.set_item("id", PyArray1::from_vec(py, d.spots.iter().map(|s| s.id).collect::<Vec<u32>>()))?;
+    cols.set_item(
+        "id",
+        PyArray1::from_vec(py, d.spots.iter().map(|s| s.id).collect::<Vec<u32>>()),
+    )?;
     cols.set_item("x", PyArray1::from_vec(py, f64s(&|s| s.x)))?;
     cols.set_item("y", PyArray1::from_vec(py, f64s(&|s| s.y)))?;
     cols.set_item("radius", PyArray1::from_vec(py, f64s(&|s| s.radius)))?;
     cols.set_item("peak", PyArray1::from_vec(py, f64s(&|s| s.peak)))?;
     cols.set_item("flux", PyArray1::from_vec(py, f64s(&|s| s.flux)))?;
-    cols.set_item("sigma_x", PyArray1::from_vec(py, f64s(&|s| s.sigma_x.unwrap_or(nan))))?;
-    cols.set_item("sigma_y", PyArray1::from_vec(py, f64s(&|s| s.sigma_y.unwrap_or(nan))))?;
-    cols.set_item("flags", PyArray1::from_vec(py, d.spots.iter().map(|s| s.flags.0).collect::<Vec<u32>>()))?;
-    cols.set_item("method", PyList::new(py, d.spots.iter().map(|s| s.method.name()))?)?;
-    cols.set_item("predicted_x", PyArray1::from_vec(py, f64s(&|s| s.predicted.map_or(nan, |p| p.x))))?;
-    cols.set_item("predicted_y", PyArray1::from_vec(py, f64s(&|s| s.predicted.map_or(nan, |p| p.y))))?;
-    cols.set_item("filtered_x", PyArray1::from_vec(py, f64s(&|s| s.filtered.map_or(nan, |p| p.x))))?;
-    cols.set_item("filtered_y", PyArray1::from_vec(py, f64s(&|s| s.filtered.map_or(nan, |p| p.y))))?;
+    cols.set_item(
+        "sigma_x",
+        PyArray1::from_vec(py, f64s(&|s| s.sigma_x.unwrap_or(nan))),
+    )?;
+    cols.set_item(
+        "sigma_y",
+        PyArray1::from_vec(py, f64s(&|s| s.sigma_y.unwrap_or(nan))),
+    )?;
+    cols.set_item(
+        "flags",
+        PyArray1::from_vec(py, d.spots.iter().map(|s| s.flags.0).collect::<Vec<u32>>()),
+    )?;
+    cols.set_item(
+        "method",
+        PyList::new(py, d.spots.iter().map(|s| s.method.name()))?,
+    )?;
+    cols.set_item(
+        "predicted_x",
+        PyArray1::from_vec(py, f64s(&|s| s.predicted.map_or(nan, |p| p.x))),
+    )?;
+    cols.set_item(
+        "predicted_y",
+        PyArray1::from_vec(py, f64s(&|s| s.predicted.map_or(nan, |p| p.y))),
+    )?;
+    cols.set_item(
+        "filtered_x",
+        PyArray1::from_vec(py, f64s(&|s| s.filtered.map_or(nan, |p| p.x))),
+    )?;
+    cols.set_item(
+        "filtered_y",
+        PyArray1::from_vec(py, f64s(&|s| s.filtered.map_or(nan, |p| p.y))),
+    )?;
     Ok(cols)
 }
 
@@ -92,7 +133,10 @@ pub fn rect_tuple(r: Rect) -> (usize, usize, usize, usize) {
 }
 
 fn rects<'py>(py: Python<'py>, v: &[Rect]) -> PyResult<Bound<'py, PyArray2<i64>>> {
-    let flat: Vec<i64> = v.iter().flat_map(|r| [r.x as i64, r.y as i64, r.width as i64, r.height as i64]).collect();
+    let flat: Vec<i64> = v
+        .iter()
+        .flat_map(|r| [r.x as i64, r.y as i64, r.width as i64, r.height as i64])
+        .collect();
     PyArray1::from_vec(py, flat).reshape([v.len(), 4])
 }
 
@@ -108,9 +152,21 @@ pub fn trace_dict<'py>(py: Python<'py>, t: &Trace) -> PyResult<Bound<'py, PyDict
     d.set_item("rois_predicted", rects(py, &t.rois_predicted)?)?;
     d.set_item("rois_measured", rects(py, &t.rois_measured)?)?;
     let th = PyDict::new(py);
-    th.set_item("rect", rects(py, &t.thresholds.iter().map(|r| r.rect).collect::<Vec<_>>())?)?;
-    th.set_item("name", PyList::new(py, t.thresholds.iter().map(|r| r.name.as_str()))?)?;
-    th.set_item("value", PyArray1::from_vec(py, t.thresholds.iter().map(|r| r.value).collect::<Vec<f64>>()))?;
+    th.set_item(
+        "rect",
+        rects(py, &t.thresholds.iter().map(|r| r.rect).collect::<Vec<_>>())?,
+    )?;
+    th.set_item(
+        "name",
+        PyList::new(py, t.thresholds.iter().map(|r| r.name.as_str()))?,
+    )?;
+    th.set_item(
+        "value",
+        PyArray1::from_vec(
+            py,
+            t.thresholds.iter().map(|r| r.value).collect::<Vec<f64>>(),
+        ),
+    )?;
     d.set_item("thresholds", th)?;
     let masks = PyList::empty(py);
     for m in &t.masks {
@@ -123,14 +179,24 @@ pub fn trace_dict<'py>(py: Python<'py>, t: &Trace) -> PyResult<Bound<'py, PyDict
     d.set_item("sobel_edges", points(py, &t.sobel_edges)?)?;
     d.set_item("subpixel_kept", points(py, &t.subpixel_kept)?)?;
     d.set_item("subpixel_rejected", points(py, &t.subpixel_rejected)?)?;
-    let circles: Vec<f64> = t.circles.iter().flat_map(|c| [c.center.x, c.center.y, c.radius]).collect();
-    d.set_item("circles", PyArray1::from_vec(py, circles).reshape([t.circles.len(), 3])?)?;
+    let circles: Vec<f64> = t
+        .circles
+        .iter()
+        .flat_map(|c| [c.center.x, c.center.y, c.radius])
+        .collect();
+    d.set_item(
+        "circles",
+        PyArray1::from_vec(py, circles).reshape([t.circles.len(), 3])?,
+    )?;
     let ellipses: Vec<f64> = t
         .ellipses
         .iter()
         .flat_map(|e| [e.center.x, e.center.y, e.semi_major, e.semi_minor, e.angle])
         .collect();
-    d.set_item("ellipses", PyArray1::from_vec(py, ellipses).reshape([t.ellipses.len(), 5])?)?;
+    d.set_item(
+        "ellipses",
+        PyArray1::from_vec(py, ellipses).reshape([t.ellipses.len(), 5])?,
+    )?;
     d.set_item("fpga_candidates", points(py, &t.fpga_candidates)?)?;
     d.set_item("nms_survivors", points(py, &t.nms_survivors)?)?;
     d.set_item("fpga_rois", rects(py, &t.fpga_rois)?)?;
@@ -150,7 +216,14 @@ pub fn result_tuple<'py>(
         Some(t) => trace_dict(py, t)?.into_any(),
         None => py.None().into_bound(py),
     };
-    pyo3::types::PyTuple::new(py, [spot_columns(py, d, frame)?.into_any(), frame_info(py, d)?.into_any(), trace])
+    pyo3::types::PyTuple::new(
+        py,
+        [
+            spot_columns(py, d, frame)?.into_any(),
+            frame_info(py, d)?.into_any(),
+            trace,
+        ],
+    )
 }
 
 /// Detects in one 2-D array. Returns `(columns, info, trace)`.

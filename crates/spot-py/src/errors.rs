@@ -22,14 +22,21 @@ static ERRORS_MODULE: PyOnceLock<Py<PyModule>> = PyOnceLock::new();
 /// importable (the native module used on its own).
 fn class<'py>(py: Python<'py>, name: &str) -> Option<Bound<'py, PyAny>> {
     let module = ERRORS_MODULE
-        .get_or_try_init(py, || PyModule::import(py, "spot.errors").map(Bound::unbind))
+        .get_or_try_init(py, || {
+            PyModule::import(py, "spot.errors").map(Bound::unbind)
+        })
         .ok()?;
     module.bind(py).getattr(name).ok()
 }
 
 /// Builds `spot.errors.<class_name>(message)` with `attrs` set on it; a
 /// `RuntimeError` when the class cannot be found.
-pub fn make(py: Python<'_>, class_name: &str, message: String, attrs: &[(&str, Py<PyAny>)]) -> PyErr {
+pub fn make(
+    py: Python<'_>,
+    class_name: &str,
+    message: String,
+    attrs: &[(&str, Py<PyAny>)],
+) -> PyErr {
     let Some(cls) = class(py, class_name) else {
         return PyRuntimeError::new_err(format!("{class_name}: {message}"));
     };
@@ -51,7 +58,11 @@ fn obj<'py, T: IntoPyObject<'py>>(py: Python<'py>, v: T) -> Py<PyAny> {
 }
 
 fn split_list(py: Python<'_>, valid: &str) -> Py<PyAny> {
-    let items: Vec<&str> = valid.split(',').map(str::trim).filter(|s| !s.is_empty()).collect();
+    let items: Vec<&str> = valid
+        .split(',')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .collect();
     obj(py, items)
 }
 
@@ -65,7 +76,12 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             msg,
             &[("width", obj(py, *width)), ("height", obj(py, *height))],
         ),
-        Error::BufferSize { width, height, stride, len } => make(
+        Error::BufferSize {
+            width,
+            height,
+            stride,
+            len,
+        } => make(
             py,
             "BufferSizeError",
             msg,
@@ -76,7 +92,11 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
                 ("len", obj(py, *len)),
             ],
         ),
-        Error::RectOutOfBounds { rect, width, height } => make(
+        Error::RectOutOfBounds {
+            rect,
+            width,
+            height,
+        } => make(
             py,
             "RectOutOfBoundsError",
             msg,
@@ -86,7 +106,11 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
                 ("height", obj(py, *height)),
             ],
         ),
-        Error::InvalidParameter { name, value, expected } => make(
+        Error::InvalidParameter {
+            name,
+            value,
+            expected,
+        } => make(
             py,
             "InvalidParameterError",
             msg,
@@ -96,7 +120,11 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
                 ("expected", obj(py, expected.as_str())),
             ],
         ),
-        Error::UnknownParameter { name, context, valid } => make(
+        Error::UnknownParameter {
+            name,
+            context,
+            valid,
+        } => make(
             py,
             "UnknownParameterError",
             msg,
@@ -110,20 +138,29 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             py,
             "UnknownMethodError",
             msg,
-            &[("name", obj(py, name.as_str())), ("valid", split_list(py, valid))],
+            &[
+                ("name", obj(py, name.as_str())),
+                ("valid", split_list(py, valid)),
+            ],
         ),
         Error::UnknownScenario { name, valid } => make(
             py,
             "UnknownScenarioError",
             msg,
-            &[("name", obj(py, name.as_str())), ("valid", split_list(py, valid))],
+            &[
+                ("name", obj(py, name.as_str())),
+                ("valid", split_list(py, valid)),
+            ],
         ),
         Error::UnsupportedFormat { path, what } => make(
             py,
             "UnsupportedFormatError",
             msg,
             &[
-                ("path", obj(py, path.as_ref().map(|p| p.display().to_string()))),
+                (
+                    "path",
+                    obj(py, path.as_ref().map(|p| p.display().to_string())),
+                ),
                 ("what", obj(py, what.as_str())),
             ],
         ),
@@ -132,11 +169,18 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             "DecodeError",
             msg,
             &[
-                ("path", obj(py, path.as_ref().map(|p| p.display().to_string()))),
+                (
+                    "path",
+                    obj(py, path.as_ref().map(|p| p.display().to_string())),
+                ),
                 ("detail", obj(py, message.as_str())),
             ],
         ),
-        Error::Parse { what, line, message } => make(
+        Error::Parse {
+            what,
+            line,
+            message,
+        } => make(
             py,
             "ParseError",
             msg,
@@ -146,7 +190,11 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
                 ("detail", obj(py, message.as_str())),
             ],
         ),
-        Error::Overflow { signal, value, format } => make(
+        Error::Overflow {
+            signal,
+            value,
+            format,
+        } => make(
             py,
             "FixedPointOverflowError",
             msg,
@@ -192,7 +240,11 @@ pub fn shape_error(py: Python<'_>, message: String) -> PyErr {
 /// pipelines cannot take.
 pub fn dtype_error(py: Python<'_>, message: String) -> PyErr {
     let e = make(py, "DtypeError", message.clone(), &[]);
-    if e.is_instance_of::<PyTypeError>(py) { e } else { PyTypeError::new_err(message) }
+    if e.is_instance_of::<PyTypeError>(py) {
+        e
+    } else {
+        PyTypeError::new_err(message)
+    }
 }
 
 /// Runs `f`, turning a Rust panic into `spot.InternalError` (a `SpotError`).
@@ -257,19 +309,67 @@ fn _error_classes(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 fn _raise_for_test(py: Python<'_>, variant: &str) -> PyResult<()> {
     use spot_core::image::Rect;
     let e = match variant {
-        "EmptyImage" => Error::EmptyImage { width: 0, height: 3 },
-        "BufferSize" => Error::BufferSize { width: 4, height: 4, stride: 4, len: 3 },
-        "RectOutOfBounds" => Error::RectOutOfBounds { rect: Rect::new(1, 2, 30, 40), width: 8, height: 8 },
+        "EmptyImage" => Error::EmptyImage {
+            width: 0,
+            height: 3,
+        },
+        "BufferSize" => Error::BufferSize {
+            width: 4,
+            height: 4,
+            stride: 4,
+            len: 3,
+        },
+        "RectOutOfBounds" => Error::RectOutOfBounds {
+            rect: Rect::new(1, 2, 30, 40),
+            width: 8,
+            height: 8,
+        },
         "InvalidParameter" => Error::invalid("blur.sigma", f64::NAN, "a finite number > 0"),
-        "UnknownParameter" => Error::UnknownParameter { name: "bogus".into(), context: "method `gauss`".into(), valid: "a, b.c".into() },
-        "UnknownMethod" => "bogus".parse::<spot_core::MethodKind>().err().unwrap_or(Error::UnknownMethod { name: "bogus".into(), valid: String::new() }),
-        "UnknownScenario" => Error::UnknownScenario { name: "bogus".into(), valid: "a, b".into() },
-        "UnsupportedFormat" => Error::UnsupportedFormat { path: Some("x.png".into()), what: "float pixels".into() },
-        "Decode" => Error::Decode { path: None, message: "truncated".into() },
-        "Parse" => Error::Parse { what: "truth".into(), line: 7, message: "bad x".into() },
-        "Overflow" => Error::Overflow { signal: "m_acc".into(), value: -(1i128 << 70), format: "s(48,12)".into() },
-        "Io" => Error::Io { path: "/no/such/file".into(), source: std::io::Error::from_raw_os_error(2) },
-        other => return Err(pyo3::exceptions::PyValueError::new_err(format!("no sample of `{other}`"))),
+        "UnknownParameter" => Error::UnknownParameter {
+            name: "bogus".into(),
+            context: "method `gauss`".into(),
+            valid: "a, b.c".into(),
+        },
+        "UnknownMethod" => {
+            "bogus"
+                .parse::<spot_core::MethodKind>()
+                .err()
+                .unwrap_or(Error::UnknownMethod {
+                    name: "bogus".into(),
+                    valid: String::new(),
+                })
+        }
+        "UnknownScenario" => Error::UnknownScenario {
+            name: "bogus".into(),
+            valid: "a, b".into(),
+        },
+        "UnsupportedFormat" => Error::UnsupportedFormat {
+            path: Some("x.png".into()),
+            what: "float pixels".into(),
+        },
+        "Decode" => Error::Decode {
+            path: None,
+            message: "truncated".into(),
+        },
+        "Parse" => Error::Parse {
+            what: "truth".into(),
+            line: 7,
+            message: "bad x".into(),
+        },
+        "Overflow" => Error::Overflow {
+            signal: "m_acc".into(),
+            value: -(1i128 << 70),
+            format: "s(48,12)".into(),
+        },
+        "Io" => Error::Io {
+            path: "/no/such/file".into(),
+            source: std::io::Error::from_raw_os_error(2),
+        },
+        other => {
+            return Err(pyo3::exceptions::PyValueError::new_err(format!(
+                "no sample of `{other}`"
+            )));
+        }
     };
     Err(to_py(py, &e))
 }

@@ -19,9 +19,17 @@ use crate::values;
 
 /// Scores `found` against `truth` (see `spot_core::eval::metrics::evaluate`);
 /// the gate must be a positive number of pixels.
-pub fn evaluate_points(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Result<Evaluation, Error> {
+pub fn evaluate_points(
+    truth: &[TruthPoint],
+    found: &[FoundPoint],
+    gate: f64,
+) -> Result<Evaluation, Error> {
     if !(gate.is_finite() && gate > 0.0) {
-        return Err(Error::invalid("gate", gate, "a finite number of pixels > 0"));
+        return Err(Error::invalid(
+            "gate",
+            gate,
+            "a finite number of pixels > 0",
+        ));
     }
     Ok(evaluate(truth, found, gate))
 }
@@ -90,7 +98,9 @@ fn evaluate_columns<'py>(
         let cy = crlb_y.as_ref().map(|a| a.as_slice()).transpose()?;
         let mut truth = Vec::with_capacity(tf.len());
         for i in 0..tf.len() {
-            let id = u32::try_from(ids[i]).map_err(|_| Error::invalid("truth id", ids[i], "an id in 0 ..= 2^32 - 1")).py_err(py)?;
+            let id = u32::try_from(ids[i])
+                .map_err(|_| Error::invalid("truth id", ids[i], "an id in 0 ..= 2^32 - 1"))
+                .py_err(py)?;
             truth.push(TruthPoint {
                 frame: tf[i],
                 id,
@@ -103,29 +113,67 @@ fn evaluate_columns<'py>(
         }
         let ff = frames_of(found_frame.as_slice()?, "result frame").py_err(py)?;
         let (fx, fy) = (found_x.as_slice()?, found_y.as_slice()?);
-        let found: Vec<FoundPoint> =
-            (0..ff.len()).map(|i| FoundPoint { frame: ff[i], position: Point::new(fx[i], fy[i]) }).collect();
-        let e = py.detach(|| evaluate_points(&truth, &found, gate)).py_err(py)?;
+        let found: Vec<FoundPoint> = (0..ff.len())
+            .map(|i| FoundPoint {
+                frame: ff[i],
+                position: Point::new(fx[i], fy[i]),
+            })
+            .collect();
+        let e = py
+            .detach(|| evaluate_points(&truth, &found, gate))
+            .py_err(py)?;
         Ok(evaluation_dict(py, &e)?.into_any())
     })
 }
 
 /// The spot a `crlb` call describes.
-pub fn spot_spec(x: f64, y: f64, amplitude: f64, profile: &str, a: f64, b: f64, theta: f64) -> Result<SpotSpec, Error> {
+pub fn spot_spec(
+    x: f64,
+    y: f64,
+    amplitude: f64,
+    profile: &str,
+    a: f64,
+    b: f64,
+    theta: f64,
+) -> Result<SpotSpec, Error> {
     let profile = match profile {
         "gaussian" => Profile::Gaussian { sigma: a },
-        "elliptical" => Profile::EllipticalGaussian { sigma_x: a, sigma_y: b, theta },
-        "disc" => Profile::Disc { diameter: a, edge_sigma: b },
-        other => return Err(Error::invalid("profile", other, "`gaussian`, `elliptical` or `disc`")),
+        "elliptical" => Profile::EllipticalGaussian {
+            sigma_x: a,
+            sigma_y: b,
+            theta,
+        },
+        "disc" => Profile::Disc {
+            diameter: a,
+            edge_sigma: b,
+        },
+        other => {
+            return Err(Error::invalid(
+                "profile",
+                other,
+                "`gaussian`, `elliptical` or `disc`",
+            ));
+        }
     };
-    let spec = SpotSpec { x, y, amplitude, profile };
+    let spec = SpotSpec {
+        x,
+        y,
+        amplitude,
+        profile,
+    };
     spec.validate()?;
     Ok(spec)
 }
 
 /// The sensor: `Sensor::additive(full_scale, background, noise)` when `noise`
 /// is given, else `Sensor::bits(bits)`; then field overrides.
-pub fn sensor(bits: u32, noise: Option<f64>, full_scale: Option<u32>, background: Option<f64>, overrides: &[(String, Value)]) -> Result<Sensor, Error> {
+pub fn sensor(
+    bits: u32,
+    noise: Option<f64>,
+    full_scale: Option<u32>,
+    background: Option<f64>,
+    overrides: &[(String, Value)],
+) -> Result<Sensor, Error> {
     if !(1..=16).contains(&bits) {
         return Err(Error::invalid("bits", bits, "1 ..= 16"));
     }
@@ -133,9 +181,17 @@ pub fn sensor(bits: u32, noise: Option<f64>, full_scale: Option<u32>, background
     let mut s = match noise {
         Some(n) => {
             if !(n.is_finite() && n >= 0.0) {
-                return Err(Error::invalid("noise", n, "a finite total noise std >= 0 DN"));
+                return Err(Error::invalid(
+                    "noise",
+                    n,
+                    "a finite total noise std >= 0 DN",
+                ));
             }
-            Sensor::additive(full_scale.unwrap_or(base.full_scale), background.unwrap_or(base.background), n)
+            Sensor::additive(
+                full_scale.unwrap_or(base.full_scale),
+                background.unwrap_or(base.background),
+                n,
+            )
         }
         None => {
             let mut s = base;
@@ -163,10 +219,21 @@ fn crlb_dict<'py>(py: Python<'py>, c: &Crlb) -> PyResult<Bound<'py, PyDict>> {
     let n = c.fisher.nrows();
     // nalgebra is column-major; the matrices are symmetric, but transpose anyway
     // so that element (i, j) means row i, column j.
-    let rows = |m: &DMatrix<f64>| -> Vec<f64> { (0..n).flat_map(|i| (0..n).map(move |j| (i, j))).map(|(i, j)| m[(i, j)]).collect() };
-    d.set_item("fisher", PyArray1::from_vec(py, rows(&c.fisher)).reshape([n, n])?)?;
+    let rows = |m: &DMatrix<f64>| -> Vec<f64> {
+        (0..n)
+            .flat_map(|i| (0..n).map(move |j| (i, j)))
+            .map(|(i, j)| m[(i, j)])
+            .collect()
+    };
+    d.set_item(
+        "fisher",
+        PyArray1::from_vec(py, rows(&c.fisher)).reshape([n, n])?,
+    )?;
     match &c.covariance {
-        Some(cov) => d.set_item("covariance", PyArray1::from_vec(py, rows(cov)).reshape([n, n])?)?,
+        Some(cov) => d.set_item(
+            "covariance",
+            PyArray1::from_vec(py, rows(cov)).reshape([n, n])?,
+        )?,
         None => d.set_item("covariance", py.None())?,
     }
     d.set_item("pixels", c.pixels)?;
@@ -210,7 +277,9 @@ fn crlb<'py>(
             censoring,
             ..CrlbParams::default()
         };
-        let c = py.detach(|| crlb_for_spot_with(&spec, &s, &params)).py_err(py)?;
+        let c = py
+            .detach(|| crlb_for_spot_with(&spec, &s, &params))
+            .py_err(py)?;
         crlb_dict(py, &c)
     })
 }

@@ -29,17 +29,19 @@ use crate::values;
 #[derive(Debug)]
 pub enum Engine {
     /// `fpga`: the f64 reference.
-    Reference(FpgaReference),
+    Reference(Box<FpgaReference>),
     /// `fpga-fixed`: the fixed-point model.
-    Fixed(FpgaFixed),
+    Fixed(Box<FpgaFixed>),
 }
 
 impl Engine {
     /// The pipeline a configuration of method `fpga` or `fpga-fixed` describes.
     pub fn new(config: &MethodConfig) -> Result<Engine, Error> {
         match config {
-            MethodConfig::Fpga(p) => Ok(Engine::Reference(FpgaReference::new(p.clone())?)),
-            MethodConfig::FpgaFixed(p) => Ok(Engine::Fixed(FpgaFixed::new(p.clone())?)),
+            MethodConfig::Fpga(p) => {
+                Ok(Engine::Reference(Box::new(FpgaReference::new(p.clone())?)))
+            }
+            MethodConfig::FpgaFixed(p) => Ok(Engine::Fixed(Box::new(FpgaFixed::new(p.clone())?))),
             other => Err(Error::invalid(
                 "method",
                 other.kind(),
@@ -57,7 +59,11 @@ impl Engine {
     }
 
     /// The sequence API: detection, ROI fits at predictions, α-β update.
-    pub fn process_frame(&mut self, f: FrameView<'_>, t: Option<&mut Trace>) -> Result<Detections, Error> {
+    pub fn process_frame(
+        &mut self,
+        f: FrameView<'_>,
+        t: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
         match self {
             Engine::Reference(e) => e.process_frame(f, t),
             Engine::Fixed(e) => e.process_frame(f, t),
@@ -150,7 +156,10 @@ impl FpgaModel {
     fn new(py: Python<'_>, config: &Config) -> PyResult<FpgaModel> {
         guard(py, || {
             let engine = Engine::new(&config.config).py_err(py)?;
-            Ok(FpgaModel { engine: Mutex::new(engine), method: config.config.kind().name() })
+            Ok(FpgaModel {
+                engine: Mutex::new(engine),
+                method: config.config.kind().name(),
+            })
         })
     }
 
@@ -162,7 +171,12 @@ impl FpgaModel {
 
     /// Single-frame detection; returns `(columns, info, trace)`.
     #[pyo3(signature = (image, trace=false))]
-    fn locate<'py>(&self, py: Python<'py>, image: &Bound<'py, PyAny>, trace: bool) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+    fn locate<'py>(
+        &self,
+        py: Python<'py>,
+        image: &Bound<'py, PyAny>,
+        trace: bool,
+    ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
         guard(py, || {
             let input = InputFrame::extract(image)?;
             let view = input.view().py_err(py)?;
@@ -179,7 +193,13 @@ impl FpgaModel {
     /// One frame of a sequence (tracks, predictions, α-β); returns
     /// `(columns, info, trace)` with `id` the stable track id.
     #[pyo3(signature = (image, trace=false, frame=0))]
-    fn process_frame<'py>(&self, py: Python<'py>, image: &Bound<'py, PyAny>, trace: bool, frame: i64) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+    fn process_frame<'py>(
+        &self,
+        py: Python<'py>,
+        image: &Bound<'py, PyAny>,
+        trace: bool,
+        frame: i64,
+    ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
         guard(py, || {
             let input = InputFrame::extract(image)?;
             let view = input.view().py_err(py)?;
@@ -206,7 +226,10 @@ impl FpgaModel {
 
     /// `[(track id, x, y), …]`: where each live track is predicted next frame.
     fn predictions(&self, py: Python<'_>) -> Vec<(u32, f64, f64)> {
-        self.with(py, |e| e.predictions()).into_iter().map(|(id, p)| (id, p.x, p.y)).collect()
+        self.with(py, |e| e.predictions())
+            .into_iter()
+            .map(|(id, p)| (id, p.x, p.y))
+            .collect()
     }
 
     /// The running bit-width audit: `(rows, text)`; `fpga-fixed` only.
@@ -220,7 +243,11 @@ impl FpgaModel {
                 Some(r) => Ok((audit_rows(py, &r)?, r.to_string())),
                 None => Err(crate::errors::to_py(
                     py,
-                    &Error::invalid("method", "fpga", "`fpga-fixed`: only the fixed-point model has a bit-width audit"),
+                    &Error::invalid(
+                        "method",
+                        "fpga",
+                        "`fpga-fixed`: only the fixed-point model has a bit-width audit",
+                    ),
                 )),
             }
         })
@@ -238,7 +265,14 @@ impl FpgaModel {
 
 /// The cycle report for a frame geometry and fit load; `overrides` set
 /// `CycleParams` fields. Returns `(dict, text)`.
-pub fn cycle_report(overrides: &[(String, Value)], width: usize, height: usize, spots: u64, n: u64, passes: u64) -> Result<CycleReport, Error> {
+pub fn cycle_report(
+    overrides: &[(String, Value)],
+    width: usize,
+    height: usize,
+    spots: u64,
+    n: u64,
+    passes: u64,
+) -> Result<CycleReport, Error> {
     let params = if overrides.is_empty() {
         CycleParams::default()
     } else {
@@ -307,7 +341,9 @@ fn cycle_defaults(py: Python<'_>) -> PyResult<Bound<'_, PyAny>> {
 fn vector_preset(py: Python<'_>, name: &str) -> PyResult<Config> {
     guard(py, || {
         let p: FpgaParams = vectors::preset(name).py_err(py)?;
-        Ok(Config { config: MethodConfig::FpgaFixed(p) })
+        Ok(Config {
+            config: MethodConfig::FpgaFixed(p),
+        })
     })
 }
 
@@ -315,17 +351,31 @@ fn vector_preset(py: Python<'_>, name: &str) -> PyResult<Config> {
 /// golden-vector text.
 #[pyfunction]
 #[pyo3(signature = (images, preset="default", sequence=false))]
-fn record_vectors(py: Python<'_>, images: &Bound<'_, PyAny>, preset: &str, sequence: bool) -> PyResult<String> {
+fn record_vectors(
+    py: Python<'_>,
+    images: &Bound<'_, PyAny>,
+    preset: &str,
+    sequence: bool,
+) -> PyResult<String> {
     guard(py, || {
         let mut inputs = Vec::new();
         for item in images.try_iter()? {
             inputs.push(InputFrame::extract(&item?)?);
         }
-        let views: Vec<FrameView<'_>> = inputs.iter().map(|f| f.view()).collect::<Result<_, _>>().py_err(py)?;
+        let views: Vec<FrameView<'_>> = inputs
+            .iter()
+            .map(|f| f.view())
+            .collect::<Result<_, _>>()
+            .py_err(py)?;
         if views.is_empty() {
-            return Err(crate::errors::to_py(py, &Error::invalid("frames", 0, "at least one frame")));
+            return Err(crate::errors::to_py(
+                py,
+                &Error::invalid("frames", 0, "at least one frame"),
+            ));
         }
-        let set = py.detach(|| vectors::record(preset, &views, sequence)).py_err(py)?;
+        let set = py
+            .detach(|| vectors::record(preset, &views, sequence))
+            .py_err(py)?;
         Ok(vectors::write(&set))
     })
 }
@@ -352,12 +402,42 @@ fn set_summary<'py>(py: Python<'py>, set: &VectorSet) -> PyResult<Bound<'py, PyD
         fd.set_item("fits", f.fits.len())?;
         fd.set_item("beats", f.beats.len())?;
         let spots = PyDict::new(py);
-        spots.set_item("id", PyArray1::from_vec(py, f.spots.iter().map(|s| s.0).collect::<Vec<u32>>()))?;
-        spots.set_item("x_q", PyArray1::from_vec(py, f.spots.iter().map(|s| s.1).collect::<Vec<i64>>()))?;
-        spots.set_item("y_q", PyArray1::from_vec(py, f.spots.iter().map(|s| s.2).collect::<Vec<i64>>()))?;
-        spots.set_item("x", PyArray1::from_vec(py, f.spots.iter().map(|s| s.1 as f64 / scale).collect::<Vec<f64>>()))?;
-        spots.set_item("y", PyArray1::from_vec(py, f.spots.iter().map(|s| s.2 as f64 / scale).collect::<Vec<f64>>()))?;
-        spots.set_item("flags", PyArray1::from_vec(py, f.spots.iter().map(|s| s.3).collect::<Vec<u32>>()))?;
+        spots.set_item(
+            "id",
+            PyArray1::from_vec(py, f.spots.iter().map(|s| s.0).collect::<Vec<u32>>()),
+        )?;
+        spots.set_item(
+            "x_q",
+            PyArray1::from_vec(py, f.spots.iter().map(|s| s.1).collect::<Vec<i64>>()),
+        )?;
+        spots.set_item(
+            "y_q",
+            PyArray1::from_vec(py, f.spots.iter().map(|s| s.2).collect::<Vec<i64>>()),
+        )?;
+        spots.set_item(
+            "x",
+            PyArray1::from_vec(
+                py,
+                f.spots
+                    .iter()
+                    .map(|s| s.1 as f64 / scale)
+                    .collect::<Vec<f64>>(),
+            ),
+        )?;
+        spots.set_item(
+            "y",
+            PyArray1::from_vec(
+                py,
+                f.spots
+                    .iter()
+                    .map(|s| s.2 as f64 / scale)
+                    .collect::<Vec<f64>>(),
+            ),
+        )?;
+        spots.set_item(
+            "flags",
+            PyArray1::from_vec(py, f.spots.iter().map(|s| s.3).collect::<Vec<u32>>()),
+        )?;
         fd.set_item("spots", spots)?;
         frames.append(fd)?;
     }
@@ -367,7 +447,10 @@ fn set_summary<'py>(py: Python<'py>, set: &VectorSet) -> PyResult<Bound<'py, PyD
 
 /// Parses golden-vector text: `(summary, input frames)`.
 #[pyfunction]
-fn parse_vectors<'py>(py: Python<'py>, text: &str) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyList>)> {
+fn parse_vectors<'py>(
+    py: Python<'py>,
+    text: &str,
+) -> PyResult<(Bound<'py, PyDict>, Bound<'py, PyList>)> {
     guard(py, || {
         let set = vectors::parse(text).py_err(py)?;
         let frames = vectors::frames_of(&set).py_err(py)?;
@@ -379,13 +462,16 @@ fn parse_vectors<'py>(py: Python<'py>, text: &str) -> PyResult<(Bound<'py, PyDic
     })
 }
 
+/// A differing line: `(1-based line, stored text, produced text)`.
+pub type Mismatch = (usize, String, String);
+
 /// The outcome of replaying a golden-vector file.
 #[derive(Debug, PartialEq)]
 pub struct Replay {
     /// Lines compared (of the canonical text).
     pub lines: usize,
     /// The first line that differs: `(1-based line, expected, produced)`.
-    pub mismatch: Option<(usize, String, String)>,
+    pub mismatch: Option<Mismatch>,
 }
 
 /// Re-runs the model on the inputs stored in `text` with its preset and mode,
@@ -399,15 +485,24 @@ pub fn replay(text: &str) -> Result<Replay, Error> {
     let produced = vectors::record(&stored.preset, &views, sequence)?;
     let (a, b) = (vectors::write(&stored), vectors::write(&produced));
     let (la, lb): (Vec<&str>, Vec<&str>) = (a.lines().collect(), b.lines().collect());
-    let mismatch = (0..la.len().max(lb.len())).find(|&i| la.get(i) != lb.get(i)).map(|i| {
-        (i + 1, la.get(i).unwrap_or(&"<end>").to_string(), lb.get(i).unwrap_or(&"<end>").to_string())
-    });
-    Ok(Replay { lines: la.len(), mismatch })
+    let mismatch = (0..la.len().max(lb.len()))
+        .find(|&i| la.get(i) != lb.get(i))
+        .map(|i| {
+            (
+                i + 1,
+                la.get(i).unwrap_or(&"<end>").to_string(),
+                lb.get(i).unwrap_or(&"<end>").to_string(),
+            )
+        });
+    Ok(Replay {
+        lines: la.len(),
+        mismatch,
+    })
 }
 
 /// `replay_vectors(text) -> (lines, mismatch or None)`.
 #[pyfunction]
-fn replay_vectors(py: Python<'_>, text: &str) -> PyResult<(usize, Option<(usize, String, String)>)> {
+fn replay_vectors(py: Python<'_>, text: &str) -> PyResult<(usize, Option<Mismatch>)> {
     guard(py, || {
         let r = py.detach(|| replay(text)).py_err(py)?;
         Ok((r.lines, r.mismatch))

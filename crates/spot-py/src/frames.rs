@@ -55,11 +55,19 @@ impl<'py> InputFrame<'py> {
         let py = obj.py();
         if let Ok(a) = obj.cast::<PyArray2<u8>>() {
             let (w, h, p) = pixels(a)?;
-            return Ok(InputFrame { width: w, height: h, pixels: Storage::U8(p) });
+            return Ok(InputFrame {
+                width: w,
+                height: h,
+                pixels: Storage::U8(p),
+            });
         }
         if let Ok(a) = obj.cast::<PyArray2<u16>>() {
             let (w, h, p) = pixels(a)?;
-            return Ok(InputFrame { width: w, height: h, pixels: Storage::U16(p) });
+            return Ok(InputFrame {
+                width: w,
+                height: h,
+                pixels: Storage::U16(p),
+            });
         }
         Err(describe_bad_input(py, obj))
     }
@@ -95,14 +103,21 @@ fn image_view<'a, P: Pixel + numpy::Element>(
     height: usize,
 ) -> Result<ImageView<'a, P>, spot_core::Error> {
     match p {
-        Pixels::Borrowed(a, stride) => ImageView::with_stride(span(a, width, height, *stride), width, height, *stride),
+        Pixels::Borrowed(a, stride) => {
+            ImageView::with_stride(span(a, width, height, *stride), width, height, *stride)
+        }
         Pixels::Copied(v) => ImageView::new(v, width, height),
     }
 }
 
 /// The memory from the first pixel to the last one of a borrowed array with
 /// unit inner stride and row stride `stride` (elements).
-fn span<'a, P: numpy::Element>(a: &'a PyReadonlyArray2<'_, P>, width: usize, height: usize, stride: usize) -> &'a [P] {
+fn span<'a, P: numpy::Element>(
+    a: &'a PyReadonlyArray2<'_, P>,
+    width: usize,
+    height: usize,
+    stride: usize,
+) -> &'a [P] {
     if width == 0 || height == 0 {
         return &[];
     }
@@ -119,17 +134,21 @@ fn span<'a, P: numpy::Element>(a: &'a PyReadonlyArray2<'_, P>, width: usize, hei
     unsafe { std::slice::from_raw_parts(ptr, len) }
 }
 
-fn pixels<'py, P: Pixel + numpy::Element>(a: &Bound<'py, PyArray2<P>>) -> PyResult<(usize, usize, Pixels<'py, P>)> {
+fn pixels<'py, P: Pixel + numpy::Element>(
+    a: &Bound<'py, PyArray2<P>>,
+) -> PyResult<(usize, usize, Pixels<'py, P>)> {
     let shape = a.shape();
     let (h, w) = (shape[0], shape[1]);
-    let ro = a.try_readonly().map_err(|e| errors::shape_error(a.py(), format!("cannot read the array: {e}")))?;
+    let ro = a
+        .try_readonly()
+        .map_err(|e| errors::shape_error(a.py(), format!("cannot read the array: {e}")))?;
     if w == 0 || h == 0 {
         return Ok((w, h, Pixels::Copied(Vec::new())));
     }
     let elem = std::mem::size_of::<P>() as isize;
     let strides = a.strides();
     let (row, col) = (strides[0], strides[1]);
-    let aligned = (a.data() as usize) % std::mem::align_of::<P>() == 0;
+    let aligned = (a.data() as usize).is_multiple_of(std::mem::align_of::<P>());
     let row_elems = if row % elem == 0 { row / elem } else { -1 };
     // A single row has no meaningful row stride: any value works, use the width.
     let stride = if h == 1 { w as isize } else { row_elems };
@@ -143,21 +162,30 @@ fn pixels<'py, P: Pixel + numpy::Element>(a: &Bound<'py, PyArray2<P>>) -> PyResu
 /// The error for an object that is not a 2-D `uint8`/`uint16` array.
 fn describe_bad_input(py: Python<'_>, obj: &Bound<'_, PyAny>) -> PyErr {
     let ndim = obj.getattr("ndim").and_then(|n| n.extract::<usize>());
-    let dtype = obj.getattr("dtype").map(|d| d.str().map(|s| s.to_string()).unwrap_or_default());
+    let dtype = obj
+        .getattr("dtype")
+        .map(|d| d.str().map(|s| s.to_string()).unwrap_or_default());
     match (ndim, dtype) {
         (Ok(n), Ok(d)) if n != 2 => errors::shape_error(
             py,
-            format!("expected a 2-D image (height, width), got an array with {n} dimension(s) of dtype {d}"),
+            format!(
+                "expected a 2-D image (height, width), got an array with {n} dimension(s) of dtype {d}"
+            ),
         ),
         (Ok(_), Ok(d)) => errors::dtype_error(
             py,
-            format!("unsupported pixel dtype {d}: spot takes uint8 or uint16 images (convert with a.astype(numpy.uint16))"),
+            format!(
+                "unsupported pixel dtype {d}: spot takes uint8 or uint16 images (convert with a.astype(numpy.uint16))"
+            ),
         ),
         _ => errors::dtype_error(
             py,
             format!(
                 "expected a numpy array of dtype uint8 or uint16, got {}",
-                obj.get_type().name().map(|n| n.to_string()).unwrap_or_else(|_| "an unknown object".into())
+                obj.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_else(|_| "an unknown object".into())
             ),
         ),
     }
@@ -175,8 +203,12 @@ fn _view_info(py: Python<'_>, image: &Bound<'_, PyAny>) -> PyResult<(bool, usize
 /// A frame as a new numpy array (a copy of its pixels).
 pub fn frame_to_array<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, PyAny>> {
     Ok(match f {
-        Frame::U8(img) => PyArray1::from_slice(py, img.as_slice()).reshape([img.height(), img.width()])?.into_any(),
-        Frame::U16(img) => PyArray1::from_slice(py, img.as_slice()).reshape([img.height(), img.width()])?.into_any(),
+        Frame::U8(img) => PyArray1::from_slice(py, img.as_slice())
+            .reshape([img.height(), img.width()])?
+            .into_any(),
+        Frame::U16(img) => PyArray1::from_slice(py, img.as_slice())
+            .reshape([img.height(), img.width()])?
+            .into_any(),
     })
 }
 
@@ -184,10 +216,16 @@ pub fn frame_to_array<'py>(py: Python<'py>, f: &Frame) -> PyResult<Bound<'py, Py
 /// policy) into a 2-D array.
 #[pyfunction]
 #[pyo3(signature = (path, colour="mean"))]
-fn load_image<'py>(py: Python<'py>, path: std::path::PathBuf, colour: &str) -> PyResult<Bound<'py, PyAny>> {
+fn load_image<'py>(
+    py: Python<'py>,
+    path: std::path::PathBuf,
+    colour: &str,
+) -> PyResult<Bound<'py, PyAny>> {
     errors::guard(py, || {
         let policy: spot_core::io::ColourPolicy = colour.parse().py_err(py)?;
-        let f = py.detach(|| spot_core::io::load_frame_with(&path, policy)).py_err(py)?;
+        let f = py
+            .detach(|| spot_core::io::load_frame_with(&path, policy))
+            .py_err(py)?;
         frame_to_array(py, &f)
     })
 }
@@ -198,7 +236,8 @@ fn save_image(py: Python<'_>, image: &Bound<'_, PyAny>, path: std::path::PathBuf
     errors::guard(py, || {
         let input = InputFrame::extract(image)?;
         let frame = input.view().py_err(py)?.to_frame();
-        py.detach(|| spot_core::io::save_frame(&frame, &path)).py_err(py)
+        py.detach(|| spot_core::io::save_frame(&frame, &path))
+            .py_err(py)
     })
 }
 

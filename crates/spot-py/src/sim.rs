@@ -17,7 +17,10 @@ use crate::values;
 /// Builds a scenario from its name, seed and `key = value` parameters
 /// (the keys of `ScenarioParams`, as `spot simulate --set` takes them).
 pub fn build(name: &str, seed: u64, overrides: &[(String, Value)]) -> Result<CoreScenario, Error> {
-    let base = ScenarioParams { seed, ..ScenarioParams::default() };
+    let base = ScenarioParams {
+        seed,
+        ..ScenarioParams::default()
+    };
     let params = if overrides.is_empty() {
         base
     } else {
@@ -27,13 +30,22 @@ pub fn build(name: &str, seed: u64, overrides: &[(String, Value)]) -> Result<Cor
 }
 
 /// Renders frames `start..stop` in parallel, in order.
-pub fn render(s: &CoreScenario, start: usize, stop: usize) -> Result<Vec<(Frame, Vec<TruthRow>)>, Error> {
+pub fn render(
+    s: &CoreScenario,
+    start: usize,
+    stop: usize,
+) -> Result<Vec<(Frame, Vec<TruthRow>)>, Error> {
     (start..stop).into_par_iter().map(|i| s.frame(i)).collect()
 }
 
 /// Frames stacked into one `(n, height, width)` array (uint8 or uint16 by the
 /// sensor's storage).
-fn stack<'py>(py: Python<'py>, frames: &[(Frame, Vec<TruthRow>)], w: usize, h: usize) -> PyResult<Bound<'py, PyAny>> {
+fn stack<'py>(
+    py: Python<'py>,
+    frames: &[(Frame, Vec<TruthRow>)],
+    w: usize,
+    h: usize,
+) -> PyResult<Bound<'py, PyAny>> {
     let n = frames.len();
     let wide = frames.iter().any(|(f, _)| matches!(f, Frame::U16(_)));
     if wide {
@@ -60,8 +72,17 @@ fn stack<'py>(py: Python<'py>, frames: &[(Frame, Vec<TruthRow>)], w: usize, h: u
 pub fn truth_columns<'py>(py: Python<'py>, rows: &[&TruthRow]) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let f = |get: &dyn Fn(&TruthRow) -> f64| -> Vec<f64> { rows.iter().map(|r| get(r)).collect() };
-    d.set_item("frame", PyArray1::from_vec(py, rows.iter().map(|r| r.frame as i64).collect::<Vec<i64>>()))?;
-    d.set_item("id", PyArray1::from_vec(py, rows.iter().map(|r| r.id).collect::<Vec<u32>>()))?;
+    d.set_item(
+        "frame",
+        PyArray1::from_vec(
+            py,
+            rows.iter().map(|r| r.frame as i64).collect::<Vec<i64>>(),
+        ),
+    )?;
+    d.set_item(
+        "id",
+        PyArray1::from_vec(py, rows.iter().map(|r| r.id).collect::<Vec<u32>>()),
+    )?;
     d.set_item("x", PyArray1::from_vec(py, f(&|r| r.x)))?;
     d.set_item("y", PyArray1::from_vec(py, f(&|r| r.y)))?;
     d.set_item("amplitude", PyArray1::from_vec(py, f(&|r| r.amplitude)))?;
@@ -70,7 +91,10 @@ pub fn truth_columns<'py>(py: Python<'py>, rows: &[&TruthRow]) -> PyResult<Bound
     d.set_item("diameter", PyArray1::from_vec(py, f(&|r| r.diameter)))?;
     d.set_item("edge_sigma", PyArray1::from_vec(py, f(&|r| r.edge_sigma)))?;
     d.set_item("flux", PyArray1::from_vec(py, f(&|r| r.flux)))?;
-    d.set_item("saturated", PyArray1::from_vec(py, rows.iter().map(|r| r.saturated).collect::<Vec<bool>>()))?;
+    d.set_item(
+        "saturated",
+        PyArray1::from_vec(py, rows.iter().map(|r| r.saturated).collect::<Vec<bool>>()),
+    )?;
     d.set_item("crlb_x", PyArray1::from_vec(py, f(&|r| r.crlb_x)))?;
     d.set_item("crlb_y", PyArray1::from_vec(py, f(&|r| r.crlb_y)))?;
     Ok(d)
@@ -89,10 +113,17 @@ impl Scenario {
     /// `ScenarioParams` fields.
     #[new]
     #[pyo3(signature = (name, seed=0, overrides=None))]
-    fn new(py: Python<'_>, name: &str, seed: u64, overrides: Option<&Bound<'_, PyAny>>) -> PyResult<Scenario> {
+    fn new(
+        py: Python<'_>,
+        name: &str,
+        seed: u64,
+        overrides: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<Scenario> {
         guard(py, || {
             let o = values::overrides(overrides)?;
-            Ok(Scenario { inner: build(name, seed, &o).py_err(py)? })
+            Ok(Scenario {
+                inner: build(name, seed, &o).py_err(py)?,
+            })
         })
     }
 
@@ -137,7 +168,12 @@ impl Scenario {
     /// Frames `start..stop` (clamped to the sequence) as `(stack, truth
     /// columns)`, rendered in parallel with the GIL released.
     #[pyo3(signature = (start=0, stop=None))]
-    fn frames<'py>(&self, py: Python<'py>, start: usize, stop: Option<usize>) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
+    fn frames<'py>(
+        &self,
+        py: Python<'py>,
+        start: usize,
+        stop: Option<usize>,
+    ) -> PyResult<(Bound<'py, PyAny>, Bound<'py, PyDict>)> {
         guard(py, || {
             let n = self.inner.len();
             let stop = stop.unwrap_or(n).min(n);

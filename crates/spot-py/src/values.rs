@@ -38,10 +38,16 @@ pub fn to_json(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<Value> {
     if let Ok(d) = obj.cast::<PyDict>() {
         let mut map = Map::new();
         for (k, v) in d.iter() {
-            let k: String = k
-                .extract()
-                .map_err(|_| PyTypeError::new_err(format!("parameter `{key}`: dictionary keys must be strings")))?;
-            let child = if key.is_empty() { k.clone() } else { format!("{key}.{k}") };
+            let k: String = k.extract().map_err(|_| {
+                PyTypeError::new_err(format!(
+                    "parameter `{key}`: dictionary keys must be strings"
+                ))
+            })?;
+            let child = if key.is_empty() {
+                k.clone()
+            } else {
+                format!("{key}.{k}")
+            };
             map.insert(k, to_json(&v, &child)?);
         }
         return Ok(Value::Object(map));
@@ -82,11 +88,20 @@ fn int_to_json(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<Value> {
     Err(errors::make(
         obj.py(),
         "InvalidParameterError",
-        format!("invalid parameter `{key}` = {}: an integer that fits 64 bits", obj.repr()?),
+        format!(
+            "invalid parameter `{key}` = {}: an integer that fits 64 bits",
+            obj.repr()?
+        ),
         &[
             ("name", key.into_pyobject(obj.py())?.into_any().unbind()),
             ("value", obj.repr()?.into_any().unbind()),
-            ("expected", "an integer that fits 64 bits".into_pyobject(obj.py())?.into_any().unbind()),
+            (
+                "expected",
+                "an integer that fits 64 bits"
+                    .into_pyobject(obj.py())?
+                    .into_any()
+                    .unbind(),
+            ),
         ],
     ))
 }
@@ -94,7 +109,10 @@ fn int_to_json(obj: &Bound<'_, PyAny>, key: &str) -> PyResult<Value> {
 fn float_to_json(py: Python<'_>, f: f64, key: &str) -> PyResult<Value> {
     match Number::from_f64(f) {
         Some(n) => Ok(Value::Number(n)),
-        None => Err(errors::to_py(py, &spot_core::Error::invalid(key, f, "a finite number"))),
+        None => Err(errors::to_py(
+            py,
+            &spot_core::Error::invalid(key, f, "a finite number"),
+        )),
     }
 }
 
@@ -135,14 +153,20 @@ pub fn to_py<'py>(py: Python<'py>, v: &Value) -> PyResult<Bound<'py, PyAny>> {
 /// `Value` map would sort them) and read back by Python's `json` module. serde
 /// writes each f64 in its shortest round-trip form and Python parses decimals
 /// correctly rounded, so every float keeps its bits.
-pub fn to_py_ordered<'py, T: serde::Serialize>(py: Python<'py>, v: &T) -> PyResult<Bound<'py, PyAny>> {
-    let text = serde_json::to_string(v).map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
+pub fn to_py_ordered<'py, T: serde::Serialize>(
+    py: Python<'py>,
+    v: &T,
+) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(v)
+        .map_err(|e| pyo3::exceptions::PyValueError::new_err(e.to_string()))?;
     PyModule::import(py, "json")?.call_method1("loads", (text,))
 }
 
 /// Reads `[(key, value), …]` (a list of pairs or a dict) into override pairs.
 pub fn overrides(obj: Option<&Bound<'_, PyAny>>) -> PyResult<Vec<(String, Value)>> {
-    let Some(obj) = obj else { return Ok(Vec::new()) };
+    let Some(obj) = obj else {
+        return Ok(Vec::new());
+    };
     if obj.is_none() {
         return Ok(Vec::new());
     }

@@ -51,25 +51,25 @@ _Group = Union[Mapping[str, Any], ParamGroup]
 
 class AdaptiveParams(Params):
     """Parameters of method ``'adaptive'`` (fields and defaults from the Rust core)."""
+    saturation: Optional[Any]
+    roi: ParamGroup
+    prescreen: ParamGroup
+    otsu: ParamGroup
+    morphology: ParamGroup
     blur: ParamGroup
     canny: ParamGroup
-    circle: ParamGroup
-    covariance_inflation: float
-    crowded_rms: float
-    edges: str
-    morphology: ParamGroup
-    otsu: ParamGroup
-    prescreen: ParamGroup
-    refine: ParamGroup
     regions: ParamGroup
-    roi: ParamGroup
-    saturation: Optional[Any]
-    shape: str
-    sobel: ParamGroup
     source: str
     upsample: ParamGroup
+    edges: str
+    sobel: ParamGroup
     zernike: ParamGroup
-    def __init__(self, *, blur: _Group = ..., canny: _Group = ..., circle: _Group = ..., covariance_inflation: float = ..., crowded_rms: float = ..., edges: str = ..., morphology: _Group = ..., otsu: _Group = ..., prescreen: _Group = ..., refine: _Group = ..., regions: _Group = ..., roi: _Group = ..., saturation: Optional[Any] = ..., shape: str = ..., sobel: _Group = ..., source: str = ..., upsample: _Group = ..., zernike: _Group = ..., **overrides: Any) -> None: ...
+    circle: ParamGroup
+    shape: str
+    refine: ParamGroup
+    covariance_inflation: float
+    crowded_rms: float
+    def __init__(self, *, saturation: Optional[Any] = ..., roi: _Group = ..., prescreen: _Group = ..., otsu: _Group = ..., morphology: _Group = ..., blur: _Group = ..., canny: _Group = ..., regions: _Group = ..., source: str = ..., upsample: _Group = ..., edges: str = ..., sobel: _Group = ..., zernike: _Group = ..., circle: _Group = ..., shape: str = ..., refine: _Group = ..., covariance_inflation: float = ..., crowded_rms: float = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> AdaptiveParams: ...
 
@@ -82,49 +82,49 @@ class ZernikeParams(Params):
 
 class GaussParams(Params):
     """Parameters of method ``'gauss'`` (fields and defaults from the Rust core)."""
-    censor_saturated: bool
     detector: ParamGroup
-    fallback: ParamGroup
-    max_iterations: int
     model: str
     saturation: Optional[Any]
-    uncertainty: str
+    max_iterations: int
     weighting: str
-    def __init__(self, *, censor_saturated: bool = ..., detector: _Group = ..., fallback: _Group = ..., max_iterations: int = ..., model: str = ..., saturation: Optional[Any] = ..., uncertainty: str = ..., weighting: str = ..., **overrides: Any) -> None: ...
+    uncertainty: str
+    censor_saturated: bool
+    fallback: ParamGroup
+    def __init__(self, *, detector: _Group = ..., model: str = ..., saturation: Optional[Any] = ..., max_iterations: int = ..., weighting: str = ..., uncertainty: str = ..., censor_saturated: bool = ..., fallback: _Group = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> GaussParams: ...
 
 class CentroidParams(Params):
     """Parameters of method ``'centroid'`` (fields and defaults from the Rust core)."""
-    centroid: ParamGroup
     detector: ParamGroup
     saturation: Optional[Any]
-    def __init__(self, *, centroid: _Group = ..., detector: _Group = ..., saturation: Optional[Any] = ..., **overrides: Any) -> None: ...
+    centroid: ParamGroup
+    def __init__(self, *, detector: _Group = ..., saturation: Optional[Any] = ..., centroid: _Group = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> CentroidParams: ...
 
 class FpgaParams(Params):
     """Parameters of method ``'fpga'`` (fields and defaults from the Rust core)."""
+    stream: ParamGroup
     candidate: ParamGroup
-    fit: ParamGroup
-    kalman: ParamGroup
     nms: ParamGroup
     roi: ParamGroup
-    stream: ParamGroup
+    fit: ParamGroup
+    kalman: ParamGroup
     strict_overflow: bool
-    def __init__(self, *, candidate: _Group = ..., fit: _Group = ..., kalman: _Group = ..., nms: _Group = ..., roi: _Group = ..., stream: _Group = ..., strict_overflow: bool = ..., **overrides: Any) -> None: ...
+    def __init__(self, *, stream: _Group = ..., candidate: _Group = ..., nms: _Group = ..., roi: _Group = ..., fit: _Group = ..., kalman: _Group = ..., strict_overflow: bool = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> FpgaParams: ...
 
 class FpgaFixedParams(Params):
     """Parameters of method ``'fpga-fixed'`` (fields and defaults from the Rust core)."""
+    stream: ParamGroup
     candidate: ParamGroup
-    fit: ParamGroup
-    kalman: ParamGroup
     nms: ParamGroup
     roi: ParamGroup
-    stream: ParamGroup
+    fit: ParamGroup
+    kalman: ParamGroup
     strict_overflow: bool
-    def __init__(self, *, candidate: _Group = ..., fit: _Group = ..., kalman: _Group = ..., nms: _Group = ..., roi: _Group = ..., stream: _Group = ..., strict_overflow: bool = ..., **overrides: Any) -> None: ...
+    def __init__(self, *, stream: _Group = ..., candidate: _Group = ..., nms: _Group = ..., roi: _Group = ..., fit: _Group = ..., kalman: _Group = ..., strict_overflow: bool = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> FpgaFixedParams: ...

@@ -50,3 +50,42 @@ pub fn scenario(name: &str, params: ScenarioParams) -> Scenario {
 pub fn locator(kind: MethodKind) -> Box<dyn Locator> {
     method::build(&MethodConfig::default_for(kind)).expect("default configuration builds")
 }
+
+/// A method's paper-as-printed preset (`paper_exact = true`) or its defaults.
+pub fn locator_preset(kind: MethodKind, paper_exact: bool) -> Box<dyn Locator> {
+    let c = if paper_exact { MethodConfig::paper_exact(kind) } else { MethodConfig::default_for(kind) };
+    method::build(&c).expect("method builds")
+}
+
+/// Renders frames `frames` of `scenario` once and runs every locator on each;
+/// returns one evaluation per locator (matching gate `gate` px).
+pub fn score_many(
+    scenario: &Scenario,
+    frames: std::ops::Range<usize>,
+    locators: &mut [&mut dyn Locator],
+    gate: f64,
+) -> Vec<Evaluation> {
+    let mut truth = Vec::new();
+    let mut found: Vec<Vec<FoundPoint>> = vec![Vec::new(); locators.len()];
+    for i in frames {
+        let (frame, rows) = scenario.frame(i).expect("frame renders");
+        truth.extend(truth_points(&rows));
+        for (k, loc) in locators.iter_mut().enumerate() {
+            let det = loc.locate(frame.view(), None).expect("locate");
+            found[k].extend(found_points(i, &det));
+        }
+    }
+    found.iter().map(|f| evaluate(&truth, f, gate)).collect()
+}
+
+/// `../shared/data/real/<name>` relative to the repository root, or `None`
+/// (with a printed message) when the data are not there.
+pub fn data_dir(name: &str) -> Option<std::path::PathBuf> {
+    let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real")).join(name);
+    if p.is_dir() {
+        Some(p)
+    } else {
+        println!("SKIPPED: real-data folder {} not found", p.display());
+        None
+    }
+}

@@ -19,6 +19,7 @@
 //! | [`sim`] | scenarios: frames as a 3-D array, truth as columns |
 //! | [`eval`] | `evaluate` against truth, `crlb` for one spot |
 //! | [`fpga`] | fixed-point model, bit-width audit, cycle report, golden vectors |
+//! | [`track`] | the multi-frame tracker: stable ids, predicted ROI, re-acquisition |
 #![warn(missing_docs)]
 
 pub mod config;
@@ -28,6 +29,7 @@ pub mod eval;
 pub mod fpga;
 pub mod frames;
 pub mod sim;
+pub mod track;
 pub mod values;
 
 use pyo3::prelude::*;
@@ -42,6 +44,7 @@ fn native_module(m: &Bound<'_, PyModule>) -> PyResult<()> {
     sim::register(m)?;
     eval::register(m)?;
     fpga::register(m)?;
+    track::register(m)?;
     errors::register(m)?;
     Ok(())
 }

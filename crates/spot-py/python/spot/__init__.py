@@ -16,7 +16,8 @@ Main entry points
 :class:`AdaptiveParams`, :class:`ZernikeParams`, :class:`GaussParams`, :class:`CentroidParams`, :class:`FpgaParams`, :class:`FpgaFixedParams`
     the parameters of each method, defaults read from the core.
 :class:`Tracker`, :func:`track`
-    multi-frame tracking with stable ids (when the core's tracker is present).
+    multi-frame tracking with stable ids, paper 1's predicted ROI and
+    same-frame re-acquisition (:class:`TrackerParams`, :class:`TrackedFrame`).
 :func:`simulate`, :class:`Scenario`
     the seeded simulator's scenarios (frames + ground truth with CRLB).
 :func:`evaluate`, :func:`crlb`
@@ -48,6 +49,7 @@ from ._api import (
     save_image,
     simulate,
 )
+from ._track import TRACK_DTYPE, TrackedFrame, Tracker, TrackerParams, track
 from .errors import (
     BufferSizeError,
     DecodeError,
@@ -96,6 +98,11 @@ __all__ = [
     "CentroidParams",
     "FpgaParams",
     "FpgaFixedParams",
+    "Tracker",
+    "TrackerParams",
+    "TrackedFrame",
+    "track",
+    "TRACK_DTYPE",
     "Scenario",
     "simulate",
     "evaluate",

@@ -38,7 +38,11 @@ from ._params import PARAMS as PARAMS
 from ._params import ParamGroup as ParamGroup
 from ._params import Params as Params
 from ._params import params_class as params_class
-{track_imports}from .errors import BufferSizeError as BufferSizeError
+from ._track import TRACK_DTYPE as TRACK_DTYPE
+from ._track import TrackedFrame as TrackedFrame
+from ._track import Tracker as Tracker
+from ._track import track as track
+from .errors import BufferSizeError as BufferSizeError
 from .errors import DecodeError as DecodeError
 from .errors import DtypeError as DtypeError
 from .errors import EmptyImageError as EmptyImageError
@@ -87,19 +91,13 @@ def generate() -> str:
     import spot
     from spot._params import PARAMS
 
-    has_track = hasattr(spot, "Tracker")
-    track_imports = (
-        "from ._track import TrackedFrame as TrackedFrame\nfrom ._track import Tracker as Tracker\n"
-        "from ._track import TrackerParams as TrackerParams\nfrom ._track import track as track\n"
-        if has_track
-        else ""
-    )
-    out: List[str] = [HEADER.format(track_imports=track_imports)]
-    for method, cls in PARAMS.items():
+    out: List[str] = [HEADER]
+    classes = [(f"method ``{m!r}``", c) for m, c in PARAMS.items()] + [("the tracker", spot.TrackerParams)]
+    for what, cls in classes:
         d = cls._defaults
         out.append("")
         out.append(f"class {cls.__name__}(Params):")
-        out.append(f'    """Parameters of method ``{method!r}`` (fields and defaults from the Rust core)."""')
+        out.append(f'    """Parameters of {what} (fields and defaults from the Rust core)."""')
         for k, v in d.items():
             out.append(f"    {k}: {_attr_type(v)}")
         args = ", ".join(f"{k}: {_type(v)} = ..." for k, v in d.items())

@@ -13,11 +13,14 @@ cd "$(dirname "$0")/.."
 export PATH="$HOME/.cargo/bin:$PATH"
 
 say() { printf '\033[1m[build-wheel]\033[0m %s\n' "$*" >&2; }
+# shellcheck source=python-env.sh
+. scripts/python-env.sh
 
 PY=${PYTHON:-python3}
 TOOLS=target/py-tools
 if ! "$TOOLS/bin/maturin" --version 2>/dev/null | grep -q '^maturin 1\.16\.0$'; then
   say "installing maturin 1.16.0 into $TOOLS"
+  ensure_venv "$PY"
   rm -rf "$TOOLS"
   "$PY" -m venv "$TOOLS"
   "$TOOLS/bin/python" -m pip install --quiet --disable-pip-version-check maturin==1.16.0

@@ -14,6 +14,8 @@ ROOT=$(pwd)
 export PATH="$HOME/.cargo/bin:$PATH"
 
 say() { printf '\033[1m[test-python]\033[0m %s\n' "$*" >&2; }
+# shellcheck source=python-env.sh
+. scripts/python-env.sh
 
 if [ -n "${SPOT_WHEEL:-}" ]; then
   wheel=$SPOT_WHEEL
@@ -38,7 +40,9 @@ fi
 
 declare -a summary
 status=0
+declare -a measured
 for py in "${pythons[@]}"; do
+  ensure_venv "$py" || { status=1; summary+=("$py: cannot create a venv"); continue; }
   ver=$("$py" -c 'import sys; print("%d.%d.%d" % sys.version_info[:3])') || { say "$py does not run"; status=1; continue; }
   venv="$ROOT/target/py-test-$ver"
   say "Python $ver: fresh venv $venv"
@@ -55,9 +59,15 @@ for py in "${pythons[@]}"; do
       -q -rs "$ROOT/crates/spot-py/tests" "$@") 2>&1 | tee "$log"
   rc=${PIPESTATUS[0]}
   [ "$rc" -ne 0 ] && status=1
-  summary+=("Python $ver: $(grep -E '^[=]* ?[0-9]+ (passed|failed)|no tests ran' "$log" | tail -n 1 | tr -d '=' | sed 's/^ *//')")
+  summary+=("Python $ver: $(grep -E '^[=]* ?[0-9]+ (passed|failed|error)|no tests ran' "$log" | tail -n 1 | tr -d '=' | sed 's/^ *//')")
+  while IFS= read -r line; do measured+=("Python $ver: $line"); done \
+    < <(sed -n '/= spot measurements =/,/^=/p' "$log" | grep -v '^=')
 done
 
 printf '\n\033[1m== Python wheel summary\033[0m (%s, %s KiB)\n' "$(basename "$wheel")" "$(du -k "$wheel" | cut -f1)"
 for line in "${summary[@]}"; do echo "  $line"; done
+if [ ${#measured[@]} -gt 0 ]; then
+  printf '\033[1m== measured (printed, not asserted)\033[0m\n'
+  for line in "${measured[@]}"; do echo "  $line"; done
+fi
 exit $status

@@ -23,6 +23,9 @@ import spot
 REPO = Path(__file__).resolve().parents[3]
 
 
+_MEASUREMENTS: list = []
+
+
 def pytest_report_header(config):
     return f"spot {spot.__version__} from {Path(spot.__file__).parent}; numpy {np.__version__}"
 
@@ -68,3 +71,22 @@ def detect_cli(cli, tmp_path_factory):
         return json.loads(out.read_text())
 
     return go
+
+
+@pytest.fixture(scope="session")
+def measure():
+    """``measure(text)``: a measured number (timing, accuracy) to report. Printed
+    in the terminal summary under "spot measurements" (and so in the summary of
+    ``scripts/test-python.sh``), never asserted."""
+
+    def note(text: str) -> None:
+        _MEASUREMENTS.append(text.strip())
+
+    return note
+
+
+def pytest_terminal_summary(terminalreporter):
+    if _MEASUREMENTS:
+        terminalreporter.section("spot measurements")
+        for line in _MEASUREMENTS:
+            terminalreporter.write_line(line)

@@ -53,7 +53,7 @@ def photutils_positions(img, truth, cell, bg):
 
 
 @pytest.mark.parametrize("noise,tol", [(0.0, 0.01), (6.0, 0.05)])
-def test_gaussian_spots_agree_with_centroid_2dg(noise, tol):
+def test_gaussian_spots_agree_with_centroid_2dg(noise, tol, measure):
     rng = np.random.default_rng(7)
     img, truth, cell = frame(rng, noise=noise)
     assert img.max() < 65535  # unsaturated
@@ -65,8 +65,8 @@ def test_gaussian_spots_agree_with_centroid_2dg(noise, tol):
     ours = ours[order]
     theirs = photutils_positions(img, truth, cell, 100.0)
     diff = ours - theirs
-    print(
-        f"\nnoise {noise}: |spot - photutils| max {np.abs(diff).max():.5f} px, mean {diff.mean(axis=0)}; "
+    measure(
+        f"noise {noise}: |spot - photutils| max {np.abs(diff).max():.5f} px, mean {diff.mean(axis=0)}; "
         f"spot rmse vs truth {np.sqrt(((ours - truth) ** 2).mean()):.5f}, photutils {np.sqrt(((theirs - truth) ** 2).mean()):.5f}"
     )
     assert np.abs(diff).max() < tol

@@ -58,7 +58,7 @@ def test_scenario_parameters_and_errors():
     assert np.all(np.abs(t["diameter"] - 9.0) == 0)
 
 
-def test_accuracy_smoke_rmse_over_crlb_with_the_python_api_only():
+def test_accuracy_smoke_rmse_over_crlb_with_the_python_api_only(measure):
     """Gaussian spots (σ = 2 px, paper 2's SNR set-up at 20 dB) at random
     sub-pixel positions: the Gaussian fit reaches the Cramér–Rao bound within
     15 % (the Rust baseline tests' margin), the centroid does not."""
@@ -68,8 +68,8 @@ def test_accuracy_smoke_rmse_over_crlb_with_the_python_api_only():
     ev = {m: spot.evaluate(truth, r, gate=2.0) for m, r in results.items()}
     for m, e in ev.items():
         s = e.errors
-        print(
-            f"\n{m:9s} n={s.n} bias x {s.x.bias:+.4f} y {s.y.bias:+.4f}  std x {s.x.std:.4f} y {s.y.std:.4f}  "
+        measure(
+            f"{m:9s} n={s.n} bias x {s.x.bias:+.4f} y {s.y.bias:+.4f}  std x {s.x.std:.4f} y {s.y.std:.4f}  "
             f"rmse x {s.x.rmse:.4f} y {s.y.rmse:.4f}  crlb {s.crlb_x:.4f}/{s.crlb_y:.4f}  "
             f"rmse/crlb x {s.ratio_x:.3f} y {s.ratio_y:.3f} r {s.ratio:.3f}  recall {e.recall:.3f}"
         )

@@ -19,7 +19,7 @@ def _work():
     return [np.ascontiguousarray(f) for f in stack]
 
 
-def test_four_threads_equal_serial_and_report_the_speed_up():
+def test_four_threads_equal_serial_and_report_the_speed_up(measure):
     frames = _work()
     method = "adaptive"
     spot.detect(frames[0], method)  # warm up (page in the code, rayon pool)
@@ -58,8 +58,8 @@ def test_four_threads_equal_serial_and_report_the_speed_up():
         assert a.tobytes() == b.tobytes()
 
     n = len(frames)
-    print(
-        f"\n{method} on {n} frames of {frames[0].shape[1]}x{frames[0].shape[0]} px, {os.cpu_count()} cores: "
+    measure(
+        f"{method} on {n} frames of {frames[0].shape[1]}x{frames[0].shape[0]} px, {os.cpu_count()} cores: "
         f"serial {1e3 * t_serial / n:.2f} ms/frame; 4 Python threads {1e3 * t_threads / n:.2f} ms/frame "
         f"(x{t_serial / t_threads:.2f}); one list call (rayon) {1e3 * t_batch / n:.2f} ms/frame (x{t_serial / t_batch:.2f})"
     )

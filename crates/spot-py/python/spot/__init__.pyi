@@ -25,6 +25,10 @@ from ._params import PARAMS as PARAMS
 from ._params import ParamGroup as ParamGroup
 from ._params import Params as Params
 from ._params import params_class as params_class
+from ._track import TRACK_DTYPE as TRACK_DTYPE
+from ._track import TrackedFrame as TrackedFrame
+from ._track import Tracker as Tracker
+from ._track import track as track
 from .errors import BufferSizeError as BufferSizeError
 from .errors import DecodeError as DecodeError
 from .errors import DtypeError as DtypeError
@@ -128,3 +132,18 @@ class FpgaFixedParams(Params):
     def __init__(self, *, stream: _Group = ..., candidate: _Group = ..., nms: _Group = ..., roi: _Group = ..., fit: _Group = ..., kalman: _Group = ..., strict_overflow: bool = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> FpgaFixedParams: ...
+
+class TrackerParams(Params):
+    """Parameters of the tracker (fields and defaults from the Rust core)."""
+    roi: ParamGroup
+    gate: float
+    max_shift: float
+    similarity: bool
+    max_missed: int
+    reacquire: bool
+    cover_predictions: bool
+    coverage_margin: float
+    full_frame_every: int
+    def __init__(self, *, roi: _Group = ..., gate: float = ..., max_shift: float = ..., similarity: bool = ..., max_missed: int = ..., reacquire: bool = ..., cover_predictions: bool = ..., coverage_margin: float = ..., full_frame_every: int = ..., **overrides: Any) -> None: ...
+    @classmethod
+    def paper_exact(cls) -> TrackerParams: ...

@@ -61,7 +61,7 @@ for py in "${pythons[@]}"; do
   [ "$rc" -ne 0 ] && status=1
   summary+=("Python $ver: $(grep -E '^[=]* ?[0-9]+ (passed|failed|error)|no tests ran' "$log" | tail -n 1 | tr -d '=' | sed 's/^ *//')")
   while IFS= read -r line; do measured+=("Python $ver: $line"); done \
-    < <(sed -n '/= spot measurements =/,/^=/p' "$log" | grep -v '^=')
+    < <(awk '/= spot measurements =/ {on=1; next} on && (/^=/ || / (passed|failed|error)/) {on=0} on' "$log")
 done
 
 printf '\n\033[1m== Python wheel summary\033[0m (%s, %s KiB)\n' "$(basename "$wheel")" "$(du -k "$wheel" | cut -f1)"

@@ -73,7 +73,9 @@ class AdaptiveParams(Params):
     refine: ParamGroup
     covariance_inflation: float
     crowded_rms: float
-    def __init__(self, *, saturation: Optional[Any] = ..., roi: _Group = ..., prescreen: _Group = ..., otsu: _Group = ..., morphology: _Group = ..., blur: _Group = ..., canny: _Group = ..., regions: _Group = ..., source: str = ..., upsample: _Group = ..., edges: str = ..., sobel: _Group = ..., zernike: _Group = ..., circle: _Group = ..., shape: str = ..., refine: _Group = ..., covariance_inflation: float = ..., crowded_rms: float = ..., **overrides: Any) -> None: ...
+    gaussian_alternative: bool
+    center_check: bool
+    def __init__(self, *, saturation: Optional[Any] = ..., roi: _Group = ..., prescreen: _Group = ..., otsu: _Group = ..., morphology: _Group = ..., blur: _Group = ..., canny: _Group = ..., regions: _Group = ..., source: str = ..., upsample: _Group = ..., edges: str = ..., sobel: _Group = ..., zernike: _Group = ..., circle: _Group = ..., shape: str = ..., refine: _Group = ..., covariance_inflation: float = ..., crowded_rms: float = ..., gaussian_alternative: bool = ..., center_check: bool = ..., **overrides: Any) -> None: ...
     @classmethod
     def paper_exact(cls) -> AdaptiveParams: ...
 

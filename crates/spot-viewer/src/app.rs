@@ -761,9 +761,9 @@ impl ViewerApp {
                     self.frame.as_ref().map(|f| f.frame.width()).unwrap_or(0),
                     self.frame.as_ref().map(|f| f.frame.height()).unwrap_or(0),
                 );
+                let mut summary = self.summary();
+                summary.ui_ms = mean;
                 if let Some(hook) = &mut self.drawn_hook {
-                    let mut summary = self.summary();
-                    summary.ui_ms = mean;
                     hook(&summary);
                 }
             }

@@ -160,7 +160,7 @@ impl History {
             match_gate(&r.truth).max(radius).max(3.0)
         };
         let mut out = Vec::new();
-        let mut step = |records: &mut dyn Iterator<Item = (&usize, &FrameRecord)>, out: &mut Vec<TrackPoint>| {
+        let step = |records: &mut dyn Iterator<Item = (&usize, &FrameRecord)>, out: &mut Vec<TrackPoint>| {
             let mut last = at;
             for (i, r) in records {
                 let g = gate(r);

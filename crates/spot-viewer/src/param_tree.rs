@@ -247,7 +247,7 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
                 }
             }
             Value::Array(_) | Value::Object(_) => {
-                let id = egui::Id::new(("json-leaf", path));
+                let id = egui::Id::unique(("json-leaf", path));
                 let mut text = ui.data_mut(|d| d.get_temp::<String>(id)).unwrap_or_else(|| value.to_string());
                 let r = ui.add(egui::TextEdit::singleline(&mut text).desired_width(160.0));
                 if r.lost_focus() {

@@ -25,7 +25,7 @@ pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
     let h = ui.available_height();
     let rows = if has_truth { 3.0 } else { 2.0 };
     let height = ((h - 8.0 * rows) / rows).max(60.0);
-    let link = egui::Id::new("track-plot-x");
+    let link = egui::Id::unique("track-plot-x");
     let current = app.index as f64;
     let series = |f: &dyn Fn(&crate::history::TrackPoint) -> Option<f64>| -> Vec<[f64; 2]> {
         track.iter().filter_map(|p| f(p).map(|v| [p.frame as f64, v])).collect()

@@ -78,7 +78,9 @@ fi
 
 if [ "$NATIVE" = 1 ]; then
     step "native binary under Xvfb"
-    cargo build -p spot-viewer --bin spot-viewer
+    # The test profile (opt-level 2) shares its build with `cargo test -p spot-viewer`
+    # above, so this is no second build of egui; it lands in target/debug/.
+    cargo build --profile test -p spot-viewer --bin spot-viewer
     BIN="$ROOT/target/debug/spot-viewer"
     DISP=":$(( 90 + RANDOM % 9 ))"
     Xvfb "$DISP" -screen 0 1280x800x24 -nolisten tcp >"$OUT/xvfb.log" 2>&1 &

@@ -117,6 +117,7 @@ pub struct ViewerApp {
     pub(crate) show_scenario_window: bool,
     pub(crate) show_help: bool,
     detections_run: u64,
+    results_shown: u64,
     detect_ms_total: f64,
     ui_ms: f64,
     ui_samples: Vec<f64>,
@@ -199,6 +200,7 @@ impl ViewerApp {
             show_scenario_window: false,
             show_help: false,
             detections_run: 0,
+            results_shown: 0,
             detect_ms_total: 0.0,
             ui_ms: 0.0,
             ui_samples: Vec::new(),
@@ -378,7 +380,9 @@ impl ViewerApp {
         self.detect_ms_total += start.elapsed().as_secs_f64() * 1e3;
         match loaded {
             Ok(f) => {
-                let track = self.settings.tracking && self.frame.as_ref().is_some_and(|f| f.index + 1 == i);
+                // With tracking on, the engine continues its sequence when `i` follows
+                // the last tracked frame and starts a new one here otherwise.
+                let track = self.settings.tracking;
                 self.index = i;
                 self.frame = Some(f);
                 self.frame_generation += 1;
@@ -473,7 +477,8 @@ impl ViewerApp {
     /// Runs the method again on the shown frame (parameters, method or tracking changed).
     pub fn rerun(&mut self) {
         if self.engine.is_some() && self.frame.is_some() {
-            self.detect(false);
+            // A new engine (or new tracking state) starts its sequence on this frame.
+            self.detect(self.settings.tracking);
         }
     }
 
@@ -481,7 +486,11 @@ impl ViewerApp {
         let (Some(engine), Some(frame)) = (&mut self.engine, &self.frame) else { return };
         let truth = frame.has_truth.then_some(frame.truth.as_slice());
         let start = Instant::now();
-        let result = engine.run(frame.frame.view(), frame.index, truth, track);
+        let mut result = engine.run(frame.frame.view(), frame.index, truth, track);
+        // Unique across engines (a parameter change builds a new one), so the
+        // overlay and mask caches never mistake a new result for the old one.
+        self.results_shown += 1;
+        result.generation = self.results_shown;
         self.detect_ms_total += start.elapsed().as_secs_f64() * 1e3;
         self.detections_run += 1;
         if let Some(e) = &result.error {
@@ -773,7 +782,7 @@ impl ViewerApp {
     fn central(&mut self, ui: &mut egui::Ui) {
         let Some(frame) = &self.frame else {
             ui.centered_and_justified(|ui| {
-                ui.heading("Open frames (File ▸ Open, or drop files here) or simulate a scene (Simulate ▸ …)");
+                ui.heading("Open frames (File > Open, or drop files here) or simulate a scene (Simulate > …)");
             });
             return;
         };

@@ -18,6 +18,9 @@ pub const MAX_ZOOM: f32 = 256.0;
 /// Zoom from which the pixel grid is drawn.
 pub const GRID_ZOOM: f32 = 6.0;
 
+/// Zoom from which overlay text labels (thresholds) are drawn.
+pub const LABEL_ZOOM: f32 = 5.0;
+
 /// Zoom from which grey values are printed inside the pixels.
 pub const VALUES_ZOOM: f32 = 36.0;
 
@@ -348,7 +351,8 @@ impl Canvas {
             drawn += overlays::paint(prims, &transform, visible, &ids, &mut shapes, &mut labels);
         }
         painter.extend(shapes);
-        if view.zoom >= 2.0 {
+        // Labels only once a region is large on screen: at overview zoom they would hide the spots.
+        if view.zoom >= LABEL_ZOOM {
             let font = egui::FontId::proportional(12.0);
             for (pos, text, color) in labels {
                 painter.text(pos + Vec2::new(2.0, -2.0), egui::Align2::LEFT_BOTTOM, text, font.clone(), color);

@@ -177,7 +177,7 @@ fn edit_node(
             }
             if !is_default {
                 if let Some(d) = default
-                    && ui.small_button("↺").on_hover_text("back to the default").clicked()
+                    && ui.small_button("reset").on_hover_text("back to the default").clicked()
                 {
                     *value = d;
                     *changed = true;
@@ -203,19 +203,19 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
     let mut changed = false;
     ui.horizontal(|ui| {
         match value {
-            Value::Bool(b) => changed |= ui.checkbox(b, "").changed(),
+            Value::Bool(b) => changed |= ui.checkbox(b, "").accessible_name(path).changed(),
             Value::Number(n) => {
                 if let Some(i) = n.as_i64() {
                     let mut v = i;
                     let speed = (v.unsigned_abs() as f64 * 0.01).max(0.1);
-                    if ui.add(egui::DragValue::new(&mut v).speed(speed)).changed() {
+                    if ui.add(egui::DragValue::new(&mut v).speed(speed)).accessible_name(path).changed() {
                         *value = Value::Number(Number::from(v));
                         changed = true;
                     }
                 } else if let Some(f) = n.as_f64() {
                     let mut v = f;
                     let speed = (v.abs() * 0.005).max(1e-4);
-                    let r = ui.add(egui::DragValue::new(&mut v).speed(speed).max_decimals(6));
+                    let r = ui.add(egui::DragValue::new(&mut v).speed(speed).max_decimals(6)).accessible_name(path);
                     if r.changed()
                         && let Some(num) = Number::from_f64(v)
                     {
@@ -226,17 +226,21 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
             }
             Value::String(s) if !info.variants.is_empty() => {
                 let mut choice = s.clone();
-                egui::ComboBox::from_id_salt(path).selected_text(choice.as_str()).show_ui(ui, |ui| {
-                    for v in &info.variants {
-                        ui.selectable_value(&mut choice, v.clone(), v.as_str());
-                    }
-                });
+                egui::ComboBox::from_id_salt(path)
+                    .selected_text(choice.as_str())
+                    .show_ui(ui, |ui| {
+                        for v in &info.variants {
+                            ui.selectable_value(&mut choice, v.clone(), v.as_str());
+                        }
+                    })
+                    .response
+                    .accessible_name(path);
                 if choice != *s {
                     *s = choice;
                     changed = true;
                 }
             }
-            Value::String(s) => changed |= ui.text_edit_singleline(s).lost_focus(),
+            Value::String(s) => changed |= ui.text_edit_singleline(s).accessible_name(path).lost_focus(),
             Value::Null => {
                 ui.weak("auto");
                 if let Some(first) = &info.first_value
@@ -249,7 +253,7 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
             Value::Array(_) | Value::Object(_) => {
                 let id = egui::Id::unique(("json-leaf", path));
                 let mut text = ui.data_mut(|d| d.get_temp::<String>(id)).unwrap_or_else(|| value.to_string());
-                let r = ui.add(egui::TextEdit::singleline(&mut text).desired_width(160.0));
+                let r = ui.add(egui::TextEdit::singleline(&mut text).desired_width(160.0)).accessible_name(path);
                 if r.lost_focus() {
                     if let Ok(v) = serde_json::from_str::<Value>(&text)
                         && v != *value

@@ -113,6 +113,10 @@ impl Source {
         match self {
             Source::Empty => Err("no frames opened".to_string()),
             Source::Scenario(s) => {
+                // The simulator would produce any index; the sequence has `len()` frames.
+                if index >= s.len() {
+                    return Err(format!("frame {index} is past the end ({} frames)", s.len()));
+                }
                 let (frame, truth) = s.frame(index).map_err(|e| e.to_string())?;
                 Ok(LoadedFrame {
                     index,

@@ -23,7 +23,14 @@ fn scenario_for(kind: MethodKind) -> &'static str {
 }
 
 fn app_for(kind: MethodKind, scenario: &str, frames: usize) -> ViewerApp {
-    let mut app = ViewerApp::headless(StartOptions {
+    app_tracking(kind, scenario, frames, false)
+}
+
+/// With `tracking` off every frame is measured on its own by the method's
+/// locator, which is what [`core_result`] reproduces.
+fn app_tracking(kind: MethodKind, scenario: &str, frames: usize, tracking: bool) -> ViewerApp {
+    let settings = spot_viewer::settings::Settings { tracking, ..Default::default() };
+    let mut app = ViewerApp::with_settings(settings, StartOptions {
         fresh: true,
         scenario: Some(scenario.to_string()),
         frames: Some(frames),
@@ -219,7 +226,7 @@ fn parameter_changes_rerun_the_detection() {
     assert!(e.contains("threshold_sigma"), "{e}");
     assert_eq!(h.state().detections_run(), runs + 1);
     h.run_steps(2);
-    assert!(h.get_by_label_contains("not applied").label().is_some());
+    assert!(h.query_by_label_contains("not applied").is_some());
 
     // "Defaults" in the panel restores the defaults and re-runs.
     h.get_by_label("Defaults").click();
@@ -243,7 +250,7 @@ fn parameter_changes_rerun_the_detection() {
 
 #[test]
 fn stepping_with_tracking_continues_the_fpga_tracks() {
-    let mut h = harness(app_for(MethodKind::Fpga, "paper2-small", 4));
+    let mut h = harness(app_tracking(MethodKind::Fpga, "paper2-small", 4, true));
     assert_eq!(h.state().index(), 0);
     h.key_press(egui::Key::ArrowRight);
     h.run_steps(2);
@@ -255,11 +262,21 @@ fn stepping_with_tracking_continues_the_fpga_tracks() {
     assert!(!r.trace.kalman_predictions.is_empty());
     assert_eq!(h.state().layer(OverlayKind::KalmanPredictions).len(), r.trace.kalman_predictions.len());
     assert!(r.detections.spots.iter().any(|s| s.predicted.is_some()));
-    // Back one frame: measured on its own again.
+    // Back one frame: a new sequence starts there, with no prediction yet.
     h.key_press(egui::Key::ArrowLeft);
     h.run_steps(2);
     assert_eq!(h.state().index(), 0);
-    assert!(!h.state().result().unwrap().tracked);
+    let r = h.state().result().unwrap();
+    assert!(r.tracked);
+    assert!(r.detections.spots.iter().all(|s| s.predicted.is_none()));
+    // Tracking off: every frame is measured on its own, like the core's locator.
+    h.state_mut().settings.tracking = false;
+    h.key_press(egui::Key::ArrowRight);
+    h.run_steps(2);
+    let r = h.state().result().unwrap();
+    assert!(!r.tracked);
+    let (core, _) = core_result(&MethodConfig::default_for(MethodKind::Fpga), "paper2-small", 4, 1);
+    assert_eq!(r.detections, core);
 }
 
 #[test]
@@ -284,7 +301,7 @@ fn zoom_to_a_spot_shows_the_pixel_value_under_the_cursor() {
     let want = h.state().frame().unwrap().frame.view().get_checked(px, py);
     assert_eq!(hover.value, want);
     assert!((hover.at.x - (px as f64 + 0.2)).abs() < 1e-3 && (hover.at.y - (py as f64 - 0.3)).abs() < 1e-3);
-    assert!(h.get_by_label_contains(&format!("pixel ({px}, {py}) = {}", want.unwrap())).label().is_some());
+    assert!(h.query_by_label_contains(&format!("pixel ({px}, {py}) = {}", want.unwrap())).is_some());
 }
 
 #[test]

@@ -19,11 +19,20 @@ pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
     for (index, m) in t.masks.iter().enumerate() {
         out.push(Prim::Mask { index, rect: m.rect, color: COLOR });
     }
+    // Several stages derive thresholds on the same region (Otsu, Canny low/high,
+    // Sobel): one label per region, one line per threshold, so they never overlap.
+    let mut by_rect: Vec<(spot_core::Rect, String)> = Vec::new();
     for r in &t.thresholds {
-        out.push(Prim::Label {
-            at: Point::new(r.rect.x as f64 - 0.5, r.rect.y as f64 - 0.5),
-            text: format!("{} {:.1}", r.name, r.value),
-            color: LABEL,
-        });
+        let line = format!("{} {:.1}", r.name, r.value);
+        match by_rect.iter_mut().find(|(rect, _)| *rect == r.rect) {
+            Some((_, text)) => {
+                text.push('\n');
+                text.push_str(&line);
+            }
+            None => by_rect.push((r.rect, line)),
+        }
+    }
+    for (rect, text) in by_rect {
+        out.push(Prim::Label { at: Point::new(rect.x as f64 - 0.5, rect.y as f64 - 0.5), text, color: LABEL });
     }
 }

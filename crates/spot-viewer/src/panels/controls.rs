@@ -29,11 +29,16 @@ fn method_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     ui.heading("Method");
     let current = app.settings.method_kind();
     let mut chosen = current;
-    egui::ComboBox::from_id_salt("method").selected_text(current.name()).width(180.0).show_ui(ui, |ui| {
-        for kind in MethodKind::ALL {
-            ui.selectable_value(&mut chosen, kind, kind.name()).on_hover_text(kind.description());
-        }
-    });
+    egui::ComboBox::from_id_salt("method")
+        .selected_text(current.name())
+        .width(180.0)
+        .show_ui(ui, |ui| {
+            for kind in MethodKind::ALL {
+                ui.selectable_value(&mut chosen, kind, kind.name()).on_hover_text(kind.description());
+            }
+        })
+        .response
+        .accessible_name("method");
     ui.label(egui::RichText::new(current.description()).small().weak());
     if chosen != current {
         app.set_method(chosen);
@@ -132,7 +137,8 @@ fn overlay_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     }
     ui.horizontal(|ui| {
         ui.label("error / 1σ magnification ×");
-        ui.add(egui::DragValue::new(&mut app.settings.display.magnification).range(1.0..=10_000.0).speed(1.0));
+        ui.add(egui::DragValue::new(&mut app.settings.display.magnification).range(1.0..=10_000.0).speed(1.0))
+            .accessible_name("magnification");
     });
 }
 
@@ -153,31 +159,33 @@ fn display_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
                 ui.selectable_value(&mut d.contrast, ContrastMode::MinMax, "min … max");
                 ui.selectable_value(&mut d.contrast, ContrastMode::Full, "full range");
                 ui.selectable_value(&mut d.contrast, ContrastMode::Manual, "manual");
-            });
+            })
+            .response
+            .accessible_name("contrast");
     });
     let storage_max = app.frame.as_ref().map(|f| f.frame.view().storage_max()).unwrap_or(255);
     match d.contrast {
         ContrastMode::Auto => {
             ui.horizontal(|ui| {
                 ui.label("black %");
-                ui.add(egui::DragValue::new(&mut d.auto_low_percent).range(0.0..=50.0).speed(0.05));
+                ui.add(egui::DragValue::new(&mut d.auto_low_percent).range(0.0..=50.0).speed(0.05)).accessible_name("black %");
                 ui.label("white %");
-                ui.add(egui::DragValue::new(&mut d.auto_high_percent).range(0.0..=50.0).speed(0.05));
+                ui.add(egui::DragValue::new(&mut d.auto_high_percent).range(0.0..=50.0).speed(0.05)).accessible_name("white %");
             });
         }
         ContrastMode::Manual => {
             ui.horizontal(|ui| {
                 ui.label("black");
-                ui.add(egui::DragValue::new(&mut d.manual_lo).range(0..=storage_max));
+                ui.add(egui::DragValue::new(&mut d.manual_lo).range(0..=storage_max)).accessible_name("black level");
                 ui.label("white");
-                ui.add(egui::DragValue::new(&mut d.manual_hi).range(0..=storage_max));
+                ui.add(egui::DragValue::new(&mut d.manual_hi).range(0..=storage_max)).accessible_name("white level");
             });
         }
         _ => {}
     }
     ui.horizontal(|ui| {
         ui.label("gamma");
-        ui.add(egui::DragValue::new(&mut d.gamma).range(0.1..=5.0).speed(0.01));
+        ui.add(egui::DragValue::new(&mut d.gamma).range(0.1..=5.0).speed(0.01)).accessible_name("gamma");
     });
     ui.checkbox(&mut d.pixel_grid, "pixel grid (when zoomed in)");
     ui.checkbox(&mut d.pixel_values, "grey values in pixels (zoomed in far)");

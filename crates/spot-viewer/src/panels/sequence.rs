@@ -19,34 +19,34 @@ fn controls(app: &mut ViewerApp, ui: &mut egui::Ui) {
     let n = app.source.len();
     ui.horizontal(|ui| {
         ui.add_enabled_ui(n > 0, |ui| {
-            if ui.button("⏮").on_hover_text("first frame (Home)").clicked() {
+            if ui.button("|<").on_hover_text("first frame (Home)").clicked() {
                 app.playing = false;
                 app.go_to(0);
             }
-            if ui.button("◀").on_hover_text("previous frame (←)").clicked() {
+            if ui.button("<").on_hover_text("previous frame (←)").clicked() {
                 app.playing = false;
                 app.step(-1);
             }
-            let play = if app.playing { "⏸ pause" } else { "▶ play" };
+            let play = if app.playing { "pause" } else { "play" };
             if ui.button(play).on_hover_text("play / pause (space)").clicked() {
                 app.toggle_play(ui.ctx());
             }
-            if ui.button("▶|").on_hover_text("next frame (→)").clicked() {
+            if ui.button(">").on_hover_text("next frame (→)").clicked() {
                 app.playing = false;
                 app.step(1);
             }
-            if ui.button("⏭").on_hover_text("last frame (End)").clicked() {
+            if ui.button(">|").on_hover_text("last frame (End)").clicked() {
                 app.playing = false;
                 app.go_to(n.saturating_sub(1));
             }
             let mut i = app.index;
             let slider = egui::Slider::new(&mut i, 0..=n.saturating_sub(1)).text(format!("/ {}", n.saturating_sub(1)));
-            if ui.add(slider).changed() && i != app.index {
+            if ui.add(slider).accessible_name("frame").changed() && i != app.index {
                 app.playing = false;
                 app.go_to(i);
             }
             ui.label("fps");
-            ui.add(egui::DragValue::new(&mut app.settings.fps).range(0.1..=500.0).speed(0.5));
+            ui.add(egui::DragValue::new(&mut app.settings.fps).range(0.1..=500.0).speed(0.5)).accessible_name("fps");
             let mut tracking = app.settings.tracking;
             let hint = if app.engine.as_ref().is_some_and(|e| e.can_track()) {
                 "continue tracks from frame to frame when stepping forward or playing"

@@ -86,7 +86,7 @@ pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
         .header(20.0, |mut header| {
             for (c, title) in COLUMNS.iter().take(ncols).enumerate() {
                 header.col(|ui| {
-                    let arrow = if sort.column == c { if sort.ascending { " ⏶" } else { " ⏷" } } else { "" };
+                    let arrow = if sort.column == c { if sort.ascending { " ^" } else { " v" } } else { "" };
                     if ui.button(format!("{title}{arrow}")).clicked() {
                         sort = if sort.column == c {
                             TableSort { column: c, ascending: !sort.ascending }

@@ -15,11 +15,15 @@ pub fn show(app: &mut ViewerApp, ctx: &egui::Context) {
         let schema = scenario_schema(app);
         egui::Window::new("Scene settings").open(&mut open).default_width(340.0).show(ctx, |ui| {
             let mut name = app.settings.scenario.clone();
-            egui::ComboBox::from_id_salt("scenario").selected_text(name.as_str()).show_ui(ui, |ui| {
-                for n in NAMES {
-                    ui.selectable_value(&mut name, n.to_string(), n).on_hover_text(super::menu::scenario_hint(n));
-                }
-            });
+            egui::ComboBox::from_id_salt("scenario")
+                .selected_text(name.as_str())
+                .show_ui(ui, |ui| {
+                    for n in NAMES {
+                        ui.selectable_value(&mut name, n.to_string(), n).on_hover_text(super::menu::scenario_hint(n));
+                    }
+                })
+                .response
+                .accessible_name("scenario");
             ui.weak(super::menu::scenario_hint(&name));
             app.settings.scenario = name.clone();
             let defaults = serde_json::to_value(ScenarioParams::default()).unwrap_or(Value::Null);

@@ -5,11 +5,12 @@ use std::io::Write;
 use spot_core::config::parse_value;
 use spot_core::io::ColourPolicy;
 use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::track::{Tracker, TrackerParams};
 
 use crate::Status;
 use crate::args::{DetectArgs, MethodArgs, ParamsArgs};
 use crate::output::{Format, Sink};
-use crate::run::{Batch, FrameProcessor, run_parallel};
+use crate::run::{Batch, FrameProcessor, run_parallel, run_sequential};
 
 /// Parses `KEY=VALUE` pairs.
 pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, String> {
@@ -31,19 +32,13 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
     } else {
         MethodConfig::default_for(kind)
     };
-    let mut overrides = Vec::new();
     if let Some(path) = &a.params {
         let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON: {e}", path.display()))?;
-        // Accept both the bare parameter object and `spot params` output
-        // (`{"method": ..., "params": {...}}`).
-        let params = match value.get("params") {
-            Some(p) if value.get("method").is_some() => p.clone(),
-            _ => value,
-        };
-        overrides.extend(flatten("", &params));
+        config = config.with_patch(&value).map_err(|e| format!("{}: {e}", path.display()))?;
     }
+    let mut overrides = Vec::new();
     overrides.extend(parse_sets(&a.set)?);
     if !overrides.is_empty() {
         config = config.with_overrides(&overrides).map_err(|e| e.to_string())?;
@@ -53,21 +48,6 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
     }
     config.validate().map_err(|e| e.to_string())?;
     Ok(config)
-}
-
-/// Dotted leaves of a JSON object (`{"a": {"b": 1}}` → `a.b = 1`).
-fn flatten(prefix: &str, v: &serde_json::Value) -> Vec<(String, serde_json::Value)> {
-    match v {
-        serde_json::Value::Object(m) if !m.is_empty() => m
-            .iter()
-            .flat_map(|(k, child)| {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-                flatten(&key, child)
-            })
-            .collect(),
-        _ if prefix.is_empty() => Vec::new(),
-        _ => vec![(prefix.to_string(), v.clone())],
-    }
 }
 
 pub fn run(a: DetectArgs) -> Result<Status, String> {
@@ -91,8 +71,16 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
     if threads == 0 {
         return Err("--threads must be at least 1".into());
     }
-    let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> { Ok(Box::new(method::build(&config)?)) };
-    let outcome = run_parallel(&batch, threads, &make, &mut sink)?;
+    let outcome = if a.track {
+        // A tracker needs the frames in order: one worker, decoding ahead.
+        let params = spot_core::config::apply_overrides(&TrackerParams::default(), &parse_sets(&a.track_set)?, "tracker")
+            .map_err(|e| e.to_string())?;
+        let mut tracker = Tracker::from_config(&config, params).map_err(|e| e.to_string())?;
+        run_sequential(&batch, &mut tracker, &mut sink)?
+    } else {
+        let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> { Ok(Box::new(method::build(&config)?)) };
+        run_parallel(&batch, threads, &make, &mut sink)?
+    };
     sink.finish().map_err(|e| format!("cannot write results: {e}"))?;
     eprintln!(
         "spot: {} frame(s) processed, {} spot(s) found, {} frame(s) failed",

@@ -6,14 +6,13 @@
 //! forward step with tracking on continues the sequence, so predicted ROIs and
 //! Kalman predictions appear in the trace.
 //!
-//! Tracking backends, in order of preference: the paper 2 methods (`fpga`,
-//! `fpga-fixed`) use their own streaming sequence API (α-β/Kalman tracks, stable
-//! ids); the other methods fall back to per-frame detection, said in the trace's
-//! notes, until the core's general tracker is merged.
+//! Tracking is the core's [`Tracker`] for every method (paper 1's ROI predictor
+//! with association and same-frame re-acquisition; for `fpga` and `fpga-fixed`
+//! paper 2's streaming α-β tracker): stable ids, predicted ROIs, predictions.
 
 use spot_core::eval::matching::{Matching, match_points};
-use spot_core::fpga::{FpgaFixed, FpgaReference};
 use spot_core::method::{self, Locator, MethodConfig};
+use spot_core::track::{Tracker, TrackerParams};
 use spot_core::sim::truth::TruthRow;
 use spot_core::{Detections, FrameView, MethodKind, Point, Trace};
 use web_time::Instant;
@@ -35,8 +34,14 @@ pub struct FrameResult {
     pub matching: Option<Matching>,
     /// Wall time of the method, milliseconds.
     pub elapsed_ms: f64,
-    /// Whether this frame continued a tracked sequence.
+    /// Whether this frame went through the tracker (continuing or starting a sequence).
     pub tracked: bool,
+    /// Tracker: the whole frame was searched again because the ROI missed or cut a spot.
+    pub reacquired: bool,
+    /// Tracker: ids of the tracks started in this frame.
+    pub born: Vec<u32>,
+    /// Tracker: ids of the tracks dropped in this frame.
+    pub lost: Vec<u32>,
     /// Generation counter: changes whenever the result is replaced, so caches
     /// (mask textures, overlay primitives) know when to rebuild.
     pub generation: u64,
@@ -63,18 +68,12 @@ pub fn match_gate(truth: &[TruthRow]) -> f64 {
     size.clamp(3.0, 20.0)
 }
 
-/// Which sequence API carries the tracks.
-enum Sequence {
-    None,
-    Reference(Box<FpgaReference>),
-    Fixed(Box<FpgaFixed>),
-}
-
 /// The method, its locator and the tracking state.
 pub struct Engine {
     config: MethodConfig,
     locator: Box<dyn Locator>,
-    sequence: Sequence,
+    /// The live sequence (`None` until a tracked frame starts one).
+    tracker: Option<Tracker>,
     /// Index of the last frame fed to the sequence API, if the sequence is live.
     last_tracked: Option<usize>,
     generation: u64,
@@ -96,7 +95,7 @@ impl Engine {
         Ok(Engine {
             config,
             locator,
-            sequence: Sequence::None,
+            tracker: None,
             last_tracked: None,
             generation: 0,
         })
@@ -112,14 +111,15 @@ impl Engine {
         self.config.kind()
     }
 
-    /// Whether this method can carry tracks across frames in this build.
+    /// Whether this method can carry tracks across frames (every method can,
+    /// through the core's tracker).
     pub fn can_track(&self) -> bool {
-        matches!(self.kind(), MethodKind::Fpga | MethodKind::FpgaFixed)
+        true
     }
 
     /// Forgets any tracks (the next tracked frame starts a new sequence).
     pub fn reset_tracking(&mut self) {
-        self.sequence = Sequence::None;
+        self.tracker = None;
         self.last_tracked = None;
     }
 
@@ -137,24 +137,23 @@ impl Engine {
         self.generation += 1;
         let mut trace = Trace::new();
         let start = Instant::now();
-        let tracked = track && self.can_track();
+        let tracked = track;
+        let (mut reacquired, mut born, mut lost) = (false, Vec::new(), Vec::new());
         let outcome = if tracked {
-            if self.last_tracked.map(|l| l + 1) != Some(index) {
+            if self.last_tracked.map(|l| l + 1) != Some(index) || self.tracker.is_none() {
                 self.start_sequence();
             }
             self.last_tracked = Some(index);
-            match &mut self.sequence {
-                Sequence::Reference(p) => p.process_frame(frame, Some(&mut trace)),
-                Sequence::Fixed(p) => p.process_frame(frame, Some(&mut trace)),
-                Sequence::None => self.locator.locate(frame, Some(&mut trace)),
+            match &mut self.tracker {
+                Some(t) => t.update(frame, Some(&mut trace)).map(|tf| {
+                    reacquired = tf.reacquired;
+                    born = tf.born;
+                    lost = tf.lost;
+                    tf.detections
+                }),
+                None => self.locator.locate(frame, Some(&mut trace)),
             }
         } else {
-            if track {
-                trace.notes.push(format!(
-                    "tracking is not available for `{}` in this build: frame measured on its own",
-                    self.kind()
-                ));
-            }
             self.last_tracked = None;
             self.locator.locate(frame, Some(&mut trace))
         };
@@ -177,19 +176,16 @@ impl Engine {
             matching,
             elapsed_ms,
             tracked,
+            reacquired,
+            born,
+            lost,
             generation: self.generation,
         }
     }
 
     fn start_sequence(&mut self) {
-        self.sequence = match &self.config {
-            MethodConfig::Fpga(p) => FpgaReference::new(p.clone())
-                .map(|r| Sequence::Reference(Box::new(r)))
-                .unwrap_or(Sequence::None),
-            MethodConfig::FpgaFixed(p) => FpgaFixed::new(p.clone())
-                .map(|r| Sequence::Fixed(Box::new(r)))
-                .unwrap_or(Sequence::None),
-            _ => Sequence::None,
-        };
+        // The configuration was validated when the engine was built, so this only
+        // fails on tracker parameters; then the frame is measured on its own.
+        self.tracker = Tracker::from_config(&self.config, TrackerParams::default()).ok();
     }
 }

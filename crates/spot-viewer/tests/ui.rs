@@ -405,3 +405,30 @@ fn ui_frame_time_on_a_full_frame() {
         sorted[sorted.len() - 1]
     );
 }
+
+#[test]
+fn playing_the_led_target_with_tracking_keeps_the_ids() {
+    // The core's tracker on paper 1's moving target: after the first (full-frame)
+    // frame, the search runs inside the predicted ROI and the 12 ids persist.
+    let mut h = harness(app_tracking(MethodKind::Adaptive, "led-target", 3, true));
+    let first = h.state().result().unwrap().clone();
+    assert!(first.tracked);
+    assert_eq!(first.detections.spots.len(), 12);
+    assert_eq!(first.born.len(), 12);
+    for _ in 0..2 {
+        h.key_press(egui::Key::ArrowRight);
+        h.run_steps(2);
+    }
+    assert_eq!(h.state().index(), 2);
+    let r = h.state().result().unwrap();
+    assert!(r.tracked && r.born.is_empty() && r.lost.is_empty(), "born {:?} lost {:?}", r.born, r.lost);
+    let mut ids: Vec<u32> = r.detections.spots.iter().map(|s| s.id).collect();
+    let mut want: Vec<u32> = first.detections.spots.iter().map(|s| s.id).collect();
+    ids.sort_unstable();
+    want.sort_unstable();
+    assert_eq!(ids, want);
+    // The predicted ROI the tracker searched is in the trace and drawn.
+    assert_eq!(r.trace.rois_predicted.len(), 1, "{:?}", r.trace.notes);
+    assert_eq!(h.state().layer(OverlayKind::RoisPredicted).len(), 1);
+    assert_eq!(r.matching.as_ref().unwrap().matched(), 12);
+}

@@ -48,11 +48,8 @@ fn controls(app: &mut ViewerApp, ui: &mut egui::Ui) {
             ui.label("fps");
             ui.add(egui::DragValue::new(&mut app.settings.fps).range(0.1..=500.0).speed(0.5)).accessible_name("fps");
             let mut tracking = app.settings.tracking;
-            let hint = if app.engine.as_ref().is_some_and(|e| e.can_track()) {
-                "continue tracks from frame to frame when stepping forward or playing"
-            } else {
-                "this method measures every frame on its own in this build"
-            };
+            let hint = "the core's tracker: stepping forward or playing continues the tracks (predicted ROIs, \
+                        stable ids, re-acquisition); any other jump starts a new sequence there";
             if ui.checkbox(&mut tracking, "tracking").on_hover_text(hint).changed() {
                 app.settings.tracking = tracking;
                 if let Some(e) = &mut app.engine {

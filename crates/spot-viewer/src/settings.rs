@@ -40,7 +40,8 @@ pub struct Display {
     pub contrast: ContrastMode,
     /// Auto mode: percentage of pixels shown black.
     pub auto_low_percent: f64,
-    /// Auto mode: percentage of pixels shown white.
+    /// Auto mode: percentage of pixels shown white (default 0.01 %: a few small
+    /// bright spots on a large frame still reach white, the noise stays dark).
     pub auto_high_percent: f64,
     /// Manual mode: grey level shown black.
     pub manual_lo: u32,
@@ -63,7 +64,7 @@ impl Default for Display {
         Display {
             contrast: ContrastMode::Auto,
             auto_low_percent: 0.5,
-            auto_high_percent: 0.1,
+            auto_high_percent: 0.01,
             manual_lo: 0,
             manual_hi: 255,
             gamma: 1.0,

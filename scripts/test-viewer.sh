@@ -120,6 +120,7 @@ if [ "$NATIVE" = 1 ]; then
     run_native native-frame 9 --scenario paper1-discs --method adaptive
     run_native native-zoom 9 --scenario paper1-discs --method adaptive --focus-spot 4 --zoom 40
     run_native native-fpga 12 --scenario paper2-small --method fpga
+    run_native native-led-zoom 12 --scenario led-target --frames 1 --method adaptive --focus-spot 5 --zoom 24
     WAIT_BENCH=1 run_native native-led 12 --scenario led-target --frames 1 --method adaptive --bench-frames 60
 fi
 

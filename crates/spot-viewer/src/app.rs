@@ -144,7 +144,8 @@ impl ViewerApp {
         let stored = if options.fresh {
             None
         } else {
-            cc.storage.and_then(|s| eframe::get_value::<Settings>(s, crate::STORAGE_KEY))
+            cc.storage
+                .and_then(|s| eframe::get_value::<Settings>(s, crate::STORAGE_KEY))
         };
         let app = ViewerApp::with_settings(stored.unwrap_or_default(), options);
         app.apply_theme(&cc.egui_ctx);
@@ -196,7 +197,10 @@ impl ViewerApp {
             sweep: None,
             inbox: Inbox::default(),
             status: String::new(),
-            table_sort: TableSort { column: 0, ascending: true },
+            table_sort: TableSort {
+                column: 0,
+                ascending: true,
+            },
             show_scenario_window: false,
             show_help: false,
             detections_run: 0,
@@ -256,7 +260,11 @@ impl ViewerApp {
 
     /// The primitives of one overlay (empty when off).
     pub fn layer(&self, kind: OverlayKind) -> &[Prim] {
-        self.layers.iter().find(|(k, _)| *k == kind).map(|(_, p)| p.as_slice()).unwrap_or(&[])
+        self.layers
+            .iter()
+            .find(|(k, _)| *k == kind)
+            .map(|(_, p)| p.as_slice())
+            .unwrap_or(&[])
     }
 
     /// How many times a method has run on a shown frame.
@@ -421,7 +429,8 @@ impl ViewerApp {
 
     /// Sets one parameter by dotted key (what the editor does), and re-runs.
     pub fn set_param(&mut self, path: &str, value: Value) -> Result<(), String> {
-        let slot = crate::param_tree::get_mut(&mut self.tree, path).ok_or_else(|| format!("no parameter `{path}`"))?;
+        let slot = crate::param_tree::get_mut(&mut self.tree, path)
+            .ok_or_else(|| format!("no parameter `{path}`"))?;
         *slot = value;
         self.params_changed();
         match &self.param_error {
@@ -450,7 +459,9 @@ impl ViewerApp {
     }
 
     fn store_tree(&mut self) {
-        self.settings.params.insert(self.settings.method.clone(), self.tree.clone());
+        self.settings
+            .params
+            .insert(self.settings.method.clone(), self.tree.clone());
     }
 
     fn rebuild_engine(&mut self) {
@@ -483,7 +494,9 @@ impl ViewerApp {
     }
 
     fn detect(&mut self, track: bool) {
-        let (Some(engine), Some(frame)) = (&mut self.engine, &self.frame) else { return };
+        let (Some(engine), Some(frame)) = (&mut self.engine, &self.frame) else {
+            return;
+        };
         let truth = frame.has_truth.then_some(frame.truth.as_slice());
         let start = Instant::now();
         let mut result = engine.run(frame.frame.view(), frame.index, truth, track);
@@ -514,7 +527,11 @@ impl ViewerApp {
             Identity::Position { .. } => {
                 let track = self.history.track(identity);
                 let p = track.iter().find(|p| p.frame == result.index)?;
-                result.detections.spots.iter().position(|s| s.x == p.x && s.y == p.y)
+                result
+                    .detections
+                    .spots
+                    .iter()
+                    .position(|s| s.x == p.x && s.y == p.y)
             }
         }
     }
@@ -582,12 +599,24 @@ impl ViewerApp {
             self.layers.clear();
             return;
         };
-        let toggles: Vec<bool> = OverlayKind::ALL.iter().map(|k| self.settings.overlay_on(*k)).collect();
-        let key = (result.generation, toggles.clone(), self.settings.display.magnification.to_bits(), self.selected);
+        let toggles: Vec<bool> = OverlayKind::ALL
+            .iter()
+            .map(|k| self.settings.overlay_on(*k))
+            .collect();
+        let key = (
+            result.generation,
+            toggles.clone(),
+            self.settings.display.magnification.to_bits(),
+            self.selected,
+        );
         if self.layers_key.as_ref() == Some(&key) {
             return;
         }
-        let input = OverlayInput { result, magnification: self.settings.display.magnification, selected: self.selected };
+        let input = OverlayInput {
+            result,
+            magnification: self.settings.display.magnification,
+            selected: self.selected,
+        };
         self.layers = OverlayKind::ALL
             .iter()
             .zip(&toggles)
@@ -663,18 +692,28 @@ impl ViewerApp {
         let now = ctx.input(|i| i.time);
         if now - self.last_step >= period {
             // Keep the cadence; if detection is slower than the period, play as fast as it goes.
-            self.last_step = if now - self.last_step > 2.0 * period { now } else { self.last_step + period };
+            self.last_step = if now - self.last_step > 2.0 * period {
+                now
+            } else {
+                self.last_step + period
+            };
             if self.index + 1 >= self.source.len() {
                 self.playing = false;
             } else {
                 self.step(1);
             }
         }
-        ctx.request_repaint_after(std::time::Duration::from_secs_f64((period - (now - self.last_step)).max(0.001)));
+        ctx.request_repaint_after(std::time::Duration::from_secs_f64(
+            (period - (now - self.last_step)).max(0.001),
+        ));
     }
 
     pub(crate) fn apply_theme(&self, ctx: &egui::Context) {
-        let theme = if self.settings.display.dark { egui::Theme::Dark } else { egui::Theme::Light };
+        let theme = if self.settings.display.dark {
+            egui::Theme::Dark
+        } else {
+            egui::Theme::Light
+        };
         if ctx.theme() != theme {
             ctx.set_theme(theme);
         }
@@ -701,9 +740,11 @@ impl ViewerApp {
             crate::panels::results::show(self, ui);
         }
         self.update_layers();
-        egui::CentralPanel::default().frame(egui::Frame::NONE).show(ui, |ui| {
-            self.central(ui);
-        });
+        egui::CentralPanel::default()
+            .frame(egui::Frame::NONE)
+            .show(ui, |ui| {
+                self.central(ui);
+            });
         crate::panels::windows::show(self, &ctx);
 
         if self.pending_focus
@@ -719,7 +760,11 @@ impl ViewerApp {
         // UI time of this pass without the detections it triggered.
         let detect_ms = self.detect_time_marker() - detect_before;
         let ms = (start.elapsed().as_secs_f64() * 1e3 - detect_ms).max(0.0);
-        self.ui_ms = if self.frames_drawn == 0 { ms } else { 0.9 * self.ui_ms + 0.1 * ms };
+        self.ui_ms = if self.frames_drawn == 0 {
+            ms
+        } else {
+            0.9 * self.ui_ms + 0.1 * ms
+        };
         self.ui_samples.push(ms);
         if self.ui_samples.len() > 10_000 {
             self.ui_samples.drain(..5_000);
@@ -736,7 +781,8 @@ impl ViewerApp {
 
     fn after_draw(&mut self, ctx: &egui::Context) {
         let generation = self.result.as_ref().map(|r| r.generation).unwrap_or(0);
-        if self.result.is_some() && generation != self.last_drawn_generation && !self.pending_focus {
+        if self.result.is_some() && generation != self.last_drawn_generation && !self.pending_focus
+        {
             self.last_drawn_generation = generation;
             let summary = self.summary();
             if self.options.report && !self.reported {
@@ -746,7 +792,10 @@ impl ViewerApp {
                     summary.frame,
                     summary.method,
                     summary.spots,
-                    summary.truth.map(|t| t.to_string()).unwrap_or_else(|| "-".into()),
+                    summary
+                        .truth
+                        .map(|t| t.to_string())
+                        .unwrap_or_else(|| "-".into()),
                     summary.detect_ms
                 );
             }
@@ -788,7 +837,10 @@ impl ViewerApp {
         };
         let frame_arc = frame.frame.clone();
         let empty = Vec::new();
-        let (masks, result_gen) = match (&self.result, self.settings.overlay_on(OverlayKind::ThresholdMask)) {
+        let (masks, result_gen) = match (
+            &self.result,
+            self.settings.overlay_on(OverlayKind::ThresholdMask),
+        ) {
             (Some(r), true) => (&r.trace.masks, r.generation),
             _ => (&empty, 0),
         };
@@ -813,7 +865,9 @@ impl ViewerApp {
                     .min_by(|a, b| a.1.total_cmp(&b.1))
                     .filter(|(i, d)| {
                         let r = r.detections.spots[*i].radius;
-                        *d <= (12.0 / zoom).max(if r.is_finite() { r } else { 0.0 }).max(1.0)
+                        *d <= (12.0 / zoom)
+                            .max(if r.is_finite() { r } else { 0.0 })
+                            .max(1.0)
                     })
                     .map(|(i, _)| i)
             });
@@ -848,7 +902,11 @@ impl eframe::App for ViewerApp {
 pub(crate) fn scenario_schema(app: &mut ViewerApp) -> Schema {
     if app.scenario_schema.is_none() {
         let tree = serde_json::to_value(&app.settings.scenario_params).unwrap_or(Value::Null);
-        let probe = |t: &Value| serde_json::from_value::<ScenarioParams>(t.clone()).map(|_| ()).map_err(|e| e.to_string());
+        let probe = |t: &Value| {
+            serde_json::from_value::<ScenarioParams>(t.clone())
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        };
         app.scenario_schema = Some(Schema::probe(&tree, &probe));
     }
     app.scenario_schema.clone().unwrap_or_default()

@@ -6,7 +6,10 @@
 //! point (0, 0), so the texture spans frame `[−½, W − ½] × [−½, H − ½]` and a
 //! pixel `(i, j)` is the screen square around `to_screen(i, j)`.
 
-use egui::{Color32, ColorImage, Pos2, Rect as ScreenRect, Sense, Shape, Stroke, TextureHandle, TextureOptions, Vec2};
+use egui::{
+    Color32, ColorImage, Pos2, Rect as ScreenRect, Sense, Shape, Stroke, TextureHandle,
+    TextureOptions, Vec2,
+};
 use spot_core::{Frame, FrameView, Point};
 
 use crate::overlays::{self, OverlayKind, Prim, ViewTransform};
@@ -69,7 +72,13 @@ impl FrameStats {
         let min = histogram.iter().position(|&c| c > 0).unwrap_or(0) as u32;
         let max = histogram.iter().rposition(|&c| c > 0).unwrap_or(0) as u32;
         let count = histogram.iter().map(|&c| c as u64).sum();
-        FrameStats { min, max, storage_max, histogram, count }
+        FrameStats {
+            min,
+            max,
+            storage_max,
+            histogram,
+            count,
+        }
     }
 
     /// The grey level below which `percent` % of the pixels lie.
@@ -88,14 +97,32 @@ impl FrameStats {
     /// The stretch the display settings ask for on this frame.
     pub fn stretch(&self, d: &Display) -> Stretch {
         let (lo, hi) = match d.contrast {
-            ContrastMode::Auto => (self.percentile(d.auto_low_percent), self.percentile(100.0 - d.auto_high_percent)),
+            ContrastMode::Auto => (
+                self.percentile(d.auto_low_percent),
+                self.percentile(100.0 - d.auto_high_percent),
+            ),
             ContrastMode::MinMax => (self.min, self.max),
             ContrastMode::Full => (0, self.storage_max),
-            ContrastMode::Manual => (d.manual_lo.min(self.storage_max), d.manual_hi.min(self.storage_max)),
+            ContrastMode::Manual => (
+                d.manual_lo.min(self.storage_max),
+                d.manual_hi.min(self.storage_max),
+            ),
         };
-        let hi = if hi <= lo { (lo + 1).min(self.storage_max.max(1)) } else { hi };
-        let gamma = if d.gamma.is_finite() && d.gamma > 0.05 { d.gamma.min(20.0) } else { 1.0 };
-        Stretch { lo: lo.min(hi.saturating_sub(1)), hi, gamma }
+        let hi = if hi <= lo {
+            (lo + 1).min(self.storage_max.max(1))
+        } else {
+            hi
+        };
+        let gamma = if d.gamma.is_finite() && d.gamma > 0.05 {
+            d.gamma.min(20.0)
+        } else {
+            1.0
+        };
+        Stretch {
+            lo: lo.min(hi.saturating_sub(1)),
+            hi,
+            gamma,
+        }
     }
 }
 
@@ -105,7 +132,11 @@ pub fn lut(stretch: Stretch, storage_max: u32) -> Vec<u8> {
     (0..=storage_max)
         .map(|v| {
             let t = ((v as f64 - stretch.lo as f64) / span).clamp(0.0, 1.0);
-            let t = if stretch.gamma == 1.0 { t } else { t.powf(1.0 / stretch.gamma) };
+            let t = if stretch.gamma == 1.0 {
+                t
+            } else {
+                t.powf(1.0 / stretch.gamma)
+            };
             (t * 255.0).round() as u8
         })
         .collect()
@@ -114,7 +145,11 @@ pub fn lut(stretch: Stretch, storage_max: u32) -> Vec<u8> {
 /// The frame through a LUT, as an egui image (`step` > 1 decimates frames larger
 /// than the GPU's texture limit).
 fn to_color_image(frame: &Frame, lut: &[u8], step: usize) -> ColorImage {
-    fn map<P: spot_core::Pixel>(v: spot_core::ImageView<'_, P>, lut: &[u8], step: usize) -> ColorImage {
+    fn map<P: spot_core::Pixel>(
+        v: spot_core::ImageView<'_, P>,
+        lut: &[u8],
+        step: usize,
+    ) -> ColorImage {
         let w = v.width().div_ceil(step);
         let h = v.height().div_ceil(step);
         let mut pixels = Vec::with_capacity(w * h);
@@ -183,7 +218,10 @@ pub struct Canvas {
 
 impl std::fmt::Debug for Canvas {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Canvas").field("view", &self.view).field("hover", &self.hover).finish()
+        f.debug_struct("Canvas")
+            .field("view", &self.view)
+            .field("hover", &self.hover)
+            .finish()
     }
 }
 
@@ -249,10 +287,15 @@ impl Canvas {
 
         let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
         self.last_rect = Some(rect);
-        let fit_zoom = (rect.width() / w as f32).min(rect.height() / h as f32).max(0.001);
+        let fit_zoom = (rect.width() / w as f32)
+            .min(rect.height() / h as f32)
+            .max(0.001);
         let centre_of_frame = Point::new((w as f64 - 1.0) / 2.0, (h as f64 - 1.0) / 2.0);
         if self.view.is_none() || self.fit_requested {
-            self.view = Some(ViewState { center: centre_of_frame, zoom: fit_zoom });
+            self.view = Some(ViewState {
+                center: centre_of_frame,
+                zoom: fit_zoom,
+            });
             self.fit_requested = false;
         }
         if let Some((at, zoom)) = self.focus.take() {
@@ -275,11 +318,17 @@ impl Canvas {
                 let before = to_frame(rect, view, cursor);
                 view.zoom = new_zoom;
                 let off = cursor - rect.center();
-                view.center = Point::new(before.x - (off.x / new_zoom) as f64, before.y - (off.y / new_zoom) as f64);
+                view.center = Point::new(
+                    before.x - (off.x / new_zoom) as f64,
+                    before.y - (off.y / new_zoom) as f64,
+                );
             }
         }
         if response.double_clicked() {
-            view = ViewState { center: centre_of_frame, zoom: fit_zoom };
+            view = ViewState {
+                center: centre_of_frame,
+                zoom: fit_zoom,
+            };
         }
         view.zoom = view.zoom.clamp(min_zoom, MAX_ZOOM);
         self.view = Some(view);
@@ -329,16 +378,32 @@ impl Canvas {
                 painter.hline(x_range.clone(), y, stroke);
             }
         }
-        if display.pixel_values && view.zoom >= VALUES_ZOOM && px1 >= px0 as i64 && py1 >= py0 as i64 {
+        if display.pixel_values
+            && view.zoom >= VALUES_ZOOM
+            && px1 >= px0 as i64
+            && py1 >= py0 as i64
+        {
             let font = egui::FontId::monospace((view.zoom / 4.5).clamp(9.0, 16.0));
             let fv = frame.view();
             for j in py0..=py1 as usize {
                 for i in px0..=px1 as usize {
-                    let Some(v) = fv.get_checked(i as i64, j as i64) else { continue };
+                    let Some(v) = fv.get_checked(i as i64, j as i64) else {
+                        continue;
+                    };
                     let shown = self.lut.get(v as usize).copied().unwrap_or(0);
-                    let color = if shown > 140 { Color32::from_gray(20) } else { Color32::from_gray(235) };
+                    let color = if shown > 140 {
+                        Color32::from_gray(20)
+                    } else {
+                        Color32::from_gray(235)
+                    };
                     let c = transform.to_screen(Point::new(i as f64, j as f64 + 0.28));
-                    painter.text(c, egui::Align2::CENTER_CENTER, v.to_string(), font.clone(), color);
+                    painter.text(
+                        c,
+                        egui::Align2::CENTER_CENTER,
+                        v.to_string(),
+                        font.clone(),
+                        color,
+                    );
                 }
             }
         }
@@ -355,24 +420,46 @@ impl Canvas {
         if view.zoom >= LABEL_ZOOM {
             let font = egui::FontId::proportional(12.0);
             for (pos, text, color) in labels {
-                painter.text(pos + Vec2::new(2.0, -2.0), egui::Align2::LEFT_BOTTOM, text, font.clone(), color);
+                painter.text(
+                    pos + Vec2::new(2.0, -2.0),
+                    egui::Align2::LEFT_BOTTOM,
+                    text,
+                    font.clone(),
+                    color,
+                );
             }
         }
 
         self.hover = response.hover_pos().map(|s| {
             let at = transform.to_frame(s);
             let pixel = at.nearest_pixel();
-            Hover { at, pixel, value: frame.view().get_checked(pixel.0, pixel.1) }
+            Hover {
+                at,
+                pixel,
+                value: frame.view().get_checked(pixel.0, pixel.1),
+            }
         });
         let clicked = if response.clicked() {
-            response.interact_pointer_pos().map(|s| transform.to_frame(s))
+            response
+                .interact_pointer_pos()
+                .map(|s| transform.to_frame(s))
         } else {
             None
         };
-        CanvasOutput { clicked, prims_drawn: drawn }
+        CanvasOutput {
+            clicked,
+            prims_drawn: drawn,
+        }
     }
 
-    fn update_texture(&mut self, ctx: &egui::Context, frame: &Frame, generation: u64, stretch: Stretch, storage_max: u32) {
+    fn update_texture(
+        &mut self,
+        ctx: &egui::Context,
+        frame: &Frame,
+        generation: u64,
+        stretch: Stretch,
+        storage_max: u32,
+    ) {
         let key = (generation, stretch);
         if self.texture_key == Some(key) && self.texture.is_some() {
             return;
@@ -397,7 +484,12 @@ impl Canvas {
         self.texture_key = Some(key);
     }
 
-    fn update_masks(&mut self, ctx: &egui::Context, masks: &[spot_core::trace::Mask], generation: u64) {
+    fn update_masks(
+        &mut self,
+        ctx: &egui::Context,
+        masks: &[spot_core::trace::Mask],
+        generation: u64,
+    ) {
         if self.masks_key == generation && self.masks.len() == masks.len() {
             return;
         }
@@ -412,7 +504,11 @@ impl Canvas {
                         *p = Color32::WHITE;
                     }
                 }
-                ctx.load_texture(format!("spot-mask-{i}"), ColorImage::new([w, h], pixels), TextureOptions::NEAREST)
+                ctx.load_texture(
+                    format!("spot-mask-{i}"),
+                    ColorImage::new([w, h], pixels),
+                    TextureOptions::NEAREST,
+                )
             })
             .collect();
         self.masks_key = generation;
@@ -421,7 +517,10 @@ impl Canvas {
 
 fn to_frame(rect: ScreenRect, view: ViewState, s: Pos2) -> Point {
     let off = s - rect.center();
-    Point::new(view.center.x + (off.x / view.zoom) as f64, view.center.y + (off.y / view.zoom) as f64)
+    Point::new(
+        view.center.x + (off.x / view.zoom) as f64,
+        view.center.y + (off.y / view.zoom) as f64,
+    )
 }
 
 #[cfg(test)]
@@ -435,8 +534,18 @@ mod tests {
         let img = Image::<u16>::from_fn(64, 64, |x, y| ((y * 64 + x) as u32 * 4095 / 4095) as u16);
         let stats = FrameStats::of(&Frame::from(img));
         assert_eq!((stats.min, stats.max, stats.storage_max), (0, 4095, 65535));
-        let mut d = Display { contrast: ContrastMode::MinMax, ..Display::default() };
-        assert_eq!(stats.stretch(&d), Stretch { lo: 0, hi: 4095, gamma: 1.0 });
+        let mut d = Display {
+            contrast: ContrastMode::MinMax,
+            ..Display::default()
+        };
+        assert_eq!(
+            stats.stretch(&d),
+            Stretch {
+                lo: 0,
+                hi: 4095,
+                gamma: 1.0
+            }
+        );
         d.contrast = ContrastMode::Full;
         assert_eq!(stats.stretch(&d).hi, 65535);
         d.contrast = ContrastMode::Auto;
@@ -446,18 +555,44 @@ mod tests {
         // 4096 distinct levels, one pixel each: 1 % is about 41 levels at each end.
         assert!((40..=42).contains(&s.lo), "{s:?}");
         assert!((4053..=4055).contains(&s.hi), "{s:?}");
-        let l = lut(Stretch { lo: 100, hi: 200, gamma: 1.0 }, 4095);
-        assert_eq!((l[0], l[100], l[150], l[200], l[4095]), (0, 0, 128, 255, 255));
+        let l = lut(
+            Stretch {
+                lo: 100,
+                hi: 200,
+                gamma: 1.0,
+            },
+            4095,
+        );
+        assert_eq!(
+            (l[0], l[100], l[150], l[200], l[4095]),
+            (0, 0, 128, 255, 255)
+        );
     }
 
     #[test]
     fn flat_and_one_pixel_frames_get_a_valid_stretch() {
-        for frame in [Frame::from(Image::<u8>::filled(1, 1, 7)), Frame::from(Image::<u16>::filled(3, 2, 65535))] {
+        for frame in [
+            Frame::from(Image::<u8>::filled(1, 1, 7)),
+            Frame::from(Image::<u16>::filled(3, 2, 65535)),
+        ] {
             let stats = FrameStats::of(&frame);
-            for contrast in [ContrastMode::Auto, ContrastMode::MinMax, ContrastMode::Full, ContrastMode::Manual] {
-                let s = stats.stretch(&Display { contrast, manual_lo: 9, manual_hi: 3, ..Display::default() });
+            for contrast in [
+                ContrastMode::Auto,
+                ContrastMode::MinMax,
+                ContrastMode::Full,
+                ContrastMode::Manual,
+            ] {
+                let s = stats.stretch(&Display {
+                    contrast,
+                    manual_lo: 9,
+                    manual_hi: 3,
+                    ..Display::default()
+                });
                 assert!(s.hi > s.lo, "{contrast:?} {s:?}");
-                assert_eq!(lut(s, stats.storage_max).len(), stats.storage_max as usize + 1);
+                assert_eq!(
+                    lut(s, stats.storage_max).len(),
+                    stats.storage_max as usize + 1
+                );
             }
         }
     }

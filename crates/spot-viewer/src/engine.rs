@@ -12,8 +12,8 @@
 
 use spot_core::eval::matching::{Matching, match_points};
 use spot_core::method::{self, Locator, MethodConfig};
-use spot_core::track::{Tracker, TrackerParams};
 use spot_core::sim::truth::TruthRow;
+use spot_core::track::{Tracker, TrackerParams};
 use spot_core::{Detections, FrameView, MethodKind, Point, Trace};
 use web_time::Instant;
 
@@ -51,7 +51,10 @@ impl FrameResult {
     /// For spot `i`, the truth row it was matched to.
     pub fn truth_of(&self, spot: usize) -> Option<&TruthRow> {
         let m = self.matching.as_ref()?;
-        m.pairs.iter().find(|(_, s)| *s == spot).map(|(t, _)| &self.truth[*t])
+        m.pairs
+            .iter()
+            .find(|(_, s)| *s == spot)
+            .map(|(t, _)| &self.truth[*t])
     }
 }
 
@@ -62,7 +65,13 @@ impl FrameResult {
 pub fn match_gate(truth: &[TruthRow]) -> f64 {
     let size = truth
         .iter()
-        .map(|t| if t.diameter.is_finite() && t.diameter > 0.0 { t.diameter / 2.0 } else { 3.0 * t.sigma })
+        .map(|t| {
+            if t.diameter.is_finite() && t.diameter > 0.0 {
+                t.diameter / 2.0
+            } else {
+                3.0 * t.sigma
+            }
+        })
         .filter(|v| v.is_finite())
         .fold(0.0_f64, f64::max);
     size.clamp(3.0, 20.0)
@@ -160,7 +169,10 @@ impl Engine {
         let elapsed_ms = start.elapsed().as_secs_f64() * 1e3;
         let (detections, error) = match outcome {
             Ok(d) => (d, None),
-            Err(e) => (Detections::empty(frame.width(), frame.height()), Some(e.to_string())),
+            Err(e) => (
+                Detections::empty(frame.width(), frame.height()),
+                Some(e.to_string()),
+            ),
         };
         let matching = truth.map(|truth| {
             let t: Vec<Point> = truth.iter().map(|r| Point::new(r.x, r.y)).collect();

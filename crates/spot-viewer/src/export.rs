@@ -59,7 +59,11 @@ pub fn push_rows(out: &mut String, frame: usize, file: &str, spots: &[Spot]) {
 
 /// Full precision (shortest round-trip form); non-finite values as empty fields.
 fn num(v: f64) -> String {
-    if v.is_finite() { format!("{v}") } else { String::new() }
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -91,7 +95,9 @@ mod tests {
         assert_eq!(lines.len(), 2);
         assert_eq!(lines[0].split(',').count(), 16);
         assert!(
-            lines[1].starts_with("3,\"a,b.png\",0,12.345678901234567,0.1,,,,0.01,,saturated|border,gauss,"),
+            lines[1].starts_with(
+                "3,\"a,b.png\",0,12.345678901234567,0.1,,,,0.01,,saturated|border,gauss,"
+            ),
             "{}",
             lines[1]
         );

@@ -98,7 +98,11 @@ impl History {
             FrameRecord {
                 spots: result.detections.spots.clone(),
                 truth: result.truth.clone(),
-                pairs: result.matching.as_ref().map(|m| m.pairs.clone()).unwrap_or_default(),
+                pairs: result
+                    .matching
+                    .as_ref()
+                    .map(|m| m.pairs.clone())
+                    .unwrap_or_default(),
                 tracked: result.tracked,
                 name: name.to_string(),
             },
@@ -119,7 +123,10 @@ impl History {
         if result.tracked {
             return Some(Identity::Track(s.id));
         }
-        Some(Identity::Position { frame: result.index, at: s.center() })
+        Some(Identity::Position {
+            frame: result.index,
+            at: s.center(),
+        })
     }
 
     /// The track of the spot `identity` names, over every recorded frame.
@@ -156,11 +163,17 @@ impl History {
     /// Nearest-neighbour chaining outwards from `frame`, both directions.
     fn follow_by_position(&self, frame: usize, at: Point) -> Vec<TrackPoint> {
         let gate = |r: &FrameRecord| {
-            let radius = r.spots.iter().map(|s| s.radius).filter(|v| v.is_finite()).fold(0.0, f64::max);
+            let radius = r
+                .spots
+                .iter()
+                .map(|s| s.radius)
+                .filter(|v| v.is_finite())
+                .fold(0.0, f64::max);
             match_gate(&r.truth).max(radius).max(3.0)
         };
         let mut out = Vec::new();
-        let step = |records: &mut dyn Iterator<Item = (&usize, &FrameRecord)>, out: &mut Vec<TrackPoint>| {
+        let step = |records: &mut dyn Iterator<Item = (&usize, &FrameRecord)>,
+                    out: &mut Vec<TrackPoint>| {
             let mut last = at;
             for (i, r) in records {
                 let g = gate(r);
@@ -204,9 +217,16 @@ mod tests {
 
     fn result(index: usize, pts: &[(f64, f64)]) -> FrameResult {
         let mut d = Detections::empty(100, 100);
-        d.spots = pts.iter().map(|&(x, y)| Spot::new(x, y, MethodKind::Centroid)).collect();
+        d.spots = pts
+            .iter()
+            .map(|&(x, y)| Spot::new(x, y, MethodKind::Centroid))
+            .collect();
         d.sort();
-        FrameResult { index, detections: d, ..FrameResult::default() }
+        FrameResult {
+            index,
+            detections: d,
+            ..FrameResult::default()
+        }
     }
 
     #[test]
@@ -219,7 +239,13 @@ mod tests {
         }
         let id = History::identity_of(&result(2, &[(12.0, 10.0), (60.0, 60.0)]), 0).unwrap();
         let track = h.track(id);
-        assert_eq!(track.iter().map(|p| p.frame).collect::<Vec<_>>(), vec![0, 1, 2, 3, 4]);
-        assert_eq!(track.iter().map(|p| p.x).collect::<Vec<_>>(), vec![10.0, 11.0, 12.0, 13.0, 14.0]);
+        assert_eq!(
+            track.iter().map(|p| p.frame).collect::<Vec<_>>(),
+            vec![0, 1, 2, 3, 4]
+        );
+        assert_eq!(
+            track.iter().map(|p| p.x).collect::<Vec<_>>(),
+            vec![10.0, 11.0, 12.0, 13.0, 14.0]
+        );
     }
 }

@@ -59,7 +59,10 @@ fn parse(args: impl Iterator<Item = String>) -> Result<spot_viewer::StartOptions
     if let Some(s) = &o.scenario
         && !spot_core::sim::scenarios::NAMES.contains(&s.as_str())
     {
-        return Err(format!("unknown scenario {s}; valid: {}", spot_core::sim::scenarios::NAMES.join(", ")));
+        return Err(format!(
+            "unknown scenario {s}; valid: {}",
+            spot_core::sim::scenarios::NAMES.join(", ")
+        ));
     }
     Ok(o)
 }

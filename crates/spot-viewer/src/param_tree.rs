@@ -56,11 +56,14 @@ impl Schema {
                 probe(&t)
             };
             let nullable = current.is_null() || with(Value::Null).is_ok();
-            let mut info = FieldInfo { nullable, ..FieldInfo::default() };
-            if current.is_string() {
-                if let Err(e) = with(Value::String("\u{1}?".into())) {
-                    info.variants = variants_from_error(&e);
-                }
+            let mut info = FieldInfo {
+                nullable,
+                ..FieldInfo::default()
+            };
+            if current.is_string()
+                && let Err(e) = with(Value::String("\u{1}?".into()))
+            {
+                info.variants = variants_from_error(&e);
             }
             if current.is_null() {
                 // Floats first: an integer would also deserialise into an f64 field.
@@ -86,7 +89,9 @@ impl Schema {
 /// The backticked names after "expected" in a serde error
 /// (`unknown variant `x`, expected one of `a`, `b``, or `expected `a` or `b``).
 pub fn variants_from_error(message: &str) -> Vec<String> {
-    let Some(pos) = message.find("expected") else { return Vec::new() };
+    let Some(pos) = message.find("expected") else {
+        return Vec::new();
+    };
     let tail = &message[pos..];
     let mut out = Vec::new();
     let mut parts = tail.split('`');
@@ -107,7 +112,11 @@ pub fn leaves(v: &Value, prefix: String, out: &mut Vec<String>) {
     match v {
         Value::Object(m) if !m.is_empty() => {
             for (k, child) in m {
-                let p = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let p = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 leaves(child, p, out);
             }
         }
@@ -118,24 +127,35 @@ pub fn leaves(v: &Value, prefix: String, out: &mut Vec<String>) {
 
 /// The node at a dotted path.
 pub fn get<'a>(v: &'a Value, path: &str) -> Option<&'a Value> {
-    path.split('.').try_fold(v, |node, part| node.as_object()?.get(part))
+    path.split('.')
+        .try_fold(v, |node, part| node.as_object()?.get(part))
 }
 
 /// The node at a dotted path, mutable.
 pub fn get_mut<'a>(v: &'a mut Value, path: &str) -> Option<&'a mut Value> {
-    path.split('.').try_fold(v, |node, part| node.as_object_mut()?.get_mut(part))
+    path.split('.')
+        .try_fold(v, |node, part| node.as_object_mut()?.get_mut(part))
 }
 
 /// Dotted paths whose values differ between two trees.
 pub fn differences(a: &Value, b: &Value) -> Vec<String> {
     let mut paths = Vec::new();
     leaves(a, String::new(), &mut paths);
-    paths.into_iter().filter(|p| get(a, p) != get(b, p)).collect()
+    paths
+        .into_iter()
+        .filter(|p| get(a, p) != get(b, p))
+        .collect()
 }
 
 /// Draws the editor for `tree`; `defaults` marks changed fields (and offers a
 /// reset per field). Returns whether anything changed.
-pub fn edit(ui: &mut egui::Ui, id: &str, tree: &mut Value, defaults: &Value, schema: &Schema) -> bool {
+pub fn edit(
+    ui: &mut egui::Ui,
+    id: &str,
+    tree: &mut Value,
+    defaults: &Value,
+    schema: &Schema,
+) -> bool {
     let mut changed = false;
     edit_node(ui, id, "", tree, defaults, schema, &mut changed);
     changed
@@ -153,49 +173,77 @@ fn edit_node(
     let Value::Object(map) = node else { return };
     let keys: Vec<String> = map.keys().cloned().collect();
     // Leaves first, then groups, so a struct's own knobs sit above its sub-stages.
-    let (groups, fields): (Vec<_>, Vec<_>) =
-        keys.into_iter().partition(|k| matches!(map.get(k), Some(Value::Object(m)) if !m.is_empty()));
-    egui::Grid::new((id, prefix)).num_columns(3).striped(true).spacing([8.0, 3.0]).show(ui, |ui| {
-        for k in &fields {
-            let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-            let default = get(defaults, &path).cloned();
-            let Some(value) = map.get_mut(k) else { continue };
-            let is_default = default.as_ref() == Some(value);
-            let label = if is_default {
-                egui::RichText::new(k.as_str())
-            } else {
-                egui::RichText::new(k.as_str()).strong().color(ui.visuals().warn_fg_color)
-            };
-            let hint = match &default {
-                Some(d) => format!("{path}\ndefault: {d}"),
-                None => path.clone(),
-            };
-            ui.label(label).on_hover_text(hint);
-            let info = schema.fields.get(&path).cloned().unwrap_or_default();
-            if leaf(ui, &path, value, &info) {
-                *changed = true;
-            }
-            if !is_default {
-                if let Some(d) = default
-                    && ui.small_button("reset").on_hover_text("back to the default").clicked()
-                {
-                    *value = d;
+    let (groups, fields): (Vec<_>, Vec<_>) = keys
+        .into_iter()
+        .partition(|k| matches!(map.get(k), Some(Value::Object(m)) if !m.is_empty()));
+    egui::Grid::new((id, prefix))
+        .num_columns(3)
+        .striped(true)
+        .spacing([8.0, 3.0])
+        .show(ui, |ui| {
+            for k in &fields {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                let default = get(defaults, &path).cloned();
+                let Some(value) = map.get_mut(k) else {
+                    continue;
+                };
+                let is_default = default.as_ref() == Some(value);
+                let label = if is_default {
+                    egui::RichText::new(k.as_str())
+                } else {
+                    egui::RichText::new(k.as_str())
+                        .strong()
+                        .color(ui.visuals().warn_fg_color)
+                };
+                let hint = match &default {
+                    Some(d) => format!("{path}\ndefault: {d}"),
+                    None => path.clone(),
+                };
+                ui.label(label).on_hover_text(hint);
+                let info = schema.fields.get(&path).cloned().unwrap_or_default();
+                if leaf(ui, &path, value, &info) {
                     *changed = true;
                 }
-            } else {
-                ui.label("");
+                if !is_default {
+                    if let Some(d) = default
+                        && ui
+                            .small_button("reset")
+                            .on_hover_text("back to the default")
+                            .clicked()
+                    {
+                        *value = d;
+                        *changed = true;
+                    }
+                } else {
+                    ui.label("");
+                }
+                ui.end_row();
             }
-            ui.end_row();
-        }
-    });
-    for k in &groups {
-        let path = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
-        let Some(child) = map.get_mut(k) else { continue };
-        let differs = get(defaults, &path).is_some_and(|d| d != child);
-        let title = if differs { format!("{k} •") } else { k.clone() };
-        egui::CollapsingHeader::new(title).id_salt((id, &path)).show(ui, |ui| {
-            edit_node(ui, id, &path, child, defaults, schema, changed);
         });
+    for k in &groups {
+        let path = if prefix.is_empty() {
+            k.clone()
+        } else {
+            format!("{prefix}.{k}")
+        };
+        let Some(child) = map.get_mut(k) else {
+            continue;
+        };
+        let differs = get(defaults, &path).is_some_and(|d| d != child);
+        let title = if differs {
+            format!("{k} •")
+        } else {
+            k.clone()
+        };
+        egui::CollapsingHeader::new(title)
+            .id_salt((id, &path))
+            .show(ui, |ui| {
+                edit_node(ui, id, &path, child, defaults, schema, changed);
+            });
     }
 }
 
@@ -208,14 +256,20 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
                 if let Some(i) = n.as_i64() {
                     let mut v = i;
                     let speed = (v.unsigned_abs() as f64 * 0.01).max(0.1);
-                    if ui.add(egui::DragValue::new(&mut v).speed(speed)).accessible_name(path).changed() {
+                    if ui
+                        .add(egui::DragValue::new(&mut v).speed(speed))
+                        .accessible_name(path)
+                        .changed()
+                    {
                         *value = Value::Number(Number::from(v));
                         changed = true;
                     }
                 } else if let Some(f) = n.as_f64() {
                     let mut v = f;
                     let speed = (v.abs() * 0.005).max(1e-4);
-                    let r = ui.add(egui::DragValue::new(&mut v).speed(speed).max_decimals(6)).accessible_name(path);
+                    let r = ui
+                        .add(egui::DragValue::new(&mut v).speed(speed).max_decimals(6))
+                        .accessible_name(path);
                     if r.changed()
                         && let Some(num) = Number::from_f64(v)
                     {
@@ -240,11 +294,19 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
                     changed = true;
                 }
             }
-            Value::String(s) => changed |= ui.text_edit_singleline(s).accessible_name(path).lost_focus(),
+            Value::String(s) => {
+                changed |= ui
+                    .text_edit_singleline(s)
+                    .accessible_name(path)
+                    .lost_focus()
+            }
             Value::Null => {
                 ui.weak("auto");
                 if let Some(first) = &info.first_value
-                    && ui.small_button("set").on_hover_text("give this optional parameter a value").clicked()
+                    && ui
+                        .small_button("set")
+                        .on_hover_text("give this optional parameter a value")
+                        .clicked()
                 {
                     *value = first.clone();
                     changed = true;
@@ -252,8 +314,12 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
             }
             Value::Array(_) | Value::Object(_) => {
                 let id = egui::Id::unique(("json-leaf", path));
-                let mut text = ui.data_mut(|d| d.get_temp::<String>(id)).unwrap_or_else(|| value.to_string());
-                let r = ui.add(egui::TextEdit::singleline(&mut text).desired_width(160.0)).accessible_name(path);
+                let mut text = ui
+                    .data_mut(|d| d.get_temp::<String>(id))
+                    .unwrap_or_else(|| value.to_string());
+                let r = ui
+                    .add(egui::TextEdit::singleline(&mut text).desired_width(160.0))
+                    .accessible_name(path);
                 if r.lost_focus() {
                     if let Ok(v) = serde_json::from_str::<Value>(&text)
                         && v != *value
@@ -269,7 +335,10 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
         }
         if info.nullable
             && !value.is_null()
-            && ui.small_button("auto").on_hover_text("unset this optional parameter (None)").clicked()
+            && ui
+                .small_button("auto")
+                .on_hover_text("unset this optional parameter (None)")
+                .clicked()
         {
             *value = Value::Null;
             changed = true;
@@ -289,10 +358,15 @@ mod tests {
     #[test]
     fn variants_are_read_from_serde_messages() {
         assert_eq!(
-            variants_from_error("unknown variant `\u{1}?`, expected one of `low`, `mid`, `high` at line 1"),
+            variants_from_error(
+                "unknown variant `\u{1}?`, expected one of `low`, `mid`, `high` at line 1"
+            ),
             vec!["low", "mid", "high"]
         );
-        assert_eq!(variants_from_error("unknown variant `x`, expected `a` or `b`"), vec!["a", "b"]);
+        assert_eq!(
+            variants_from_error("unknown variant `x`, expected `a` or `b`"),
+            vec!["a", "b"]
+        );
         assert!(variants_from_error("invalid type: string, expected f64").is_empty());
     }
 
@@ -302,7 +376,11 @@ mod tests {
             let tree = params_tree(&MethodConfig::default_for(kind));
             let probe = |t: &Value| config_from_tree(kind, t).map(|_| ());
             let schema = Schema::probe(&tree, &probe);
-            assert_eq!(schema.fields.len(), MethodConfig::default_for(kind).keys().len(), "{kind}");
+            assert_eq!(
+                schema.fields.len(),
+                MethodConfig::default_for(kind).keys().len(),
+                "{kind}"
+            );
             let sat = schema
                 .fields
                 .iter()
@@ -329,7 +407,11 @@ mod tests {
             let schema = Schema::probe(&tree, &probe);
             for (path, info) in &schema.fields {
                 if let Some(Value::String(s)) = get(&tree, path) {
-                    assert!(info.variants.contains(s), "{kind} {path}: {s} not in {:?}", info.variants);
+                    assert!(
+                        info.variants.contains(s),
+                        "{kind} {path}: {s} not in {:?}",
+                        info.variants
+                    );
                 }
             }
         }

@@ -29,7 +29,10 @@ impl Inbox {
 
     /// Takes every posted item.
     pub fn take(&self) -> Vec<Incoming> {
-        self.0.lock().map(|mut q| std::mem::take(&mut *q)).unwrap_or_default()
+        self.0
+            .lock()
+            .map(|mut q| std::mem::take(&mut *q))
+            .unwrap_or_default()
     }
 }
 
@@ -50,7 +53,9 @@ pub fn open_files(inbox: &Inbox, ctx: &egui::Context) {
             .set_title("Open frames")
             .pick_files();
         if let Some(paths) = picked {
-            inbox.post(Incoming::Files(paths.into_iter().map(crate::source::path_entry).collect()));
+            inbox.post(Incoming::Files(
+                paths.into_iter().map(crate::source::path_entry).collect(),
+            ));
         }
     }
     #[cfg(target_arch = "wasm32")]
@@ -58,12 +63,19 @@ pub fn open_files(inbox: &Inbox, ctx: &egui::Context) {
         let inbox = inbox.clone();
         let ctx = ctx.clone();
         wasm_bindgen_futures::spawn_local(async move {
-            let picked = rfd::AsyncFileDialog::new().add_filter("images", &EXTENSIONS).pick_files().await;
+            let picked = rfd::AsyncFileDialog::new()
+                .add_filter("images", &EXTENSIONS)
+                .pick_files()
+                .await;
             if let Some(handles) = picked {
                 let mut entries = Vec::new();
                 for h in handles {
                     let bytes = h.read().await;
-                    entries.push(FileEntry { name: h.file_name(), path: None, bytes: Some(bytes.into()) });
+                    entries.push(FileEntry {
+                        name: h.file_name(),
+                        path: None,
+                        bytes: Some(bytes.into()),
+                    });
                 }
                 inbox.post(Incoming::Files(entries));
                 ctx.request_repaint();
@@ -75,11 +87,15 @@ pub fn open_files(inbox: &Inbox, ctx: &egui::Context) {
 /// Asks for a folder and opens its image files as a sequence (native only).
 pub fn open_folder(inbox: &Inbox) {
     #[cfg(not(target_arch = "wasm32"))]
-    if let Some(dir) = rfd::FileDialog::new().set_title("Open a folder of frames").pick_folder() {
+    if let Some(dir) = rfd::FileDialog::new()
+        .set_title("Open a folder of frames")
+        .pick_folder()
+    {
         match crate::source::folder_entries(&dir) {
-            Ok(entries) if entries.is_empty() => {
-                inbox.post(Incoming::Message(format!("no PNG/TIFF/BMP/PGM files in {}", dir.display())))
-            }
+            Ok(entries) if entries.is_empty() => inbox.post(Incoming::Message(format!(
+                "no PNG/TIFF/BMP/PGM files in {}",
+                dir.display()
+            ))),
             Ok(entries) => inbox.post(Incoming::Files(entries)),
             Err(e) => inbox.post(Incoming::Message(e)),
         }
@@ -109,7 +125,10 @@ pub fn receive_dropped(files: Vec<egui::DroppedFileHandle>, inbox: &Inbox, ctx: 
             } else {
                 match f.bytes() {
                     Ok(b) => entries.push(FileEntry {
-                        name: path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+                        name: path
+                            .file_name()
+                            .map(|n| n.to_string_lossy().into_owned())
+                            .unwrap_or_default(),
                         path: None,
                         bytes: Some(b.into()),
                     }),
@@ -126,9 +145,17 @@ pub fn receive_dropped(files: Vec<egui::DroppedFileHandle>, inbox: &Inbox, ctx: 
         wasm_bindgen_futures::spawn_local(async move {
             let mut entries = Vec::new();
             for f in files {
-                let name = f.path().file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                let name = f
+                    .path()
+                    .file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default();
                 match f.bytes_async().await {
-                    Ok(b) => entries.push(FileEntry { name, path: None, bytes: Some(b.into()) }),
+                    Ok(b) => entries.push(FileEntry {
+                        name,
+                        path: None,
+                        bytes: Some(b.into()),
+                    }),
                     Err(e) => inbox.post(Incoming::Message(format!("{name}: {e}"))),
                 }
             }

@@ -136,7 +136,10 @@ impl Settings {
 
     /// Whether an overlay is on (its default when never toggled).
     pub fn overlay_on(&self, kind: OverlayKind) -> bool {
-        self.overlays.get(kind.key()).copied().unwrap_or(kind.default_on())
+        self.overlays
+            .get(kind.key())
+            .copied()
+            .unwrap_or(kind.default_on())
     }
 
     /// Turns an overlay on or off.
@@ -148,14 +151,19 @@ impl Settings {
 /// The `params` subtree of a configuration's JSON form.
 pub fn params_tree(config: &MethodConfig) -> serde_json::Value {
     match serde_json::to_value(config) {
-        Ok(serde_json::Value::Object(mut m)) => m.remove("params").unwrap_or(serde_json::Value::Null),
+        Ok(serde_json::Value::Object(mut m)) => {
+            m.remove("params").unwrap_or(serde_json::Value::Null)
+        }
         _ => serde_json::Value::Null,
     }
 }
 
 /// The configuration of `kind` with parameters `tree`; the error is serde's
 /// message (a wrong type, an unknown variant), validation is separate.
-pub fn config_from_tree(kind: MethodKind, tree: &serde_json::Value) -> Result<MethodConfig, String> {
+pub fn config_from_tree(
+    kind: MethodKind,
+    tree: &serde_json::Value,
+) -> Result<MethodConfig, String> {
     let whole = serde_json::json!({ "method": kind.name(), "params": tree });
     serde_json::from_value(whole).map_err(|e| e.to_string())
 }
@@ -167,7 +175,10 @@ mod tests {
     #[test]
     fn params_tree_round_trips_for_every_method() {
         for kind in MethodKind::ALL {
-            for c in [MethodConfig::default_for(kind), MethodConfig::paper_exact(kind)] {
+            for c in [
+                MethodConfig::default_for(kind),
+                MethodConfig::paper_exact(kind),
+            ] {
                 let tree = params_tree(&c);
                 assert!(tree.is_object(), "{kind}");
                 assert_eq!(config_from_tree(kind, &tree).unwrap(), c, "{kind}");
@@ -178,9 +189,15 @@ mod tests {
     #[test]
     fn a_stale_stored_tree_falls_back_to_defaults() {
         let mut s = Settings::default();
-        s.params.insert("gauss".into(), serde_json::json!({"max_iterations": "many"}));
+        s.params.insert(
+            "gauss".into(),
+            serde_json::json!({"max_iterations": "many"}),
+        );
         let tree = s.params_of(MethodKind::Gauss);
-        assert_eq!(tree, params_tree(&MethodConfig::default_for(MethodKind::Gauss)));
+        assert_eq!(
+            tree,
+            params_tree(&MethodConfig::default_for(MethodKind::Gauss))
+        );
     }
 
     #[test]

@@ -68,7 +68,10 @@ impl Source {
     /// together with the frames) or beside the first file on disk.
     pub fn files(mut entries: Vec<FileEntry>) -> Source {
         let mut truth = Vec::new();
-        if let Some(pos) = entries.iter().position(|e| e.name.eq_ignore_ascii_case("truth.csv")) {
+        if let Some(pos) = entries
+            .iter()
+            .position(|e| e.name.eq_ignore_ascii_case("truth.csv"))
+        {
             let entry = entries.remove(pos);
             if let Some(text) = entry_text(&entry) {
                 truth = truth::read_csv(&text).unwrap_or_default();
@@ -79,7 +82,10 @@ impl Source {
         if truth.is_empty() {
             truth = truth_beside(&entries);
         }
-        Source::Files { files: entries, truth }
+        Source::Files {
+            files: entries,
+            truth,
+        }
     }
 
     /// Number of frames.
@@ -115,7 +121,10 @@ impl Source {
             Source::Scenario(s) => {
                 // The simulator would produce any index; the sequence has `len()` frames.
                 if index >= s.len() {
-                    return Err(format!("frame {index} is past the end ({} frames)", s.len()));
+                    return Err(format!(
+                        "frame {index} is past the end ({} frames)",
+                        s.len()
+                    ));
                 }
                 let (frame, truth) = s.frame(index).map_err(|e| e.to_string())?;
                 Ok(LoadedFrame {
@@ -127,9 +136,9 @@ impl Source {
                 })
             }
             Source::Files { files, truth } => {
-                let entry = files
-                    .get(index)
-                    .ok_or_else(|| format!("frame {index} is past the end ({} files)", files.len()))?;
+                let entry = files.get(index).ok_or_else(|| {
+                    format!("frame {index} is past the end ({} files)", files.len())
+                })?;
                 let frame = decode_entry(entry)?;
                 Ok(LoadedFrame {
                     index,
@@ -173,7 +182,9 @@ fn decode_entry(entry: &FileEntry) -> Result<Frame, String> {
 fn truth_beside(entries: &[FileEntry]) -> Vec<TruthRow> {
     #[cfg(not(target_arch = "wasm32"))]
     {
-        let dir = entries.iter().find_map(|e| e.path.as_ref()?.parent().map(|p| p.to_path_buf()));
+        let dir = entries
+            .iter()
+            .find_map(|e| e.path.as_ref()?.parent().map(|p| p.to_path_buf()));
         if let Some(dir) = dir {
             let path = dir.join("truth.csv");
             if path.is_file() {
@@ -202,7 +213,10 @@ pub fn folder_entries(dir: &std::path::Path) -> Result<Vec<FileEntry>, String> {
 #[cfg(not(target_arch = "wasm32"))]
 pub fn path_entry(path: std::path::PathBuf) -> FileEntry {
     FileEntry {
-        name: path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default(),
+        name: path
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default(),
         path: Some(path),
         bytes: None,
     }
@@ -214,7 +228,14 @@ mod tests {
 
     #[test]
     fn scenario_frames_carry_truth() {
-        let s = Source::scenario("paper1-discs", ScenarioParams { frames: Some(3), ..Default::default() }).unwrap();
+        let s = Source::scenario(
+            "paper1-discs",
+            ScenarioParams {
+                frames: Some(3),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         assert_eq!(s.len(), 3);
         let f = s.load(2).unwrap();
         assert_eq!(f.index, 2);
@@ -225,7 +246,14 @@ mod tests {
 
     #[test]
     fn dropped_bytes_decode_and_truth_csv_is_picked_up() {
-        let sc = Scenario::by_name("paper2-small", ScenarioParams { frames: Some(2), ..Default::default() }).unwrap();
+        let sc = Scenario::by_name(
+            "paper2-small",
+            ScenarioParams {
+                frames: Some(2),
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let mut entries = Vec::new();
         let mut rows = Vec::new();
         let dir = std::env::temp_dir().join(format!("spot-viewer-src-{}", std::process::id()));
@@ -235,13 +263,25 @@ mod tests {
             let path = dir.join(format!("f{i}.png"));
             spot_core::io::save_frame(&frame, &path).unwrap();
             let bytes: Arc<[u8]> = std::fs::read(&path).unwrap().into();
-            entries.push(FileEntry { name: format!("f{i}.png"), path: None, bytes: Some(bytes) });
+            entries.push(FileEntry {
+                name: format!("f{i}.png"),
+                path: None,
+                bytes: Some(bytes),
+            });
             rows.extend(truth);
         }
         std::fs::remove_dir_all(&dir).ok();
         let csv: Arc<[u8]> = truth::to_csv_string(&rows).into_bytes().into();
-        entries.push(FileEntry { name: "truth.csv".into(), path: None, bytes: Some(csv) });
-        entries.push(FileEntry { name: "notes.txt".into(), path: None, bytes: Some(Arc::from(&b"x"[..])) });
+        entries.push(FileEntry {
+            name: "truth.csv".into(),
+            path: None,
+            bytes: Some(csv),
+        });
+        entries.push(FileEntry {
+            name: "notes.txt".into(),
+            path: None,
+            bytes: Some(Arc::from(&b"x"[..])),
+        });
         let s = Source::files(entries);
         assert_eq!(s.len(), 2);
         let f = s.load(1).unwrap();

@@ -17,6 +17,14 @@ pub struct WebHandle {
     runner: eframe::WebRunner,
 }
 
+impl std::fmt::Debug for WebHandle {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("WebHandle")
+            .field("panicked", &self.runner.has_panicked())
+            .finish()
+    }
+}
+
 #[wasm_bindgen]
 impl WebHandle {
     /// Whether the app has panicked.
@@ -66,7 +74,11 @@ pub async fn start(canvas_id: String) -> Result<WebHandle, JsValue> {
 
 fn options_from_query(search: &str) -> StartOptions {
     let mut o = StartOptions::default();
-    for pair in search.trim_start_matches('?').split('&').filter(|p| !p.is_empty()) {
+    for pair in search
+        .trim_start_matches('?')
+        .split('&')
+        .filter(|p| !p.is_empty())
+    {
         let (k, v) = pair.split_once('=').unwrap_or((pair, ""));
         match k {
             "scenario" => o.scenario = Some(v.to_string()),
@@ -87,7 +99,9 @@ fn options_from_query(search: &str) -> StartOptions {
 }
 
 fn publish(s: &crate::app::Summary, draws: u64) {
-    let Some(window) = web_sys::window() else { return };
+    let Some(window) = web_sys::window() else {
+        return;
+    };
     let obj = js_sys::Object::new();
     let set = |k: &str, v: JsValue| {
         let _ = js_sys::Reflect::set(&obj, &JsValue::from_str(k), &v);
@@ -97,21 +111,42 @@ fn publish(s: &crate::app::Summary, draws: u64) {
     set("frames", JsValue::from_f64(s.frames as f64));
     set("method", JsValue::from_str(&s.method));
     set("spots", JsValue::from_f64(s.spots as f64));
-    set("truth", s.truth.map(|t| JsValue::from_f64(t as f64)).unwrap_or(JsValue::NULL));
-    set("matched", s.matched.map(|t| JsValue::from_f64(t as f64)).unwrap_or(JsValue::NULL));
-    set("error", s.error.as_deref().map(JsValue::from_str).unwrap_or(JsValue::NULL));
+    set(
+        "truth",
+        s.truth
+            .map(|t| JsValue::from_f64(t as f64))
+            .unwrap_or(JsValue::NULL),
+    );
+    set(
+        "matched",
+        s.matched
+            .map(|t| JsValue::from_f64(t as f64))
+            .unwrap_or(JsValue::NULL),
+    );
+    set(
+        "error",
+        s.error
+            .as_deref()
+            .map(JsValue::from_str)
+            .unwrap_or(JsValue::NULL),
+    );
     set("detect_ms", JsValue::from_f64(s.detect_ms));
     set("ui_ms", JsValue::from_f64(s.ui_ms));
     set("draws", JsValue::from_f64(draws as f64));
     let _ = js_sys::Reflect::set(&window, &JsValue::from_str("spotViewer"), &obj);
-    if let Some(el) = window.document().and_then(|d| d.get_element_by_id("spot-status")) {
+    if let Some(el) = window
+        .document()
+        .and_then(|d| d.get_element_by_id("spot-status"))
+    {
         el.set_text_content(Some(&format!(
             "ready frame={} method={} spots={} truth={} matched={} ui_ms={:.2} detect_ms={:.2}",
             s.frame,
             s.method,
             s.spots,
             s.truth.map(|t| t.to_string()).unwrap_or_else(|| "-".into()),
-            s.matched.map(|t| t.to_string()).unwrap_or_else(|| "-".into()),
+            s.matched
+                .map(|t| t.to_string())
+                .unwrap_or_else(|| "-".into()),
             s.ui_ms,
             s.detect_ms
         )));
@@ -128,7 +163,11 @@ pub fn download(name: &str, text: &str) -> Result<(), String> {
     props.set_type("text/csv");
     let blob = web_sys::Blob::new_with_str_sequence_and_options(&parts, &props).map_err(err)?;
     let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(err)?;
-    let a = document.create_element("a").map_err(err)?.dyn_into::<web_sys::HtmlAnchorElement>().map_err(|_| "not an anchor")?;
+    let a = document
+        .create_element("a")
+        .map_err(err)?
+        .dyn_into::<web_sys::HtmlAnchorElement>()
+        .map_err(|_| "not an anchor")?;
     a.set_href(&url);
     a.set_download(name);
     a.click();

@@ -29,14 +29,20 @@ fn app_for(kind: MethodKind, scenario: &str, frames: usize) -> ViewerApp {
 /// With `tracking` off every frame is measured on its own by the method's
 /// locator, which is what [`core_result`] reproduces.
 fn app_tracking(kind: MethodKind, scenario: &str, frames: usize, tracking: bool) -> ViewerApp {
-    let settings = spot_viewer::settings::Settings { tracking, ..Default::default() };
-    let mut app = ViewerApp::with_settings(settings, StartOptions {
-        fresh: true,
-        scenario: Some(scenario.to_string()),
-        frames: Some(frames),
-        method: Some(kind),
-        ..StartOptions::default()
-    });
+    let settings = spot_viewer::settings::Settings {
+        tracking,
+        ..Default::default()
+    };
+    let mut app = ViewerApp::with_settings(
+        settings,
+        StartOptions {
+            fresh: true,
+            scenario: Some(scenario.to_string()),
+            frames: Some(frames),
+            method: Some(kind),
+            ..StartOptions::default()
+        },
+    );
     for k in OverlayKind::ALL {
         app.settings.set_overlay(k, true);
     }
@@ -52,8 +58,20 @@ fn harness(app: ViewerApp) -> Harness<'static, ViewerApp> {
 }
 
 /// What the core finds on frame `i` of the scene, with its trace.
-fn core_result(config: &MethodConfig, scenario: &str, frames: usize, i: usize) -> (Detections, Trace) {
-    let s = Scenario::by_name(scenario, ScenarioParams { frames: Some(frames), ..Default::default() }).unwrap();
+fn core_result(
+    config: &MethodConfig,
+    scenario: &str,
+    frames: usize,
+    i: usize,
+) -> (Detections, Trace) {
+    let s = Scenario::by_name(
+        scenario,
+        ScenarioParams {
+            frames: Some(frames),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let (frame, _) = s.frame(i).unwrap();
     let mut locator = method::build(config).unwrap();
     let mut trace = Trace::new();
@@ -109,22 +127,51 @@ fn every_method_draws_what_the_core_records() {
         // The viewer shows the core's own numbers and trace, unchanged.
         assert_eq!(result.detections, core, "{kind}");
         assert_eq!(result.trace, trace, "{kind}");
-        assert!(!core.spots.is_empty(), "{kind}: the core found nothing on `{scenario}`");
+        assert!(
+            !core.spots.is_empty(),
+            "{kind}: the core found nothing on `{scenario}`"
+        );
 
         // Centres: one crosshair per spot, at the spot.
         let centres = app.layer(OverlayKind::Centroids);
         let cross = marker_points(centres, MarkerShape::Crosshair);
         let want: Vec<(f64, f64)> = core.spots.iter().map(|s| (s.x, s.y)).collect();
         assert_eq!(cross, want, "{kind}");
-        let with_sigma = core.spots.iter().filter(|s| s.sigma_x.is_some() && s.sigma_y.is_some()).count();
-        let sigma_ellipses = centres.iter().filter(|p| matches!(p, Prim::Ellipse { .. })).count();
+        let with_sigma = core
+            .spots
+            .iter()
+            .filter(|s| s.sigma_x.is_some() && s.sigma_y.is_some())
+            .count();
+        let sigma_ellipses = centres
+            .iter()
+            .filter(|p| matches!(p, Prim::Ellipse { .. }))
+            .count();
         assert_eq!(sigma_ellipses, with_sigma, "{kind}");
 
         // Edge points, kept and rejected, each at its recorded position.
         let kept = marker_points(app.layer(OverlayKind::SubpixelKept), MarkerShape::Dot);
-        assert_eq!(kept, trace.subpixel_kept.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>(), "{kind}");
-        let rejected = marker_points(app.layer(OverlayKind::SubpixelRejected), MarkerShape::Saltire);
-        assert_eq!(rejected, trace.subpixel_rejected.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>(), "{kind}");
+        assert_eq!(
+            kept,
+            trace
+                .subpixel_kept
+                .iter()
+                .map(|p| (p.x, p.y))
+                .collect::<Vec<_>>(),
+            "{kind}"
+        );
+        let rejected = marker_points(
+            app.layer(OverlayKind::SubpixelRejected),
+            MarkerShape::Saltire,
+        );
+        assert_eq!(
+            rejected,
+            trace
+                .subpixel_rejected
+                .iter()
+                .map(|p| (p.x, p.y))
+                .collect::<Vec<_>>(),
+            "{kind}"
+        );
 
         // Fits: one circle per fitted circle, same centre and radius.
         let circles: Vec<_> = app
@@ -135,35 +182,105 @@ fn every_method_draws_what_the_core_records() {
                 _ => None,
             })
             .collect();
-        let want: Vec<_> = trace.circles.iter().map(|c| (c.center.x, c.center.y, c.radius)).collect();
+        let want: Vec<_> = trace
+            .circles
+            .iter()
+            .map(|c| (c.center.x, c.center.y, c.radius))
+            .collect();
         assert_eq!(circles, want, "{kind}");
-        let ellipses = app.layer(OverlayKind::Fits).iter().filter(|p| matches!(p, Prim::Ellipse { .. })).count();
+        let ellipses = app
+            .layer(OverlayKind::Fits)
+            .iter()
+            .filter(|p| matches!(p, Prim::Ellipse { .. }))
+            .count();
         assert_eq!(ellipses, trace.ellipses.len(), "{kind}");
 
         // Rectangles and the remaining point records: one primitive per record.
-        let rect_count = |k: OverlayKind| app.layer(k).iter().filter(|p| matches!(p, Prim::Rect { .. })).count();
-        assert_eq!(rect_count(OverlayKind::RoisPredicted), trace.rois_predicted.len(), "{kind}");
-        assert_eq!(rect_count(OverlayKind::RoisMeasured), trace.rois_measured.len(), "{kind}");
-        assert_eq!(rect_count(OverlayKind::SpotRegions), trace.spot_regions.len(), "{kind}");
-        assert_eq!(rect_count(OverlayKind::FpgaRois), trace.fpga_rois.len(), "{kind}");
+        let rect_count = |k: OverlayKind| {
+            app.layer(k)
+                .iter()
+                .filter(|p| matches!(p, Prim::Rect { .. }))
+                .count()
+        };
+        assert_eq!(
+            rect_count(OverlayKind::RoisPredicted),
+            trace.rois_predicted.len(),
+            "{kind}"
+        );
+        assert_eq!(
+            rect_count(OverlayKind::RoisMeasured),
+            trace.rois_measured.len(),
+            "{kind}"
+        );
+        assert_eq!(
+            rect_count(OverlayKind::SpotRegions),
+            trace.spot_regions.len(),
+            "{kind}"
+        );
+        assert_eq!(
+            rect_count(OverlayKind::FpgaRois),
+            trace.fpga_rois.len(),
+            "{kind}"
+        );
         let fpga_rois: Vec<_> = app
             .layer(OverlayKind::FpgaRois)
             .iter()
-            .filter_map(|p| if let Prim::Rect { rect, .. } = p { Some(*rect) } else { None })
+            .filter_map(|p| {
+                if let Prim::Rect { rect, .. } = p {
+                    Some(*rect)
+                } else {
+                    None
+                }
+            })
             .collect();
         assert_eq!(fpga_rois, trace.fpga_rois, "{kind}");
-        let interior_candidates = trace.fpga_candidates.iter().filter(|p| p.x >= 0.5 && p.y >= 0.5).count();
-        assert_eq!(rect_count(OverlayKind::FpgaCandidates), interior_candidates, "{kind}");
-        assert_eq!(app.layer(OverlayKind::CannyEdges).len(), trace.canny_edges.len(), "{kind}");
-        assert_eq!(app.layer(OverlayKind::SobelEdges).len(), trace.sobel_edges.len(), "{kind}");
+        let interior_candidates = trace
+            .fpga_candidates
+            .iter()
+            .filter(|p| p.x >= 0.5 && p.y >= 0.5)
+            .count();
+        assert_eq!(
+            rect_count(OverlayKind::FpgaCandidates),
+            interior_candidates,
+            "{kind}"
+        );
+        assert_eq!(
+            app.layer(OverlayKind::CannyEdges).len(),
+            trace.canny_edges.len(),
+            "{kind}"
+        );
+        assert_eq!(
+            app.layer(OverlayKind::SobelEdges).len(),
+            trace.sobel_edges.len(),
+            "{kind}"
+        );
         let nms = marker_points(app.layer(OverlayKind::NmsSurvivors), MarkerShape::Plus);
-        assert_eq!(nms, trace.nms_survivors.iter().map(|p| (p.x, p.y)).collect::<Vec<_>>(), "{kind}");
-        let masks = app.layer(OverlayKind::ThresholdMask).iter().filter(|p| matches!(p, Prim::Mask { .. })).count();
+        assert_eq!(
+            nms,
+            trace
+                .nms_survivors
+                .iter()
+                .map(|p| (p.x, p.y))
+                .collect::<Vec<_>>(),
+            "{kind}"
+        );
+        let masks = app
+            .layer(OverlayKind::ThresholdMask)
+            .iter()
+            .filter(|p| matches!(p, Prim::Mask { .. }))
+            .count();
         assert_eq!(masks, trace.masks.len(), "{kind}");
 
         // Truth: a diamond per matched truth spot, an error segment from it.
-        let m = result.matching.as_ref().expect("simulated frames carry truth");
-        let segments = app.layer(OverlayKind::Truth).iter().filter(|p| matches!(p, Prim::Segment { .. })).count();
+        let m = result
+            .matching
+            .as_ref()
+            .expect("simulated frames carry truth");
+        let segments = app
+            .layer(OverlayKind::Truth)
+            .iter()
+            .filter(|p| matches!(p, Prim::Segment { .. }))
+            .count();
         assert_eq!(segments, m.matched(), "{kind}");
         assert!(m.matched() > 0, "{kind}: nothing matched the truth");
 
@@ -174,7 +291,9 @@ fn every_method_draws_what_the_core_records() {
             let want = t.to_screen(c.center);
             let r = c.radius as f32 * t.zoom;
             assert!(
-                painted.iter().any(|p| (p.center - want).length() < 0.01 && (p.radius - r).abs() < 0.01),
+                painted
+                    .iter()
+                    .any(|p| (p.center - want).length() < 0.01 && (p.radius - r).abs() < 0.01),
                 "{kind}: circle at {:?} r {} not painted at {want:?} r {r}",
                 c.center,
                 c.radius
@@ -185,7 +304,10 @@ fn every_method_draws_what_the_core_records() {
             let want = t.to_screen(s.center());
             let rx = (s.sigma_x.unwrap() * app.settings.display.magnification) as f32 * t.zoom;
             assert!(
-                painted_ellipses(&h).iter().any(|e| (e.center - want).length() < 0.01 && (e.radius.x - rx.max(0.5)).abs() < 0.01),
+                painted_ellipses(&h)
+                    .iter()
+                    .any(|e| (e.center - want).length() < 0.01
+                        && (e.radius.x - rx.max(0.5)).abs() < 0.01),
                 "{kind}: 1σ ellipse not painted"
             );
         }
@@ -212,17 +334,26 @@ fn parameter_changes_rerun_the_detection() {
     assert!(!before.spots.is_empty());
 
     // A threshold so high nothing passes: the frame is re-measured at once.
-    h.state_mut().set_param("detector.threshold_sigma", serde_json::json!(1.0e4)).unwrap();
+    h.state_mut()
+        .set_param("detector.threshold_sigma", serde_json::json!(1.0e4))
+        .unwrap();
     h.run_steps(2);
     assert_eq!(h.state().detections_run(), runs + 1);
     let config = h.state().config().unwrap().clone();
     let (core, _) = core_result(&config, scenario, 2, 0);
     assert_eq!(h.state().result().unwrap().detections, core);
-    assert!(core.spots.is_empty(), "threshold 1e4 σ still found {}", core.spots.len());
+    assert!(
+        core.spots.is_empty(),
+        "threshold 1e4 σ still found {}",
+        core.spots.len()
+    );
     assert!(h.state().layer(OverlayKind::Centroids).is_empty());
 
     // An invalid value is refused by the core's validation; the last result stays.
-    let e = h.state_mut().set_param("detector.threshold_sigma", serde_json::json!(-1.0)).unwrap_err();
+    let e = h
+        .state_mut()
+        .set_param("detector.threshold_sigma", serde_json::json!(-1.0))
+        .unwrap_err();
     assert!(e.contains("threshold_sigma"), "{e}");
     assert_eq!(h.state().detections_run(), runs + 1);
     h.run_steps(2);
@@ -232,7 +363,10 @@ fn parameter_changes_rerun_the_detection() {
     h.get_by_label("Defaults").click();
     h.run_steps(2);
     assert_eq!(h.state().detections_run(), runs + 2);
-    assert_eq!(h.state().config().unwrap(), &MethodConfig::default_for(MethodKind::Centroid));
+    assert_eq!(
+        h.state().config().unwrap(),
+        &MethodConfig::default_for(MethodKind::Centroid)
+    );
     assert_eq!(h.state().result().unwrap().detections, before);
     assert!(h.state().param_error().is_none());
 
@@ -243,7 +377,10 @@ fn parameter_changes_rerun_the_detection() {
     h.get_by_label("Paper preset").click();
     h.run_steps(2);
     assert_eq!(h.state().detections_run(), runs + 1);
-    assert_eq!(h.state().config().unwrap(), &MethodConfig::paper_exact(MethodKind::Fpga));
+    assert_eq!(
+        h.state().config().unwrap(),
+        &MethodConfig::paper_exact(MethodKind::Fpga)
+    );
     let (core, _) = core_result(&MethodConfig::paper_exact(MethodKind::Fpga), scenario, 2, 0);
     assert_eq!(h.state().result().unwrap().detections, core);
 }
@@ -260,7 +397,10 @@ fn stepping_with_tracking_continues_the_fpga_tracks() {
     // The sequence API predicts every track for the next frame and reports the
     // prediction each ROI was placed at.
     assert!(!r.trace.kalman_predictions.is_empty());
-    assert_eq!(h.state().layer(OverlayKind::KalmanPredictions).len(), r.trace.kalman_predictions.len());
+    assert_eq!(
+        h.state().layer(OverlayKind::KalmanPredictions).len(),
+        r.trace.kalman_predictions.len()
+    );
     assert!(r.detections.spots.iter().any(|s| s.predicted.is_some()));
     // Back one frame: a new sequence starts there, with no prediction yet.
     h.key_press(egui::Key::ArrowLeft);
@@ -275,7 +415,12 @@ fn stepping_with_tracking_continues_the_fpga_tracks() {
     h.run_steps(2);
     let r = h.state().result().unwrap();
     assert!(!r.tracked);
-    let (core, _) = core_result(&MethodConfig::default_for(MethodKind::Fpga), "paper2-small", 4, 1);
+    let (core, _) = core_result(
+        &MethodConfig::default_for(MethodKind::Fpga),
+        "paper2-small",
+        4,
+        1,
+    );
     assert_eq!(r.detections, core);
 }
 
@@ -300,23 +445,47 @@ fn zoom_to_a_spot_shows_the_pixel_value_under_the_cursor() {
     assert_eq!(hover.pixel, (px, py));
     let want = h.state().frame().unwrap().frame.view().get_checked(px, py);
     assert_eq!(hover.value, want);
-    assert!((hover.at.x - (px as f64 + 0.2)).abs() < 1e-3 && (hover.at.y - (py as f64 - 0.3)).abs() < 1e-3);
-    assert!(h.query_by_label_contains(&format!("pixel ({px}, {py}) = {}", want.unwrap())).is_some());
+    assert!(
+        (hover.at.x - (px as f64 + 0.2)).abs() < 1e-3
+            && (hover.at.y - (py as f64 - 0.3)).abs() < 1e-3
+    );
+    assert!(
+        h.query_by_label_contains(&format!("pixel ({px}, {py}) = {}", want.unwrap()))
+            .is_some()
+    );
 }
 
 #[test]
 fn clicking_a_spot_selects_it_and_the_table_exports_it() {
     let mut h = harness(app_for(MethodKind::Gauss, "paper2-small", 3));
     let s = h.state().result().unwrap().detections.spots[5].clone();
-    let pos = h.state().canvas().transform().unwrap().to_screen(s.center());
+    let pos = h
+        .state()
+        .canvas()
+        .transform()
+        .unwrap()
+        .to_screen(s.center());
     h.hover_at(pos);
-    h.event(egui::Event::PointerButton { pos, button: egui::PointerButton::Primary, pressed: true, modifiers: Default::default() });
-    h.event(egui::Event::PointerButton { pos, button: egui::PointerButton::Primary, pressed: false, modifiers: Default::default() });
+    h.event(egui::Event::PointerButton {
+        pos,
+        button: egui::PointerButton::Primary,
+        pressed: true,
+        modifiers: Default::default(),
+    });
+    h.event(egui::Event::PointerButton {
+        pos,
+        button: egui::PointerButton::Primary,
+        pressed: false,
+        modifiers: Default::default(),
+    });
     h.run_steps(3);
     assert_eq!(h.state().selected(), Some(5));
     let csv = spot_viewer::panels::menu::current_csv(h.state()).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines.len(), 1 + h.state().result().unwrap().detections.spots.len());
+    assert_eq!(
+        lines.len(),
+        1 + h.state().result().unwrap().detections.spots.len()
+    );
     assert_eq!(lines[0], spot_viewer::export::CSV_COLUMNS.join(","));
     let row6: Vec<&str> = lines[6].split(',').collect();
     assert_eq!(row6[3].parse::<f64>().unwrap(), s.x);
@@ -347,7 +516,15 @@ fn a_dropped_png_opens_as_a_sequence() {
         }
     }
     // A 16-bit frame with one 12-bit Gaussian spot, encoded as PNG in memory.
-    let s = Scenario::by_name("paper2-snr", ScenarioParams { bits: Some(12), frames: Some(1), ..Default::default() }).unwrap();
+    let s = Scenario::by_name(
+        "paper2-snr",
+        ScenarioParams {
+            bits: Some(12),
+            frames: Some(1),
+            ..Default::default()
+        },
+    )
+    .unwrap();
     let (frame, truth) = s.frame(0).unwrap();
     let dir = std::env::temp_dir().join(format!("spot-viewer-drop-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
@@ -357,7 +534,8 @@ fn a_dropped_png_opens_as_a_sequence() {
     std::fs::remove_dir_all(&dir).ok();
 
     let mut h = harness(app_for(MethodKind::Gauss, "paper1-discs", 1));
-    let handle: egui::DroppedFileHandle = std::sync::Arc::new(Bytes("dropped/spot16.png".into(), bytes));
+    let handle: egui::DroppedFileHandle =
+        std::sync::Arc::new(Bytes("dropped/spot16.png".into(), bytes));
     h.input_mut().dropped_files.push(handle);
     h.run_steps(3);
     let app = h.state();
@@ -368,7 +546,10 @@ fn a_dropped_png_opens_as_a_sequence() {
     assert_eq!(f.frame.view().storage_bits(), 16);
     let r = app.result().unwrap();
     assert_eq!(r.detections.spots.len(), 1);
-    assert!((r.detections.spots[0].x - truth[0].x).abs() < 0.3 && (r.detections.spots[0].y - truth[0].y).abs() < 0.3);
+    assert!(
+        (r.detections.spots[0].x - truth[0].x).abs() < 0.3
+            && (r.detections.spots[0].y - truth[0].y).abs() < 0.3
+    );
 }
 
 /// Prints the UI frame time on a full 2432×2048 frame (no assertion: the machine is shared).
@@ -390,7 +571,10 @@ fn ui_frame_time_on_a_full_frame() {
     assert_eq!(h.state().result().unwrap().detections.spots.len(), 12);
     for _ in 0..20 {
         // Move the cursor so every pass recomputes the hover readout.
-        h.hover_at(Pos2::new(700.0, 400.0 + h.state().ui_frame_times().len() as f32));
+        h.hover_at(Pos2::new(
+            700.0,
+            400.0 + h.state().ui_frame_times().len() as f32,
+        ));
         h.step();
     }
     let t = h.state().ui_frame_times();
@@ -421,7 +605,12 @@ fn playing_the_led_target_with_tracking_keeps_the_ids() {
     }
     assert_eq!(h.state().index(), 2);
     let r = h.state().result().unwrap();
-    assert!(r.tracked && r.born.is_empty() && r.lost.is_empty(), "born {:?} lost {:?}", r.born, r.lost);
+    assert!(
+        r.tracked && r.born.is_empty() && r.lost.is_empty(),
+        "born {:?} lost {:?}",
+        r.born,
+        r.lost
+    );
     let mut ids: Vec<u32> = r.detections.spots.iter().map(|s| s.id).collect();
     let mut want: Vec<u32> = first.detections.spots.iter().map(|s| s.id).collect();
     ids.sort_unstable();

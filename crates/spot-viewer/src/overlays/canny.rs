@@ -11,6 +11,16 @@ pub const COLOR: Color32 = Color32::from_rgba_unmultiplied_const(60, 120, 255, 1
 /// `Trace::canny_edges` as whole-pixel squares.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
     out.extend(
-        input.result.trace.canny_edges.iter().filter(|p| p.is_finite()).map(|&at| Prim::Square { at, size: 1.0, color: COLOR }),
+        input
+            .result
+            .trace
+            .canny_edges
+            .iter()
+            .filter(|p| p.is_finite())
+            .map(|&at| Prim::Square {
+                at,
+                size: 1.0,
+                color: COLOR,
+            }),
     );
 }

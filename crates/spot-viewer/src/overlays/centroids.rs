@@ -20,7 +20,12 @@ pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
             continue;
         }
         let size = if input.selected == Some(i) { 14.0 } else { 9.0 };
-        out.push(Prim::Marker { at, shape: MarkerShape::Crosshair, color: COLOR, size });
+        out.push(Prim::Marker {
+            at,
+            shape: MarkerShape::Crosshair,
+            color: COLOR,
+            size,
+        });
         if let (Some(sx), Some(sy)) = (s.sigma_x, s.sigma_y)
             && sx.is_finite()
             && sy.is_finite()

@@ -13,10 +13,23 @@ pub const ELLIPSE_COLOR: Color32 = Color32::from_rgb(190, 120, 255);
 /// `Trace::circles` and `Trace::ellipses`.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
     let t = &input.result.trace;
-    for c in t.circles.iter().filter(|c| c.center.is_finite() && c.radius.is_finite()) {
-        out.push(Prim::Circle { center: c.center, radius: c.radius, color: COLOR, width: 1.5 });
+    for c in t
+        .circles
+        .iter()
+        .filter(|c| c.center.is_finite() && c.radius.is_finite())
+    {
+        out.push(Prim::Circle {
+            center: c.center,
+            radius: c.radius,
+            color: COLOR,
+            width: 1.5,
+        });
     }
-    for e in t.ellipses.iter().filter(|e| e.center.is_finite() && e.semi_major.is_finite() && e.semi_minor.is_finite()) {
+    for e in t
+        .ellipses
+        .iter()
+        .filter(|e| e.center.is_finite() && e.semi_major.is_finite() && e.semi_minor.is_finite())
+    {
         out.push(Prim::Ellipse {
             center: e.center,
             semi_major: e.semi_major,

@@ -10,5 +10,11 @@ pub const COLOR: Color32 = super::rois_predicted::COLOR;
 
 /// `Trace::kalman_predictions` as crosses.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
-    markers(&input.result.trace.kalman_predictions, MarkerShape::Saltire, COLOR, 6.0, out);
+    markers(
+        &input.result.trace.kalman_predictions,
+        MarkerShape::Saltire,
+        COLOR,
+        6.0,
+        out,
+    );
 }

@@ -130,7 +130,10 @@ impl OverlayKind {
     /// On before the user first toggles it.
     pub const fn default_on(self) -> bool {
         // The noisiest layers (every Sobel point, every candidate window) start off.
-        !matches!(self, OverlayKind::SobelEdges | OverlayKind::FpgaCandidates | OverlayKind::SpotRegions)
+        !matches!(
+            self,
+            OverlayKind::SobelEdges | OverlayKind::FpgaCandidates | OverlayKind::SpotRegions
+        )
     }
 
     /// The colour that identifies the overlay (legend swatch).
@@ -323,20 +326,38 @@ impl Prim {
     /// (screen-sized markers count as a point).
     pub fn bounds(&self) -> (f64, f64, f64, f64) {
         let rect_box = |r: &Rect| {
-            (r.x as f64 - 0.5, r.y as f64 - 0.5, r.right() as f64 - 0.5, r.bottom() as f64 - 0.5)
+            (
+                r.x as f64 - 0.5,
+                r.y as f64 - 0.5,
+                r.right() as f64 - 0.5,
+                r.bottom() as f64 - 0.5,
+            )
         };
         match self {
             Prim::Rect { rect, .. } | Prim::Mask { rect, .. } => rect_box(rect),
             Prim::Square { at, size, .. } => (at.x - size, at.y - size, at.x + size, at.y + size),
             Prim::Marker { at, .. } | Prim::Label { at, .. } => (at.x, at.y, at.x, at.y),
-            Prim::Circle { center, radius, .. } => {
-                (center.x - radius, center.y - radius, center.x + radius, center.y + radius)
-            }
-            Prim::Ellipse { center, semi_major, semi_minor, .. } => {
+            Prim::Circle { center, radius, .. } => (
+                center.x - radius,
+                center.y - radius,
+                center.x + radius,
+                center.y + radius,
+            ),
+            Prim::Ellipse {
+                center,
+                semi_major,
+                semi_minor,
+                ..
+            } => {
                 let r = semi_major.abs().max(semi_minor.abs());
                 (center.x - r, center.y - r, center.x + r, center.y + r)
             }
-            Prim::Segment { from, to, .. } => (from.x.min(to.x), from.y.min(to.y), from.x.max(to.x), from.y.max(to.y)),
+            Prim::Segment { from, to, .. } => (
+                from.x.min(to.x),
+                from.y.min(to.y),
+                from.x.max(to.x),
+                from.y.max(to.y),
+            ),
         }
     }
 }
@@ -404,39 +425,93 @@ pub fn paint(
         }
         drawn += 1;
         match p {
-            Prim::Rect { rect, color, width, dashed } => {
+            Prim::Rect {
+                rect,
+                color,
+                width,
+                dashed,
+            } => {
                 let r = view.rect_to_screen(rect);
-                let corners = [r.left_top(), r.right_top(), r.right_bottom(), r.left_bottom(), r.left_top()];
+                let corners = [
+                    r.left_top(),
+                    r.right_top(),
+                    r.right_bottom(),
+                    r.left_bottom(),
+                    r.left_top(),
+                ];
                 if *dashed {
-                    shapes.extend(Shape::dashed_line(&corners, Stroke::new(width + 2.0, HALO), 6.0, 4.0));
-                    shapes.extend(Shape::dashed_line(&corners, Stroke::new(*width, *color), 6.0, 4.0));
+                    shapes.extend(Shape::dashed_line(
+                        &corners,
+                        Stroke::new(width + 2.0, HALO),
+                        6.0,
+                        4.0,
+                    ));
+                    shapes.extend(Shape::dashed_line(
+                        &corners,
+                        Stroke::new(*width, *color),
+                        6.0,
+                        4.0,
+                    ));
                 } else {
-                    shapes.push(Shape::line(corners.to_vec(), Stroke::new(width + 2.0, HALO)));
+                    shapes.push(Shape::line(
+                        corners.to_vec(),
+                        Stroke::new(width + 2.0, HALO),
+                    ));
                     shapes.push(Shape::line(corners.to_vec(), Stroke::new(*width, *color)));
                 }
             }
             Prim::Square { at, size, color } => {
                 let c = view.to_screen(*at);
                 let half = (*size as f32 * view.zoom / 2.0).max(0.75);
-                shapes.push(Shape::rect_filled(egui::Rect::from_center_size(c, vec2(2.0 * half, 2.0 * half)), 0.0, *color));
+                shapes.push(Shape::rect_filled(
+                    egui::Rect::from_center_size(c, vec2(2.0 * half, 2.0 * half)),
+                    0.0,
+                    *color,
+                ));
             }
-            Prim::Marker { at, shape, color, size } => marker(view.to_screen(*at), *shape, *color, *size, shapes),
-            Prim::Circle { center, radius, color, width } => {
+            Prim::Marker {
+                at,
+                shape,
+                color,
+                size,
+            } => marker(view.to_screen(*at), *shape, *color, *size, shapes),
+            Prim::Circle {
+                center,
+                radius,
+                color,
+                width,
+            } => {
                 let c = view.to_screen(*center);
                 let r = (*radius as f32 * view.zoom).max(0.5);
                 shapes.push(Shape::circle_stroke(c, r, Stroke::new(width + 2.0, HALO)));
                 shapes.push(Shape::circle_stroke(c, r, Stroke::new(*width, *color)));
             }
-            Prim::Ellipse { center, semi_major, semi_minor, angle, color, width } => {
+            Prim::Ellipse {
+                center,
+                semi_major,
+                semi_minor,
+                angle,
+                color,
+                width,
+            } => {
                 let c = view.to_screen(*center);
-                let radius = vec2((*semi_major as f32 * view.zoom).max(0.5), (*semi_minor as f32 * view.zoom).max(0.5));
+                let radius = vec2(
+                    (*semi_major as f32 * view.zoom).max(0.5),
+                    (*semi_minor as f32 * view.zoom).max(0.5),
+                );
                 for (w, col) in [(width + 2.0, HALO), (*width, *color)] {
                     shapes.push(Shape::Ellipse(
-                        egui::epaint::EllipseShape::stroke(c, radius, Stroke::new(w, col)).with_angle(*angle as f32),
+                        egui::epaint::EllipseShape::stroke(c, radius, Stroke::new(w, col))
+                            .with_angle(*angle as f32),
                     ));
                 }
             }
-            Prim::Segment { from, to, color, width } => {
+            Prim::Segment {
+                from,
+                to,
+                color,
+                width,
+            } => {
                 let (a, b) = (view.to_screen(*from), view.to_screen(*to));
                 shapes.push(Shape::line_segment([a, b], Stroke::new(width + 2.0, HALO)));
                 shapes.push(Shape::line_segment([a, b], Stroke::new(*width, *color)));
@@ -447,7 +522,9 @@ pub fn paint(
                     shapes.push(Shape::image(*tex, view.rect_to_screen(rect), uv, *color));
                 }
             }
-            Prim::Label { at, text, color } => labels.push((view.to_screen(*at), text.clone(), *color)),
+            Prim::Label { at, text, color } => {
+                labels.push((view.to_screen(*at), text.clone(), *color))
+            }
         }
     }
     drawn
@@ -472,13 +549,24 @@ fn marker(c: Pos2, shape: MarkerShape, color: Color32, s: f32, shapes: &mut Vec<
             seg(c + vec2(-s, s), c + vec2(s, -s), shapes);
         }
         MarkerShape::Diamond => {
-            let pts = vec![c - vec2(0.0, s), c + vec2(s, 0.0), c + vec2(0.0, s), c - vec2(s, 0.0), c - vec2(0.0, s)];
+            let pts = vec![
+                c - vec2(0.0, s),
+                c + vec2(s, 0.0),
+                c + vec2(0.0, s),
+                c - vec2(s, 0.0),
+                c - vec2(0.0, s),
+            ];
             shapes.push(Shape::line(pts.clone(), Stroke::new(3.5, HALO)));
             shapes.push(Shape::line(pts, Stroke::new(1.75, color)));
         }
         MarkerShape::Crosshair => {
             let gap = (s * 0.3).max(2.0);
-            for d in [vec2(1.0, 0.0), vec2(-1.0, 0.0), vec2(0.0, 1.0), vec2(0.0, -1.0)] {
+            for d in [
+                vec2(1.0, 0.0),
+                vec2(-1.0, 0.0),
+                vec2(0.0, 1.0),
+                vec2(0.0, -1.0),
+            ] {
                 seg(c + d * gap, c + d * s, shapes);
             }
         }
@@ -486,13 +574,34 @@ fn marker(c: Pos2, shape: MarkerShape, color: Color32, s: f32, shapes: &mut Vec<
 }
 
 /// Points as fixed-size markers.
-pub(crate) fn markers(points: &[Point], shape: MarkerShape, color: Color32, size: f32, out: &mut Vec<Prim>) {
-    out.extend(points.iter().filter(|p| p.is_finite()).map(|&at| Prim::Marker { at, shape, color, size }));
+pub(crate) fn markers(
+    points: &[Point],
+    shape: MarkerShape,
+    color: Color32,
+    size: f32,
+    out: &mut Vec<Prim>,
+) {
+    out.extend(
+        points
+            .iter()
+            .filter(|p| p.is_finite())
+            .map(|&at| Prim::Marker {
+                at,
+                shape,
+                color,
+                size,
+            }),
+    );
 }
 
 /// Whole-pixel rectangles.
 pub(crate) fn rects(rects: &[Rect], color: Color32, width: f32, dashed: bool, out: &mut Vec<Prim>) {
-    out.extend(rects.iter().map(|&rect| Prim::Rect { rect, color, width, dashed }));
+    out.extend(rects.iter().map(|&rect| Prim::Rect {
+        rect,
+        color,
+        width,
+        dashed,
+    }));
 }
 
 #[cfg(test)]
@@ -501,7 +610,10 @@ mod tests {
 
     #[test]
     fn pixel_centre_convention_on_screen() {
-        let v = ViewTransform { origin: Pos2::new(100.0, 50.0), zoom: 10.0 };
+        let v = ViewTransform {
+            origin: Pos2::new(100.0, 50.0),
+            zoom: 10.0,
+        };
         // Pixel (0, 0) covers [-0.5, 0.5]²: its screen square is centred on the origin.
         let r = v.rect_to_screen(&Rect::new(0, 0, 1, 1));
         assert_eq!(r.center(), Pos2::new(100.0, 50.0));
@@ -517,13 +629,41 @@ mod tests {
 
     #[test]
     fn culling_skips_what_is_off_screen() {
-        let v = ViewTransform { origin: Pos2::ZERO, zoom: 1.0 };
+        let v = ViewTransform {
+            origin: Pos2::ZERO,
+            zoom: 1.0,
+        };
         let prims = vec![
-            Prim::Marker { at: Point::new(5.0, 5.0), shape: MarkerShape::Dot, color: Color32::RED, size: 2.0 },
-            Prim::Marker { at: Point::new(500.0, 5.0), shape: MarkerShape::Dot, color: Color32::RED, size: 2.0 },
-            Prim::Circle { center: Point::new(-20.0, 5.0), radius: 25.0, color: Color32::RED, width: 1.0 },
+            Prim::Marker {
+                at: Point::new(5.0, 5.0),
+                shape: MarkerShape::Dot,
+                color: Color32::RED,
+                size: 2.0,
+            },
+            Prim::Marker {
+                at: Point::new(500.0, 5.0),
+                shape: MarkerShape::Dot,
+                color: Color32::RED,
+                size: 2.0,
+            },
+            Prim::Circle {
+                center: Point::new(-20.0, 5.0),
+                radius: 25.0,
+                color: Color32::RED,
+                width: 1.0,
+            },
         ];
         let mut shapes = Vec::new();
-        assert_eq!(paint(&prims, &v, (0.0, 0.0, 100.0, 100.0), &[], &mut shapes, &mut Vec::new()), 2);
+        assert_eq!(
+            paint(
+                &prims,
+                &v,
+                (0.0, 0.0, 100.0, 100.0),
+                &[],
+                &mut shapes,
+                &mut Vec::new()
+            ),
+            2
+        );
     }
 }

@@ -10,5 +10,11 @@ pub const COLOR: Color32 = Color32::from_rgb(255, 60, 255);
 
 /// `Trace::nms_survivors` as plus signs.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
-    markers(&input.result.trace.nms_survivors, MarkerShape::Plus, COLOR, 6.0, out);
+    markers(
+        &input.result.trace.nms_survivors,
+        MarkerShape::Plus,
+        COLOR,
+        6.0,
+        out,
+    );
 }

@@ -15,6 +15,16 @@ const SIDE: f64 = 1.0 / 3.0;
 /// `Trace::sobel_edges` as small squares.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
     out.extend(
-        input.result.trace.sobel_edges.iter().filter(|p| p.is_finite()).map(|&at| Prim::Square { at, size: SIDE, color: COLOR }),
+        input
+            .result
+            .trace
+            .sobel_edges
+            .iter()
+            .filter(|p| p.is_finite())
+            .map(|&at| Prim::Square {
+                at,
+                size: SIDE,
+                color: COLOR,
+            }),
     );
 }

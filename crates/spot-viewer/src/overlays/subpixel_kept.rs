@@ -10,5 +10,11 @@ pub const COLOR: Color32 = Color32::from_rgb(60, 230, 60);
 
 /// `Trace::subpixel_kept` as dots.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
-    markers(&input.result.trace.subpixel_kept, MarkerShape::Dot, COLOR, 2.0, out);
+    markers(
+        &input.result.trace.subpixel_kept,
+        MarkerShape::Dot,
+        COLOR,
+        2.0,
+        out,
+    );
 }

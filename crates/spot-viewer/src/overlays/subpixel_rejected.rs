@@ -9,5 +9,11 @@ pub const COLOR: Color32 = Color32::from_rgb(255, 140, 0);
 
 /// `Trace::subpixel_rejected` as crosses.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
-    markers(&input.result.trace.subpixel_rejected, MarkerShape::Saltire, COLOR, 2.5, out);
+    markers(
+        &input.result.trace.subpixel_rejected,
+        MarkerShape::Saltire,
+        COLOR,
+        2.5,
+        out,
+    );
 }

@@ -17,7 +17,11 @@ const LABEL: Color32 = Color32::from_rgb(255, 120, 230);
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
     let t = &input.result.trace;
     for (index, m) in t.masks.iter().enumerate() {
-        out.push(Prim::Mask { index, rect: m.rect, color: COLOR });
+        out.push(Prim::Mask {
+            index,
+            rect: m.rect,
+            color: COLOR,
+        });
     }
     // Several stages derive thresholds on the same region (Otsu, Canny low/high,
     // Sobel): one label per region, one line per threshold, so they never overlap.
@@ -33,6 +37,10 @@ pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {
         }
     }
     for (rect, text) in by_rect {
-        out.push(Prim::Label { at: Point::new(rect.x as f64 - 0.5, rect.y as f64 - 0.5), text, color: LABEL });
+        out.push(Prim::Label {
+            at: Point::new(rect.x as f64 - 0.5, rect.y as f64 - 0.5),
+            text,
+            color: LABEL,
+        });
     }
 }

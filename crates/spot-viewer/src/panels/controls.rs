@@ -13,16 +13,22 @@ use crate::settings::{ContrastMode, params_tree};
 
 /// Draws the panel.
 pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
-    egui::Panel::left("controls").resizable(true).default_size(300.0).min_size(220.0).show(ui, |ui| {
-        egui::ScrollArea::vertical().auto_shrink([false, false]).show(ui, |ui| {
-            method_section(app, ui);
-            ui.separator();
-            overlay_section(app, ui);
-            ui.separator();
-            display_section(app, ui);
-            notes_section(app, ui);
+    egui::Panel::left("controls")
+        .resizable(true)
+        .default_size(300.0)
+        .min_size(220.0)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical()
+                .auto_shrink([false, false])
+                .show(ui, |ui| {
+                    method_section(app, ui);
+                    ui.separator();
+                    overlay_section(app, ui);
+                    ui.separator();
+                    display_section(app, ui);
+                    notes_section(app, ui);
+                });
         });
-    });
 }
 
 fn method_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
@@ -34,7 +40,8 @@ fn method_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
         .width(180.0)
         .show_ui(ui, |ui| {
             for kind in MethodKind::ALL {
-                ui.selectable_value(&mut chosen, kind, kind.name()).on_hover_text(kind.description());
+                ui.selectable_value(&mut chosen, kind, kind.name())
+                    .on_hover_text(kind.description());
             }
         })
         .response
@@ -47,10 +54,18 @@ fn method_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     let defaults = params_tree(&MethodConfig::default_for(current));
     let paper = params_tree(&MethodConfig::paper_exact(current));
     ui.horizontal(|ui| {
-        if ui.button("Defaults").on_hover_text("the corrected defaults (NOTES.md)").clicked() {
+        if ui
+            .button("Defaults")
+            .on_hover_text("the corrected defaults (NOTES.md)")
+            .clicked()
+        {
             app.reset_params();
         }
-        if ui.button("Paper preset").on_hover_text("the paper as printed (Params::paper_exact)").clicked() {
+        if ui
+            .button("Paper preset")
+            .on_hover_text("the paper as printed (Params::paper_exact)")
+            .clicked()
+        {
             app.paper_preset();
         }
         let tag = if app.tree == defaults {
@@ -64,13 +79,15 @@ fn method_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     });
 
     let schema = method_schema(app);
-    egui::CollapsingHeader::new("Parameters").default_open(true).show(ui, |ui| {
-        let mut tree = app.tree.clone();
-        if param_tree::edit(ui, current.name(), &mut tree, &defaults, &schema) {
-            app.tree = tree;
-            app.params_changed();
-        }
-    });
+    egui::CollapsingHeader::new("Parameters")
+        .default_open(true)
+        .show(ui, |ui| {
+            let mut tree = app.tree.clone();
+            if param_tree::edit(ui, current.name(), &mut tree, &defaults, &schema) {
+                app.tree = tree;
+                app.params_changed();
+            }
+        });
     if let Some(e) = &app.param_error {
         ui.colored_label(ui.visuals().error_fg_color, format!("not applied: {e}"));
     }
@@ -78,7 +95,13 @@ fn method_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
         let spots = r.detections.spots.len();
         let mut line = format!("{spots} spot(s) in {:.2} ms", r.elapsed_ms);
         if let Some(m) = &r.matching {
-            line.push_str(&format!(" · truth {} · matched {} · missed {} · false {}", r.truth.len(), m.matched(), m.missed.len(), m.spurious.len()));
+            line.push_str(&format!(
+                " · truth {} · matched {} · missed {} · false {}",
+                r.truth.len(),
+                m.matched(),
+                m.missed.len(),
+                m.spurious.len()
+            ));
         }
         ui.label(line);
         if let Some(e) = &r.error {
@@ -126,7 +149,8 @@ fn overlay_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
         let count = app.result.as_ref().map(|r| kind.count(r)).unwrap_or(0);
         ui.horizontal(|ui| {
             let (rect, _) = ui.allocate_exact_size(egui::vec2(12.0, 12.0), egui::Sense::hover());
-            ui.painter().rect_filled(rect, 2.0, kind.color().to_opaque());
+            ui.painter()
+                .rect_filled(rect, 2.0, kind.color().to_opaque());
             let mut on = app.settings.overlay_on(kind);
             let text = egui::RichText::new(format!("{} ({count})", kind.label()));
             let text = if count == 0 { text.weak() } else { text };
@@ -137,8 +161,12 @@ fn overlay_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     }
     ui.horizontal(|ui| {
         ui.label("error / 1σ magnification ×");
-        ui.add(egui::DragValue::new(&mut app.settings.display.magnification).range(1.0..=10_000.0).speed(1.0))
-            .accessible_name("magnification");
+        ui.add(
+            egui::DragValue::new(&mut app.settings.display.magnification)
+                .range(1.0..=10_000.0)
+                .speed(1.0),
+        )
+        .accessible_name("magnification");
     });
 }
 
@@ -163,29 +191,50 @@ fn display_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
             .response
             .accessible_name("contrast");
     });
-    let storage_max = app.frame.as_ref().map(|f| f.frame.view().storage_max()).unwrap_or(255);
+    let storage_max = app
+        .frame
+        .as_ref()
+        .map(|f| f.frame.view().storage_max())
+        .unwrap_or(255);
     match d.contrast {
         ContrastMode::Auto => {
             ui.horizontal(|ui| {
                 ui.label("black %");
-                ui.add(egui::DragValue::new(&mut d.auto_low_percent).range(0.0..=50.0).speed(0.05)).accessible_name("black %");
+                ui.add(
+                    egui::DragValue::new(&mut d.auto_low_percent)
+                        .range(0.0..=50.0)
+                        .speed(0.05),
+                )
+                .accessible_name("black %");
                 ui.label("white %");
-                ui.add(egui::DragValue::new(&mut d.auto_high_percent).range(0.0..=50.0).speed(0.05)).accessible_name("white %");
+                ui.add(
+                    egui::DragValue::new(&mut d.auto_high_percent)
+                        .range(0.0..=50.0)
+                        .speed(0.05),
+                )
+                .accessible_name("white %");
             });
         }
         ContrastMode::Manual => {
             ui.horizontal(|ui| {
                 ui.label("black");
-                ui.add(egui::DragValue::new(&mut d.manual_lo).range(0..=storage_max)).accessible_name("black level");
+                ui.add(egui::DragValue::new(&mut d.manual_lo).range(0..=storage_max))
+                    .accessible_name("black level");
                 ui.label("white");
-                ui.add(egui::DragValue::new(&mut d.manual_hi).range(0..=storage_max)).accessible_name("white level");
+                ui.add(egui::DragValue::new(&mut d.manual_hi).range(0..=storage_max))
+                    .accessible_name("white level");
             });
         }
         _ => {}
     }
     ui.horizontal(|ui| {
         ui.label("gamma");
-        ui.add(egui::DragValue::new(&mut d.gamma).range(0.1..=5.0).speed(0.01)).accessible_name("gamma");
+        ui.add(
+            egui::DragValue::new(&mut d.gamma)
+                .range(0.1..=5.0)
+                .speed(0.01),
+        )
+        .accessible_name("gamma");
     });
     ui.checkbox(&mut d.pixel_grid, "pixel grid (when zoomed in)");
     ui.checkbox(&mut d.pixel_values, "grey values in pixels (zoomed in far)");
@@ -211,15 +260,16 @@ fn notes_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
         return;
     }
     ui.separator();
-    egui::CollapsingHeader::new(format!("Trace notes ({})", r.trace.notes.len() + r.trace.thresholds.len())).show(
-        ui,
-        |ui| {
-            for t in r.trace.thresholds.iter().take(200) {
-                ui.label(format!("{} = {:.2} on {}", t.name, t.value, t.rect));
-            }
-            for n in r.trace.notes.iter().take(200) {
-                ui.label(n);
-            }
-        },
-    );
+    egui::CollapsingHeader::new(format!(
+        "Trace notes ({})",
+        r.trace.notes.len() + r.trace.thresholds.len()
+    ))
+    .show(ui, |ui| {
+        for t in r.trace.thresholds.iter().take(200) {
+            ui.label(format!("{} = {:.2} on {}", t.name, t.value, t.rect));
+        }
+        for n in r.trace.notes.iter().take(200) {
+            ui.label(n);
+        }
+    });
 }

@@ -39,7 +39,10 @@ pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
                     app.status = export_current(app);
                     ui.close();
                 }
-                if ui.button("Export spots of all measured frames (CSV)…").clicked() {
+                if ui
+                    .button("Export spots of all measured frames (CSV)…")
+                    .clicked()
+                {
                     app.status = export_history(app);
                     ui.close();
                 }

@@ -77,7 +77,10 @@ fn status(app: &mut ViewerApp, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         match app.canvas.hover {
             Some(h) => {
-                let value = h.value.map(|v| v.to_string()).unwrap_or_else(|| "—".to_string());
+                let value = h
+                    .value
+                    .map(|v| v.to_string())
+                    .unwrap_or_else(|| "—".to_string());
                 ui.monospace(format!(
                     "x {:9.3}  y {:9.3}  pixel ({}, {}) = {value}",
                     h.at.x, h.at.y, h.pixel.0, h.pixel.1
@@ -93,7 +96,13 @@ fn status(app: &mut ViewerApp, ui: &mut egui::Ui) {
         }
         if let Some(f) = &app.frame {
             ui.separator();
-            ui.monospace(format!("{} {}×{} {}-bit", f.name, f.frame.width(), f.frame.height(), f.frame.view().storage_bits()));
+            ui.monospace(format!(
+                "{} {}×{} {}-bit",
+                f.name,
+                f.frame.width(),
+                f.frame.height(),
+                f.frame.view().storage_bits()
+            ));
         }
         if let Some(r) = &app.result {
             ui.separator();

@@ -9,7 +9,9 @@ use crate::app::TableSort;
 use crate::engine::FrameResult;
 
 /// The column titles; the last three only when the truth is known.
-pub const COLUMNS: [&str; 12] = ["id", "x", "y", "radius", "peak", "flux", "σx", "σy", "flags", "dx", "dy", "CRLB x"];
+pub const COLUMNS: [&str; 12] = [
+    "id", "x", "y", "radius", "peak", "flux", "σx", "σy", "flags", "dx", "dy", "CRLB x",
+];
 
 /// The value of column `c` of spot `i` (for sorting and display).
 pub fn cell(r: &FrameResult, i: usize, c: usize) -> f64 {
@@ -51,14 +53,22 @@ pub fn order(r: &FrameResult, sort: TableSort) -> Vec<usize> {
 }
 
 fn fmt(v: f64, decimals: usize) -> String {
-    if v.is_finite() { format!("{v:.decimals$}") } else { "—".to_string() }
+    if v.is_finite() {
+        format!("{v:.decimals$}")
+    } else {
+        "—".to_string()
+    }
 }
 
 /// Draws the table.
 pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
     ui.horizontal(|ui| {
         ui.strong("Spots");
-        if ui.button("Export CSV…").on_hover_text("this frame's spots, `spot detect` columns").clicked() {
+        if ui
+            .button("Export CSV…")
+            .on_hover_text("this frame's spots, `spot detect` columns")
+            .clicked()
+        {
             app.status = match super::menu::current_csv(app) {
                 Some(text) => crate::platform::save_text("spots.csv", &text),
                 None => "nothing to export".to_string(),
@@ -86,12 +96,22 @@ pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
         .header(20.0, |mut header| {
             for (c, title) in COLUMNS.iter().take(ncols).enumerate() {
                 header.col(|ui| {
-                    let arrow = if sort.column == c { if sort.ascending { " ^" } else { " v" } } else { "" };
+                    let arrow = if sort.column == c {
+                        if sort.ascending { " ^" } else { " v" }
+                    } else {
+                        ""
+                    };
                     if ui.button(format!("{title}{arrow}")).clicked() {
                         sort = if sort.column == c {
-                            TableSort { column: c, ascending: !sort.ascending }
+                            TableSort {
+                                column: c,
+                                ascending: !sort.ascending,
+                            }
                         } else {
-                            TableSort { column: c, ascending: true }
+                            TableSort {
+                                column: c,
+                                ascending: true,
+                            }
                         };
                     }
                 });
@@ -107,12 +127,15 @@ pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {
                         let text = match c {
                             0 => s.id.to_string(),
                             1 | 2 => fmt(cell(r, i, c), 3),
-                            3 | 4 | 5 => fmt(cell(r, i, c), 2),
+                            3..=5 => fmt(cell(r, i, c), 2),
                             6 | 7 | 9 | 10 | 11 => fmt(cell(r, i, c), 4),
                             8 => s.flags.to_string(),
                             _ => String::new(),
                         };
-                        ui.add(egui::Label::new(egui::RichText::new(text).monospace()).selectable(false));
+                        ui.add(
+                            egui::Label::new(egui::RichText::new(text).monospace())
+                                .selectable(false),
+                        );
                     });
                 }
                 let resp = row.response();

@@ -13,40 +13,48 @@ pub fn show(app: &mut ViewerApp, ctx: &egui::Context) {
     let mut open = app.show_scenario_window;
     if open {
         let schema = scenario_schema(app);
-        egui::Window::new("Scene settings").open(&mut open).default_width(340.0).show(ctx, |ui| {
-            let mut name = app.settings.scenario.clone();
-            egui::ComboBox::from_id_salt("scenario")
-                .selected_text(name.as_str())
-                .show_ui(ui, |ui| {
-                    for n in NAMES {
-                        ui.selectable_value(&mut name, n.to_string(), n).on_hover_text(super::menu::scenario_hint(n));
+        egui::Window::new("Scene settings")
+            .open(&mut open)
+            .default_width(340.0)
+            .show(ctx, |ui| {
+                let mut name = app.settings.scenario.clone();
+                egui::ComboBox::from_id_salt("scenario")
+                    .selected_text(name.as_str())
+                    .show_ui(ui, |ui| {
+                        for n in NAMES {
+                            ui.selectable_value(&mut name, n.to_string(), n)
+                                .on_hover_text(super::menu::scenario_hint(n));
+                        }
+                    })
+                    .response
+                    .accessible_name("scenario");
+                ui.weak(super::menu::scenario_hint(&name));
+                app.settings.scenario = name.clone();
+                let defaults =
+                    serde_json::to_value(ScenarioParams::default()).unwrap_or(Value::Null);
+                let mut tree =
+                    serde_json::to_value(&app.settings.scenario_params).unwrap_or(Value::Null);
+                egui::ScrollArea::vertical()
+                    .max_height(360.0)
+                    .show(ui, |ui| {
+                        if param_tree::edit(ui, "scenario", &mut tree, &defaults, &schema)
+                            && let Ok(p) = serde_json::from_value::<ScenarioParams>(tree)
+                        {
+                            app.settings.scenario_params = p;
+                        }
+                    });
+                if let Err(e) = app.settings.scenario_params.validate() {
+                    ui.colored_label(ui.visuals().error_fg_color, e.to_string());
+                }
+                ui.horizontal(|ui| {
+                    if ui.button("Simulate").clicked() {
+                        app.simulate(&name);
                     }
-                })
-                .response
-                .accessible_name("scenario");
-            ui.weak(super::menu::scenario_hint(&name));
-            app.settings.scenario = name.clone();
-            let defaults = serde_json::to_value(ScenarioParams::default()).unwrap_or(Value::Null);
-            let mut tree = serde_json::to_value(&app.settings.scenario_params).unwrap_or(Value::Null);
-            egui::ScrollArea::vertical().max_height(360.0).show(ui, |ui| {
-                if param_tree::edit(ui, "scenario", &mut tree, &defaults, &schema)
-                    && let Ok(p) = serde_json::from_value::<ScenarioParams>(tree)
-                {
-                    app.settings.scenario_params = p;
-                }
+                    if ui.button("Defaults").clicked() {
+                        app.settings.scenario_params = ScenarioParams::default();
+                    }
+                });
             });
-            if let Err(e) = app.settings.scenario_params.validate() {
-                ui.colored_label(ui.visuals().error_fg_color, e.to_string());
-            }
-            ui.horizontal(|ui| {
-                if ui.button("Simulate").clicked() {
-                    app.simulate(&name);
-                }
-                if ui.button("Defaults").clicked() {
-                    app.settings.scenario_params = ScenarioParams::default();
-                }
-            });
-        });
     }
     app.show_scenario_window = open;
 

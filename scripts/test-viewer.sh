@@ -95,14 +95,14 @@ if [ "$NATIVE" = 1 ]; then
         PIDS+=($pid)
         local line=""
         for _ in $(seq 600); do
-            line=$(grep -m1 "first detection drawn" "$log" || true)
+            line=$(grep -m1 "first detection drawn" "$log" 2>/dev/null || true)
             [ -n "$line" ] && break
             kill -0 "$pid" 2>/dev/null || break
             sleep 0.2
         done
         [ -n "$line" ] || { cat "$log" >&2; fail "$name: no detection report"; }
         if [ "${WAIT_BENCH:-0}" = 1 ]; then
-            for _ in $(seq 600); do grep -q "ui frame time" "$log" && break; sleep 0.2; done
+            for _ in $(seq 600); do grep -q "ui frame time" "$log" 2>/dev/null && break; sleep 0.2; done
         fi
         sleep 1.5
         DISPLAY="$DISP" import -window root "$OUT/$name.png"

@@ -34,6 +34,7 @@ trap cleanup EXIT
 if [ "$INSTALL" = 1 ]; then
     step "installing what is missing"
     need=()
+    command -v curl >/dev/null || need+=(curl)
     command -v Xvfb >/dev/null || need+=(xvfb)
     command -v import >/dev/null || need+=(imagemagick)
     command -v chromium >/dev/null || need+=(chromium)
@@ -52,6 +53,9 @@ if [ "$INSTALL" = 1 ]; then
     fi
     VENV="$ROOT/target/viewer-venv"
     if [ ! -x "$VENV/bin/python" ] || ! "$VENV/bin/python" -c "import selenium" 2>/dev/null; then
+        # shellcheck source=python-env.sh
+        . scripts/python-env.sh
+        ensure_venv python3
         python3 -m venv "$VENV"
         "$VENV/bin/pip" install -q "selenium==4.51.0"
     fi

@@ -13,3 +13,9 @@ cargo test
 
 step "spot-core builds for wasm32 without default features"
 cargo build -p spot-core --no-default-features --target wasm32-unknown-unknown
+
+step "Python wheel: build (abi3, release), install in fresh venvs, pytest"
+bash scripts/test-python.sh
+
+step "viewer: headless egui tests, web build in headless Chromium, native under Xvfb"
+bash scripts/test-viewer.sh

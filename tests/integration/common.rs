@@ -23,13 +23,21 @@ pub fn truth_points(rows: &[TruthRow]) -> Vec<TruthPoint> {
 pub fn found_points(frame: usize, d: &Detections) -> Vec<FoundPoint> {
     d.spots
         .iter()
-        .map(|s| FoundPoint { frame, position: s.center() })
+        .map(|s| FoundPoint {
+            frame,
+            position: s.center(),
+        })
         .collect()
 }
 
 /// Runs `locator` over frames `0..frames` of a scenario and evaluates it
 /// (one-to-one matching within `gate` px).
-pub fn score(scenario: &Scenario, frames: usize, locator: &mut dyn Locator, gate: f64) -> Evaluation {
+pub fn score(
+    scenario: &Scenario,
+    frames: usize,
+    locator: &mut dyn Locator,
+    gate: f64,
+) -> Evaluation {
     let mut truth = Vec::new();
     let mut found = Vec::new();
     for i in 0..frames {
@@ -53,7 +61,11 @@ pub fn locator(kind: MethodKind) -> Box<dyn Locator> {
 
 /// A method's paper-as-printed preset (`paper_exact = true`) or its defaults.
 pub fn locator_preset(kind: MethodKind, paper_exact: bool) -> Box<dyn Locator> {
-    let c = if paper_exact { MethodConfig::paper_exact(kind) } else { MethodConfig::default_for(kind) };
+    let c = if paper_exact {
+        MethodConfig::paper_exact(kind)
+    } else {
+        MethodConfig::default_for(kind)
+    };
     method::build(&c).expect("method builds")
 }
 
@@ -81,7 +93,8 @@ pub fn score_many(
 /// `../shared/data/real/<name>` relative to the repository root, or `None`
 /// (with a printed message) when the data are not there.
 pub fn data_dir(name: &str) -> Option<std::path::PathBuf> {
-    let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real")).join(name);
+    let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real"))
+        .join(name);
     if p.is_dir() {
         Some(p)
     } else {

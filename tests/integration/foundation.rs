@@ -38,10 +38,28 @@ fn gauss_reaches_the_crlb_and_the_centroid_does_not() {
         table.accuracy_row(&format!("centroid @ {snr} dB"), &c.errors);
         let e = &g.errors;
         let se = e.x.rmse.max(e.y.rmse) / (e.n as f64).sqrt();
-        assert!(g.recall >= 0.999 && g.precision >= 0.999, "{snr} dB: recall {} precision {}", g.recall, g.precision);
-        assert!(3.0 * se < 0.005, "{snr} dB: too few samples to test the bias (SE {se})");
-        assert!(e.x.bias.abs() <= 0.005 && e.y.bias.abs() <= 0.005, "{snr} dB: bias {} {}", e.x.bias, e.y.bias);
-        assert!(e.ratio_x() <= 1.10 && e.ratio_y() <= 1.10, "{snr} dB: RMSE/CRLB {} {}", e.ratio_x(), e.ratio_y());
+        assert!(
+            g.recall >= 0.999 && g.precision >= 0.999,
+            "{snr} dB: recall {} precision {}",
+            g.recall,
+            g.precision
+        );
+        assert!(
+            3.0 * se < 0.005,
+            "{snr} dB: too few samples to test the bias (SE {se})"
+        );
+        assert!(
+            e.x.bias.abs() <= 0.005 && e.y.bias.abs() <= 0.005,
+            "{snr} dB: bias {} {}",
+            e.x.bias,
+            e.y.bias
+        );
+        assert!(
+            e.ratio_x() <= 1.10 && e.ratio_y() <= 1.10,
+            "{snr} dB: RMSE/CRLB {} {}",
+            e.ratio_x(),
+            e.ratio_y()
+        );
         // The centroid's degradation is measured and shown, not asserted away;
         // only that it is no better than the bound allows.
         assert!(c.errors.ratio_x() >= 1.0 && c.errors.ratio_y() >= 1.0);
@@ -55,15 +73,33 @@ fn detector_finds_paper2_spots_at_15_db_and_every_disc() {
         let mut loc = locator(kind);
         let s = scenario("paper2-snr", paper2(15.0, 7));
         let ev = score(&s, 40, loc.as_mut(), 2.0);
-        println!("{kind} at 15 dB: recall {:.4}, precision {:.4} over {} spots", ev.recall, ev.precision, ev.n_truth);
+        println!(
+            "{kind} at 15 dB: recall {:.4}, precision {:.4} over {} spots",
+            ev.recall, ev.precision, ev.n_truth
+        );
         assert!(ev.recall >= 0.99, "{kind}: recall {} at 15 dB", ev.recall);
-        assert!(ev.precision >= 0.99, "{kind}: precision {} at 15 dB", ev.precision);
+        assert!(
+            ev.precision >= 0.99,
+            "{kind}: precision {} at 15 dB",
+            ev.precision
+        );
         for d in [8.0, 11.0, 15.0] {
             for noise in [NoiseLevel::Low, NoiseLevel::Mid, NoiseLevel::High] {
-                let p = ScenarioParams { seed: 3, diameter: Some(d), noise, ..ScenarioParams::default() };
+                let p = ScenarioParams {
+                    seed: 3,
+                    diameter: Some(d),
+                    noise,
+                    ..ScenarioParams::default()
+                };
                 let ev = score(&scenario("paper1-discs", p), 4, loc.as_mut(), 2.0);
-                assert_eq!(ev.n_matched, ev.n_truth, "{kind}: D = {d}, {noise:?}: {ev:?}");
-                assert_eq!(ev.n_found, ev.n_truth, "{kind}: D = {d}, {noise:?}: spurious detections");
+                assert_eq!(
+                    ev.n_matched, ev.n_truth,
+                    "{kind}: D = {d}, {noise:?}: {ev:?}"
+                );
+                assert_eq!(
+                    ev.n_found, ev.n_truth,
+                    "{kind}: D = {d}, {noise:?}: spurious detections"
+                );
             }
         }
     }
@@ -73,14 +109,27 @@ fn detector_finds_paper2_spots_at_15_db_and_every_disc() {
 fn no_method_reports_anything_on_frames_without_spots() {
     for name in ["noise-only", "saturated", "empty"] {
         for bits in [8, 12, 16] {
-            let s = scenario(name, ScenarioParams { seed: 11, bits: Some(bits), ..ScenarioParams::default() });
+            let s = scenario(
+                name,
+                ScenarioParams {
+                    seed: 11,
+                    bits: Some(bits),
+                    ..ScenarioParams::default()
+                },
+            );
             for kind in MethodKind::ALL {
                 let mut loc = locator(kind);
                 for i in 0..3 {
                     let (frame, truth) = s.frame(i).unwrap();
                     assert!(truth.is_empty());
-                    let d = loc.locate(frame.view(), None).unwrap_or_else(|e| panic!("{kind} on {name}: {e}"));
-                    assert!(d.spots.is_empty(), "{kind} on {name} ({bits} bit) frame {i}: {:?}", &d.spots[..d.spots.len().min(3)]);
+                    let d = loc
+                        .locate(frame.view(), None)
+                        .unwrap_or_else(|e| panic!("{kind} on {name}: {e}"));
+                    assert!(
+                        d.spots.is_empty(),
+                        "{kind} on {name} ({bits} bit) frame {i}: {:?}",
+                        &d.spots[..d.spots.len().min(3)]
+                    );
                 }
             }
         }
@@ -97,10 +146,19 @@ fn paper1_discs_table_for_both_estimators() {
         let mut loc = locator(kind);
         for d in [8.0, 12.0, 15.0] {
             for noise in [NoiseLevel::Low, NoiseLevel::Mid, NoiseLevel::High] {
-                let p = ScenarioParams { seed: 5, diameter: Some(d), noise, ..ScenarioParams::default() };
+                let p = ScenarioParams {
+                    seed: 5,
+                    diameter: Some(d),
+                    noise,
+                    ..ScenarioParams::default()
+                };
                 let ev = score(&scenario("paper1-discs", p), 10, loc.as_mut(), 2.0);
                 assert_eq!(ev.n_matched, ev.n_truth);
-                assert!(ev.errors.x.rmse < 0.1 && ev.errors.y.rmse < 0.1, "{kind} D={d} {noise:?}: {:?}", ev.errors);
+                assert!(
+                    ev.errors.x.rmse < 0.1 && ev.errors.y.rmse < 0.1,
+                    "{kind} D={d} {noise:?}: {:?}",
+                    ev.errors
+                );
                 table.accuracy_row(&format!("{kind}, {d}, {noise:?}"), &ev.errors);
             }
         }

@@ -26,22 +26,30 @@ pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, S
 
 /// The validated method configuration the arguments describe.
 pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
-    let kind: MethodKind = a.method.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    let kind: MethodKind = a
+        .method
+        .parse()
+        .map_err(|e: spot_core::Error| e.to_string())?;
     let mut config = if a.paper_exact {
         MethodConfig::paper_exact(kind)
     } else {
         MethodConfig::default_for(kind)
     };
     if let Some(path) = &a.params {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-        let value: serde_json::Value =
-            serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON: {e}", path.display()))?;
-        config = config.with_patch(&value).map_err(|e| format!("{}: {e}", path.display()))?;
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let value: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| format!("{} is not valid JSON: {e}", path.display()))?;
+        config = config
+            .with_patch(&value)
+            .map_err(|e| format!("{}: {e}", path.display()))?;
     }
     let mut overrides = Vec::new();
     overrides.extend(parse_sets(&a.set)?);
     if !overrides.is_empty() {
-        config = config.with_overrides(&overrides).map_err(|e| e.to_string())?;
+        config = config
+            .with_overrides(&overrides)
+            .map_err(|e| e.to_string())?;
     }
     if let Some(sat) = a.saturation {
         config.set_saturation(Some(sat));
@@ -52,41 +60,62 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
 
 pub fn run(a: DetectArgs) -> Result<Status, String> {
     let config = method_config(&a.method)?;
-    let colour: ColourPolicy = a.colour.parse().map_err(|e: spot_core::Error| e.to_string())?;
+    let colour: ColourPolicy = a
+        .colour
+        .parse()
+        .map_err(|e: spot_core::Error| e.to_string())?;
     let paths = crate::inputs::expand(&a.inputs).map_err(|e| e.to_string())?;
     let (out, format): (Box<dyn Write + Send>, Format) = match &a.out {
         None => (Box::new(std::io::stdout()), Format::Csv),
         Some(p) if p.as_os_str() == "-" => (Box::new(std::io::stdout()), Format::Csv),
         Some(p) => {
             let format = Format::for_path(p)?;
-            let file = std::fs::File::create(p).map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+            let file = std::fs::File::create(p)
+                .map_err(|e| format!("cannot create {}: {e}", p.display()))?;
             (Box::new(std::io::BufWriter::new(file)), format)
         }
     };
     let mut sink = Sink::new(out, format).map_err(|e| format!("cannot write results: {e}"))?;
-    let batch = Batch { paths, colour, progress: !a.no_progress };
-    let threads = a
-        .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1));
+    let batch = Batch {
+        paths,
+        colour,
+        progress: !a.no_progress,
+    };
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
     if threads == 0 {
         return Err("--threads must be at least 1".into());
     }
     let outcome = if a.track {
         // A tracker needs the frames in order: one worker, decoding ahead.
-        let params = spot_core::config::apply_overrides(&TrackerParams::default(), &parse_sets(&a.track_set)?, "tracker")
-            .map_err(|e| e.to_string())?;
+        let params = spot_core::config::apply_overrides(
+            &TrackerParams::default(),
+            &parse_sets(&a.track_set)?,
+            "tracker",
+        )
+        .map_err(|e| e.to_string())?;
         let mut tracker = Tracker::from_config(&config, params).map_err(|e| e.to_string())?;
         run_sequential(&batch, &mut tracker, &mut sink)?
     } else {
-        let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> { Ok(Box::new(method::build(&config)?)) };
+        let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> {
+            Ok(Box::new(method::build(&config)?))
+        };
         run_parallel(&batch, threads, &make, &mut sink)?
     };
-    sink.finish().map_err(|e| format!("cannot write results: {e}"))?;
+    sink.finish()
+        .map_err(|e| format!("cannot write results: {e}"))?;
     eprintln!(
         "spot: {} frame(s) processed, {} spot(s) found, {} frame(s) failed",
         outcome.frames_ok, outcome.spots, outcome.frames_failed
     );
-    Ok(if outcome.frames_failed > 0 { Status::Partial } else { Status::Ok })
+    Ok(if outcome.frames_failed > 0 {
+        Status::Partial
+    } else {
+        Status::Ok
+    })
 }
 
 pub fn list_methods() -> Result<Status, String> {
@@ -97,8 +126,15 @@ pub fn list_methods() -> Result<Status, String> {
 }
 
 pub fn print_params(a: ParamsArgs) -> Result<Status, String> {
-    let kind: MethodKind = a.method.parse().map_err(|e: spot_core::Error| e.to_string())?;
-    let config = if a.paper_exact { MethodConfig::paper_exact(kind) } else { MethodConfig::default_for(kind) };
+    let kind: MethodKind = a
+        .method
+        .parse()
+        .map_err(|e: spot_core::Error| e.to_string())?;
+    let config = if a.paper_exact {
+        MethodConfig::paper_exact(kind)
+    } else {
+        MethodConfig::default_for(kind)
+    };
     if a.keys {
         for k in config.keys() {
             println!("{k}");

@@ -13,14 +13,20 @@ use crate::output::split_csv_line;
 
 /// Reads the `frame`, `x`, `y`, `method` columns of a results CSV, grouped by method.
 fn read_results(path: &std::path::Path) -> Result<BTreeMap<String, Vec<FoundPoint>>, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let mut lines = text.lines().enumerate();
-    let (_, header) = lines.next().ok_or_else(|| format!("{} is empty", path.display()))?;
+    let (_, header) = lines
+        .next()
+        .ok_or_else(|| format!("{} is empty", path.display()))?;
     let cols = split_csv_line(header);
     let col = |name: &str| {
-        cols.iter()
-            .position(|c| c.trim() == name)
-            .ok_or_else(|| format!("{} has no `{name}` column (is it a `spot detect` CSV?)", path.display()))
+        cols.iter().position(|c| c.trim() == name).ok_or_else(|| {
+            format!(
+                "{} has no `{name}` column (is it a `spot detect` CSV?)",
+                path.display()
+            )
+        })
     };
     let (cf, cx, cy) = (col("frame")?, col("x")?, col("y")?);
     let cm = cols.iter().position(|c| c.trim() == "method");
@@ -35,15 +41,23 @@ fn read_results(path: &std::path::Path) -> Result<BTreeMap<String, Vec<FoundPoin
         let frame: usize = get(cf).parse().map_err(|_| bad("frame"))?;
         let x: f64 = get(cx).parse().map_err(|_| bad("x"))?;
         let y: f64 = get(cy).parse().map_err(|_| bad("y"))?;
-        let method = cm.map(|c| get(c).to_string()).unwrap_or_else(|| "results".into());
-        out.entry(method).or_default().push(FoundPoint { frame, position: Point::new(x, y) });
+        let method = cm
+            .map(|c| get(c).to_string())
+            .unwrap_or_else(|| "results".into());
+        out.entry(method).or_default().push(FoundPoint {
+            frame,
+            position: Point::new(x, y),
+        });
     }
     Ok(out)
 }
 
 pub fn run(a: EvalArgs) -> Result<Status, String> {
     if !(a.gate.is_finite() && a.gate > 0.0) {
-        return Err(format!("--gate must be a positive number of pixels, not {}", a.gate));
+        return Err(format!(
+            "--gate must be a positive number of pixels, not {}",
+            a.gate
+        ));
     }
     let truth_rows = read_csv_file(&a.truth).map_err(|e| e.to_string())?;
     let truth: Vec<TruthPoint> = truth_rows
@@ -79,11 +93,18 @@ pub fn run(a: EvalArgs) -> Result<Status, String> {
             .iter()
             .map(|(m, e)| serde_json::json!({ "method": m, "evaluation": e }))
             .collect();
-        println!("{}", serde_json::to_string_pretty(&v).expect("serialisable"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&v).expect("serialisable")
+        );
     } else {
         let mut t = Table::evaluation_header("method").with_title(format!(
             "{} vs {} (gate {} px; errors = estimate − truth, px; CRLB = RMS of per-spot bounds)",
-            a.results.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
+            a.results
+                .iter()
+                .map(|p| p.display().to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
             a.truth.display(),
             a.gate
         ));

@@ -48,8 +48,11 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, InputError> {
                 )));
             }
         } else {
-            let paths = glob::glob(arg)
-                .map_err(|e| InputError(format!("{arg} is neither a file, a directory nor a valid glob: {e}")))?;
+            let paths = glob::glob(arg).map_err(|e| {
+                InputError(format!(
+                    "{arg} is neither a file, a directory nor a valid glob: {e}"
+                ))
+            })?;
             let before = out.len();
             for path in paths.flatten() {
                 if path.is_file() {
@@ -57,7 +60,9 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, InputError> {
                 }
             }
             if out.len() == before {
-                return Err(InputError(format!("no such file, directory or matching glob: {arg}")));
+                return Err(InputError(format!(
+                    "no such file, directory or matching glob: {arg}"
+                )));
             }
         }
     }
@@ -81,7 +86,11 @@ pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
                 let (na, nb) = (&a[..da], &b[..db]);
                 let ta = trim_zeros(na);
                 let tb = trim_zeros(nb);
-                let ord = ta.len().cmp(&tb.len()).then_with(|| ta.cmp(tb)).then(da.cmp(&db));
+                let ord = ta
+                    .len()
+                    .cmp(&tb.len())
+                    .then_with(|| ta.cmp(tb))
+                    .then(da.cmp(&db));
                 if ord != Ordering::Equal {
                     return ord;
                 }

@@ -8,8 +8,22 @@ use spot_core::{Detections, Spot};
 
 /// The columns of the results CSV, in order.
 pub const CSV_COLUMNS: [&str; 16] = [
-    "frame", "file", "id", "x", "y", "radius", "peak", "flux", "sigma_x", "sigma_y", "flags", "method",
-    "predicted_x", "predicted_y", "filtered_x", "filtered_y",
+    "frame",
+    "file",
+    "id",
+    "x",
+    "y",
+    "radius",
+    "peak",
+    "flux",
+    "sigma_x",
+    "sigma_y",
+    "flags",
+    "method",
+    "predicted_x",
+    "predicted_y",
+    "filtered_x",
+    "filtered_y",
 ];
 
 /// Output format, chosen from the extension of `--out`.
@@ -26,7 +40,12 @@ pub enum Format {
 impl Format {
     /// The format for an output path.
     pub fn for_path(path: &Path) -> Result<Format, String> {
-        match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
             Some("csv") => Ok(Format::Csv),
             Some("json") => Ok(Format::Json),
             Some("jsonl" | "ndjson") => Ok(Format::JsonLines),
@@ -48,7 +67,11 @@ pub struct Sink {
 impl Sink {
     /// A sink writing `format` to `out`; writes the CSV header / JSON opening now.
     pub fn new(out: Box<dyn Write + Send>, format: Format) -> io::Result<Sink> {
-        let mut sink = Sink { out, format, frames_written: 0 };
+        let mut sink = Sink {
+            out,
+            format,
+            frames_written: 0,
+        };
         match format {
             Format::Csv => writeln!(sink.out, "{}", CSV_COLUMNS.join(","))?,
             Format::Json => writeln!(sink.out, "[")?,
@@ -67,7 +90,11 @@ impl Sink {
                 }
             }
             Format::Json | Format::JsonLines => {
-                let record = FrameRecord { frame: index, file, detections: d };
+                let record = FrameRecord {
+                    frame: index,
+                    file,
+                    detections: d,
+                };
                 let text = serde_json::to_string(&record).map_err(io::Error::other)?;
                 if self.format == Format::Json {
                     let sep = if self.frames_written == 0 { "" } else { ",\n" };
@@ -99,7 +126,11 @@ struct FrameRecord<'a> {
 }
 
 fn num(v: f64) -> String {
-    if v.is_finite() { format!("{v}") } else { String::new() }
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -166,6 +197,9 @@ mod tests {
     fn csv_quoting_round_trips() {
         let f = csv_field("a,\"b\".png");
         assert_eq!(f, "\"a,\"\"b\"\".png\"");
-        assert_eq!(split_csv_line(&format!("1,{f},x")), ["1", "a,\"b\".png", "x"]);
+        assert_eq!(
+            split_csv_line(&format!("1,{f},x")),
+            ["1", "a,\"b\".png", "x"]
+        );
     }
 }

@@ -62,9 +62,11 @@ fn progress_bar(batch: &Batch) -> indicatif::ProgressBar {
     }
     let pb = indicatif::ProgressBar::new(batch.paths.len() as u64);
     pb.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}")
-            .expect("static template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} frames {per_sec} eta {eta}",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
     );
     pb
 }
@@ -91,7 +93,13 @@ impl Writer<'_> {
                     self.outcome.spots += d.spots.len();
                 }
                 Err(msg) => {
-                    self.bar.suspend(|| eprintln!("spot: skipped frame {} ({}): {msg}", self.next, path.display()));
+                    self.bar.suspend(|| {
+                        eprintln!(
+                            "spot: skipped frame {} ({}): {msg}",
+                            self.next,
+                            path.display()
+                        )
+                    });
                     self.outcome.frames_failed += 1;
                 }
             }
@@ -122,7 +130,14 @@ pub fn run_parallel(
     for _ in 0..threads {
         processors.push(make().map_err(|e| e.to_string())?);
     }
-    let mut writer = Writer { sink, batch, pending: BTreeMap::new(), next: 0, outcome: Outcome::default(), bar: progress_bar(batch) };
+    let mut writer = Writer {
+        sink,
+        batch,
+        pending: BTreeMap::new(),
+        next: 0,
+        outcome: Outcome::default(),
+        bar: progress_bar(batch),
+    };
     let io_result = std::thread::scope(|scope| {
         for mut processor in processors {
             let tx = tx.clone();
@@ -170,8 +185,19 @@ pub fn run_parallel(
 
 /// Runs a stateful processor (a tracker) over the frames in order, decoding
 /// ahead on a second thread.
-pub fn run_sequential(batch: &Batch, processor: &mut dyn FrameProcessor, sink: &mut Sink) -> Result<Outcome, String> {
-    let mut writer = Writer { sink, batch, pending: BTreeMap::new(), next: 0, outcome: Outcome::default(), bar: progress_bar(batch) };
+pub fn run_sequential(
+    batch: &Batch,
+    processor: &mut dyn FrameProcessor,
+    sink: &mut Sink,
+) -> Result<Outcome, String> {
+    let mut writer = Writer {
+        sink,
+        batch,
+        pending: BTreeMap::new(),
+        next: 0,
+        outcome: Outcome::default(),
+        bar: progress_bar(batch),
+    };
     let (tx, rx) = mpsc::sync_channel(4);
     let io_result = std::thread::scope(|scope| {
         scope.spawn(move || {
@@ -185,11 +211,15 @@ pub fn run_sequential(batch: &Batch, processor: &mut dyn FrameProcessor, sink: &
         for (i, frame) in rx.into_iter().enumerate() {
             let result = frame.and_then(|f| {
                 // As in the parallel path, a panic costs one frame, not the batch.
-                let outcome =
-                    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| processor.process(f.view())));
+                let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                    processor.process(f.view())
+                }));
                 match outcome {
                     Ok(r) => r.map_err(|e| e.to_string()),
-                    Err(_) => Err("internal error (panic) while processing this frame; please report it".into()),
+                    Err(_) => Err(
+                        "internal error (panic) while processing this frame; please report it"
+                            .into(),
+                    ),
                 }
             });
             writer.accept(i, result)?;
@@ -201,12 +231,19 @@ pub fn run_sequential(batch: &Batch, processor: &mut dyn FrameProcessor, sink: &
     Ok(writer.outcome)
 }
 
-fn process_one(path: &std::path::Path, colour: ColourPolicy, p: &mut dyn FrameProcessor) -> FrameResult {
+fn process_one(
+    path: &std::path::Path,
+    colour: ColourPolicy,
+    p: &mut dyn FrameProcessor,
+) -> FrameResult {
     let frame = load_frame_with(path, colour).map_err(|e| e.to_string())?;
     // A panic inside a method is a bug, but it must cost one frame, not the batch.
-    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.process(frame.view())));
+    let outcome =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.process(frame.view())));
     match outcome {
         Ok(r) => r.map_err(|e| e.to_string()),
-        Err(_) => Err("internal error (panic) while processing this frame; please report it".into()),
+        Err(_) => {
+            Err("internal error (panic) while processing this frame; please report it".into())
+        }
     }
 }

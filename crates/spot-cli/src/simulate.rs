@@ -59,12 +59,16 @@ pub fn run(a: SimulateArgs) -> Result<Status, String> {
     let scenario = Scenario::by_name(&name, params.clone()).map_err(|e| e.to_string())?;
     std::fs::create_dir_all(&dir).map_err(|e| format!("cannot create {}: {e}", dir.display()))?;
     let params_json = serde_json::json!({ "scenario": name, "params": params });
-    std::fs::write(dir.join("scenario.json"), serde_json::to_string_pretty(&params_json).expect("serialisable"))
-        .map_err(|e| format!("cannot write scenario.json: {e}"))?;
+    std::fs::write(
+        dir.join("scenario.json"),
+        serde_json::to_string_pretty(&params_json).expect("serialisable"),
+    )
+    .map_err(|e| format!("cannot write scenario.json: {e}"))?;
 
     let truth_path = dir.join("truth.csv");
     let mut truth_file = std::io::BufWriter::new(
-        std::fs::File::create(&truth_path).map_err(|e| format!("cannot create {}: {e}", truth_path.display()))?,
+        std::fs::File::create(&truth_path)
+            .map_err(|e| format!("cannot create {}: {e}", truth_path.display()))?,
     );
     writeln!(truth_file, "{}", truth::HEADER).map_err(|e| e.to_string())?;
 
@@ -72,52 +76,62 @@ pub fn run(a: SimulateArgs) -> Result<Status, String> {
     let digits = n.saturating_sub(1).to_string().len().max(5);
     let threads = a
         .threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1))
+        .unwrap_or_else(|| {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        })
         .clamp(1, n.max(1));
     let next = AtomicUsize::new(0);
     let (tx, rx) = mpsc::channel();
     let bar = indicatif::ProgressBar::new(n as u64);
-    let written = std::thread::scope(|scope| -> Result<usize, String> {
-        for _ in 0..threads {
-            let tx = tx.clone();
-            let (scenario, next, dir) = (&scenario, &next, &dir);
-            scope.spawn(move || {
-                loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= n {
-                        break;
+    let written =
+        std::thread::scope(|scope| -> Result<usize, String> {
+            for _ in 0..threads {
+                let tx = tx.clone();
+                let (scenario, next, dir) = (&scenario, &next, &dir);
+                scope.spawn(move || {
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= n {
+                            break;
+                        }
+                        let result = scenario.frame(i).map_err(|e| e.to_string()).and_then(
+                            |(frame, rows)| {
+                                let path = dir.join(format!("frame_{i:0digits$}.{ext}"));
+                                save_frame(&frame, &path).map_err(|e| e.to_string())?;
+                                Ok(rows)
+                            },
+                        );
+                        if tx.send((i, result)).is_err() {
+                            break;
+                        }
                     }
-                    let result = scenario.frame(i).map_err(|e| e.to_string()).and_then(|(frame, rows)| {
-                        let path = dir.join(format!("frame_{i:0digits$}.{ext}"));
-                        save_frame(&frame, &path).map_err(|e| e.to_string())?;
-                        Ok(rows)
-                    });
-                    if tx.send((i, result)).is_err() {
-                        break;
-                    }
-                }
-            });
-        }
-        drop(tx);
-        // Truth rows are written in frame order as frames complete.
-        let mut pending = std::collections::BTreeMap::new();
-        let mut next_write = 0;
-        for (i, result) in rx {
-            pending.insert(i, result);
-            while let Some(result) = pending.remove(&next_write) {
-                let rows = result.map_err(|e| {
-                    next.store(n, Ordering::Relaxed);
-                    format!("frame {next_write}: {e}")
-                })?;
-                truth::write_csv_rows(&rows, &mut truth_file).map_err(|e| e.to_string())?;
-                truth_file.flush().map_err(|e| e.to_string())?;
-                next_write += 1;
-                bar.inc(1);
+                });
             }
-        }
-        Ok(next_write)
-    })?;
+            drop(tx);
+            // Truth rows are written in frame order as frames complete.
+            let mut pending = std::collections::BTreeMap::new();
+            let mut next_write = 0;
+            for (i, result) in rx {
+                pending.insert(i, result);
+                while let Some(result) = pending.remove(&next_write) {
+                    let rows = result.map_err(|e| {
+                        next.store(n, Ordering::Relaxed);
+                        format!("frame {next_write}: {e}")
+                    })?;
+                    truth::write_csv_rows(&rows, &mut truth_file).map_err(|e| e.to_string())?;
+                    truth_file.flush().map_err(|e| e.to_string())?;
+                    next_write += 1;
+                    bar.inc(1);
+                }
+            }
+            Ok(next_write)
+        })?;
     bar.finish_and_clear();
-    eprintln!("spot: wrote {written} frame(s) of {name} and truth.csv to {}", dir.display());
+    eprintln!(
+        "spot: wrote {written} frame(s) of {name} and truth.csv to {}",
+        dir.display()
+    );
     Ok(Status::Ok)
 }

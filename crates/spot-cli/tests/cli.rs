@@ -41,18 +41,49 @@ fn csv_rows(path: &Path) -> Vec<Vec<String>> {
 fn simulate_detect_eval_round_trip() {
     let dir = scratch("round-trip");
     let sim = dir.join("sim");
-    let out = spot(&["simulate", "paper2-snr", "--out", s(&sim), "--frames", "6", "--snr", "20", "--set", "spots_per_frame=4"]);
+    let out = spot(&[
+        "simulate",
+        "paper2-snr",
+        "--out",
+        s(&sim),
+        "--frames",
+        "6",
+        "--snr",
+        "20",
+        "--set",
+        "spots_per_frame=4",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     assert!(sim.join("frame_00005.png").is_file());
     let truth = std::fs::read_to_string(sim.join("truth.csv")).unwrap();
     assert_eq!(truth.lines().count(), 1 + 6 * 4, "{truth}");
 
     let results = dir.join("gauss.csv");
-    let out = spot(&["detect", s(&sim), "-m", "gauss", "-o", s(&results), "-j", "2"]);
+    let out = spot(&[
+        "detect",
+        s(&sim),
+        "-m",
+        "gauss",
+        "-o",
+        s(&results),
+        "-j",
+        "2",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let header = std::fs::read_to_string(&results).unwrap().lines().next().unwrap().to_string();
-    for col in ["frame", "file", "id", "x", "y", "radius", "peak", "flux", "sigma_x", "sigma_y", "flags", "method"] {
-        assert!(header.split(',').any(|c| c == col), "missing column {col} in {header}");
+    let header = std::fs::read_to_string(&results)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .to_string();
+    for col in [
+        "frame", "file", "id", "x", "y", "radius", "peak", "flux", "sigma_x", "sigma_y", "flags",
+        "method",
+    ] {
+        assert!(
+            header.split(',').any(|c| c == col),
+            "missing column {col} in {header}"
+        );
     }
     let rows = csv_rows(&results);
     assert_eq!(rows.len(), 24);
@@ -62,45 +93,102 @@ fn simulate_detect_eval_round_trip() {
     assert_eq!(frames[0], 0);
     assert_eq!(frames[23], 5);
 
-    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results)]);
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&sim.join("truth.csv")),
+        "--results",
+        s(&results),
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let table = text(&out.stdout);
-    assert!(table.contains("rmse/crlb_x") && table.contains("100.00%"), "{table}");
+    assert!(
+        table.contains("rmse/crlb_x") && table.contains("100.00%"),
+        "{table}"
+    );
 
-    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), "--json"]);
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&sim.join("truth.csv")),
+        "--results",
+        s(&results),
+        "--json",
+    ]);
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
     let e = &v[0]["evaluation"];
     assert_eq!(e["n_matched"], 24);
-    let ratio = e["errors"]["x"]["rmse"].as_f64().unwrap() / e["errors"]["crlb_x"].as_f64().unwrap();
+    let ratio =
+        e["errors"]["x"]["rmse"].as_f64().unwrap() / e["errors"]["crlb_x"].as_f64().unwrap();
     assert!(ratio > 0.3 && ratio < 3.0, "rmse/crlb {ratio}");
 
     // Several results files: one table, one row per method; the same method twice is refused.
     let centroid = dir.join("centroid.csv");
     let out = spot(&["detect", s(&sim), "-m", "centroid", "-o", s(&centroid)]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), s(&centroid), "--json"]);
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&sim.join("truth.csv")),
+        "--results",
+        s(&results),
+        s(&centroid),
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
-    let methods: Vec<&str> = v.as_array().unwrap().iter().map(|e| e["method"].as_str().unwrap()).collect();
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
+    let methods: Vec<&str> = v
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| e["method"].as_str().unwrap())
+        .collect();
     assert_eq!(methods, ["centroid", "gauss"]);
-    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), s(&results)]);
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&sim.join("truth.csv")),
+        "--results",
+        s(&results),
+        s(&results),
+    ]);
     assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
-    assert!(text(&out.stderr).contains("more than one results file"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("more than one results file"),
+        "{}",
+        text(&out.stderr)
+    );
 }
 
 #[test]
 fn corrupt_frame_is_reported_skipped_and_the_rest_is_on_disk() {
     let dir = scratch("corrupt");
     let sim = dir.join("sim");
-    let out = spot(&["simulate", "paper1-discs", "--out", s(&sim), "--frames", "3"]);
+    let out = spot(&[
+        "simulate",
+        "paper1-discs",
+        "--out",
+        s(&sim),
+        "--frames",
+        "3",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     // frame_00001 is replaced by garbage with a PNG signature.
     std::fs::write(sim.join("frame_00001.png"), b"\x89PNG\r\n\x1a\nbroken").unwrap();
     let results = dir.join("r.jsonl");
     let out = spot(&["detect", s(&sim), "-m", "centroid", "-o", s(&results)]);
-    assert_eq!(out.status.code(), Some(1), "exit code 1 when a frame failed");
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "exit code 1 when a frame failed"
+    );
     let err = text(&out.stderr);
-    assert!(err.contains("frame 1") && err.contains("frame_00001.png"), "{err}");
+    assert!(
+        err.contains("frame 1") && err.contains("frame_00001.png"),
+        "{err}"
+    );
     let lines: Vec<serde_json::Value> = std::fs::read_to_string(&results)
         .unwrap()
         .lines()
@@ -116,12 +204,24 @@ fn corrupt_frame_is_reported_skipped_and_the_rest_is_on_disk() {
 fn json_output_is_one_array_and_globs_work() {
     let dir = scratch("json");
     let sim = dir.join("sim");
-    assert!(spot(&["simulate", "paper1-discs", "--out", s(&sim), "--frames", "2"]).status.success());
+    assert!(
+        spot(&[
+            "simulate",
+            "paper1-discs",
+            "--out",
+            s(&sim),
+            "--frames",
+            "2"
+        ])
+        .status
+        .success()
+    );
     let results = dir.join("r.json");
     let pattern = format!("{}/frame_*.png", s(&sim));
     let out = spot(&["detect", &pattern, "-m", "adaptive", "-o", s(&results)]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&results).unwrap()).unwrap();
     let frames = v.as_array().unwrap();
     assert_eq!(frames.len(), 2);
     assert_eq!(frames[1]["spots"].as_array().unwrap().len(), 9);
@@ -140,12 +240,25 @@ fn usage_errors_exit_2_with_a_clear_message() {
     ];
     for (args, needle) in cases {
         let out = spot(args);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {}", text(&out.stderr));
-        assert!(text(&out.stderr).contains(needle), "{args:?}: {}", text(&out.stderr));
+        assert_eq!(
+            out.status.code(),
+            Some(2),
+            "{args:?}: {}",
+            text(&out.stderr)
+        );
+        assert!(
+            text(&out.stderr).contains(needle),
+            "{args:?}: {}",
+            text(&out.stderr)
+        );
     }
     let out = spot(&["detect", s(&dir), "--set", "detector.no_such=1"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("detector.threshold_sigma"), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("detector.threshold_sigma"),
+        "{}",
+        text(&out.stderr)
+    );
 }
 
 #[test]
@@ -158,13 +271,43 @@ fn params_print_and_read_back() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["method"], "adaptive");
     let sim = dir.join("sim");
-    assert!(spot(&["simulate", "paper1-discs", "--out", s(&sim), "--frames", "1"]).status.success());
-    let out = spot(&["detect", s(&sim), "-m", "adaptive", "--params", s(&file), "-o", s(&dir.join("r.csv"))]);
+    assert!(
+        spot(&[
+            "simulate",
+            "paper1-discs",
+            "--out",
+            s(&sim),
+            "--frames",
+            "1"
+        ])
+        .status
+        .success()
+    );
+    let out = spot(&[
+        "detect",
+        s(&sim),
+        "-m",
+        "adaptive",
+        "--params",
+        s(&file),
+        "-o",
+        s(&dir.join("r.csv")),
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let keys = text(&spot(&["params", "gauss", "--keys"]).stdout);
-    assert!(keys.lines().any(|k| k == "detector.threshold_sigma"), "{keys}");
+    assert!(
+        keys.lines().any(|k| k == "detector.threshold_sigma"),
+        "{keys}"
+    );
     let methods = text(&spot(&["methods"]).stdout);
-    for m in ["adaptive", "zernike", "gauss", "centroid", "fpga", "fpga-fixed"] {
+    for m in [
+        "adaptive",
+        "zernike",
+        "gauss",
+        "centroid",
+        "fpga",
+        "fpga-fixed",
+    ] {
         assert!(methods.lines().any(|l| l.starts_with(m)), "{methods}");
     }
 }
@@ -176,20 +319,57 @@ fn detect_track_keeps_stable_ids_and_fills_predictions() {
     // The 12-LED rail target at 5 fps (jumps of up to hundreds of px between
     // frames once it accelerates), 512 rows tall to keep the test quick.
     let out = spot(&[
-        "simulate", "led-target", "--out", s(&sim), "--frames", "8", "--set", "fps=5", "--set", "height=512",
+        "simulate",
+        "led-target",
+        "--out",
+        s(&sim),
+        "--frames",
+        "8",
+        "--set",
+        "fps=5",
+        "--set",
+        "height=512",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let results = dir.join("tracked.csv");
-    let out = spot(&["detect", s(&sim), "-m", "adaptive", "--track", "-o", s(&results)]);
+    let out = spot(&[
+        "detect",
+        s(&sim),
+        "-m",
+        "adaptive",
+        "--track",
+        "-o",
+        s(&results),
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let header: Vec<String> =
-        std::fs::read_to_string(&results).unwrap().lines().next().unwrap().split(',').map(str::to_string).collect();
-    let col = |name: &str| header.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name}"));
-    let (fc, ic, px, py) = (col("frame"), col("id"), col("predicted_x"), col("predicted_y"));
+    let header: Vec<String> = std::fs::read_to_string(&results)
+        .unwrap()
+        .lines()
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    let col = |name: &str| {
+        header
+            .iter()
+            .position(|c| c == name)
+            .unwrap_or_else(|| panic!("no column {name}"))
+    };
+    let (fc, ic, px, py) = (
+        col("frame"),
+        col("id"),
+        col("predicted_x"),
+        col("predicted_y"),
+    );
     let rows = csv_rows(&results);
     assert_eq!(rows.len(), 8 * 12, "12 LEDs on each of 8 frames");
     let ids_of = |f: usize| {
-        let mut v: Vec<u32> = rows.iter().filter(|r| r[fc] == f.to_string()).map(|r| r[ic].parse().unwrap()).collect();
+        let mut v: Vec<u32> = rows
+            .iter()
+            .filter(|r| r[fc] == f.to_string())
+            .map(|r| r[ic].parse().unwrap())
+            .collect();
         v.sort_unstable();
         v
     };
@@ -205,9 +385,17 @@ fn detect_track_keeps_stable_ids_and_fills_predictions() {
         assert_eq!(filled, r[fc] != "0", "{r:?}");
     }
     // Every LED is found (and nothing else) on every frame, at the truth.
-    let out = spot(&["eval", "--truth", s(&sim.join("truth.csv")), "--results", s(&results), "--json"]);
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&sim.join("truth.csv")),
+        "--results",
+        s(&results),
+        "--json",
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
+    let v: serde_json::Value =
+        serde_json::from_slice(&out.stdout).expect("eval --json prints JSON");
     let e = &v[0]["evaluation"];
     assert_eq!(e["n_matched"], 96, "{e}");
     assert!(e["errors"]["x"]["rmse"].as_f64().unwrap() < 0.05, "{e}");
@@ -223,19 +411,35 @@ fn fpga_report_prints_the_paper_configuration() {
     print!("{s}");
     // Paper 2 eq. (20): 2432×2048 at 100 MHz, 8 px/clk.
     assert!(s.contains("6.23 ms / 160 fps"), "{s}");
-    assert!(s.contains("2432x2048") && s.contains("100 MHz") && s.contains("8 px/clk"), "{s}");
+    assert!(
+        s.contains("2432x2048") && s.contains("100 MHz") && s.contains("8 px/clk"),
+        "{s}"
+    );
     assert!(s.contains("stream-limited"), "{s}");
 }
 
 #[test]
 fn fpga_report_options_and_json() {
     let out = spot(&[
-        "fpga", "report", "--width", "1024", "--height", "1000", "--clock-mhz", "200", "--lanes", "4", "--json",
+        "fpga",
+        "report",
+        "--width",
+        "1024",
+        "--height",
+        "1000",
+        "--clock-mhz",
+        "200",
+        "--lanes",
+        "4",
+        "--json",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     let bound = v["stream_bound_ms"].as_f64().unwrap();
-    assert!((bound - 1024.0 * 1000.0 / (200e6 * 4.0) * 1e3).abs() < 1e-9, "{bound}");
+    assert!(
+        (bound - 1024.0 * 1000.0 / (200e6 * 4.0) * 1e3).abs() < 1e-9,
+        "{bound}"
+    );
     assert_eq!(v["clocks_per_frame"].as_u64(), Some(256 * 1000));
     assert_eq!(v["fit_limited"].as_bool(), Some(false));
     // Enough spots make the fit the bottleneck.
@@ -254,17 +458,35 @@ fn fpga_vectors_of_a_simulated_frame() {
     let dir = scratch("fpga_vectors");
     let sim = dir.join("sim");
     let out = spot(&[
-        "simulate", "paper2-snr", "--out", sim.to_str().unwrap(), "--frames", "1", "--snr", "25", "--set",
+        "simulate",
+        "paper2-snr",
+        "--out",
+        sim.to_str().unwrap(),
+        "--frames",
+        "1",
+        "--snr",
+        "25",
+        "--set",
         "spots_per_frame=4",
     ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let frame = sim.join("frame_00000.png");
     let vec_dir = dir.join("vec");
-    let out = spot(&["fpga", "vectors", frame.to_str().unwrap(), "--out", vec_dir.to_str().unwrap()]);
+    let out = spot(&[
+        "fpga",
+        "vectors",
+        frame.to_str().unwrap(),
+        "--out",
+        vec_dir.to_str().unwrap(),
+    ]);
     assert!(out.status.success(), "{}", text(&out.stderr));
     let file = vec_dir.join("frame_00000.txt");
     let body = std::fs::read_to_string(&file).expect("vectors written");
-    assert!(body.starts_with("spot-fpga-vectors 2\npreset default storage 8 lanes 8\n"), "{}", &body[..80]);
+    assert!(
+        body.starts_with("spot-fpga-vectors 2\npreset default storage 8 lanes 8\n"),
+        "{}",
+        &body[..80]
+    );
     let set = spot_core::fpga::vectors::parse(&body).expect("the crate reads what the CLI wrote");
     assert_eq!(set.frames.len(), 1);
     let f = &set.frames[0];
@@ -272,32 +494,87 @@ fn fpga_vectors_of_a_simulated_frame() {
     // One clock per 8-pixel group of every row.
     assert_eq!(f.beats.len(), 64 * 8);
     assert_eq!(f.spots.len(), 4, "four spots at 25 dB");
-    assert!(f.fits.iter().all(|fit| fit.ring.is_some()), "the default fits on the ring background");
+    assert!(
+        f.fits.iter().all(|fit| fit.ring.is_some()),
+        "the default fits on the ring background"
+    );
     // Replaying the stored stream input alone reproduces the file exactly.
     let inputs = spot_core::fpga::vectors::frames_of(&set).expect("inputs");
     let views: Vec<_> = inputs.iter().map(|fr| fr.view()).collect();
     let replay = spot_core::fpga::vectors::record(&set.preset, &views, false).expect("replay");
-    assert_eq!(spot_core::fpga::vectors::write(&replay), body, "replay of the CLI's vectors");
+    assert_eq!(
+        spot_core::fpga::vectors::write(&replay),
+        body,
+        "replay of the CLI's vectors"
+    );
     // The paper preset and a missing file.
-    let out = spot(&["fpga", "vectors", frame.to_str().unwrap(), "--out", vec_dir.to_str().unwrap(), "--paper-exact"]);
+    let out = spot(&[
+        "fpga",
+        "vectors",
+        frame.to_str().unwrap(),
+        "--out",
+        vec_dir.to_str().unwrap(),
+        "--paper-exact",
+    ]);
     assert!(out.status.success());
-    assert!(std::fs::read_to_string(&file).unwrap().contains("preset paper"));
-    let out = spot(&["fpga", "vectors", "/nonexistent.png", "--out", vec_dir.to_str().unwrap()]);
+    assert!(
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .contains("preset paper")
+    );
+    let out = spot(&[
+        "fpga",
+        "vectors",
+        "/nonexistent.png",
+        "--out",
+        vec_dir.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
 }
 
 #[test]
 fn fpga_audit_of_a_scenario() {
-    let out = spot(&["fpga", "audit", "paper2-snr", "--frames", "4", "--snr", "15", "--set", "spots_per_frame=9"]);
+    let out = spot(&[
+        "fpga",
+        "audit",
+        "paper2-snr",
+        "--frames",
+        "4",
+        "--snr",
+        "15",
+        "--set",
+        "spots_per_frame=9",
+    ]);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
     let s = text(&out.stdout);
     print!("{s}");
     assert!(s.contains("over paper2-snr: 4 frame(s)"), "{s}");
-    for signal in ["pix", "bg_pix", "ring_s0", "m_acc", "ldl_d", "centre_uv", "kal_p"] {
-        assert!(s.lines().any(|l| l.starts_with(&format!("{signal} "))), "row {signal}");
+    for signal in [
+        "pix",
+        "bg_pix",
+        "ring_s0",
+        "m_acc",
+        "ldl_d",
+        "centre_uv",
+        "kal_p",
+    ] {
+        assert!(
+            s.lines().any(|l| l.starts_with(&format!("{signal} "))),
+            "row {signal}"
+        );
     }
     assert!(text(&out.stderr).contains("no signal overflowed"));
-    let out = spot(&["fpga", "audit", "paper2-small", "--frames", "2", "--bits", "12", "--paper-exact", "--json"]);
+    let out = spot(&[
+        "fpga",
+        "audit",
+        "paper2-small",
+        "--frames",
+        "2",
+        "--bits",
+        "12",
+        "--paper-exact",
+        "--json",
+    ]);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(v["frames"].as_u64(), Some(2));
@@ -305,5 +582,8 @@ fn fpga_audit_of_a_scenario() {
     assert!(v["signals"].as_array().unwrap().len() > 30);
     let out = spot(&["fpga", "audit", "paper3"]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(text(&out.stderr).contains("paper2-snr"), "lists the valid scenarios");
+    assert!(
+        text(&out.stderr).contains("paper2-snr"),
+        "lists the valid scenarios"
+    );
 }

@@ -48,7 +48,11 @@ fn collect_keys(v: &Value, prefix: String, out: &mut Vec<String>) {
     match v {
         Value::Object(map) if !map.is_empty() => {
             for (k, child) in map {
-                let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                let key = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
                 collect_keys(child, key, out);
             }
         }
@@ -66,11 +70,12 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
     overrides: &[(String, Value)],
     context: &str,
 ) -> Result<T, Error> {
-    let mut tree = serde_json::to_value(base).map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
+    let mut tree = serde_json::to_value(base)
+        .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
     for (key, value) in overrides {
-        let slot = key
-            .split('.')
-            .try_fold(&mut tree, |node, part| node.as_object_mut().and_then(|m| m.get_mut(part)));
+        let slot = key.split('.').try_fold(&mut tree, |node, part| {
+            node.as_object_mut().and_then(|m| m.get_mut(part))
+        });
         match slot {
             Some(slot) => *slot = coerce(slot, value.clone()),
             None => {
@@ -83,8 +88,16 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
         }
     }
     serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
-        name: overrides.iter().map(|(k, _)| k.as_str()).collect::<Vec<_>>().join(", "),
-        value: overrides.iter().map(|(_, v)| v.to_string()).collect::<Vec<_>>().join(", "),
+        name: overrides
+            .iter()
+            .map(|(k, _)| k.as_str())
+            .collect::<Vec<_>>()
+            .join(", "),
+        value: overrides
+            .iter()
+            .map(|(_, v)| v.to_string())
+            .collect::<Vec<_>>()
+            .join(", "),
         expected: format!("values of the right type for {context}: {e}"),
     })
 }
@@ -97,9 +110,20 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
 /// replaces it whole. Unknown keys are an [`Error::UnknownParameter`].
 ///
 /// This is how `spot detect --params FILE` reads a file written by `spot params`.
-pub fn apply_patch<T: Serialize + DeserializeOwned>(base: &T, patch: &Value, context: &str) -> Result<T, Error> {
-    let mut tree = serde_json::to_value(base).map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
-    merge(&mut tree, patch, "", &|| param_keys(base).join(", "), context)?;
+pub fn apply_patch<T: Serialize + DeserializeOwned>(
+    base: &T,
+    patch: &Value,
+    context: &str,
+) -> Result<T, Error> {
+    let mut tree = serde_json::to_value(base)
+        .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
+    merge(
+        &mut tree,
+        patch,
+        "",
+        &|| param_keys(base).join(", "),
+        context,
+    )?;
     serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
         name: context.to_string(),
         value: patch.to_string(),
@@ -107,7 +131,13 @@ pub fn apply_patch<T: Serialize + DeserializeOwned>(base: &T, patch: &Value, con
     })
 }
 
-fn merge(base: &mut Value, patch: &Value, path: &str, valid: &dyn Fn() -> String, context: &str) -> Result<(), Error> {
+fn merge(
+    base: &mut Value,
+    patch: &Value,
+    path: &str,
+    valid: &dyn Fn() -> String,
+    context: &str,
+) -> Result<(), Error> {
     match (base, patch) {
         (Value::Object(b), Value::Object(p)) => {
             let switches_variant =
@@ -117,7 +147,11 @@ fn merge(base: &mut Value, patch: &Value, path: &str, valid: &dyn Fn() -> String
                 return Ok(());
             }
             for (k, v) in p {
-                let key = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                let key = if path.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{path}.{k}")
+                };
                 match b.get_mut(k) {
                     Some(slot) => merge(slot, v, &key, valid, context)?,
                     None => {
@@ -142,9 +176,12 @@ fn merge(base: &mut Value, patch: &Value, path: &str, valid: &dyn Fn() -> String
 /// strings (`"2.5"`) count as numbers; everything else is left to serde.
 fn coerce(old: &Value, new: Value) -> Value {
     match (old, &new) {
-        (Value::Number(_), Value::String(s)) | (Value::Null, Value::String(s)) => {
-            s.parse::<f64>().ok().and_then(serde_json::Number::from_f64).map(Value::Number).unwrap_or(new)
-        }
+        (Value::Number(_), Value::String(s)) | (Value::Null, Value::String(s)) => s
+            .parse::<f64>()
+            .ok()
+            .and_then(serde_json::Number::from_f64)
+            .map(Value::Number)
+            .unwrap_or(new),
         _ => new,
     }
 }
@@ -170,26 +207,62 @@ mod tests {
 
     #[test]
     fn patch_merges_switches_enum_variants_and_rejects_unknown_keys() {
-        let base = Stage { threshold: Threshold::RelativeToMax(0.5), size: 3, scale: 1.0 };
-        let p: Stage = apply_patch(&base, &serde_json::json!({"threshold": {"paper_grey": 0.25}, "scale": 2}), "t").unwrap();
-        assert_eq!(p, Stage { threshold: Threshold::PaperGrey(0.25), size: 3, scale: 2.0 });
+        let base = Stage {
+            threshold: Threshold::RelativeToMax(0.5),
+            size: 3,
+            scale: 1.0,
+        };
+        let p: Stage = apply_patch(
+            &base,
+            &serde_json::json!({"threshold": {"paper_grey": 0.25}, "scale": 2}),
+            "t",
+        )
+        .unwrap();
+        assert_eq!(
+            p,
+            Stage {
+                threshold: Threshold::PaperGrey(0.25),
+                size: 3,
+                scale: 2.0
+            }
+        );
         let p: Stage = apply_patch(&base, &serde_json::json!({"threshold": "fixed"}), "t").unwrap();
         assert_eq!(p.threshold, Threshold::Fixed);
         let e = apply_patch(&base, &serde_json::json!({"sise": 4}), "t").unwrap_err();
-        assert!(matches!(e, Error::UnknownParameter { .. }) && e.to_string().contains("size"), "{e}");
+        assert!(
+            matches!(e, Error::UnknownParameter { .. }) && e.to_string().contains("size"),
+            "{e}"
+        );
         let e = apply_patch(&base, &serde_json::json!({"size": "big"}), "t").unwrap_err();
         assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
     }
 
     #[test]
     fn overrides_accept_numbers_as_text_and_whole_subtrees() {
-        let base = Stage { threshold: Threshold::RelativeToMax(0.5), size: 3, scale: 1.0 };
+        let base = Stage {
+            threshold: Threshold::RelativeToMax(0.5),
+            size: 3,
+            scale: 1.0,
+        };
         let o = [
             ("scale".to_string(), parse_value("2.5")),
-            ("threshold".to_string(), parse_value(r#"{"paper_grey": 0.1}"#)),
+            (
+                "threshold".to_string(),
+                parse_value(r#"{"paper_grey": 0.1}"#),
+            ),
         ];
         let p: Stage = apply_overrides(&base, &o, "t").unwrap();
-        assert_eq!(p, Stage { threshold: Threshold::PaperGrey(0.1), size: 3, scale: 2.5 });
-        assert_eq!(param_keys(&base), ["scale", "size", "threshold.relative_to_max"]);
+        assert_eq!(
+            p,
+            Stage {
+                threshold: Threshold::PaperGrey(0.1),
+                size: 3,
+                scale: 2.5
+            }
+        );
+        assert_eq!(
+            param_keys(&base),
+            ["scale", "size", "threshold.relative_to_max"]
+        );
     }
 }

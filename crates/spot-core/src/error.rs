@@ -179,7 +179,11 @@ pub(crate) mod check {
         if value.is_finite() && value >= lo && value <= hi {
             Ok(())
         } else {
-            Err(Error::invalid(name, value, &format!("a number in [{lo}, {hi}]")))
+            Err(Error::invalid(
+                name,
+                value,
+                &format!("a number in [{lo}, {hi}]"),
+            ))
         }
     }
 
@@ -189,7 +193,11 @@ pub(crate) mod check {
         if (lo..=hi).contains(&value) {
             Ok(())
         } else {
-            Err(Error::invalid(name, value, &format!("an integer in [{lo}, {hi}]")))
+            Err(Error::invalid(
+                name,
+                value,
+                &format!("an integer in [{lo}, {hi}]"),
+            ))
         }
     }
 }

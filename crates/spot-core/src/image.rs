@@ -99,7 +99,12 @@ pub struct Rect {
 impl Rect {
     /// A rectangle from its top-left corner and size.
     pub const fn new(x: usize, y: usize, width: usize, height: usize) -> Self {
-        Rect { x, y, width, height }
+        Rect {
+            x,
+            y,
+            width,
+            height,
+        }
     }
 
     /// The whole of a `width × height` image.
@@ -295,7 +300,11 @@ impl<'a, P: Pixel> ImageView<'a, P> {
     /// If `y >= height`.
     #[inline]
     pub fn row(&self, y: usize) -> &'a [P] {
-        assert!(y < self.height, "row {y} out of range (height {})", self.height);
+        assert!(
+            y < self.height,
+            "row {y} out of range (height {})",
+            self.height
+        );
         let start = y * self.stride;
         &self.data[start..start + self.width]
     }
@@ -306,7 +315,11 @@ impl<'a, P: Pixel> ImageView<'a, P> {
     /// If the position is outside the view.
     #[inline]
     pub fn get(&self, x: usize, y: usize) -> P {
-        assert!(x < self.width, "column {x} out of range (width {})", self.width);
+        assert!(
+            x < self.width,
+            "column {x} out of range (width {})",
+            self.width
+        );
         self.row(y)[x]
     }
 
@@ -411,7 +424,11 @@ impl<P: Pixel> Image<P> {
                 len: data.len(),
             });
         }
-        Ok(Image { data, width, height })
+        Ok(Image {
+            data,
+            width,
+            height,
+        })
     }
 
     /// An image whose pixel `(x, y)` is `f(x, y)`.
@@ -422,7 +439,11 @@ impl<P: Pixel> Image<P> {
                 data.push(f(x, y));
             }
         }
-        Image { data, width, height }
+        Image {
+            data,
+            width,
+            height,
+        }
     }
 
     /// Width in pixels.
@@ -621,9 +642,18 @@ mod tests {
     #[test]
     fn bad_buffers_are_errors_not_panics() {
         let buf = [0u8; 10];
-        assert!(matches!(ImageView::new(&buf, 0, 3), Err(Error::EmptyImage { .. })));
-        assert!(matches!(ImageView::new(&buf, 4, 3), Err(Error::BufferSize { .. })));
-        assert!(matches!(ImageView::with_stride(&buf, 4, 2, 3), Err(Error::BufferSize { .. })));
+        assert!(matches!(
+            ImageView::new(&buf, 0, 3),
+            Err(Error::EmptyImage { .. })
+        ));
+        assert!(matches!(
+            ImageView::new(&buf, 4, 3),
+            Err(Error::BufferSize { .. })
+        ));
+        assert!(matches!(
+            ImageView::with_stride(&buf, 4, 2, 3),
+            Err(Error::BufferSize { .. })
+        ));
         assert!(ImageView::with_stride(&buf, 4, 2, 6).is_ok());
         assert!(ImageView::with_stride(&buf, 1, usize::MAX, usize::MAX).is_err());
         let v = ImageView::new(&buf, 5, 2).unwrap();

@@ -94,7 +94,10 @@ pub fn decode_frame_with(bytes: &[u8], colour: ColourPolicy) -> Result<Frame, Er
 
 fn with_path(e: Error, path: &Path) -> Error {
     match e {
-        Error::Decode { path: None, message } => Error::Decode {
+        Error::Decode {
+            path: None,
+            message,
+        } => Error::Decode {
             path: Some(path.to_path_buf()),
             message,
         },
@@ -112,7 +115,10 @@ fn to_grey<T>(data: &[T], stride: usize, policy: ColourPolicy, kind: &str) -> Re
 where
     T: Copy + PartialEq + Into<f64> + TryFrom<u32>,
 {
-    if data.chunks_exact(stride).all(|px| px[1] == px[0] && px[2] == px[0]) {
+    if data
+        .chunks_exact(stride)
+        .all(|px| px[1] == px[0] && px[2] == px[0])
+    {
         return Ok(data.iter().step_by(stride).copied().collect());
     }
     let weights = match policy {
@@ -124,7 +130,11 @@ where
             w
         }
         ColourPolicy::Channel(c) => {
-            return Err(Error::invalid("colour channel", c, "0 (red), 1 (green) or 2 (blue)"));
+            return Err(Error::invalid(
+                "colour channel",
+                c,
+                "0 (red), 1 (green) or 2 (blue)",
+            ));
         }
         ColourPolicy::Refuse => {
             return Err(Error::UnsupportedFormat {
@@ -138,7 +148,8 @@ where
     Ok(data
         .chunks_exact(stride)
         .map(|px| {
-            let v = weights[0] * px[0].into() + weights[1] * px[1].into() + weights[2] * px[2].into();
+            let v =
+                weights[0] * px[0].into() + weights[1] * px[1].into() + weights[2] * px[2].into();
             // A convex combination of in-range values stays in range.
             T::try_from((v + 0.5) as u32).unwrap_or(px[0])
         })
@@ -155,20 +166,32 @@ fn from_dynamic(d: img::DynamicImage, colour: ColourPolicy) -> Result<Frame, Err
     let frame = match d {
         img::DynamicImage::ImageLuma8(b) => Frame::U8(Image::from_vec(w, h, b.into_raw())?),
         img::DynamicImage::ImageLuma16(b) => Frame::U16(Image::from_vec(w, h, b.into_raw())?),
-        img::DynamicImage::ImageLumaA8(b) => Frame::U8(Image::from_vec(w, h, drop_alpha(b.as_raw()))?),
-        img::DynamicImage::ImageLumaA16(b) => Frame::U16(Image::from_vec(w, h, drop_alpha(b.as_raw()))?),
-        img::DynamicImage::ImageRgb8(b) => {
-            Frame::U8(Image::from_vec(w, h, to_grey(b.as_raw(), 3, colour, "8-bit RGB")?)?)
+        img::DynamicImage::ImageLumaA8(b) => {
+            Frame::U8(Image::from_vec(w, h, drop_alpha(b.as_raw()))?)
         }
-        img::DynamicImage::ImageRgba8(b) => {
-            Frame::U8(Image::from_vec(w, h, to_grey(b.as_raw(), 4, colour, "8-bit RGBA")?)?)
+        img::DynamicImage::ImageLumaA16(b) => {
+            Frame::U16(Image::from_vec(w, h, drop_alpha(b.as_raw()))?)
         }
-        img::DynamicImage::ImageRgb16(b) => {
-            Frame::U16(Image::from_vec(w, h, to_grey(b.as_raw(), 3, colour, "16-bit RGB")?)?)
-        }
-        img::DynamicImage::ImageRgba16(b) => {
-            Frame::U16(Image::from_vec(w, h, to_grey(b.as_raw(), 4, colour, "16-bit RGBA")?)?)
-        }
+        img::DynamicImage::ImageRgb8(b) => Frame::U8(Image::from_vec(
+            w,
+            h,
+            to_grey(b.as_raw(), 3, colour, "8-bit RGB")?,
+        )?),
+        img::DynamicImage::ImageRgba8(b) => Frame::U8(Image::from_vec(
+            w,
+            h,
+            to_grey(b.as_raw(), 4, colour, "8-bit RGBA")?,
+        )?),
+        img::DynamicImage::ImageRgb16(b) => Frame::U16(Image::from_vec(
+            w,
+            h,
+            to_grey(b.as_raw(), 3, colour, "16-bit RGB")?,
+        )?),
+        img::DynamicImage::ImageRgba16(b) => Frame::U16(Image::from_vec(
+            w,
+            h,
+            to_grey(b.as_raw(), 4, colour, "16-bit RGBA")?,
+        )?),
         other => {
             return Err(Error::UnsupportedFormat {
                 path: None,
@@ -234,8 +257,12 @@ pub fn save_frame(frame: &Frame, path: impl AsRef<Path>) -> Result<(), Error> {
     };
     match frame {
         Frame::U8(i) => {
-            let buf = img::GrayImage::from_raw(i.width() as u32, i.height() as u32, i.as_slice().to_vec())
-                .expect("buffer size matches");
+            let buf = img::GrayImage::from_raw(
+                i.width() as u32,
+                i.height() as u32,
+                i.as_slice().to_vec(),
+            )
+            .expect("buffer size matches");
             buf.save_with_format(path, img_format).map_err(encode_error)
         }
         Frame::U16(i) => {
@@ -245,9 +272,12 @@ pub fn save_frame(frame: &Frame, path: impl AsRef<Path>) -> Result<(), Error> {
                     what: "BMP cannot hold 16-bit grey; use .png, .tif or .pgm".into(),
                 });
             }
-            let buf: img::ImageBuffer<img::Luma<u16>, Vec<u16>> =
-                img::ImageBuffer::from_raw(i.width() as u32, i.height() as u32, i.as_slice().to_vec())
-                    .expect("buffer size matches");
+            let buf: img::ImageBuffer<img::Luma<u16>, Vec<u16>> = img::ImageBuffer::from_raw(
+                i.width() as u32,
+                i.height() as u32,
+                i.as_slice().to_vec(),
+            )
+            .expect("buffer size matches");
             buf.save_with_format(path, img_format).map_err(encode_error)
         }
     }
@@ -277,7 +307,10 @@ mod tests {
             save_frame(&g16, &p).unwrap();
             assert_eq!(load_frame(&p).unwrap(), g16, "16-bit {ext}");
         }
-        assert!(matches!(save_frame(&g16, temp("x.bmp")), Err(Error::UnsupportedFormat { .. })));
+        assert!(matches!(
+            save_frame(&g16, temp("x.bmp")),
+            Err(Error::UnsupportedFormat { .. })
+        ));
     }
 
     #[test]
@@ -291,7 +324,14 @@ mod tests {
         let p = temp("colour.png");
         colour.save(&p).unwrap();
         let mean = load_frame(&p).unwrap();
-        assert_eq!(mean, Frame::U8(Image::from_fn(3, 2, |x, _| ((x as f64 * 30.0 + 3.0) / 3.0 + 0.5) as u8)));
+        assert_eq!(
+            mean,
+            Frame::U8(Image::from_fn(
+                3,
+                2,
+                |x, _| ((x as f64 * 30.0 + 3.0) / 3.0 + 0.5) as u8
+            ))
+        );
         let green = load_frame_with(&p, ColourPolicy::Channel(1)).unwrap();
         assert_eq!(green, Frame::U8(Image::filled(3, 2, 0)));
         let e = load_frame_with(&p, ColourPolicy::Refuse).unwrap_err();
@@ -301,14 +341,28 @@ mod tests {
 
     #[test]
     fn real_camera_frames_load_at_their_depth() {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
+        let root =
+            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
         if !root.is_dir() {
-            eprintln!("skipping: {} not found (real data lives beside the repository)", root.display());
+            eprintln!(
+                "skipping: {} not found (real data lives beside the repository)",
+                root.display()
+            );
             return;
         }
         let cases = [
-            ("tetra3-starfield/2019-07-29T204726_Alt40_Azi45_Try1.tiff", 16, 1024, 768),
-            ("cedar-exposure-series/test_5mp_g100_e10ms.bmp", 8, 1280, 960),
+            (
+                "tetra3-starfield/2019-07-29T204726_Alt40_Azi45_Try1.tiff",
+                16,
+                1024,
+                768,
+            ),
+            (
+                "cedar-exposure-series/test_5mp_g100_e10ms.bmp",
+                8,
+                1280,
+                960,
+            ),
             ("openstartracker-sky/img0.png", 8, 1392, 1040),
             ("laser-tem00/TEM00_140mm.pgm", 16, 1280, 960),
             ("laser-tem00/TEM00_150mm.pgm", 8, 1280, 960),
@@ -316,7 +370,11 @@ mod tests {
         ];
         for (file, bits, w, h) in cases {
             let f = load_frame(root.join(file)).unwrap_or_else(|e| panic!("{file}: {e}"));
-            assert_eq!((f.view().storage_bits(), f.width(), f.height()), (bits, w, h), "{file}");
+            assert_eq!(
+                (f.view().storage_bits(), f.width(), f.height()),
+                (bits, w, h),
+                "{file}"
+            );
         }
     }
 

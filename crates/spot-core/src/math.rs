@@ -60,7 +60,10 @@ pub fn median_in_place(values: &mut [f64]) -> Option<f64> {
     if n % 2 == 1 {
         Some(m)
     } else {
-        let lower = values[..mid].iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lower = values[..mid]
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max);
         Some(0.5 * (lower + m))
     }
 }
@@ -83,7 +86,9 @@ mod tests {
         assert!((far - reference).abs() <= 1e-30 && far > 0.0);
         assert_eq!(norm_interval(-9.0, -8.0), far);
         // The pixel fractions of a Gaussian sum to one.
-        let total: f64 = (-20..=20).map(|p| gauss_pixel_fraction(p as f64, 0.3, 1.7)).sum();
+        let total: f64 = (-20..=20)
+            .map(|p| gauss_pixel_fraction(p as f64, 0.3, 1.7))
+            .sum();
         assert!((total - 1.0).abs() < 1e-14);
     }
 

@@ -82,11 +82,21 @@ impl MethodKind {
     /// One line saying what the method is.
     pub const fn description(self) -> &'static str {
         match self {
-            MethodKind::Centroid => "intensity-weighted centroid after local background subtraction (baseline)",
-            MethodKind::Gauss => "pixel-integrated 2-D Gaussian least squares, saturated pixels censored (reaches the CRLB)",
-            MethodKind::Adaptive => "paper 1: Otsu/adaptive Canny, x3 bilinear, multi-direction Sobel, ramp Zernike, robust circle fit",
-            MethodKind::Zernike => "paper 1 baseline: step-model Zernike edges + least-squares circle",
-            MethodKind::Fpga => "paper 2: streaming 3x3 candidates, NMS, 6x6 weighted quadratic fit (f64 reference)",
+            MethodKind::Centroid => {
+                "intensity-weighted centroid after local background subtraction (baseline)"
+            }
+            MethodKind::Gauss => {
+                "pixel-integrated 2-D Gaussian least squares, saturated pixels censored (reaches the CRLB)"
+            }
+            MethodKind::Adaptive => {
+                "paper 1: Otsu/adaptive Canny, x3 bilinear, multi-direction Sobel, ramp Zernike, robust circle fit"
+            }
+            MethodKind::Zernike => {
+                "paper 1 baseline: step-model Zernike edges + least-squares circle"
+            }
+            MethodKind::Fpga => {
+                "paper 2: streaming 3x3 candidates, NMS, 6x6 weighted quadratic fit (f64 reference)"
+            }
             MethodKind::FpgaFixed => "paper 2: bit-accurate fixed-point model of the FPGA datapath",
         }
     }
@@ -128,8 +138,11 @@ pub trait Locator: Send {
     /// Finds every spot in the frame. Positions are in frame coordinates; the
     /// result is sorted ([`Detections::sort`]). A frame without spots gives an
     /// empty result, not an error.
-    fn locate(&mut self, frame: FrameView<'_>, trace: Option<&mut Trace>)
-    -> Result<Detections, Error>;
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error>;
 
     /// Finds the spots inside `roi` only (trackers call this with a predicted
     /// region). Positions are still in frame coordinates. Spots whose support
@@ -151,14 +164,21 @@ pub trait Locator: Send {
             let p = to_frame.apply(s.center());
             s.x = p.x;
             s.y = p.y;
-            let margin = if s.radius.is_finite() { s.radius.max(1.0) } else { 1.0 };
+            let margin = if s.radius.is_finite() {
+                s.radius.max(1.0)
+            } else {
+                1.0
+            };
             let inner_left = roi.x > 0 && p.x - margin < roi.x as f64;
             let inner_top = roi.y > 0 && p.y - margin < roi.y as f64;
-            let inner_right = roi.right() < frame.width() && p.x + margin > roi.right() as f64 - 1.0;
+            let inner_right =
+                roi.right() < frame.width() && p.x + margin > roi.right() as f64 - 1.0;
             let inner_bottom =
                 roi.bottom() < frame.height() && p.y + margin > roi.bottom() as f64 - 1.0;
-            s.flags
-                .set_if(Flags::BORDER, inner_left || inner_top || inner_right || inner_bottom);
+            s.flags.set_if(
+                Flags::BORDER,
+                inner_left || inner_top || inner_right || inner_bottom,
+            );
         }
         found.width = frame.width();
         found.height = frame.height();
@@ -177,7 +197,10 @@ pub trait Locator: Send {
 /// format `spot params` prints and `spot detect --params` reads.
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(tag = "method", content = "params", rename_all = "kebab-case"))]
+#[cfg_attr(
+    feature = "serde",
+    serde(tag = "method", content = "params", rename_all = "kebab-case")
+)]
 #[non_exhaustive]
 pub enum MethodConfig {
     /// [`MethodKind::Centroid`].
@@ -275,16 +298,27 @@ impl MethodConfig {
     /// The configuration with parameters replaced by dotted key
     /// (see [`crate::config::apply_overrides`]).
     #[cfg(feature = "serde")]
-    pub fn with_overrides(&self, overrides: &[(String, serde_json::Value)]) -> Result<MethodConfig, Error> {
+    pub fn with_overrides(
+        &self,
+        overrides: &[(String, serde_json::Value)],
+    ) -> Result<MethodConfig, Error> {
         use crate::config::apply_overrides;
         let context = format!("method `{}`", self.kind());
         Ok(match self {
-            MethodConfig::Centroid(p) => MethodConfig::Centroid(apply_overrides(p, overrides, &context)?),
+            MethodConfig::Centroid(p) => {
+                MethodConfig::Centroid(apply_overrides(p, overrides, &context)?)
+            }
             MethodConfig::Gauss(p) => MethodConfig::Gauss(apply_overrides(p, overrides, &context)?),
-            MethodConfig::Adaptive(p) => MethodConfig::Adaptive(apply_overrides(p, overrides, &context)?),
-            MethodConfig::Zernike(p) => MethodConfig::Zernike(apply_overrides(p, overrides, &context)?),
+            MethodConfig::Adaptive(p) => {
+                MethodConfig::Adaptive(apply_overrides(p, overrides, &context)?)
+            }
+            MethodConfig::Zernike(p) => {
+                MethodConfig::Zernike(apply_overrides(p, overrides, &context)?)
+            }
             MethodConfig::Fpga(p) => MethodConfig::Fpga(apply_overrides(p, overrides, &context)?),
-            MethodConfig::FpgaFixed(p) => MethodConfig::FpgaFixed(apply_overrides(p, overrides, &context)?),
+            MethodConfig::FpgaFixed(p) => {
+                MethodConfig::FpgaFixed(apply_overrides(p, overrides, &context)?)
+            }
         })
     }
 
@@ -302,7 +336,10 @@ impl MethodConfig {
                     return Err(Error::invalid(
                         "method",
                         name,
-                        &format!("parameters for `{}` (the method being configured)", self.kind()),
+                        &format!(
+                            "parameters for `{}` (the method being configured)",
+                            self.kind()
+                        ),
                     ));
                 }
                 p
@@ -347,7 +384,10 @@ mod tests {
     #[test]
     fn every_method_builds_from_defaults_and_paper_presets() {
         for kind in MethodKind::ALL {
-            for config in [MethodConfig::default_for(kind), MethodConfig::paper_exact(kind)] {
+            for config in [
+                MethodConfig::default_for(kind),
+                MethodConfig::paper_exact(kind),
+            ] {
                 assert_eq!(config.kind(), kind);
                 let locator = build(&config).unwrap_or_else(|e| panic!("{kind}: {e}"));
                 assert_eq!(locator.kind(), kind);
@@ -376,11 +416,17 @@ mod tests {
             let back: MethodConfig = serde_json::from_str(&text).unwrap();
             assert_eq!(back, c, "{kind}");
             assert!(!c.keys().is_empty());
-            let e = c.with_overrides(&[("no_such_key".into(), serde_json::json!(1))]).unwrap_err();
+            let e = c
+                .with_overrides(&[("no_such_key".into(), serde_json::json!(1))])
+                .unwrap_err();
             assert!(matches!(e, Error::UnknownParameter { .. }), "{e}");
             // A whole paper preset read back onto the corrected defaults is the preset.
             let doc = serde_json::to_value(&c).unwrap();
-            assert_eq!(MethodConfig::default_for(kind).with_patch(&doc).unwrap(), c, "{kind}");
+            assert_eq!(
+                MethodConfig::default_for(kind).with_patch(&doc).unwrap(),
+                c,
+                "{kind}"
+            );
         }
         let g = MethodConfig::default_for(MethodKind::Gauss);
         let bad = g.with_overrides(&[("max_iterations".into(), serde_json::json!("many"))]);

@@ -22,7 +22,8 @@ pub struct Mask {
 impl Mask {
     /// Whether frame pixel `(x, y)` is set (false outside the rectangle).
     pub fn get(&self, x: usize, y: usize) -> bool {
-        self.rect.contains(x, y) && self.bits[(y - self.rect.y) * self.rect.width + (x - self.rect.x)]
+        self.rect.contains(x, y)
+            && self.bits[(y - self.rect.y) * self.rect.width + (x - self.rect.x)]
     }
 
     /// Number of set pixels.
@@ -123,33 +124,46 @@ impl Trace {
         let t = crate::geom::Transform::crop(x0, y0);
         let shift_rect = |r: Rect| Rect::new(r.x + x0, r.y + y0, r.width, r.height);
         let shift_pts = |v: Vec<Point>| v.into_iter().map(|p| t.apply(p));
-        self.rois_predicted.extend(local.rois_predicted.into_iter().map(shift_rect));
-        self.rois_measured.extend(local.rois_measured.into_iter().map(shift_rect));
-        self.thresholds.extend(local.thresholds.into_iter().map(|mut r| {
-            r.rect = shift_rect(r.rect);
-            r
-        }));
+        self.rois_predicted
+            .extend(local.rois_predicted.into_iter().map(shift_rect));
+        self.rois_measured
+            .extend(local.rois_measured.into_iter().map(shift_rect));
+        self.thresholds
+            .extend(local.thresholds.into_iter().map(|mut r| {
+                r.rect = shift_rect(r.rect);
+                r
+            }));
         self.masks.extend(local.masks.into_iter().map(|mut m| {
             m.rect = shift_rect(m.rect);
             m
         }));
-        self.spot_regions.extend(local.spot_regions.into_iter().map(shift_rect));
+        self.spot_regions
+            .extend(local.spot_regions.into_iter().map(shift_rect));
         self.canny_edges.extend(shift_pts(local.canny_edges));
         self.sobel_edges.extend(shift_pts(local.sobel_edges));
         self.subpixel_kept.extend(shift_pts(local.subpixel_kept));
-        self.subpixel_rejected.extend(shift_pts(local.subpixel_rejected));
-        self.circles.extend(local.circles.into_iter().map(|c| t.apply_circle(c)));
-        self.ellipses.extend(local.ellipses.into_iter().map(|e| t.apply_ellipse(e)));
-        self.fpga_candidates.extend(shift_pts(local.fpga_candidates));
+        self.subpixel_rejected
+            .extend(shift_pts(local.subpixel_rejected));
+        self.circles
+            .extend(local.circles.into_iter().map(|c| t.apply_circle(c)));
+        self.ellipses
+            .extend(local.ellipses.into_iter().map(|e| t.apply_ellipse(e)));
+        self.fpga_candidates
+            .extend(shift_pts(local.fpga_candidates));
         self.nms_survivors.extend(shift_pts(local.nms_survivors));
-        self.fpga_rois.extend(local.fpga_rois.into_iter().map(shift_rect));
-        self.kalman_predictions.extend(shift_pts(local.kalman_predictions));
+        self.fpga_rois
+            .extend(local.fpga_rois.into_iter().map(shift_rect));
+        self.kalman_predictions
+            .extend(shift_pts(local.kalman_predictions));
         self.notes.extend(local.notes);
     }
 
     /// Looks up the first threshold of that name.
     pub fn find_threshold(&self, name: &str) -> Option<f64> {
-        self.thresholds.iter().find(|t| t.name == name).map(|t| t.value)
+        self.thresholds
+            .iter()
+            .find(|t| t.name == name)
+            .map(|t| t.value)
     }
 }
 

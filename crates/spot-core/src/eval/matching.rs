@@ -96,7 +96,9 @@ mod tests {
     #[test]
     fn order_independent() {
         let truth: Vec<Point> = (0..20).map(|i| Point::new(i as f64 * 3.0, 1.0)).collect();
-        let found: Vec<Point> = (0..20).map(|i| Point::new(i as f64 * 3.0 + 1.2, 1.0)).collect();
+        let found: Vec<Point> = (0..20)
+            .map(|i| Point::new(i as f64 * 3.0 + 1.2, 1.0))
+            .collect();
         let m1 = match_points(&truth, &found, 1.6);
         let rev: Vec<Point> = found.iter().rev().copied().collect();
         let m2 = match_points(&truth, &rev, 1.6);

@@ -133,7 +133,12 @@ impl ErrorAccumulator {
                 (self.crlb_sq_y / self.crlb_n as f64).sqrt(),
             )
         };
-        let sum_r2: f64 = self.dx.iter().zip(&self.dy).map(|(a, b)| a * a + b * b).sum();
+        let sum_r2: f64 = self
+            .dx
+            .iter()
+            .zip(&self.dy)
+            .map(|(a, b)| a * a + b * b)
+            .sum();
         let signed: f64 = self.dx.iter().chain(&self.dy).sum();
         ErrorStats {
             n,
@@ -239,7 +244,11 @@ pub struct Evaluation {
 /// Matches detections to truth frame by frame (one-to-one, nearest first, within
 /// `gate` px) and computes recall, precision and the error statistics.
 pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evaluation {
-    let mut frames: Vec<usize> = truth.iter().map(|t| t.frame).chain(found.iter().map(|f| f.frame)).collect();
+    let mut frames: Vec<usize> = truth
+        .iter()
+        .map(|t| t.frame)
+        .chain(found.iter().map(|f| f.frame))
+        .collect();
     frames.sort_unstable();
     frames.dedup();
     let mut acc = ErrorAccumulator::default();
@@ -247,7 +256,11 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
     let mut per_id: std::collections::BTreeMap<u32, Vec<Point>> = std::collections::BTreeMap::new();
     for frame in frames {
         let t: Vec<&TruthPoint> = truth.iter().filter(|t| t.frame == frame).collect();
-        let f: Vec<Point> = found.iter().filter(|f| f.frame == frame).map(|f| f.position).collect();
+        let f: Vec<Point> = found
+            .iter()
+            .filter(|f| f.frame == frame)
+            .map(|f| f.position)
+            .collect();
         let tp: Vec<Point> = t.iter().map(|t| t.position).collect();
         let m = match_points(&tp, &f, gate);
         n_matched += m.matched();
@@ -265,7 +278,11 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
         recall: n_matched as f64 / truth.len() as f64,
         precision: n_matched as f64 / found.len() as f64,
         errors: acc.stats(),
-        repeatability_eq34: if repeated.is_empty() { f64::NAN } else { repeatability_eq34(&repeated) },
+        repeatability_eq34: if repeated.is_empty() {
+            f64::NAN
+        } else {
+            repeatability_eq34(&repeated)
+        },
     }
 }
 
@@ -305,14 +322,38 @@ mod tests {
     #[test]
     fn evaluate_counts_and_errors() {
         let truth = vec![
-            TruthPoint { frame: 0, id: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
-            TruthPoint { frame: 0, id: 1, position: Point::new(30.0, 10.0), crlb: Some((0.1, 0.1)) },
-            TruthPoint { frame: 1, id: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) },
+            TruthPoint {
+                frame: 0,
+                id: 0,
+                position: Point::new(10.0, 10.0),
+                crlb: Some((0.1, 0.1)),
+            },
+            TruthPoint {
+                frame: 0,
+                id: 1,
+                position: Point::new(30.0, 10.0),
+                crlb: Some((0.1, 0.1)),
+            },
+            TruthPoint {
+                frame: 1,
+                id: 0,
+                position: Point::new(10.0, 10.0),
+                crlb: Some((0.1, 0.1)),
+            },
         ];
         let found = vec![
-            FoundPoint { frame: 0, position: Point::new(10.1, 10.0) },
-            FoundPoint { frame: 1, position: Point::new(9.9, 10.0) },
-            FoundPoint { frame: 1, position: Point::new(60.0, 10.0) },
+            FoundPoint {
+                frame: 0,
+                position: Point::new(10.1, 10.0),
+            },
+            FoundPoint {
+                frame: 1,
+                position: Point::new(9.9, 10.0),
+            },
+            FoundPoint {
+                frame: 1,
+                position: Point::new(60.0, 10.0),
+            },
         ];
         let ev = evaluate(&truth, &found, 1.0);
         assert_eq!(ev.n_matched, 2);

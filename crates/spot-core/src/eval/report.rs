@@ -54,8 +54,19 @@ impl Table {
     /// The standard accuracy table: one row per labelled [`ErrorStats`].
     pub fn accuracy_header(label: &str) -> Table {
         Table::new([
-            label, "n", "bias_x", "bias_y", "std_x", "std_y", "rmse_x", "rmse_y", "crlb_x",
-            "crlb_y", "rmse/crlb_x", "rmse/crlb_y", "eq32",
+            label,
+            "n",
+            "bias_x",
+            "bias_y",
+            "std_x",
+            "std_y",
+            "rmse_x",
+            "rmse_y",
+            "crlb_x",
+            "crlb_y",
+            "rmse/crlb_x",
+            "rmse/crlb_y",
+            "eq32",
         ])
     }
 
@@ -81,8 +92,21 @@ impl Table {
     /// The detection table header: recall and precision beside the accuracy columns.
     pub fn evaluation_header(label: &str) -> Table {
         Table::new([
-            label, "truth", "found", "recall", "precision", "bias_x", "bias_y", "std_x", "std_y",
-            "rmse_x", "rmse_y", "rmse/crlb_x", "rmse/crlb_y", "eq32", "eq34",
+            label,
+            "truth",
+            "found",
+            "recall",
+            "precision",
+            "bias_x",
+            "bias_y",
+            "std_x",
+            "std_y",
+            "rmse_x",
+            "rmse_y",
+            "rmse/crlb_x",
+            "rmse/crlb_y",
+            "eq32",
+            "eq34",
         ])
     }
 
@@ -111,12 +135,20 @@ impl Table {
 
 /// Formats a length in pixels with four decimals (`-` for NaN).
 pub fn fmt_px(v: f64) -> String {
-    if v.is_finite() { format!("{v:.4}") } else { "-".into() }
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        "-".into()
+    }
 }
 
 /// Formats a ratio with two decimals (`-` for NaN).
 pub fn fmt_ratio(v: f64) -> String {
-    if v.is_finite() { format!("{v:.2}") } else { "-".into() }
+    if v.is_finite() {
+        format!("{v:.2}")
+    } else {
+        "-".into()
+    }
 }
 
 fn is_numeric(s: &str) -> bool {
@@ -133,7 +165,8 @@ impl std::fmt::Display for Table {
             .chain(std::iter::once(self.header.len()))
             .max()
             .unwrap_or(0);
-        let cell = |r: &Vec<String>, i: usize| r.get(i).map(String::as_str).unwrap_or("").to_string();
+        let cell =
+            |r: &Vec<String>, i: usize| r.get(i).map(String::as_str).unwrap_or("").to_string();
         let mut width = vec![0usize; ncol];
         for r in std::iter::once(&self.header).chain(&self.rows) {
             for (i, w) in width.iter_mut().enumerate() {
@@ -143,24 +176,25 @@ impl std::fmt::Display for Table {
         if let Some(t) = &self.title {
             writeln!(f, "{t}")?;
         }
-        let line = |f: &mut std::fmt::Formatter<'_>, r: &Vec<String>, header: bool| -> std::fmt::Result {
-            let mut out = String::new();
-            for (i, w) in width.iter().enumerate() {
-                let c = cell(r, i);
-                let pad = w - c.chars().count();
-                if i > 0 {
-                    out.push_str("  ");
+        let line =
+            |f: &mut std::fmt::Formatter<'_>, r: &Vec<String>, header: bool| -> std::fmt::Result {
+                let mut out = String::new();
+                for (i, w) in width.iter().enumerate() {
+                    let c = cell(r, i);
+                    let pad = w - c.chars().count();
+                    if i > 0 {
+                        out.push_str("  ");
+                    }
+                    if !header && i > 0 && is_numeric(&c) {
+                        out.push_str(&" ".repeat(pad));
+                        out.push_str(&c);
+                    } else {
+                        out.push_str(&c);
+                        out.push_str(&" ".repeat(pad));
+                    }
                 }
-                if !header && i > 0 && is_numeric(&c) {
-                    out.push_str(&" ".repeat(pad));
-                    out.push_str(&c);
-                } else {
-                    out.push_str(&c);
-                    out.push_str(&" ".repeat(pad));
-                }
-            }
-            writeln!(f, "{}", out.trim_end())
-        };
+                writeln!(f, "{}", out.trim_end())
+            };
         line(f, &self.header, true)?;
         let total: usize = width.iter().sum::<usize>() + 2 * ncol.saturating_sub(1);
         writeln!(f, "{}", "-".repeat(total))?;

@@ -122,7 +122,15 @@ impl FpgaReference {
         self.inner
             .tracks
             .iter()
-            .map(|t| (t.id, t.filter.position(), t.filter.velocity(), t.missed, t.age))
+            .map(|t| {
+                (
+                    t.id,
+                    t.filter.position(),
+                    t.filter.velocity(),
+                    t.missed,
+                    t.age,
+                )
+            })
             .collect()
     }
 

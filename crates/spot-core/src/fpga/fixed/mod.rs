@@ -175,7 +175,15 @@ impl FpgaFixed {
         self.inner
             .tracks
             .iter()
-            .map(|t| (t.id, t.filter.position(), t.filter.velocity(), t.missed, t.age))
+            .map(|t| {
+                (
+                    t.id,
+                    t.filter.position(),
+                    t.filter.velocity(),
+                    t.missed,
+                    t.age,
+                )
+            })
             .collect()
     }
 

@@ -44,7 +44,7 @@ def test_vectors_write_read_and_detect_a_changed_file(tmp_path):
     frames, _ = spot.simulate("paper2-small", seed=2, frames=2, width=48, height=24)
     p = tmp_path / "v.txt"
     text = fpga.write_vectors(p, frames, "default", sequence=True)
-    assert p.read_text() == text and text.startswith("spot-fpga-vectors 1")
+    assert p.read_text() == text and text.startswith("spot-fpga-vectors 2")
     vs = fpga.read_vectors(p)
     assert vs.sequence and len(vs.frames) == 2 and np.array_equal(vs.frames[1], frames[1])
     assert fpga.replay_vectors(vs) == (True, fpga.replay_vectors(p)[1])
@@ -56,7 +56,7 @@ def test_vectors_write_read_and_detect_a_changed_file(tmp_path):
     ok, msg = fpga.replay_vectors("\n".join(lines) + "\n")
     assert not ok and "line" in msg and "out" in msg
     with pytest.raises(spot.ParseError) as e:
-        fpga.read_vectors("spot-fpga-vectors 1\nbogus 1 2\n")
+        fpga.read_vectors("spot-fpga-vectors 2\nbogus 1 2\n")
     assert e.value.line == 2
     with pytest.raises(spot.ParseError, match="preset"):
         fpga.record_vectors(frames, "nonsense")

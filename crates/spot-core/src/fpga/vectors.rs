@@ -8,7 +8,7 @@
 //! `docs/fpga-datapath.md`). Lines starting with `#` are comments.
 //!
 //! ```text
-//! spot-fpga-vectors 1
+//! spot-fpga-vectors 2
 //! preset <name> storage <8|16> lanes <N>      parameters: a named preset (FpgaParams)
 //! frame <index> <width> <height> <single|sequence>
 //! pix <row> <group> <v0> … <vk>               one input clock: the valid lanes (stream values)

@@ -1,6 +1,0 @@
-//! Criterion benchmarks of whole pipelines and stages.
-use criterion::{Criterion, criterion_group, criterion_main};
-
-fn placeholder(_c: &mut Criterion) {}
-criterion_group!(benches, placeholder);
-criterion_main!(benches);

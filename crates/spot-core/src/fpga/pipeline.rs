@@ -170,6 +170,22 @@ fn roi_has_candidate(px: &[u32], n: usize, test: CandidateTest) -> bool {
 }
 
 impl<B: Backend> Pipeline<B> {
+    /// The live tracks: `(id, filtered position, velocity per frame, missed, age)`.
+    pub fn track_states(&self) -> Vec<(u32, Point, Point, u32, u32)> {
+        self.tracks
+            .iter()
+            .map(|t| {
+                (
+                    t.id,
+                    t.filter.position(),
+                    t.filter.velocity(),
+                    t.missed,
+                    t.age,
+                )
+            })
+            .collect()
+    }
+
     pub fn new(params: FpgaParams) -> Result<Self, Error> {
         params.validate()?;
         let ring = (params.roi.background == RoiBackground::RingPlane).then(|| {

@@ -118,20 +118,7 @@ impl FpgaReference {
     /// The live tracks for [`crate::track::Tracker`]: `(id, filtered position,
     /// velocity per frame, missed, age)`.
     pub(crate) fn track_states(&self) -> Vec<(u32, Point, Point, u32, u32)> {
-        use crate::fpga::kalman::Filter2;
-        self.inner
-            .tracks
-            .iter()
-            .map(|t| {
-                (
-                    t.id,
-                    t.filter.position(),
-                    t.filter.velocity(),
-                    t.missed,
-                    t.age,
-                )
-            })
-            .collect()
+        self.inner.track_states()
     }
 
     /// The predictions for the next frame, one per live track: `(id, position)`.

@@ -4,27 +4,8 @@
 use std::io::{self, Write};
 use std::path::Path;
 
-use spot_core::{Detections, Spot};
-
-/// The columns of the results CSV, in order.
-pub const CSV_COLUMNS: [&str; 16] = [
-    "frame",
-    "file",
-    "id",
-    "x",
-    "y",
-    "radius",
-    "peak",
-    "flux",
-    "sigma_x",
-    "sigma_y",
-    "flags",
-    "method",
-    "predicted_x",
-    "predicted_y",
-    "filtered_x",
-    "filtered_y",
-];
+use spot_core::Detections;
+use spot_core::spot::csv;
 
 /// Output format, chosen from the extension of `--out`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -73,7 +54,11 @@ impl Sink {
             frames_written: 0,
         };
         match format {
-            Format::Csv => writeln!(sink.out, "{}", CSV_COLUMNS.join(","))?,
+            Format::Csv => {
+                let mut header = String::new();
+                csv::write_header(&mut header).expect("writing to a String");
+                sink.out.write_all(header.as_bytes())?;
+            }
             Format::Json => writeln!(sink.out, "[")?,
             Format::JsonLines => {}
         }
@@ -85,9 +70,12 @@ impl Sink {
     pub fn frame(&mut self, index: usize, file: &str, d: &Detections) -> io::Result<()> {
         match self.format {
             Format::Csv => {
+                // One buffer per frame, one write: rows are formatted once, in memory.
+                let mut rows = String::new();
                 for s in &d.spots {
-                    write_csv_row(&mut self.out, index, file, s)?;
+                    csv::write_row(&mut rows, index, file, s).expect("writing to a String");
                 }
+                self.out.write_all(rows.as_bytes())?;
             }
             Format::Json | Format::JsonLines => {
                 let record = FrameRecord {
@@ -125,49 +113,6 @@ struct FrameRecord<'a> {
     detections: &'a Detections,
 }
 
-fn num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        String::new()
-    }
-}
-
-fn opt(v: Option<f64>) -> String {
-    v.map(num).unwrap_or_default()
-}
-
-/// Quotes a CSV field when it holds a comma, quote or newline.
-pub fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
-
-fn write_csv_row(out: &mut dyn Write, frame: usize, file: &str, s: &Spot) -> io::Result<()> {
-    writeln!(
-        out,
-        "{frame},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        csv_field(file),
-        s.id,
-        num(s.x),
-        num(s.y),
-        num(s.radius),
-        num(s.peak),
-        num(s.flux),
-        opt(s.sigma_x),
-        opt(s.sigma_y),
-        s.flags,
-        s.method,
-        opt(s.predicted.map(|p| p.x)),
-        opt(s.predicted.map(|p| p.y)),
-        opt(s.filtered.map(|p| p.x)),
-        opt(s.filtered.map(|p| p.y)),
-    )
-}
-
 /// Splits one CSV line into fields (RFC 4180 quoting).
 pub fn split_csv_line(line: &str) -> Vec<String> {
     let mut fields = Vec::new();
@@ -195,7 +140,8 @@ mod tests {
 
     #[test]
     fn csv_quoting_round_trips() {
-        let f = csv_field("a,\"b\".png");
+        let mut f = String::new();
+        csv::write_field(&mut f, "a,\"b\".png").unwrap();
         assert_eq!(f, "\"a,\"\"b\"\".png\"");
         assert_eq!(
             split_csv_line(&format!("1,{f},x")),

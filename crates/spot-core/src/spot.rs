@@ -265,3 +265,87 @@ mod tests {
         assert_eq!("".parse::<Flags>().unwrap(), Flags::NONE);
     }
 }
+
+/// The results-CSV layout: what `spot detect -o results.csv` writes, the viewer
+/// exports and `spot eval --results` reads. One definition, so every writer agrees.
+pub mod csv {
+    use super::Spot;
+    use std::fmt::{self, Write};
+
+    /// The columns, in order.
+    pub const COLUMNS: [&str; 16] = [
+        "frame",
+        "file",
+        "id",
+        "x",
+        "y",
+        "radius",
+        "peak",
+        "flux",
+        "sigma_x",
+        "sigma_y",
+        "flags",
+        "method",
+        "predicted_x",
+        "predicted_y",
+        "filtered_x",
+        "filtered_y",
+    ];
+
+    /// Writes the header line (with newline).
+    pub fn write_header(out: &mut impl Write) -> fmt::Result {
+        writeln!(out, "{}", COLUMNS.join(","))
+    }
+
+    /// Writes one row for spot `s` of frame `frame` read from `file`: numbers in
+    /// full precision (shortest round-trip form), non-finite or absent values as
+    /// empty fields, the file name quoted per RFC 4180 when it needs it.
+    ///
+    /// ```
+    /// use spot_core::{MethodKind, Spot};
+    /// let mut row = String::new();
+    /// spot_core::spot::csv::write_row(&mut row, 3, "a,b.png", &Spot::new(1.25, 0.5, MethodKind::Gauss)).unwrap();
+    /// assert!(row.starts_with("3,\"a,b.png\",0,1.25,0.5,"));
+    /// ```
+    pub fn write_row(out: &mut impl Write, frame: usize, file: &str, s: &Spot) -> fmt::Result {
+        write!(out, "{frame},")?;
+        write_field(out, file)?;
+        write!(out, ",{}", s.id)?;
+        for v in [s.x, s.y, s.radius, s.peak, s.flux] {
+            out.write_char(',')?;
+            write_num(out, Some(v))?;
+        }
+        for v in [s.sigma_x, s.sigma_y] {
+            out.write_char(',')?;
+            write_num(out, v)?;
+        }
+        write!(out, ",{},{}", s.flags, s.method)?;
+        let (p, f) = (s.predicted, s.filtered);
+        for v in [
+            p.map(|p| p.x),
+            p.map(|p| p.y),
+            f.map(|p| p.x),
+            f.map(|p| p.y),
+        ] {
+            out.write_char(',')?;
+            write_num(out, v)?;
+        }
+        out.write_char('\n')
+    }
+
+    fn write_num(out: &mut impl Write, v: Option<f64>) -> fmt::Result {
+        match v {
+            Some(v) if v.is_finite() => write!(out, "{v}"),
+            _ => Ok(()),
+        }
+    }
+
+    /// Writes `s` as one CSV field, quoted when it holds a comma, quote or newline.
+    pub fn write_field(out: &mut impl Write, s: &str) -> fmt::Result {
+        if s.contains([',', '"', '\n', '\r']) {
+            write!(out, "\"{}\"", s.replace('"', "\"\""))
+        } else {
+            out.write_str(s)
+        }
+    }
+}

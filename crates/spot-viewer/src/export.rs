@@ -2,80 +2,19 @@
 //! so `spot eval --results` reads the viewer's export unchanged.
 
 use spot_core::Spot;
-
-/// The columns, in order (the same as the CLI's).
-pub const CSV_COLUMNS: [&str; 16] = [
-    "frame",
-    "file",
-    "id",
-    "x",
-    "y",
-    "radius",
-    "peak",
-    "flux",
-    "sigma_x",
-    "sigma_y",
-    "flags",
-    "method",
-    "predicted_x",
-    "predicted_y",
-    "filtered_x",
-    "filtered_y",
-];
+use spot_core::spot::csv;
 
 /// The header line (with newline).
 pub fn header() -> String {
-    let mut s = CSV_COLUMNS.join(",");
-    s.push('\n');
+    let mut s = String::new();
+    csv::write_header(&mut s).expect("writing to a String");
     s
 }
 
 /// Appends one row per spot of frame `frame` (file name `file`).
 pub fn push_rows(out: &mut String, frame: usize, file: &str, spots: &[Spot]) {
-    use std::fmt::Write;
     for s in spots {
-        // Writing to a String cannot fail.
-        let _ = writeln!(
-            out,
-            "{frame},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            field(file),
-            s.id,
-            num(s.x),
-            num(s.y),
-            num(s.radius),
-            num(s.peak),
-            num(s.flux),
-            opt(s.sigma_x),
-            opt(s.sigma_y),
-            s.flags,
-            s.method,
-            opt(s.predicted.map(|p| p.x)),
-            opt(s.predicted.map(|p| p.y)),
-            opt(s.filtered.map(|p| p.x)),
-            opt(s.filtered.map(|p| p.y)),
-        );
-    }
-}
-
-/// Full precision (shortest round-trip form); non-finite values as empty fields.
-fn num(v: f64) -> String {
-    if v.is_finite() {
-        format!("{v}")
-    } else {
-        String::new()
-    }
-}
-
-fn opt(v: Option<f64>) -> String {
-    v.map(num).unwrap_or_default()
-}
-
-/// RFC 4180 quoting when needed.
-fn field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
+        csv::write_row(out, frame, file, s).expect("writing to a String");
     }
 }
 

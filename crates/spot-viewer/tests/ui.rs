@@ -486,7 +486,7 @@ fn clicking_a_spot_selects_it_and_the_table_exports_it() {
         lines.len(),
         1 + h.state().result().unwrap().detections.spots.len()
     );
-    assert_eq!(lines[0], spot_viewer::export::CSV_COLUMNS.join(","));
+    assert_eq!(lines[0], spot_core::spot::csv::COLUMNS.join(","));
     let row6: Vec<&str> = lines[6].split(',').collect();
     assert_eq!(row6[3].parse::<f64>().unwrap(), s.x);
     assert_eq!(row6[4].parse::<f64>().unwrap(), s.y);

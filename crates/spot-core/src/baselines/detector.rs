@@ -20,17 +20,21 @@
 //! 3. **Matched smoothing** — a separable binomial kernel
 //!    ([`DetectorParams::smoothing_taps`], default 7 taps, σ ≈ 1.22 px, close to
 //!    the optimal matched filter for σ ≈ 1–2 px spots), in exact integer
-//!    arithmetic as cascaded pairwise additions along x and along y (16-bit
-//!    lanes for 8-bit input), streamed row by row ([`Smoother`], no
-//!    full-frame smoothed copy). A plain 2-D reference ([`smooth_reference`])
-//!    is kept beside it and the tests hold them equal.
+//!    arithmetic, streamed row by row ([`Smoother`] in [`super::smooth`]: a
+//!    vertical sum straight from the frame's rows in 16-bit lanes for 8-bit
+//!    input, then a horizontal one; no full-frame smoothed copy). A plain 2-D
+//!    reference ([`smooth_reference`]) is kept beside it and the tests hold
+//!    them equal.
 //! 4. **Threshold** — a pixel is foreground when its smoothed value exceeds the
 //!    interpolated background by `T = max(k·σ_smoothed, min_threshold·q)` (q the
 //!    quantisation step, e.g. 16 for 12-bit data left-shifted into 16 bits),
 //!    plus the median of (smoothed − background), which is ≈ 0 for symmetric
-//!    noise and corrects for skewed noise (a black level clipped at 0). Blocks
-//!    of 32 columns are first compared with their lowest threshold, so only
-//!    blocks holding a spot pay for the exact per-pixel threshold. Within
+//!    noise and corrects for skewed noise (a black level clipped at 0).
+//!    Cheapest rejection first: per block of 32 columns × 16 rows the lowest
+//!    threshold is found once; for 8-bit input the smoother's 16-bit coarse
+//!    upper bound proves most blocks below it before any exact sum is formed;
+//!    only blocks that may hold a spot get the exact sums and the per-pixel
+//!    threshold. The noise is sampled on at most 8192 grid points. Within
 //!    `taps / 2` px of the frame's edge the replicated border raises the
 //!    smoothed noise (σ × 1.48 on the outermost column for 7 taps), and `k·σ`
 //!    is scaled by the same factor ([`border_noise_gain`]) so the false-alarm
@@ -56,6 +60,8 @@
 //! A [`Detector`] owns every buffer and is reused across frames: the steady
 //! state allocates nothing (the candidate and run vectors keep their capacity).
 
+use super::smooth::binomial;
+pub use super::smooth::{Smoother, smooth_reference};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel, Rect};
 use crate::spot::Flags;
@@ -270,6 +276,10 @@ pub struct Detector {
     gain_cols: Vec<f64>,
     gain_rows: Vec<f64>,
     thr_row: Vec<u32>,
+    /// Per block, the lowest background of the current band of rows.
+    band_min: Vec<f64>,
+    /// Exact smoothed values of the current row (where computed).
+    smoothed: Vec<u32>,
     bg_cols: Vec<f64>,
     col_seg: Vec<u32>,
     col_frac: Vec<f64>,
@@ -278,8 +288,10 @@ pub struct Detector {
     noise_a: Vec<f32>,
     noise_b: Vec<f32>,
     noise_c: Vec<f32>,
-    noise_scratch: Vec<f32>,
+    noise_scratch: SelectScratch,
     noise_mask: Vec<bool>,
+    /// Sampled columns of the noise grid with their mesh segment.
+    noise_xloc: Vec<(usize, (usize, f64))>,
     noise_step: usize,
     /// Noise gain of the smoothing kernel for white noise.
     white_gain: f64,
@@ -298,18 +310,6 @@ pub struct Detector {
     stats: FrameStats,
     width: usize,
     height: usize,
-}
-
-/// Binomial coefficients of `taps` taps (row `taps − 1` of Pascal's triangle).
-fn binomial(taps: usize) -> [u32; 9] {
-    let mut c = [0u32; 9];
-    c[0] = 1;
-    for n in 1..taps {
-        for k in (1..=n).rev() {
-            c[k] += c[k - 1];
-        }
-    }
-    c
 }
 
 /// How much the replicated-border binomial smoothing of `taps` raises the σ of
@@ -339,230 +339,6 @@ pub fn border_noise_gain(taps: usize, n: usize) -> Vec<f64> {
         *g = (w.iter().map(|v| v * v).sum::<f64>() / interior).sqrt();
     }
     gain
-}
-
-/// The plain 2-D reference of the detector's smoothing: `Σ cₐ c_b I(x+a−r, y+b−r)`
-/// with replicated borders, unnormalised (multiply by `4^{−(taps−1)}` for DN).
-/// The streamed implementation must agree with it exactly.
-pub fn smooth_reference<P: Pixel>(view: ImageView<'_, P>, taps: usize) -> Vec<u64> {
-    let c = binomial(taps);
-    let r = (taps / 2) as i64;
-    let (w, h) = (view.width() as i64, view.height() as i64);
-    let mut out = vec![0u64; (w * h) as usize];
-    for y in 0..h {
-        for x in 0..w {
-            let mut s = 0u64;
-            for b in 0..taps as i64 {
-                let yy = (y + b - r).clamp(0, h - 1) as usize;
-                for a in 0..taps as i64 {
-                    let xx = (x + a - r).clamp(0, w - 1) as usize;
-                    s += c[a as usize] as u64
-                        * c[b as usize] as u64
-                        * view.get(xx, yy).to_u32() as u64;
-                }
-            }
-            out[(y * w + x) as usize] = s;
-        }
-    }
-    out
-}
-
-/// An accumulator lane of the smoothing: `u16` for 8-bit input (8 lanes per
-/// SSE2 register: `255 · 2^8` fits), `u32` otherwise.
-trait Lane: Copy + Default + Into<u32> + Send + Sync + std::fmt::Debug + 'static {
-    fn from_pixel(v: u32) -> Self;
-    fn add(self, o: Self) -> Self;
-}
-
-impl Lane for u16 {
-    #[inline]
-    fn from_pixel(v: u32) -> Self {
-        v as u16
-    }
-    #[inline]
-    fn add(self, o: Self) -> Self {
-        self.wrapping_add(o)
-    }
-}
-
-impl Lane for u32 {
-    #[inline]
-    fn from_pixel(v: u32) -> Self {
-        v
-    }
-    #[inline]
-    fn add(self, o: Self) -> Self {
-        self.wrapping_add(o)
-    }
-}
-
-/// Horizontal binomial pass of one row with replicated borders, as `T − 1`
-/// cascaded pairwise sums (`[1, 1]` convolved with itself is the binomial
-/// kernel): only additions, each pass a plain slice loop the compiler
-/// vectorises. Bounded by `2^(T−1)·max pixel`, so no lane overflows.
-fn hpass<P: Pixel, L: Lane, const T: usize>(
-    row: &[P],
-    out: &mut [L],
-    pad: &mut Vec<L>,
-    pad2: &mut Vec<L>,
-) {
-    let r = T / 2;
-    let w = row.len();
-    pad.clear();
-    pad.extend(std::iter::repeat_n(L::from_pixel(row[0].to_u32()), r));
-    pad.extend(row.iter().map(|p| L::from_pixel(p.to_u32())));
-    pad.extend(std::iter::repeat_n(L::from_pixel(row[w - 1].to_u32()), r));
-    pad2.clear();
-    pad2.resize(pad.len(), L::default());
-    let (mut a, mut b) = (&mut *pad, &mut *pad2);
-    for pass in 0..T - 1 {
-        let n = w + T - 2 - pass;
-        for ((o, &u), &v) in b[..n].iter_mut().zip(&a[..n]).zip(&a[1..n + 1]) {
-            *o = u.add(v);
-        }
-        std::mem::swap(&mut a, &mut b);
-    }
-    out[..w].copy_from_slice(&a[..w]);
-}
-
-fn hpass_dyn<P: Pixel, L: Lane>(
-    taps: usize,
-    row: &[P],
-    out: &mut [L],
-    pad: &mut Vec<L>,
-    pad2: &mut Vec<L>,
-) {
-    match taps {
-        1 => hpass::<P, L, 1>(row, out, pad, pad2),
-        3 => hpass::<P, L, 3>(row, out, pad, pad2),
-        5 => hpass::<P, L, 5>(row, out, pad, pad2),
-        7 => hpass::<P, L, 7>(row, out, pad, pad2),
-        _ => hpass::<P, L, 9>(row, out, pad, pad2),
-    }
-}
-
-/// The streamed smoothing (see [`smooth_reference`] for what it computes).
-///
-/// Horizontal: `T − 1` cascaded pairwise sums per row, in 16-bit lanes for
-/// 8-bit input. Vertical: the same cascade along y — stage `s` adds its
-/// previous input row to its current one — so the whole 2-D binomial costs
-/// `2(T − 1)` vector additions per pixel and no multiplication. Rows past the
-/// top and bottom edges are replicated. Call [`Smoother::start`], then
-/// [`Smoother::next_row`] for `y = 0, 1, …, h − 1` in order.
-#[derive(Clone, Debug, Default)]
-pub struct Smoother {
-    pad16: Vec<u16>,
-    pad16b: Vec<u16>,
-    row16: Vec<u16>,
-    pad32: Vec<u32>,
-    pad32b: Vec<u32>,
-    /// Previous input row of each vertical stage.
-    prev: Vec<Vec<u32>>,
-    has_prev: [bool; 8],
-    cur: Vec<u32>,
-    tmp: Vec<u32>,
-    /// Horizontal result of the first and the last row (replicated at the edges).
-    edge: Vec<u32>,
-    taps: usize,
-    width: usize,
-    /// Next virtual input row to feed (starts at −r).
-    fed: i64,
-}
-
-impl Smoother {
-    /// Prepares for a frame of `width` columns and a kernel of `taps` (odd, 1..=9).
-    pub fn start(&mut self, width: usize, taps: usize) {
-        let taps = taps.clamp(1, 9) | 1;
-        self.taps = taps;
-        self.width = width;
-        self.prev.resize_with(taps - 1, Vec::new);
-        for p in &mut self.prev {
-            p.resize(width, 0);
-        }
-        self.has_prev = [false; 8];
-        for b in [&mut self.cur, &mut self.tmp, &mut self.edge] {
-            b.resize(width, 0);
-        }
-        self.fed = -((taps / 2) as i64);
-    }
-
-    /// Horizontal pass of frame row `y` into `self.cur`.
-    fn horizontal<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) {
-        let (w, taps) = (self.width, self.taps);
-        if P::BITS <= 8 {
-            // 8-bit input: the horizontal sums (≤ 255·2⁸) fit 16-bit lanes,
-            // twice as many per vector; a constant after monomorphisation.
-            self.row16.resize(w, 0);
-            hpass_dyn(
-                taps,
-                view.row(y),
-                &mut self.row16,
-                &mut self.pad16,
-                &mut self.pad16b,
-            );
-            for (c, &v) in self.cur.iter_mut().zip(&self.row16) {
-                *c = v as u32;
-            }
-        } else {
-            hpass_dyn(
-                taps,
-                view.row(y),
-                &mut self.cur,
-                &mut self.pad32,
-                &mut self.pad32b,
-            );
-        }
-    }
-
-    /// Feeds the next virtual row through the vertical cascade; once `taps`
-    /// rows are in, `cur` holds an output row after each feed.
-    fn feed<P: Pixel>(&mut self, view: ImageView<'_, P>) {
-        let h = view.height() as i64;
-        let v = self.fed;
-        self.fed += 1;
-        if v <= 0 {
-            // Top edge: row 0, filtered once.
-            if v == -((self.taps / 2) as i64) {
-                self.horizontal(view, 0);
-                self.edge.copy_from_slice(&self.cur);
-            } else {
-                self.cur.copy_from_slice(&self.edge);
-            }
-        } else if v < h {
-            self.horizontal(view, v as usize);
-            if v == h - 1 {
-                self.edge.copy_from_slice(&self.cur);
-            }
-        } else {
-            // Bottom edge: the last row again.
-            self.cur.copy_from_slice(&self.edge);
-        }
-        for s in 0..self.taps - 1 {
-            if !self.has_prev[s] {
-                std::mem::swap(&mut self.prev[s], &mut self.cur);
-                self.has_prev[s] = true;
-                return;
-            }
-            // Wrapping: bounded by 4^(T−1)·65535 < 2^32.
-            for ((t, &a), &b) in self.tmp.iter_mut().zip(&self.prev[s]).zip(&self.cur) {
-                *t = a.wrapping_add(b);
-            }
-            std::mem::swap(&mut self.prev[s], &mut self.cur);
-            std::mem::swap(&mut self.cur, &mut self.tmp);
-        }
-    }
-
-    /// Smoothed row `y` (unnormalised: multiply by `4^{−(taps−1)}` for DN),
-    /// equal to [`smooth_reference`]. Rows must be requested in order
-    /// `0, 1, …` after [`Smoother::start`].
-    pub fn next_row<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) -> &[u32] {
-        let r = (self.taps / 2) as i64;
-        // Output row y is ready once virtual row y + r has been fed.
-        while self.fed <= y as i64 + r {
-            self.feed(view);
-        }
-        &self.cur[..self.width]
-    }
 }
 
 /// σ-clipped median and σ of integer samples, exact reference by sorting.
@@ -639,6 +415,8 @@ impl Detector {
             gain_cols: Vec::new(),
             gain_rows: Vec::new(),
             thr_row: Vec::new(),
+            band_min: Vec::new(),
+            smoothed: Vec::new(),
             bg_cols: Vec::new(),
             col_seg: Vec::new(),
             col_frac: Vec::new(),
@@ -647,8 +425,9 @@ impl Detector {
             noise_a: Vec::new(),
             noise_b: Vec::new(),
             noise_c: Vec::new(),
-            noise_scratch: Vec::new(),
+            noise_scratch: SelectScratch::default(),
             noise_mask: Vec::new(),
+            noise_xloc: Vec::new(),
             noise_step: 1,
             white_gain: 1.0,
             noise_cols: 1,
@@ -688,8 +467,16 @@ impl Detector {
         if self.mesh.is_empty() {
             return f64::NAN;
         }
-        let (ix, fx) = Self::locate(&self.centres_x, x);
-        let (iy, fy) = Self::locate(&self.centres_y, y);
+        self.bilinear(
+            Self::locate(&self.centres_x, x),
+            Self::locate(&self.centres_y, y),
+        )
+    }
+
+    /// The mesh interpolated at a located column `(ix, fx)` and row `(iy, fy)`
+    /// ([`Detector::locate`]).
+    #[inline]
+    fn bilinear(&self, (ix, fx): (usize, f64), (iy, fy): (usize, f64)) -> f64 {
         let nx = self.mesh_nx;
         let m = |i: usize, j: usize| self.mesh[j * nx + i];
         let (ix1, iy1) = ((ix + 1).min(nx - 1), (iy + 1).min(self.mesh_ny - 1));
@@ -913,34 +700,35 @@ impl Detector {
         let (w, h) = (view.width(), view.height());
         let taps = self.params.smoothing_taps;
         let c = binomial(taps);
-        let r = (taps / 2) as i64;
         let norm = 1.0 / (1u64 << (2 * (taps - 1))) as f64;
-        let step = (((w * h) as f64 / 8192.0).sqrt().floor() as usize).max(1);
+        // At most 8192 points (a small ROI is sampled densely, never more).
+        let step = (((w * h) as f64 / 8192.0).sqrt().ceil() as usize).max(1);
         self.noise_step = step;
         self.noise_a.clear();
         self.noise_b.clear();
-        let mut y = step / 2;
-        while y < h {
-            let mut x = step / 2;
-            while x < w {
-                let bg = self.background_at(x as f64, y as f64);
-                self.noise_a.push((view.get(x, y).to_f64() - bg) as f32);
-                let mut s = 0u64;
-                for b in 0..taps as i64 {
-                    let yy = (y as i64 + b - r).clamp(0, h as i64 - 1) as usize;
-                    let row = view.row(yy);
-                    let mut sr = 0u64;
-                    for a in 0..taps as i64 {
-                        let xx = (x as i64 + a - r).clamp(0, w as i64 - 1) as usize;
-                        sr += c[a as usize] as u64 * row[xx].to_u32() as u64;
-                    }
-                    s += c[b as usize] as u64 * sr;
-                }
-                self.noise_b.push((s as f64 * norm - bg) as f32);
-                x += step;
+        let mut xloc = std::mem::take(&mut self.noise_xloc);
+        xloc.clear();
+        xloc.extend(
+            (step / 2..w)
+                .step_by(step)
+                .map(|x| (x, Self::locate(&self.centres_x, x as f64))),
+        );
+        // The smoothed samples come from the same exact sums as the threshold
+        // (one vertical pass per sampled row, then one column each).
+        self.smoother.start(w, taps);
+        let mut one = [0u32; 1];
+        for y in (step / 2..h).step_by(step) {
+            self.smoother.load_row(view, y);
+            let row = view.row(y);
+            let yloc = Self::locate(&self.centres_y, y as f64);
+            for &(x, loc) in &xloc {
+                let bg = self.bilinear(loc, yloc);
+                self.noise_a.push((row[x].to_f64() - bg) as f32);
+                self.smoother.exact_into(x, &mut one);
+                self.noise_b.push((one[0] as f64 * norm - bg) as f32);
             }
-            y += step;
         }
+        self.noise_xloc = xloc;
         self.noise_cols = w.saturating_sub(step / 2).div_ceil(step);
         let (offset, sn) = median_sigma(&mut self.noise_b, 3.0, &mut self.noise_scratch);
         self.stats.smoothed_noise = sn;
@@ -1016,6 +804,7 @@ impl Detector {
     /// it get the exact per-pixel threshold.
     fn stream_threshold<P: Pixel>(&mut self, view: ImageView<'_, P>) {
         const BLOCK: usize = 32;
+        const BAND: usize = 16;
         let (w, h) = (view.width(), view.height());
         let taps = self.params.smoothing_taps;
         let scale = (1u64 << (2 * (taps - 1))) as f64;
@@ -1035,25 +824,37 @@ impl Detector {
             self.gain_rows = border_noise_gain(taps, h);
         }
         self.smoother.start(w, taps);
+        self.smoothed.resize(w, 0);
         for y in 0..h {
+            if y % BAND == 0 {
+                self.band_thresholds(y, (y + BAND).min(h), t, scale);
+            }
             let thr_y = thr * self.gain_rows[y];
             self.row_background(y);
-            // Block minima of the threshold (bg is piecewise linear in x, so
-            // the minimum over a block is at a block end or a cell centre).
-            for b in 0..nblocks {
-                let (lo, hi) = (self.crit_start[b] as usize, self.crit_start[b + 1] as usize);
-                let m = self.crit_cols[lo..hi]
-                    .iter()
-                    .map(|&x| self.bg_col(x as usize))
-                    .fold(f64::INFINITY, f64::min);
-                self.thr_row[b] = thr_units(m, t, scale).saturating_sub(1);
+            self.smoother.load_row(view, y);
+            let bound = self.smoother.bound_row();
+            if bound.is_none() {
+                // Wider input: exact sums of the whole row, tested per block.
+                self.smoother.exact_into(0, &mut self.smoothed);
             }
-            let s = self.smoother.next_row(view, y);
             let mut open: Option<usize> = None;
             for b in 0..nblocks {
                 let (x0, x1) = (b * BLOCK, ((b + 1) * BLOCK).min(w));
                 let tb = self.thr_row[b];
-                let any = s[x0..x1].iter().fold(false, |a, &v| a | (v > tb));
+                // Cheapest rejection first: the 16-bit coarse sums prove most
+                // background blocks below the threshold without exact sums.
+                let any = match bound {
+                    Some(coarse) => {
+                        let proven = self.smoother.bound_limit(tb).is_some_and(|lim| {
+                            coarse[x0..x1].iter().fold(0, |m, &c| m.max(c)) <= lim
+                        });
+                        if !proven {
+                            self.smoother.exact_into(x0, &mut self.smoothed[x0..x1]);
+                        }
+                        !proven && self.smoothed[x0..x1].iter().any(|&v| v > tb)
+                    }
+                    None => self.smoothed[x0..x1].iter().any(|&v| v > tb),
+                };
                 if !any {
                     if let Some(start) = open.take() {
                         self.runs.push(Run {
@@ -1064,7 +865,7 @@ impl Detector {
                     }
                     continue;
                 }
-                for (x, &v) in s.iter().enumerate().take(x1).skip(x0) {
+                for (x, &v) in self.smoothed.iter().enumerate().take(x1).skip(x0) {
                     // v > ⌊u⌋ ⟺ v > u for an integer v: no floor needed.
                     let bg = bg_at(&self.col_seg, &self.col_frac, &self.bg_cols, x);
                     let fg = v as f64 > (bg + offset + thr_y * self.gain_cols[x]) * scale;
@@ -1121,6 +922,41 @@ impl Detector {
             }
         }
         self.crit_start.push(self.crit_cols.len() as u32);
+    }
+
+    /// Per block of columns, the lowest threshold (in smoothed units, minus 1)
+    /// over rows `y0 .. y1`: the background is bilinear between cell centres,
+    /// so its minimum over a block × band rectangle of pixels lies on a
+    /// critical column (block ends, either side of a cell centre) of a
+    /// critical row (band ends, either side of a cell centre row). Computed
+    /// once per band rather than per row.
+    fn band_thresholds(&mut self, y0: usize, y1: usize, t: f64, scale: f64) {
+        let nblocks = self.thr_row.len();
+        self.band_min.clear();
+        self.band_min.resize(nblocks, f64::INFINITY);
+        let mut rows = [y0, y1 - 1, 0, 0, 0, 0];
+        let mut n = 2;
+        for &c in &self.centres_y {
+            if c > y0 as f64 && c < (y1 - 1) as f64 && n + 2 <= rows.len() {
+                rows[n] = c.floor() as usize;
+                rows[n + 1] = c.ceil() as usize;
+                n += 2;
+            }
+        }
+        for &yy in &rows[..n] {
+            self.row_background(yy);
+            for b in 0..nblocks {
+                let (lo, hi) = (self.crit_start[b] as usize, self.crit_start[b + 1] as usize);
+                let m = self.crit_cols[lo..hi]
+                    .iter()
+                    .map(|&x| self.bg_col(x as usize))
+                    .fold(self.band_min[b], f64::min);
+                self.band_min[b] = m;
+            }
+        }
+        for (tr, &m) in self.thr_row.iter_mut().zip(&self.band_min) {
+            *tr = thr_units(m, t, scale).saturating_sub(1);
+        }
     }
 
     /// The mesh interpolated in y at row `y`, one value per cell column.
@@ -1498,26 +1334,52 @@ fn thr_units(bg: f64, t: f64, scale: f64) -> u32 {
     ((bg + t) * scale).floor().clamp(0.0, u32::MAX as f64) as u32
 }
 
-/// 1.4826 · median(|v − median(v)|) of `v` (reordered), using `scratch`.
-fn mad_once(v: &mut [f32], scratch: &mut Vec<f32>) -> (f64, f64) {
+/// The `k`-th smallest of `v` in the order of [`f32::total_cmp`], selected
+/// on integer keys that sort the same way (cheaper to compare).
+fn select_f32(v: &[f32], k: usize, keys: &mut Vec<u32>) -> f32 {
+    // Flip every bit of negatives and the sign bit of positives: the keys
+    // then order as unsigned integers exactly as `total_cmp` orders the floats.
+    let key = |x: f32| {
+        let b = x.to_bits();
+        if b >> 31 == 1 { !b } else { b | 1 << 31 }
+    };
+    keys.clear();
+    keys.extend(v.iter().map(|&x| key(x)));
+    let kth = *keys.select_nth_unstable(k).1;
+    f32::from_bits(if kth >> 31 == 1 {
+        kth & !(1 << 31)
+    } else {
+        !kth
+    })
+}
+
+/// Buffers of the robust statistics.
+#[derive(Clone, Debug, Default)]
+struct SelectScratch {
+    deviations: Vec<f32>,
+    keys: Vec<u32>,
+}
+
+/// 1.4826 · median(|v − median(v)|) of `v`, using `scratch`.
+fn mad_once(v: &[f32], scratch: &mut SelectScratch) -> (f64, f64) {
     let mid = v.len() / 2;
-    let m = *v.select_nth_unstable_by(mid, f32::total_cmp).1;
-    scratch.clear();
-    scratch.extend(v.iter().map(|x| (x - m).abs()));
-    let d = *scratch.select_nth_unstable_by(mid, f32::total_cmp).1;
+    let m = select_f32(v, mid, &mut scratch.keys);
+    scratch.deviations.clear();
+    scratch.deviations.extend(v.iter().map(|x| (x - m).abs()));
+    let d = select_f32(&scratch.deviations, mid, &mut scratch.keys);
     (m as f64, 1.4826 * d as f64)
 }
 
 /// Robust σ: the MAD estimate, then once more over the values within `clip` σ
 /// of the median (a Gaussian clipped at ±3σ has a MAD 0.2 % smaller:
 /// negligible). 0 for an empty slice. Reorders `v`.
-fn mad_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> f64 {
+fn mad_sigma(v: &mut [f32], clip: f64, scratch: &mut SelectScratch) -> f64 {
     median_sigma(v, clip, scratch).1
 }
 
 /// The σ-clipped median and robust σ of `v` (see [`mad_sigma`]); `(0, 0)` for
 /// an empty slice.
-fn median_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> (f64, f64) {
+fn median_sigma(v: &mut [f32], clip: f64, scratch: &mut SelectScratch) -> (f64, f64) {
     if v.is_empty() {
         return (0.0, 0.0);
     }
@@ -1537,7 +1399,7 @@ fn median_sigma(v: &mut [f32], clip: f64, scratch: &mut Vec<f32>) -> (f64, f64) 
     if kept == 0 {
         return (m, s);
     }
-    mad_once(&mut v[..kept], scratch)
+    mad_once(&v[..kept], scratch)
 }
 
 #[cfg(test)]

@@ -69,29 +69,6 @@ pub(crate) fn match_candidates(cands: &[Candidate], truths: &[(f64, f64)]) -> (u
 }
 
 #[test]
-fn streamed_smoothing_equals_the_reference() {
-    let mut rng = TestRng::new(1);
-    for &(w, h) in &[(1usize, 1usize), (2, 7), (9, 3), (13, 11), (40, 23)] {
-        let img = Image::<u16>::from_fn(w, h, |_, _| (rng.next_u64() % 65536) as u16);
-        for taps in [1, 3, 5, 7, 9] {
-            let reference = smooth_reference(img.view(), taps);
-            let mut sm = Smoother::default();
-            sm.start(w, taps);
-            for y in 0..h {
-                let row = sm.next_row(img.view(), y);
-                for x in 0..w {
-                    assert_eq!(
-                        row[x] as u64,
-                        reference[y * w + x],
-                        "{w}x{h}, taps {taps}, ({x}, {y})"
-                    );
-                }
-            }
-        }
-    }
-}
-
-#[test]
 fn histogram_cell_stats_match_the_exact_reference() {
     let mut det = Detector::new(DetectorParams::default()).unwrap();
     let mut rng = TestRng::new(2);

@@ -19,6 +19,7 @@
 //! tens of milliseconds of fitting; fewer spots stay on the calling thread).
 
 pub mod detector;
+pub mod smooth;
 pub mod zernike;
 
 pub use detector::{Candidate, Detector, DetectorParams, FrameStats};

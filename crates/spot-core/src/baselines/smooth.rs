@@ -1,0 +1,412 @@
+//! The detector's matched filter: a separable binomial kernel in exact integer
+//! arithmetic, streamed row by row, with a cheap upper bound that lets the
+//! threshold reject background blocks before the exact sums are formed.
+//!
+//! For each output row the [`Smoother`] first sums the kernel's `T` rows
+//! vertically (`v = Σ_b c_b I(x, y + b − r)`, straight from the frame's row
+//! slices, no ring buffer), then sums `v` horizontally. For 8-bit input `v`
+//! fits 16-bit lanes (`255·2^(T−1) ≤ 65280` for `T ≤ 9`), eight to a 128-bit
+//! vector; the exact horizontal sum needs 32 bits. The threshold only has to
+//! know where the smoothed value *can* exceed it, so for 8-bit input a coarse
+//! horizontal sum of `v >> s` is also formed in 16-bit lanes
+//! ([`Smoother::bound_row`]): since `v = 2^s·(v >> s) + (v mod 2^s)`, the exact sum
+//! is at most `2^s·W + (2^s − 1)·2^(T−1)`. A block of columns whose coarse sums
+//! all sit at or below [`Smoother::bound_limit`] is background without another
+//! operation; only the few blocks around spots (and rare noise peaks) pay for
+//! the exact sums ([`Smoother::exact_into`]). For `T = 7` the slack of the bound
+//! is 0.23 DN; for `T ≤ 5` it is 0 (the coarse sum is exact).
+//!
+//! [`smooth_reference`] is the plain 2-D definition; the tests hold every path
+//! equal to it.
+
+use crate::image::{ImageView, Pixel};
+
+/// Binomial coefficients of `taps` taps (row `taps − 1` of Pascal's triangle).
+pub(crate) fn binomial(taps: usize) -> [u32; 9] {
+    let mut c = [0u32; 9];
+    c[0] = 1;
+    for n in 1..taps {
+        for k in (1..=n).rev() {
+            c[k] += c[k - 1];
+        }
+    }
+    c
+}
+
+/// The plain 2-D reference of the detector's smoothing: `Σ cₐ c_b I(x+a−r, y+b−r)`
+/// with replicated borders, unnormalised (multiply by `4^{−(taps−1)}` for DN).
+/// The streamed implementation must agree with it exactly.
+pub fn smooth_reference<P: Pixel>(view: ImageView<'_, P>, taps: usize) -> Vec<u64> {
+    let c = binomial(taps);
+    let r = (taps / 2) as i64;
+    let (w, h) = (view.width() as i64, view.height() as i64);
+    let mut out = vec![0u64; (w * h) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let mut s = 0u64;
+            for b in 0..taps as i64 {
+                let yy = (y + b - r).clamp(0, h - 1) as usize;
+                for a in 0..taps as i64 {
+                    let xx = (x + a - r).clamp(0, w - 1) as usize;
+                    s += c[a as usize] as u64
+                        * c[b as usize] as u64
+                        * view.get(xx, yy).to_u32() as u64;
+                }
+            }
+            out[(y * w + x) as usize] = s;
+        }
+    }
+    out
+}
+
+/// An accumulator lane: `u16` for the vertical sums of 8-bit input, `u32`
+/// otherwise. All sums are bounded below the lane's range by construction, so
+/// the wrapping operations never wrap.
+trait Lane: Copy + Default + Into<u32> + Send + Sync + std::fmt::Debug + 'static {
+    fn from_u32(v: u32) -> Self;
+    fn add(self, o: Self) -> Self;
+    fn mul(self, o: Self) -> Self;
+    fn shr(self, s: u32) -> Self;
+}
+
+impl Lane for u16 {
+    #[inline(always)]
+    fn from_u32(v: u32) -> Self {
+        v as u16
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.wrapping_add(o)
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.wrapping_mul(o)
+    }
+    #[inline(always)]
+    fn shr(self, s: u32) -> Self {
+        self >> s
+    }
+}
+
+impl Lane for u32 {
+    #[inline(always)]
+    fn from_u32(v: u32) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        self.wrapping_add(o)
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        self.wrapping_mul(o)
+    }
+    #[inline(always)]
+    fn shr(self, s: u32) -> Self {
+        self >> s
+    }
+}
+
+/// The kernel's coefficients as lanes.
+#[inline(always)]
+fn coefficients<L: Lane, const T: usize>() -> [L; T] {
+    let c = binomial(T);
+    std::array::from_fn(|i| L::from_u32(c[i]))
+}
+
+/// Columns per step of the fused loops: two 128-bit vectors of 16-bit lanes,
+/// kept in registers across the kernel's taps.
+const CHUNK: usize = 16;
+
+/// Vertical sums of row `y` into `out[r .. r + w]` (`r = T / 2`), with the
+/// frame's top and bottom rows replicated, then the row ends replicated into
+/// `out[..r]` and `out[r + w ..]`. The kernel is symmetric, so the `T` rows are
+/// added in mirrored pairs before the multiplication: `⌈T/2⌉` products per
+/// pixel, accumulated in registers over [`CHUNK`] columns at a time.
+#[inline(always)]
+fn vertical<P: Pixel, L: Lane, const T: usize>(view: ImageView<'_, P>, y: usize, out: &mut [L]) {
+    let (w, h) = (view.width(), view.height());
+    let r = T / 2;
+    let c = coefficients::<L, T>();
+    let rows: [&[P]; T] = std::array::from_fn(|b| {
+        let yy = (y as i64 + b as i64 - r as i64).clamp(0, h as i64 - 1) as usize;
+        &view.row(yy)[..w]
+    });
+    let body = &mut out[r..r + w];
+    let full = w / CHUNK * CHUNK;
+    for x in (0..full).step_by(CHUNK) {
+        let mid = chunk(rows[r], x);
+        let mut acc = [L::default(); CHUNK];
+        for j in 0..CHUNK {
+            acc[j] = c[r].mul(L::from_u32(mid[j].to_u32()));
+        }
+        for b in 0..r {
+            let (top, bottom) = (chunk(rows[b], x), chunk(rows[T - 1 - b], x));
+            for j in 0..CHUNK {
+                let pair = top[j].to_u32() + bottom[j].to_u32();
+                acc[j] = acc[j].add(c[b].mul(L::from_u32(pair)));
+            }
+        }
+        body[x..x + CHUNK].copy_from_slice(&acc);
+    }
+    for x in full..w {
+        let mut s = c[r].mul(L::from_u32(rows[r][x].to_u32()));
+        for b in 0..r {
+            let pair = rows[b][x].to_u32() + rows[T - 1 - b][x].to_u32();
+            s = s.add(c[b].mul(L::from_u32(pair)));
+        }
+        body[x] = s;
+    }
+    let (first, last) = (out[r], out[r + w - 1]);
+    out[..r].fill(first);
+    out[r + w..].fill(last);
+}
+
+/// `s[x .. x + CHUNK]` as an array: the fused loops index it without bounds
+/// checks, so they vectorise.
+#[inline(always)]
+fn chunk<V>(s: &[V], x: usize) -> &[V; CHUNK] {
+    s[x..x + CHUNK].try_into().expect("a full chunk")
+}
+
+/// Horizontal sums of a padded row: `out[i] = Σₐ cₐ·(padded[i + a] >> shift)`,
+/// for `out.len()` outputs, in the accumulator lane `A` (wide enough for the
+/// sums), [`CHUNK`] outputs at a time in registers.
+#[inline(always)]
+fn horizontal<L: Lane, A: Lane, const T: usize>(padded: &[L], shift: u32, out: &mut [A]) {
+    let n = out.len();
+    let r = T / 2;
+    let c = coefficients::<A, T>();
+    let padded = &padded[..n + T - 1];
+    let at = |v: L| A::from_u32(v.shr(shift).into());
+    let full = n / CHUNK * CHUNK;
+    for i in (0..full).step_by(CHUNK) {
+        let mid = chunk(padded, i + r);
+        let mut acc = [A::default(); CHUNK];
+        for j in 0..CHUNK {
+            acc[j] = c[r].mul(at(mid[j]));
+        }
+        for t in 0..r {
+            let (left, right) = (chunk(padded, i + t), chunk(padded, i + T - 1 - t));
+            for j in 0..CHUNK {
+                acc[j] = acc[j].add(c[t].mul(at(left[j]).add(at(right[j]))));
+            }
+        }
+        out[i..i + CHUNK].copy_from_slice(&acc);
+    }
+    for i in full..n {
+        let mut s = c[r].mul(at(padded[i + r]));
+        for t in 0..r {
+            s = s.add(c[t].mul(at(padded[i + t]).add(at(padded[i + T - 1 - t]))));
+        }
+        out[i] = s;
+    }
+}
+
+/// Calls `$f::<…, T>` with `T` the run-time tap count (1, 3, 5, 7 or 9).
+macro_rules! with_taps {
+    ($taps:expr, $f:ident :: <$($g:ty),*> ($($arg:expr),*)) => {
+        match $taps {
+            1 => $f::<$($g,)* 1>($($arg),*),
+            3 => $f::<$($g,)* 3>($($arg),*),
+            5 => $f::<$($g,)* 5>($($arg),*),
+            7 => $f::<$($g,)* 7>($($arg),*),
+            _ => $f::<$($g,)* 9>($($arg),*),
+        }
+    };
+}
+
+/// The streamed smoothing (see the [module docs](self); [`smooth_reference`]
+/// for what it computes).
+///
+/// Call [`Smoother::start`] once per frame, then for any row `y`
+/// [`Smoother::load_row`]; after it [`Smoother::exact_into`] gives exact
+/// smoothed values of any column range and, for 8-bit input,
+/// [`Smoother::bound_row`] the coarse upper bounds of the whole row.
+/// [`Smoother::next_row`] does both for a whole row.
+#[derive(Clone, Debug, Default)]
+pub struct Smoother {
+    taps: usize,
+    width: usize,
+    /// Vertical sums of the loaded row, padded by `taps / 2` replicated values
+    /// on each side: 16-bit lanes for 8-bit input …
+    v16: Vec<u16>,
+    /// … 32-bit otherwise.
+    v32: Vec<u32>,
+    /// 8-bit input: the coarse horizontal sums of the loaded row.
+    coarse: Vec<u16>,
+    /// Right shift of the coarse sums.
+    shift: u32,
+    /// Whether the loaded row came from 8-bit input.
+    narrow: bool,
+    /// The result of [`Smoother::next_row`].
+    row: Vec<u32>,
+}
+
+impl Smoother {
+    /// Prepares for a frame of `width` columns and a kernel of `taps` (odd, 1..=9).
+    pub fn start(&mut self, width: usize, taps: usize) {
+        let taps = taps.clamp(1, 9) | 1;
+        self.taps = taps;
+        self.width = width;
+        // The coarse sums Σcₐ·(v >> s) stay within 16 bits:
+        // 2^(T−1)·(255·2^(T−1) >> s) ≤ 65535 ⟺ s ≥ 2(T − 1) − 8.
+        self.shift = (2 * (taps as u32 - 1)).saturating_sub(8);
+        let padded = width + taps - 1;
+        self.v16.resize(padded, 0);
+        self.v32.resize(padded, 0);
+        self.coarse.resize(width, 0);
+        self.row.resize(width, 0);
+    }
+
+    /// Computes the vertical sums of row `y` (any order), and for 8-bit input
+    /// the coarse bounds of [`Smoother::bound_row`].
+    ///
+    /// On x86-64 CPUs with AVX2 (detected at run time, so portable builds
+    /// use it too) the same code is compiled a second time for 256-bit vectors.
+    pub fn load_row<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // The crate's only `unsafe`: calling code compiled for a CPU
+            // feature requires that the CPU has it.
+            // SAFETY: the CPU has AVX2, checked on the line above.
+            #[allow(unsafe_code)]
+            unsafe {
+                self.load_row_avx2(view, y)
+            };
+            return;
+        }
+        self.load_row_portable(view, y);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn load_row_avx2<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) {
+        self.load_row_portable(view, y);
+    }
+
+    #[inline(always)]
+    fn load_row_portable<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) {
+        debug_assert_eq!(view.width(), self.width);
+        self.narrow = P::BITS <= 8;
+        if self.width == 0 {
+            return;
+        }
+        if self.narrow {
+            with_taps!(self.taps, vertical::<P, u16>(view, y, &mut self.v16));
+            with_taps!(
+                self.taps,
+                horizontal::<u16, u16>(&self.v16, self.shift, &mut self.coarse)
+            );
+        } else {
+            with_taps!(self.taps, vertical::<P, u32>(view, y, &mut self.v32));
+        }
+    }
+
+    /// 8-bit input: the coarse sums `W` of the loaded row, one per column, such
+    /// that the exact smoothed value is at most `2^s·W + (2^s − 1)·2^(T−1)`
+    /// (compare them with [`Smoother::bound_limit`]). `None` for wider input.
+    pub fn bound_row(&self) -> Option<&[u16]> {
+        self.narrow.then_some(&self.coarse[..self.width])
+    }
+
+    /// The largest coarse sum that proves the exact smoothed value `≤ t`
+    /// (unnormalised units); `None` when no coarse value can prove it (`t`
+    /// below the bound's slack).
+    pub fn bound_limit(&self, t: u32) -> Option<u16> {
+        let slack = ((1u32 << self.shift) - 1) << (self.taps - 1);
+        let lim = t.checked_sub(slack)? >> self.shift;
+        Some(lim.min(u16::MAX as u32) as u16)
+    }
+
+    /// Exact smoothed values of the loaded row, columns `x0 .. x0 + out.len()`
+    /// (unnormalised: multiply by `4^{−(taps−1)}` for DN).
+    pub fn exact_into(&self, x0: usize, out: &mut [u32]) {
+        let n = out.len();
+        debug_assert!(x0 + n <= self.width);
+        let span = x0..x0 + n + self.taps - 1;
+        if self.narrow {
+            with_taps!(self.taps, horizontal::<u16, u32>(&self.v16[span], 0, out));
+        } else {
+            with_taps!(self.taps, horizontal::<u32, u32>(&self.v32[span], 0, out));
+        }
+    }
+
+    /// Smoothed row `y` (unnormalised), equal to [`smooth_reference`]. Rows may
+    /// be requested in any order after [`Smoother::start`].
+    pub fn next_row<P: Pixel>(&mut self, view: ImageView<'_, P>, y: usize) -> &[u32] {
+        self.load_row(view, y);
+        let mut row = std::mem::take(&mut self.row);
+        self.exact_into(0, &mut row[..self.width]);
+        self.row = row;
+        &self.row[..self.width]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::image::Image;
+    use crate::refine::testutil::TestRng;
+
+    #[test]
+    fn every_path_equals_the_reference() {
+        let mut rng = TestRng::new(1);
+        for &(w, h) in &[(1usize, 1usize), (2, 7), (9, 3), (13, 11), (40, 23)] {
+            let img16 = Image::<u16>::from_fn(w, h, |_, _| (rng.next_u64() % 65536) as u16);
+            // 8-bit: uniform noise and the all-255 worst case of the lanes.
+            let img8 = Image::<u8>::from_fn(w, h, |_, _| (rng.next_u64() % 256) as u8);
+            let max8 = Image::<u8>::from_fn(w, h, |_, _| 255);
+            for taps in [1, 3, 5, 7, 9] {
+                check_rows(img16.view(), taps);
+                check_rows(img8.view(), taps);
+                check_rows(max8.view(), taps);
+            }
+        }
+    }
+
+    /// Rows in reverse order (any order is allowed), exact values of every
+    /// column range, and the coarse bound on every 8-bit pixel.
+    fn check_rows<P: Pixel>(view: ImageView<'_, P>, taps: usize) {
+        let (w, h) = (view.width(), view.height());
+        let reference = smooth_reference(view, taps);
+        let mut sm = Smoother::default();
+        sm.start(w, taps);
+        for y in (0..h).rev() {
+            let row = sm.next_row(view, y).to_vec();
+            for x in 0..w {
+                let want = reference[y * w + x];
+                assert_eq!(row[x] as u64, want, "{w}x{h}, taps {taps}, ({x}, {y})");
+                if let Some(bound) = sm.bound_row() {
+                    let upper =
+                        ((bound[x] as u64) << sm.shift) + (((1u64 << sm.shift) - 1) << (taps - 1));
+                    assert!(want <= upper, "bound {upper} < {want}");
+                    // The limit never proves a value below the true one.
+                    if let Some(lim) = want.checked_sub(1).and_then(|t| sm.bound_limit(t as u32)) {
+                        assert!(bound[x] > lim, "value {want} wrongly proven ≤ {}", want - 1);
+                    }
+                }
+            }
+            for x0 in 0..w {
+                let mut part = vec![0u32; w - x0];
+                sm.exact_into(x0, &mut part);
+                assert_eq!(&part[..], &row[x0..]);
+            }
+        }
+    }
+
+    #[test]
+    fn the_bound_is_exact_for_short_kernels_and_tight_for_seven_taps() {
+        let mut sm = Smoother::default();
+        sm.start(4, 5);
+        assert_eq!(sm.shift, 0);
+        assert_eq!(sm.bound_limit(1000), Some(1000));
+        sm.start(4, 7);
+        assert_eq!(sm.shift, 4);
+        // Slack 15·64 = 960 units = 0.23 DN of 4096 units per DN.
+        assert_eq!(sm.bound_limit(959), None);
+        assert_eq!(sm.bound_limit(960 + 16 * 100), Some(100));
+        sm.start(4, 9);
+        assert_eq!(sm.shift, 8);
+    }
+}

@@ -128,8 +128,8 @@ const TABLE_STEPS: f64 = 256.0;
 /// The refinement with its tables and scratch buffers.
 #[derive(Clone, Debug)]
 pub struct DiscFitter {
-    cdf: Vec<f64>,
-    pdf: Vec<f64>,
+    /// `(Φ(z), φ(z))` on the grid: one cache line per look-up.
+    table: Vec<[f64; 2]>,
     pix: Vec<(f64, f64, f64)>,
 }
 
@@ -149,8 +149,9 @@ impl DiscFitter {
         let n = (2.0 * Z_MAX * TABLE_STEPS) as usize + 2;
         let z = |i: usize| -Z_MAX + i as f64 / TABLE_STEPS;
         DiscFitter {
-            cdf: (0..n).map(|i| crate::math::norm_cdf(z(i))).collect(),
-            pdf: (0..n).map(|i| crate::math::norm_pdf(z(i))).collect(),
+            table: (0..n)
+                .map(|i| [crate::math::norm_cdf(z(i)), crate::math::norm_pdf(z(i))])
+                .collect(),
             pix: Vec::new(),
         }
     }
@@ -158,13 +159,11 @@ impl DiscFitter {
     /// `(Φ(z), φ(z))` by table look-up.
     #[inline]
     fn phi(&self, z: f64) -> (f64, f64) {
-        let t = ((z.clamp(-Z_MAX, Z_MAX) + Z_MAX) * TABLE_STEPS).min((self.cdf.len() - 2) as f64);
+        let t = ((z.clamp(-Z_MAX, Z_MAX) + Z_MAX) * TABLE_STEPS).min((self.table.len() - 2) as f64);
         let i = t as usize;
         let f = t - i as f64;
-        (
-            self.cdf[i] + f * (self.cdf[i + 1] - self.cdf[i]),
-            self.pdf[i] + f * (self.pdf[i + 1] - self.pdf[i]),
-        )
+        let ([c0, p0], [c1, p1]) = (self.table[i], self.table[i + 1]);
+        (c0 + f * (c1 - c0), p0 + f * (p1 - p0))
     }
 
     /// Cost, `JᵀJ`, `Jᵀr` at `q = [cx, cy, R, σ, b, H]`.
@@ -189,7 +188,8 @@ impl DiscFitter {
             let e = v - mu;
             cost += e * e;
             let g = q[5] * pdf * inv_s;
-            let j = [g * dx / r, g * dy / r, g, -g * z, 1.0, cdf];
+            let g_r = g / r;
+            let j = [g_r * dx, g_r * dy, g, -g * z, 1.0, cdf];
             let mut k = 0;
             for a in 0..6 {
                 jr[a] += j[a] * e;

@@ -31,10 +31,10 @@
 //!    plus the median of (smoothed − background), which is ≈ 0 for symmetric
 //!    noise and corrects for skewed noise (a black level clipped at 0).
 //!    Cheapest rejection first: per block of 32 columns × 16 rows the lowest
-//!    threshold is found once; for 8-bit input the smoother's 16-bit coarse
-//!    upper bound proves most blocks below it before any exact sum is formed;
-//!    only blocks that may hold a spot get the exact sums and the per-pixel
-//!    threshold. The noise is sampled on at most 8192 grid points. Within
+//!    threshold is found once; the smoother's bound (the block's largest
+//!    vertical sum) proves most blocks below it before any horizontal sum is
+//!    formed; only blocks that may hold a spot get the exact sums and the
+//!    per-pixel threshold. The noise is sampled on at most 8192 grid points. Within
 //!    `taps / 2` px of the frame's edge the replicated border raises the
 //!    smoothed noise (σ × 1.48 on the outermost column for 7 taps), and `k·σ`
 //!    is scaled by the same factor ([`border_noise_gain`]) so the false-alarm
@@ -269,6 +269,8 @@ pub struct Detector {
     samples: Vec<u32>,
     pilot: Vec<u32>,
     hist: Vec<u32>,
+    /// Four interleaved sub-histograms of a cell (summed into `hist`).
+    hist4: Vec<[u32; 4]>,
     // Streaming smoothing.
     smoother: Smoother,
     /// Per-column and per-row noise gain of the replicated-border smoothing
@@ -411,6 +413,7 @@ impl Detector {
             samples: Vec::new(),
             pilot: Vec::new(),
             hist: Vec::new(),
+            hist4: Vec::new(),
             smoother: Smoother::default(),
             gain_cols: Vec::new(),
             gain_rows: Vec::new(),
@@ -638,22 +641,36 @@ impl Detector {
         }
         let bw = 1u64 << shift;
         lo -= lo % bw;
-        self.hist.clear();
-        self.hist.resize(nb, 0);
+        // Four interleaved sub-histograms: consecutive samples of a quiet
+        // background fall into the same bin, and a single counter would
+        // serialise them through memory.
+        self.hist4.clear();
+        self.hist4.resize(nb, [0; 4]);
         let (mut under, mut over) = (0u32, 0u32);
         let lo32 = lo as u32;
-        for &v in &self.samples {
+        let mut count = |v: u32, k: usize, hist4: &mut [[u32; 4]]| {
             if v < lo32 {
                 under += 1;
             } else {
                 let b = ((v - lo32) >> shift) as usize;
-                if b < nb {
-                    self.hist[b] += 1;
-                } else {
-                    over += 1;
+                match hist4.get_mut(b) {
+                    Some(c) => c[k] += 1,
+                    None => over += 1,
                 }
             }
+        };
+        let mut quads = self.samples.chunks_exact(4);
+        for q in &mut quads {
+            for (k, &v) in q.iter().enumerate() {
+                count(v, k, &mut self.hist4);
+            }
         }
+        for &v in quads.remainder() {
+            count(v, 0, &mut self.hist4);
+        }
+        self.hist.clear();
+        self.hist
+            .extend(self.hist4.iter().map(|c| c.iter().sum::<u32>()));
         if (under + over) as usize * 4 > n {
             // The pilot missed the bulk (a very skewed cell): exact fallback.
             return clipped_stats_reference(&self.samples, clip).unwrap_or((m0 as f64, s0));
@@ -803,7 +820,7 @@ impl Detector {
     /// vectorised compare against a constant); only blocks with a pixel above
     /// it get the exact per-pixel threshold.
     fn stream_threshold<P: Pixel>(&mut self, view: ImageView<'_, P>) {
-        const BLOCK: usize = 32;
+        use super::smooth::BLOCK;
         const BAND: usize = 16;
         let (w, h) = (view.width(), view.height());
         let taps = self.params.smoothing_taps;
@@ -832,28 +849,15 @@ impl Detector {
             let thr_y = thr * self.gain_rows[y];
             self.row_background(y);
             self.smoother.load_row(view, y);
-            let bound = self.smoother.bound_row();
-            if bound.is_none() {
-                // Wider input: exact sums of the whole row, tested per block.
-                self.smoother.exact_into(0, &mut self.smoothed);
-            }
             let mut open: Option<usize> = None;
             for b in 0..nblocks {
                 let (x0, x1) = (b * BLOCK, ((b + 1) * BLOCK).min(w));
                 let tb = self.thr_row[b];
-                // Cheapest rejection first: the 16-bit coarse sums prove most
-                // background blocks below the threshold without exact sums.
-                let any = match bound {
-                    Some(coarse) => {
-                        let proven = self.smoother.bound_limit(tb).is_some_and(|lim| {
-                            coarse[x0..x1].iter().fold(0, |m, &c| m.max(c)) <= lim
-                        });
-                        if !proven {
-                            self.smoother.exact_into(x0, &mut self.smoothed[x0..x1]);
-                        }
-                        !proven && self.smoothed[x0..x1].iter().any(|&v| v > tb)
-                    }
-                    None => self.smoothed[x0..x1].iter().any(|&v| v > tb),
+                // Cheapest rejection first: one max of the vertical sums proves
+                // most background blocks below the threshold.
+                let any = self.smoother.block_bound(b) > tb as u64 && {
+                    self.smoother.exact_into(x0, &mut self.smoothed[x0..x1]);
+                    self.smoothed[x0..x1].iter().any(|&v| v > tb)
                 };
                 if !any {
                     if let Some(start) = open.take() {

@@ -4,17 +4,16 @@
 //!
 //! For each output row the [`Smoother`] first sums the kernel's `T` rows
 //! vertically (`v = Σ_b c_b I(x, y + b − r)`, straight from the frame's row
-//! slices, no ring buffer), then sums `v` horizontally. For 8-bit input `v`
-//! fits 16-bit lanes (`255·2^(T−1) ≤ 65280` for `T ≤ 9`), eight to a 128-bit
-//! vector; the exact horizontal sum needs 32 bits. The threshold only has to
-//! know where the smoothed value *can* exceed it, so for 8-bit input a coarse
-//! horizontal sum of `v >> s` is also formed in 16-bit lanes
-//! ([`Smoother::bound_row`]): since `v = 2^s·(v >> s) + (v mod 2^s)`, the exact sum
-//! is at most `2^s·W + (2^s − 1)·2^(T−1)`. A block of columns whose coarse sums
-//! all sit at or below [`Smoother::bound_limit`] is background without another
-//! operation; only the few blocks around spots (and rare noise peaks) pay for
-//! the exact sums ([`Smoother::exact_into`]). For `T = 7` the slack of the bound
-//! is 0.23 DN; for `T ≤ 5` it is 0 (the coarse sum is exact).
+//! slices, no ring buffer) — for 8-bit input in 16-bit lanes
+//! (`255·2^(T−1) ≤ 65280` for `T ≤ 9`), sixteen to a 256-bit vector. The
+//! horizontal sum `S(x) = Σₐ cₐ v(x + a − r)` is a weighted mean of `v` times
+//! `2^(T−1)`, so `S ≤ 2^(T−1)·max v` over the kernel's reach
+//! ([`Smoother::block_bound`]). The vertical sums of background carry about
+//! twice the smoothed noise (σ·0.47 against σ·0.23 for 7 taps), so at the
+//! detector's `k = 6` the bound proves about nine in ten 32-column blocks of a
+//! noise frame below the threshold with one max-reduction; only the others,
+//! and the blocks around spots, pay for the exact horizontal sums
+//! ([`Smoother::exact_into`]).
 //!
 //! [`smooth_reference`] is the plain 2-D definition; the tests hold every path
 //! equal to it.
@@ -66,7 +65,6 @@ trait Lane: Copy + Default + Into<u32> + Send + Sync + std::fmt::Debug + 'static
     fn from_u32(v: u32) -> Self;
     fn add(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
-    fn shr(self, s: u32) -> Self;
 }
 
 impl Lane for u16 {
@@ -82,10 +80,6 @@ impl Lane for u16 {
     fn mul(self, o: Self) -> Self {
         self.wrapping_mul(o)
     }
-    #[inline(always)]
-    fn shr(self, s: u32) -> Self {
-        self >> s
-    }
 }
 
 impl Lane for u32 {
@@ -100,10 +94,6 @@ impl Lane for u32 {
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
         self.wrapping_mul(o)
-    }
-    #[inline(always)]
-    fn shr(self, s: u32) -> Self {
-        self >> s
     }
 }
 
@@ -169,37 +159,50 @@ fn chunk<V>(s: &[V], x: usize) -> &[V; CHUNK] {
     s[x..x + CHUNK].try_into().expect("a full chunk")
 }
 
-/// Horizontal sums of a padded row: `out[i] = Σₐ cₐ·(padded[i + a] >> shift)`,
-/// for `out.len()` outputs, in the accumulator lane `A` (wide enough for the
-/// sums), [`CHUNK`] outputs at a time in registers.
+/// Horizontal sums of a padded row: `out[i] = Σₐ cₐ·padded[i + a]`, for
+/// `out.len()` outputs, in 32-bit lanes, [`CHUNK`] outputs at a time in
+/// registers.
 #[inline(always)]
-fn horizontal<L: Lane, A: Lane, const T: usize>(padded: &[L], shift: u32, out: &mut [A]) {
+fn horizontal<L: Lane, const T: usize>(padded: &[L], out: &mut [u32]) {
     let n = out.len();
     let r = T / 2;
-    let c = coefficients::<A, T>();
+    let c = coefficients::<u32, T>();
     let padded = &padded[..n + T - 1];
-    let at = |v: L| A::from_u32(v.shr(shift).into());
+    let at = |v: L| -> u32 { v.into() };
     let full = n / CHUNK * CHUNK;
     for i in (0..full).step_by(CHUNK) {
         let mid = chunk(padded, i + r);
-        let mut acc = [A::default(); CHUNK];
+        let mut acc = [0u32; CHUNK];
         for j in 0..CHUNK {
-            acc[j] = c[r].mul(at(mid[j]));
+            acc[j] = c[r] * at(mid[j]);
         }
         for t in 0..r {
             let (left, right) = (chunk(padded, i + t), chunk(padded, i + T - 1 - t));
             for j in 0..CHUNK {
-                acc[j] = acc[j].add(c[t].mul(at(left[j]).add(at(right[j]))));
+                acc[j] += c[t] * (at(left[j]) + at(right[j]));
             }
         }
         out[i..i + CHUNK].copy_from_slice(&acc);
     }
     for i in full..n {
-        let mut s = c[r].mul(at(padded[i + r]));
+        let mut s = c[r] * at(padded[i + r]);
         for t in 0..r {
-            s = s.add(c[t].mul(at(padded[i + t]).add(at(padded[i + T - 1 - t]))));
+            s += c[t] * (at(padded[i + t]) + at(padded[i + T - 1 - t]));
         }
         out[i] = s;
+    }
+}
+
+/// Columns per block of [`Smoother::block_bound`].
+pub const BLOCK: usize = 32;
+
+/// `out[b]` = the largest of `padded[b·BLOCK .. min((b + 1)·BLOCK, width) + taps − 1]`.
+#[inline(always)]
+fn block_maxima<L: Lane>(padded: &[L], width: usize, taps: usize, out: &mut [u32]) {
+    for (b, m) in out.iter_mut().enumerate() {
+        let lo = b * BLOCK;
+        let hi = (lo + BLOCK).min(width) + taps - 1;
+        *m = padded[lo..hi].iter().fold(0, |m, &v| m.max(v.into()));
     }
 }
 
@@ -220,10 +223,9 @@ macro_rules! with_taps {
 /// for what it computes).
 ///
 /// Call [`Smoother::start`] once per frame, then for any row `y`
-/// [`Smoother::load_row`]; after it [`Smoother::exact_into`] gives exact
-/// smoothed values of any column range and, for 8-bit input,
-/// [`Smoother::bound_row`] the coarse upper bounds of the whole row.
-/// [`Smoother::next_row`] does both for a whole row.
+/// [`Smoother::load_row`]; after it [`Smoother::block_bound`] bounds and
+/// [`Smoother::exact_into`] gives the exact smoothed values of any column
+/// range. [`Smoother::next_row`] gives a whole exact row.
 #[derive(Clone, Debug, Default)]
 pub struct Smoother {
     taps: usize,
@@ -233,10 +235,9 @@ pub struct Smoother {
     v16: Vec<u16>,
     /// … 32-bit otherwise.
     v32: Vec<u32>,
-    /// 8-bit input: the coarse horizontal sums of the loaded row.
-    coarse: Vec<u16>,
-    /// Right shift of the coarse sums.
-    shift: u32,
+    /// Per block of [`BLOCK`] columns of the loaded row, the largest vertical
+    /// sum within the kernel's reach.
+    block_max: Vec<u32>,
     /// Whether the loaded row came from 8-bit input.
     narrow: bool,
     /// The result of [`Smoother::next_row`].
@@ -249,18 +250,14 @@ impl Smoother {
         let taps = taps.clamp(1, 9) | 1;
         self.taps = taps;
         self.width = width;
-        // The coarse sums Σcₐ·(v >> s) stay within 16 bits:
-        // 2^(T−1)·(255·2^(T−1) >> s) ≤ 65535 ⟺ s ≥ 2(T − 1) − 8.
-        self.shift = (2 * (taps as u32 - 1)).saturating_sub(8);
         let padded = width + taps - 1;
         self.v16.resize(padded, 0);
         self.v32.resize(padded, 0);
-        self.coarse.resize(width, 0);
         self.row.resize(width, 0);
+        self.block_max.resize(width.div_ceil(BLOCK), 0);
     }
 
-    /// Computes the vertical sums of row `y` (any order), and for 8-bit input
-    /// the coarse bounds of [`Smoother::bound_row`].
+    /// Computes the vertical sums of row `y` (rows in any order).
     ///
     /// On x86-64 CPUs with AVX2 (detected at run time, so portable builds
     /// use it too) the same code is compiled a second time for 256-bit vectors.
@@ -294,29 +291,19 @@ impl Smoother {
         }
         if self.narrow {
             with_taps!(self.taps, vertical::<P, u16>(view, y, &mut self.v16));
-            with_taps!(
-                self.taps,
-                horizontal::<u16, u16>(&self.v16, self.shift, &mut self.coarse)
-            );
+            block_maxima(&self.v16, self.width, self.taps, &mut self.block_max);
         } else {
             with_taps!(self.taps, vertical::<P, u32>(view, y, &mut self.v32));
+            block_maxima(&self.v32, self.width, self.taps, &mut self.block_max);
         }
     }
 
-    /// 8-bit input: the coarse sums `W` of the loaded row, one per column, such
-    /// that the exact smoothed value is at most `2^s·W + (2^s − 1)·2^(T−1)`
-    /// (compare them with [`Smoother::bound_limit`]). `None` for wider input.
-    pub fn bound_row(&self) -> Option<&[u16]> {
-        self.narrow.then_some(&self.coarse[..self.width])
-    }
-
-    /// The largest coarse sum that proves the exact smoothed value `≤ t`
-    /// (unnormalised units); `None` when no coarse value can prove it (`t`
-    /// below the bound's slack).
-    pub fn bound_limit(&self, t: u32) -> Option<u16> {
-        let slack = ((1u32 << self.shift) - 1) << (self.taps - 1);
-        let lim = t.checked_sub(slack)? >> self.shift;
-        Some(lim.min(u16::MAX as u32) as u16)
+    /// An upper bound of the exact smoothed values of the loaded row over
+    /// block `b` (columns `b·BLOCK .. (b + 1)·BLOCK`, unnormalised units):
+    /// `2^(T−1)` times the largest vertical sum within the kernel's reach.
+    #[inline]
+    pub fn block_bound(&self, b: usize) -> u64 {
+        (self.block_max[b] as u64) << (self.taps - 1)
     }
 
     /// Exact smoothed values of the loaded row, columns `x0 .. x0 + out.len()`
@@ -326,9 +313,9 @@ impl Smoother {
         debug_assert!(x0 + n <= self.width);
         let span = x0..x0 + n + self.taps - 1;
         if self.narrow {
-            with_taps!(self.taps, horizontal::<u16, u32>(&self.v16[span], 0, out));
+            with_taps!(self.taps, horizontal::<u16>(&self.v16[span], out));
         } else {
-            with_taps!(self.taps, horizontal::<u32, u32>(&self.v32[span], 0, out));
+            with_taps!(self.taps, horizontal::<u32>(&self.v32[span], out));
         }
     }
 
@@ -352,7 +339,14 @@ mod tests {
     #[test]
     fn every_path_equals_the_reference() {
         let mut rng = TestRng::new(1);
-        for &(w, h) in &[(1usize, 1usize), (2, 7), (9, 3), (13, 11), (40, 23)] {
+        for &(w, h) in &[
+            (1usize, 1usize),
+            (2, 7),
+            (9, 3),
+            (13, 11),
+            (40, 23),
+            (71, 9),
+        ] {
             let img16 = Image::<u16>::from_fn(w, h, |_, _| (rng.next_u64() % 65536) as u16);
             // 8-bit: uniform noise and the all-255 worst case of the lanes.
             let img8 = Image::<u8>::from_fn(w, h, |_, _| (rng.next_u64() % 256) as u8);
@@ -366,7 +360,7 @@ mod tests {
     }
 
     /// Rows in reverse order (any order is allowed), exact values of every
-    /// column range, and the coarse bound on every 8-bit pixel.
+    /// column range, and the block bound over every block.
     fn check_rows<P: Pixel>(view: ImageView<'_, P>, taps: usize) {
         let (w, h) = (view.width(), view.height());
         let reference = smooth_reference(view, taps);
@@ -377,36 +371,31 @@ mod tests {
             for x in 0..w {
                 let want = reference[y * w + x];
                 assert_eq!(row[x] as u64, want, "{w}x{h}, taps {taps}, ({x}, {y})");
-                if let Some(bound) = sm.bound_row() {
-                    let upper =
-                        ((bound[x] as u64) << sm.shift) + (((1u64 << sm.shift) - 1) << (taps - 1));
-                    assert!(want <= upper, "bound {upper} < {want}");
-                    // The limit never proves a value below the true one.
-                    if let Some(lim) = want.checked_sub(1).and_then(|t| sm.bound_limit(t as u32)) {
-                        assert!(bound[x] > lim, "value {want} wrongly proven ≤ {}", want - 1);
-                    }
-                }
             }
             for x0 in 0..w {
                 let mut part = vec![0u32; w - x0];
                 sm.exact_into(x0, &mut part);
                 assert_eq!(&part[..], &row[x0..]);
             }
+            for b in 0..w.div_ceil(BLOCK) {
+                let bound = sm.block_bound(b);
+                let block = &row[b * BLOCK..((b + 1) * BLOCK).min(w)];
+                let max = block.iter().copied().max().unwrap() as u64;
+                assert!(max <= bound, "bound {bound} < {max} in block {b}");
+            }
         }
     }
 
     #[test]
-    fn the_bound_is_exact_for_short_kernels_and_tight_for_seven_taps() {
+    fn the_bound_is_tight_on_a_flat_frame() {
+        let img = Image::<u8>::from_fn(20, 9, |_, _| 77);
         let mut sm = Smoother::default();
-        sm.start(4, 5);
-        assert_eq!(sm.shift, 0);
-        assert_eq!(sm.bound_limit(1000), Some(1000));
-        sm.start(4, 7);
-        assert_eq!(sm.shift, 4);
-        // Slack 15·64 = 960 units = 0.23 DN of 4096 units per DN.
-        assert_eq!(sm.bound_limit(959), None);
-        assert_eq!(sm.bound_limit(960 + 16 * 100), Some(100));
-        sm.start(4, 9);
-        assert_eq!(sm.shift, 8);
+        sm.start(20, 7);
+        sm.load_row(img.view(), 4);
+        // Flat: every exact value is 77·4⁶, and so is the bound.
+        assert_eq!(sm.block_bound(0), 77 << 12);
+        let mut out = [0u32; 8];
+        sm.exact_into(3, &mut out);
+        assert!(out.iter().all(|&v| v == 77 << 12));
     }
 }

@@ -55,8 +55,7 @@ fn adaptive_finds_faint_gaussian_spots() {
 
 /// Real star fields: the adaptive path should find every star the Gaussian
 /// baseline (the full-frame detector + Gaussian fit) finds, at the same place
-/// (target 99 %, not reached: see the bounds below), and report little the
-/// baseline does not. tetra3: 8 TIFFs, 12-bit data shifted left by 4; cedar:
+/// (target 99 %), and report little the baseline does not. tetra3: 8 TIFFs, 12-bit data shifted left by 4; cedar:
 /// one 5 MP 8-bit scene at 10–100 ms exposure (bright stars saturate).
 #[test]
 fn adaptive_finds_the_stars_of_real_frames() {
@@ -143,17 +142,17 @@ fn adaptive_finds_the_stars_of_real_frames() {
         100.0 * frac,
         if frac >= 0.99 { ", met" } else { ", NOT met" }
     );
-    // Measured: 1178 / 1247 = 94.5 % within 2 px, 48 adaptive-only spots, and
-    // 52 (4.2 %) baseline stars with no adaptive spot within 5 px — real
-    // misses, not yet diagnosed. The 99 % target is missed; these bounds
-    // guard what is reached (the code is deterministic on fixed files).
-    assert!(frac >= 0.94, "{both_total} of {base_total}");
+    // Measured: 1225 / 1233 = 99.4 % within 2 px, 9 adaptive-only spots, 3
+    // baseline stars with no adaptive spot within 5 px. (Before a spot had
+    // to lie on its matched-filter candidate: 94.5 %, 48 and 52 — faint
+    // stars' Otsu blobs were noise patches beside them.)
+    assert!(frac >= 0.99, "{both_total} of {base_total}");
     assert!(
-        extra_total as f64 <= 0.05 * base_total as f64,
+        extra_total as f64 <= 0.01 * base_total as f64,
         "{extra_total} adaptive-only spots"
     );
     assert!(
-        far_total as f64 <= 0.045 * base_total as f64,
+        far_total as f64 <= 0.005 * base_total as f64,
         "{far_total} baseline stars far from any adaptive spot"
     );
 }

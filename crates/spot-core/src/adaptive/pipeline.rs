@@ -667,6 +667,20 @@ impl AdaptivePipeline {
                     });
                     continue;
                 }
+                // In matched-filter mode a spot must lie on the detector's
+                // evidence: a faint star's Otsu blob can be a noise patch
+                // beside it (the mask's threshold sits in the noise), and its
+                // centroid or edge fit then lands pixels away. Such a spot is
+                // dropped; the candidate gets its Gaussian fit below.
+                if self.matched && !self.on_candidate(spot.center()) {
+                    record(trace, |t| {
+                        t.notes.push(format!(
+                            "blob {}: spot ({:.2}, {:.2}) outside every matched-filter candidate, dropped",
+                            region.bbox, spot.x, spot.y
+                        ))
+                    });
+                    continue;
+                }
                 // In matched-filter mode noise can split a faint spot's Otsu
                 // mask into two blobs that both lead to the same spot: keep
                 // the first.
@@ -692,11 +706,12 @@ impl AdaptivePipeline {
         Ok(())
     }
 
-    /// Matched-filter mode: a detector candidate that no blob of the opened
-    /// Otsu mask met (a faint star of a few pixels vanishes in the 3×3
-    /// opening or under the blob-area floor) is still a spot. It gets the
-    /// Gaussian fit of its box grown by the region margin (flag `FALLBACK`);
-    /// nothing when the fit fails or an accepted spot already lies in the box.
+    /// Matched-filter mode: a detector candidate without an accepted spot in
+    /// its box (no blob of the opened Otsu mask met it — a faint star of a few
+    /// pixels vanishes in the 3×3 opening or under the blob-area floor — or its
+    /// blob's spot landed off the candidate and was dropped) is still a spot.
+    /// It gets the Gaussian fit of its box grown by the region margin (flag
+    /// `FALLBACK`); nothing when the fit fails.
     fn orphan_candidates<P: Pixel>(
         &mut self,
         view: &ImageView<'_, P>,
@@ -709,9 +724,6 @@ impl AdaptivePipeline {
         let margin = self.params.regions.margin.max(3);
         let n = self.prescreen.area_candidates(self.area_index).len();
         for ci in 0..n {
-            if self.best_blob.get(ci).is_some_and(|b| b.1 != usize::MAX) {
-                continue;
-            }
             let c = self.prescreen.area_candidates(self.area_index)[ci];
             let grown = c.expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2);
             if det.spots[first..]
@@ -720,19 +732,29 @@ impl AdaptivePipeline {
             {
                 continue;
             }
-            let full = c.expand_clamped(margin, usize::MAX >> 2, usize::MAX >> 2);
-            let Some(rect) = full.intersect(&area) else {
-                continue;
-            };
-            let region = Region {
-                label: 0,
-                bbox: c,
-                rect,
-                area: c.area(),
-                edge_pixels: 0,
-                clipped: rect != full,
-            };
-            let Some(g) = self.gaussian(view, &region, info) else {
+            // The box grown by the region margin; when a brighter neighbour
+            // inside that window pulls the fit away, a tighter window of 2 px
+            // (a faint star of σ ≈ 0.6 px still has 7×7 pixels).
+            let mut fitted = None;
+            for m in [margin, 2] {
+                let full = c.expand_clamped(m, usize::MAX >> 2, usize::MAX >> 2);
+                let Some(rect) = full.intersect(&area) else {
+                    continue;
+                };
+                let region = Region {
+                    label: 0,
+                    bbox: c,
+                    rect,
+                    area: c.area(),
+                    edge_pixels: 0,
+                    clipped: rect != full,
+                };
+                if let Some(g) = self.gaussian(view, &region, info) {
+                    fitted = Some((region, g));
+                    break;
+                }
+            }
+            let Some((region, g)) = fitted else {
                 record(trace, |t| {
                     t.notes.push(format!(
                         "candidate {c}: no blob and no Gaussian fit, not a spot"
@@ -756,7 +778,7 @@ impl AdaptivePipeline {
             spot.flags.set_if(Flags::SATURATED, sat);
             spot.flags.set_if(Flags::BORDER, region.clipped);
             record(trace, |t| {
-                t.spot_regions.push(rect);
+                t.spot_regions.push(region.rect);
                 t.notes.push(format!(
                     "candidate {c}: no blob survived the opening, Gaussian fit reported"
                 ))
@@ -1118,6 +1140,19 @@ impl AdaptivePipeline {
             .area_candidates(self.area_index)
             .iter()
             .any(|r| r.intersect(&g).is_some())
+    }
+
+    /// Whether `p` lies in a detector candidate's box of the current work area,
+    /// grown by 2 px (the smoothed foreground of a faint spot can be a pixel
+    /// narrower than the spot).
+    fn on_candidate(&self, p: Point) -> bool {
+        self.prescreen
+            .area_candidates(self.area_index)
+            .iter()
+            .any(|r| {
+                r.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2)
+                    .contains_point(p.x, p.y)
+            })
     }
 
     /// Whether `bbox` (grown by 2 px) meets a candidate of the current work

@@ -185,7 +185,7 @@ pub struct AdaptiveParams {
     pub crowded_rms: f64,
     /// Spots the edge model does not describe (ours; off in `paper_exact()`):
     /// an unsaturated spot is also fitted with the pixel-integrated Gaussian of
-    /// [`crate::refine::gauss`] on its sub-image `s_i`, and the Gaussian is
+    /// [`crate::refine::gauss`](mod@crate::refine::gauss) on its sub-image `s_i`, and the Gaussian is
     /// reported (flag `FALLBACK`, `radius` = σ) when its RMS residual is below
     /// the disc refinement's or the edge stages failed; it also replaces the
     /// centroid when there are too few edge points. Saturated (over-exposed)

@@ -18,7 +18,7 @@
 //!      stars) are found, and the detector's own rejections (hot pixels,
 //!      extended structures, noise excursions at `k = 6`: 0.01 per 5 MP frame)
 //!      carry over. Only blobs of the paper's Otsu mask that overlap a
-//!      candidate become spots ([`Screen::candidates`]).
+//!      candidate become spots ([`Prescreen::area_candidates`]).
 //!    * [`ScreenMode::Contrast`] (round 1): a tile is active when its raw
 //!      `max − min ≥ t`, `t = max(noise_factor·σ, min_contrast·saturation)`,
 //!      with the noise from the median absolute difference of horizontal
@@ -153,7 +153,7 @@ pub struct Screen {
     pub active_tiles: usize,
     /// All tiles of the search area.
     pub tiles: usize,
-    /// Whether [`Screen::candidates`] applies (matched-filter mode).
+    /// Whether [`Prescreen::area_candidates`] applies (matched-filter mode).
     pub matched: bool,
 }
 

@@ -217,8 +217,17 @@ pub struct EdgePoint {
     pub l: f64,
     /// Step height `k` in grey levels.
     pub k: f64,
+    /// Unit normal `(cos φ, sin φ)` towards the bright side (image
+    /// coordinates); the angle itself is [`EdgePoint::phi`].
+    pub normal: (f64, f64),
+}
+
+impl EdgePoint {
     /// Normal angle `φ`, radians, towards the bright side (image coordinates).
-    pub phi: f64,
+    /// Computed on request: the pipeline needs only the unit normal.
+    pub fn phi(&self) -> f64 {
+        self.normal.1.atan2(self.normal.0)
+    }
 }
 
 /// Why a candidate did not become an edge point.
@@ -451,8 +460,8 @@ impl ZernikeDetector {
     /// Turns the moments of the window at sample `(u, v)` into an edge point,
     /// applying the filters of eq. (25) with step threshold `min_step`.
     pub fn edge(&self, m: Moments, u: f64, v: f64, min_step: f64) -> Result<EdgePoint, Rejection> {
-        // (cos φ, sin φ) without trigonometry for atan2; φ itself is computed
-        // only for the points that pass.
+        // (cos φ, sin φ) without trigonometry for atan2; φ itself only on
+        // request (`EdgePoint::phi`).
         let (c, s, z11) = match self.params.angle {
             AngleRule::Atan2 => {
                 let r = (m.mu * m.mu + m.mv * m.mv).sqrt();
@@ -508,7 +517,7 @@ impl ZernikeDetector {
             y: v + scale * s,
             l,
             k,
-            phi: s.atan2(c),
+            normal: (c, s),
         })
     }
 
@@ -713,10 +722,10 @@ mod tests {
         // Distance of the found point from the true edge line, along the normal.
         let (s, c) = phi.sin_cos();
         let d = (e.x - cx) * c + (e.y - cy) * s - l_px;
-        let dphi = (e.phi - phi + 3.0 * std::f64::consts::PI)
+        let dphi = (e.phi() - phi + 3.0 * std::f64::consts::PI)
             .rem_euclid(2.0 * std::f64::consts::PI)
             - std::f64::consts::PI;
-        assert!(dphi.abs() < 0.01, "phi {} vs {phi}", e.phi);
+        assert!(dphi.abs() < 0.01, "phi {} vs {phi}", e.phi());
         (d, e.k)
     }
 

@@ -11,7 +11,8 @@
 //! ([`Smoother::block_bound`]). The vertical sums of background carry about
 //! twice the smoothed noise (σ·0.47 against σ·0.23 for 7 taps), so at the
 //! detector's `k = 6` the bound proves about nine in ten 32-column blocks of a
-//! noise frame below the threshold with one max-reduction; only the others,
+//! noise frame below the threshold with one max-reduction (91.5 % in the
+//! tests, white noise, 7 taps); only the others,
 //! and the blocks around spots, pay for the exact horizontal sums
 //! ([`Smoother::exact_into`]).
 //!
@@ -384,6 +385,47 @@ mod tests {
                 assert!(max <= bound, "bound {bound} < {max} in block {b}");
             }
         }
+    }
+
+    /// The claim of the module docs: on white noise, at the detector's
+    /// `k = 6` of the smoothed noise, the block bound alone proves most blocks
+    /// (about nine in ten) below the threshold.
+    #[test]
+    fn the_bound_rejects_most_background_blocks() {
+        let (w, h) = (512usize, 256usize);
+        let mut rng = TestRng::new(3);
+        let img = Image::<u8>::from_fn(w, h, |_, _| {
+            (100.0 + 4.0 * rng.normal()).round().clamp(0.0, 255.0) as u8
+        });
+        let mut sm = Smoother::default();
+        sm.start(w, 7);
+        let mut exact = Vec::new();
+        for y in 0..h {
+            exact.extend_from_slice(sm.next_row(img.view(), y));
+        }
+        let n = exact.len() as f64;
+        let mean = exact.iter().map(|&v| v as f64).sum::<f64>() / n;
+        let sd = (exact
+            .iter()
+            .map(|&v| (v as f64 - mean).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        let t = (mean + 6.0 * sd) as u64;
+        let (mut proven, mut blocks) = (0, 0);
+        for y in 0..h {
+            sm.load_row(img.view(), y);
+            for b in 0..w / BLOCK {
+                blocks += 1;
+                proven += (sm.block_bound(b) <= t) as usize;
+            }
+        }
+        let share = proven as f64 / blocks as f64;
+        println!(
+            "block bound proves {:.1} % of {blocks} noise blocks",
+            100.0 * share
+        );
+        assert!(share > 0.8, "{share}");
     }
 
     #[test]

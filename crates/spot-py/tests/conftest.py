@@ -3,7 +3,7 @@
 The tests run against the installed wheel (``scripts/test-python.sh`` installs
 it into a fresh venv and runs pytest from there). The bit-identity tests also
 need the ``spot`` CLI: ``$SPOT_CLI``, or ``target/debug/spot`` /
-``target/release/spot`` of this repository; they skip with a message when it is
+``target/release/spot`` of this repository; they fail with a message when it is
 absent.
 """
 
@@ -45,7 +45,7 @@ def cli() -> Path:
     on_path = shutil.which("spot")
     if on_path:
         return Path(on_path)
-    pytest.skip("the `spot` CLI was not found (set SPOT_CLI or run `cargo build -p spot-cli`): bit-identity tests skipped")
+    pytest.fail("the `spot` CLI was not found: set SPOT_CLI or run `cargo build -p spot-cli` (scripts/test-python.sh does)")
 
 
 def run_cli(cli: Path, *args: str) -> subprocess.CompletedProcess:

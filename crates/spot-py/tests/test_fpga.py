@@ -14,8 +14,8 @@ VECTORS = ["single_default.txt", "single_paper.txt", "single_default_u16.txt", "
 @pytest.fixture(scope="module")
 def vectors_dir(repo):
     d = repo / "tests" / "vectors" / "fpga"
-    if not d.is_dir():
-        pytest.skip(f"golden vectors not found at {d}")
+    # Part of the repository: run the tests from a checkout.
+    assert d.is_dir(), f"golden vectors not found at {d}"
     return d
 
 

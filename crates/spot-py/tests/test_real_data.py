@@ -1,7 +1,10 @@
-"""Real camera frames (``../shared/data/real`` beside the repository; skipped
-with a message when absent): read through ``spot.load_image``, located through
-Python, bit-identical to ``spot detect`` on the same files. The data are never
-packaged into the wheel."""
+"""Files read through ``spot.load_image`` and located through Python are
+bit-identical to ``spot detect`` on the same files.
+
+The files are the real camera frames of ``../shared/data/real`` beside the
+repository (the first of each folder, where that folder exists; the data are
+never packaged into the wheel) and, always, simulated frames written to disk
+here: an 8-bit PNG and a 12-bit (16-bit container) TIFF."""
 
 from __future__ import annotations
 
@@ -38,10 +41,32 @@ def same(a: float, b) -> bool:
     return np.float64(a).tobytes() == np.float64(b).tobytes()
 
 
-@pytest.mark.skipif(not IMAGES, reason=f"real frames not found at {REAL}: real-data tests skipped")
+# Simulated files, always present: (id, scenario, parameters, file name).
+SIMULATED = [
+    ("sim-u8-png", "paper2-snr", {"snr_db": 20.0}, "frame.png"),
+    ("sim-u12-tiff", "paper2-small", {"bits": 12}, "frame.tiff"),
+]
+
+
+def simulated_file(directory: Path, scenario: str, params: dict, name: str) -> Path:
+    frames, _ = spot.simulate(scenario, seed=9, frames=1, **params)
+    path = directory / name
+    spot.save_image(frames[0], path)
+    return path
+
+
+SOURCES = [(p.parent.name, p) for p in IMAGES] + [(s[0], s[1:]) for s in SIMULATED]
+
+
 @pytest.mark.parametrize("method", ["gauss", "centroid"])
-@pytest.mark.parametrize("path", IMAGES, ids=[p.parent.name for p in IMAGES])
-def test_real_frames_match_the_cli_bit_for_bit(detect_cli, tmp_path, path, method):
+@pytest.mark.parametrize("source", [s[1] for s in SOURCES], ids=[s[0] for s in SOURCES])
+def test_files_match_the_cli_bit_for_bit(detect_cli, tmp_path, source, method):
+    if isinstance(source, Path):
+        path = source
+    else:
+        files = tmp_path / "sim"
+        files.mkdir()
+        path = simulated_file(files, *source)
     image = spot.load_image(path)
     assert image.ndim == 2 and image.dtype in (np.uint8, np.uint16)
     d = tmp_path / "in"

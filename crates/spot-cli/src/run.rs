@@ -81,7 +81,19 @@ struct Writer<'a> {
     bar: indicatif::ProgressBar,
 }
 
-impl Writer<'_> {
+impl<'a> Writer<'a> {
+    /// A writer that puts results into `sink` in the frame order of `batch`.
+    fn new(sink: &'a mut Sink, batch: &'a Batch) -> Self {
+        Writer {
+            sink,
+            batch,
+            pending: BTreeMap::new(),
+            next: 0,
+            outcome: Outcome::default(),
+            bar: progress_bar(batch),
+        }
+    }
+
     fn accept(&mut self, index: usize, result: FrameResult) -> std::io::Result<()> {
         self.pending.insert(index, result);
         while let Some(result) = self.pending.remove(&self.next) {
@@ -130,14 +142,7 @@ pub fn run_parallel(
     for _ in 0..threads {
         processors.push(make().map_err(|e| e.to_string())?);
     }
-    let mut writer = Writer {
-        sink,
-        batch,
-        pending: BTreeMap::new(),
-        next: 0,
-        outcome: Outcome::default(),
-        bar: progress_bar(batch),
-    };
+    let mut writer = Writer::new(sink, batch);
     let io_result = std::thread::scope(|scope| {
         for mut processor in processors {
             let tx = tx.clone();
@@ -190,14 +195,7 @@ pub fn run_sequential(
     processor: &mut dyn FrameProcessor,
     sink: &mut Sink,
 ) -> Result<Outcome, String> {
-    let mut writer = Writer {
-        sink,
-        batch,
-        pending: BTreeMap::new(),
-        next: 0,
-        outcome: Outcome::default(),
-        bar: progress_bar(batch),
-    };
+    let mut writer = Writer::new(sink, batch);
     let (tx, rx) = mpsc::sync_channel(4);
     let io_result = std::thread::scope(|scope| {
         scope.spawn(move || {

@@ -51,7 +51,13 @@ pub fn from_tree(kind: MethodKind, tree: Value) -> Result<MethodConfig, Error> {
             value: short(&tree),
             expected: format!("a parameter tree of method `{kind}`: {e}"),
         })?;
-    check_known(&tree, &params_tree(&config), "", &config)?;
+    check_known(
+        &tree,
+        &params_tree(&config),
+        "",
+        &method_context(&config),
+        &|| config.keys().join(", "),
+    )?;
     config.validate()?;
     Ok(config)
 }
@@ -67,15 +73,36 @@ pub fn with_overrides(
         return Ok(config.clone());
     }
     let out = config.with_overrides(overrides)?;
-    let tree = params_tree(&out);
-    for (key, value) in overrides {
-        let node = key.split('.').try_fold(&tree, |n, part| n.get(part));
-        if let Some(node) = node {
-            check_known(value, node, key, &out)?;
-        }
-    }
+    check_override_keys(
+        &params_tree(&out),
+        overrides,
+        &method_context(&out),
+        &|| out.keys().join(", "),
+    )?;
     out.validate()?;
     Ok(out)
+}
+
+fn method_context(config: &MethodConfig) -> String {
+    format!("method `{}`", config.kind())
+}
+
+/// Every key inside each override's value (recursively, for objects) must
+/// exist at the override's place in `tree` (the parameters after applying
+/// them): serde would drop unknown keys of an object value silently.
+/// `valid` lists the valid keys for the error.
+pub(crate) fn check_override_keys(
+    tree: &Value,
+    overrides: &[(String, Value)],
+    context: &str,
+    valid: &dyn Fn() -> String,
+) -> Result<(), Error> {
+    for (key, value) in overrides {
+        if let Some(node) = key.split('.').try_fold(tree, |n, part| n.get(part)) {
+            check_known(value, node, key, context, valid)?;
+        }
+    }
+    Ok(())
 }
 
 /// Every key of `given` (recursively, for objects) must be a key of `actual`.
@@ -83,7 +110,8 @@ fn check_known(
     given: &Value,
     actual: &Value,
     prefix: &str,
-    config: &MethodConfig,
+    context: &str,
+    valid: &dyn Fn() -> String,
 ) -> Result<(), Error> {
     if let (Value::Object(g), Value::Object(a)) = (given, actual) {
         for (k, v) in g {
@@ -93,12 +121,12 @@ fn check_known(
                 format!("{prefix}.{k}")
             };
             match a.get(k) {
-                Some(child) => check_known(v, child, &key, config)?,
+                Some(child) => check_known(v, child, &key, context, valid)?,
                 None => {
                     return Err(Error::UnknownParameter {
                         name: key,
-                        context: format!("method `{}`", config.kind()),
-                        valid: config.keys().join(", "),
+                        context: context.into(),
+                        valid: valid(),
                     });
                 }
             }

@@ -48,37 +48,11 @@ pub fn tracker_with_overrides(
         apply_overrides(params, overrides, CONTEXT)?
     };
     let tree = serde_json::to_value(&out).unwrap_or(Value::Null);
-    for (key, value) in overrides {
-        if let Some(node) = key.split('.').try_fold(&tree, |n, part| n.get(part)) {
-            check_known(value, node, key, params)?;
-        }
-    }
+    crate::config::check_override_keys(&tree, overrides, CONTEXT, &|| {
+        param_keys(params).join(", ")
+    })?;
     out.validate()?;
     Ok(out)
-}
-
-fn check_known(
-    given: &Value,
-    actual: &Value,
-    prefix: &str,
-    base: &TrackerParams,
-) -> Result<(), Error> {
-    if let (Value::Object(g), Value::Object(a)) = (given, actual) {
-        for (k, v) in g {
-            let key = format!("{prefix}.{k}");
-            match a.get(k) {
-                Some(child) => check_known(v, child, &key, base)?,
-                None => {
-                    return Err(Error::UnknownParameter {
-                        name: key,
-                        context: CONTEXT.into(),
-                        valid: param_keys(base).join(", "),
-                    });
-                }
-            }
-        }
-    }
-    Ok(())
 }
 
 #[pymethods]

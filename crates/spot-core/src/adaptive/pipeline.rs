@@ -1131,40 +1131,33 @@ impl AdaptivePipeline {
         })
     }
 
-    /// Whether `bbox` (grown by 2 px: the Otsu blob and the smoothed
-    /// foreground differ by a pixel or so) meets a detector candidate of the
-    /// current work area.
+    /// The detector candidates of the current work area, each grown by 2 px:
+    /// the Otsu blob and the smoothed foreground of a faint spot differ by a
+    /// pixel or so.
+    fn grown_candidates(&self) -> impl Iterator<Item = Rect> + '_ {
+        self.prescreen
+            .area_candidates(self.area_index)
+            .iter()
+            .map(|r| r.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2))
+    }
+
+    /// Whether `bbox` meets a (grown) detector candidate of the current work area.
     fn overlaps_candidate(&self, bbox: Rect) -> bool {
-        let g = bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
-        self.prescreen
-            .area_candidates(self.area_index)
-            .iter()
-            .any(|r| r.intersect(&g).is_some())
+        self.grown_candidates()
+            .any(|g| g.intersect(&bbox).is_some())
     }
 
-    /// Whether `p` lies in a detector candidate's box of the current work area,
-    /// grown by 2 px (the smoothed foreground of a faint spot can be a pixel
-    /// narrower than the spot).
+    /// Whether `p` lies in a (grown) detector candidate of the current work area.
     fn on_candidate(&self, p: Point) -> bool {
-        self.prescreen
-            .area_candidates(self.area_index)
-            .iter()
-            .any(|r| {
-                r.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2)
-                    .contains_point(p.x, p.y)
-            })
+        self.grown_candidates().any(|g| g.contains_point(p.x, p.y))
     }
 
-    /// Whether `bbox` (grown by 2 px) meets a candidate of the current work
-    /// area in which the detector's blend test found two or more maxima.
+    /// Whether `bbox` meets a (grown) candidate of the current work area in
+    /// which the detector's blend test found two or more maxima.
     fn blend_candidate(&self, bbox: Rect) -> bool {
-        let g = bbox.expand_clamped(2, usize::MAX >> 2, usize::MAX >> 2);
-        let i = self.area_index;
-        self.prescreen
-            .area_candidates(i)
-            .iter()
-            .zip(self.prescreen.area_candidate_maxima(i))
-            .any(|(r, &m)| m >= 2 && r.intersect(&g).is_some())
+        self.grown_candidates()
+            .zip(self.prescreen.area_candidate_maxima(self.area_index))
+            .any(|(g, &m)| m >= 2 && g.intersect(&bbox).is_some())
     }
 
     fn locate_view(

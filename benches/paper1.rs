@@ -14,7 +14,9 @@ mod common;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use spot_core::Locator;
-use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
+use spot_core::spot::MethodKind;
 use spot_core::track::{Tracker, TrackerParams};
 
 use common::{check, led_frames, median_ms, memory_read};
@@ -48,7 +50,7 @@ fn paper1(c: &mut Criterion) {
             (
                 k,
                 tol,
-                method::build(&MethodConfig::default_for(k)).expect("method"),
+                registry::build(&MethodConfig::default_for(k)).expect("method"),
             )
         })
         .collect();

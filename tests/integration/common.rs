@@ -2,9 +2,11 @@
 //! scenario and score it with `eval::metrics` against the truth's Cramér–Rao bounds.
 
 use spot_core::eval::metrics::{Evaluation, FoundPoint, TruthPoint, evaluate};
-use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::sim::truth::TruthRow;
+use spot_core::spot::MethodKind;
 use spot_core::{Detections, Locator, Point};
 
 /// The truth rows as evaluation inputs (with their whole-support CRLB).
@@ -56,7 +58,7 @@ pub fn scenario(name: &str, params: ScenarioParams) -> Scenario {
 
 /// A method's default locator.
 pub fn locator(kind: MethodKind) -> Box<dyn Locator> {
-    method::build(&MethodConfig::default_for(kind)).expect("default configuration builds")
+    registry::build(&MethodConfig::default_for(kind)).expect("default configuration builds")
 }
 
 /// A method's paper-as-printed preset (`paper_exact = true`) or its defaults.
@@ -66,7 +68,7 @@ pub fn locator_preset(kind: MethodKind, paper_exact: bool) -> Box<dyn Locator> {
     } else {
         MethodConfig::default_for(kind)
     };
-    method::build(&c).expect("method builds")
+    registry::build(&c).expect("method builds")
 }
 
 /// Renders frames `frames` of `scenario` once and runs every locator on each;

@@ -4,8 +4,8 @@
 //! found and nothing invented.
 
 use spot_core::eval::report::Table;
-use spot_core::method::MethodKind;
 use spot_core::sim::scenarios::{PAPER2_SNR_DB, Scenario, ScenarioParams};
+use spot_core::spot::MethodKind;
 
 use crate::common::{locator_preset as locator, score_many as score};
 
@@ -59,7 +59,8 @@ fn adaptive_finds_faint_gaussian_spots() {
 /// one 5 MP 8-bit scene at 10–100 ms exposure (bright stars saturate).
 #[test]
 fn adaptive_finds_the_stars_of_real_frames() {
-    use spot_core::method::{self, MethodConfig};
+    use spot_core::registry;
+    use spot_core::registry::MethodConfig;
     let mut files = Vec::new();
     if let Some(dir) = crate::common::data_dir("tetra3-starfield") {
         let mut v: Vec<_> = std::fs::read_dir(&dir)
@@ -82,11 +83,11 @@ fn adaptive_finds_the_stars_of_real_frames() {
         let mut cg = MethodConfig::default_for(MethodKind::Gauss);
         ca.set_saturation(*sat);
         cg.set_saturation(*sat);
-        let da = method::build(&ca)
+        let da = registry::build(&ca)
             .unwrap()
             .locate(frame.view(), None)
             .unwrap();
-        let dg = method::build(&cg)
+        let dg = registry::build(&cg)
             .unwrap()
             .locate(frame.view(), None)
             .unwrap();

@@ -4,12 +4,12 @@
 //! each case's documented result is asserted.
 
 use spot_core::image::{Frame, Image};
-use spot_core::method::MethodKind;
 use spot_core::sim::model::SpotSpec;
 use spot_core::sim::rng::Rng;
 use spot_core::sim::scene::Scene;
 use spot_core::sim::sensor::Sensor;
 use spot_core::spot::Flags;
+use spot_core::spot::MethodKind;
 use spot_core::track::{Tracker, TrackerParams};
 use spot_core::{Detections, Locator};
 
@@ -176,7 +176,7 @@ fn empty_saturated_and_tiny_frames_give_nothing() {
     // And the tracker over them as one sequence (sizes change: each change
     // starts a new sequence).
     let mut tr = Tracker::from_config(
-        &spot_core::method::MethodConfig::default_for(MethodKind::Adaptive),
+        &spot_core::registry::MethodConfig::default_for(MethodKind::Adaptive),
         TrackerParams::default(),
     )
     .unwrap();

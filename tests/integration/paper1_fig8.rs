@@ -9,8 +9,10 @@ use spot_core::Locator;
 use spot_core::adaptive::AdaptiveParams;
 use spot_core::adaptive::disc_fit::DiscFitParams;
 use spot_core::eval::report::{Table, fmt_px, fmt_ratio};
-use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::scenarios::{NoiseLevel, Scenario, ScenarioParams};
+use spot_core::spot::MethodKind;
 
 use crate::common::score_many as score;
 
@@ -31,27 +33,27 @@ fn fig8_error_against_diameter() {
     let mut methods: Vec<(&str, Box<dyn Locator>)> = vec![
         (
             "adaptive",
-            method::build(&MethodConfig::default_for(MethodKind::Adaptive)).unwrap(),
+            registry::build(&MethodConfig::default_for(MethodKind::Adaptive)).unwrap(),
         ),
         (
             "stages",
-            method::build(&MethodConfig::Adaptive(stages)).unwrap(),
+            registry::build(&MethodConfig::Adaptive(stages)).unwrap(),
         ),
         (
             "printed",
-            method::build(&MethodConfig::paper_exact(MethodKind::Adaptive)).unwrap(),
+            registry::build(&MethodConfig::paper_exact(MethodKind::Adaptive)).unwrap(),
         ),
         (
             "zernike",
-            method::build(&MethodConfig::default_for(MethodKind::Zernike)).unwrap(),
+            registry::build(&MethodConfig::default_for(MethodKind::Zernike)).unwrap(),
         ),
         (
             "gauss",
-            method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
+            registry::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
         ),
         (
             "centroid",
-            method::build(&MethodConfig::default_for(MethodKind::Centroid)).unwrap(),
+            registry::build(&MethodConfig::default_for(MethodKind::Centroid)).unwrap(),
         ),
     ];
     let mut summary = Table::new([

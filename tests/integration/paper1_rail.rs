@@ -22,13 +22,14 @@
 //!    centred as on the full sensor, the box never reaches the cropped rows,
 //!    and a full-frame re-acquisition is correspondingly cheaper.
 
-use spot_core::adaptive::roi::{RoiParams, RoiPredictor};
 use spot_core::eval::report::Table;
 use spot_core::geom::Point;
-use spot_core::image::Rect;
-use spot_core::method::{MethodConfig, MethodKind};
+use spot_core::geom::Rect;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::motion::{RailMode, RailSetup};
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
+use spot_core::spot::MethodKind;
+use spot_core::track::roi::{RoiParams, RoiPredictor};
 use spot_core::track::{Tracker, TrackerParams};
 
 /// Frame rates of the bare-predictor table; the tracker runs at 5 and 200 fps.

@@ -9,9 +9,9 @@
 //! compared with the Cramér–Rao bound.
 
 use spot_core::eval::report::{Table, fmt_px, fmt_ratio};
-use spot_core::method::MethodKind;
 use spot_core::sim::motion::{Camera, Target};
 use spot_core::sim::scenarios::{NoiseLevel, Scenario, ScenarioParams};
+use spot_core::spot::MethodKind;
 
 use crate::common::{locator_preset as locator, score_many as score};
 

@@ -20,15 +20,17 @@
 //! every frame, std over frames — what Table 1 measured), which hides the bias.
 
 use spot_core::Locator;
-use spot_core::eval::crlb::crlb_for_spot;
 use spot_core::eval::matching::match_points;
 use spot_core::eval::metrics::{ErrorAccumulator, ErrorStats, FoundPoint, TruthPoint, evaluate};
 use spot_core::eval::report::Table;
 use spot_core::fpga::{FpgaParams, FpgaReference};
 use spot_core::geom::Point;
-use spot_core::image::Rect;
-use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::geom::Rect;
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
+use spot_core::sim::crlb::crlb_for_spot;
 use spot_core::sim::scenarios::{PAPER2_SNR_DB, Scenario, ScenarioParams};
+use spot_core::spot::MethodKind;
 
 /// Paper 2 Table 1: std x, y of the proposed method (px).
 const TABLE1: [(f64, f64); 5] = [
@@ -71,7 +73,7 @@ struct Method {
 }
 
 fn methods() -> Vec<Method> {
-    let build = |c: MethodConfig| method::build(&c).expect("registry configs build");
+    let build = |c: MethodConfig| registry::build(&c).expect("registry configs build");
     vec![
         Method {
             label: "fpga",

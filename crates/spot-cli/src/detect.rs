@@ -4,7 +4,9 @@ use std::io::Write;
 
 use spot_core::config::parse_value;
 use spot_core::io::ColourPolicy;
-use spot_core::method::{self, MethodConfig, MethodKind};
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
+use spot_core::spot::MethodKind;
 use spot_core::track::{Tracker, TrackerParams};
 
 use crate::Status;
@@ -101,7 +103,7 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
         run_sequential(&batch, &mut tracker, &mut sink)?
     } else {
         let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> {
-            Ok(Box::new(method::build(&config)?))
+            Ok(Box::new(registry::build(&config)?))
         };
         run_parallel(&batch, threads, &make, &mut sink)?
     };

@@ -4,7 +4,7 @@
 use spot_core::Locator;
 use spot_core::eval::report::Table;
 use spot_core::fpga::cycles::{CycleParams, report};
-use spot_core::fpga::fixed::audit::AuditReport;
+use spot_core::fpga::datapath::audit::AuditReport;
 use spot_core::fpga::{FpgaFixed, FpgaParams, vectors};
 use spot_core::io::{ColourPolicy, load_frame_with};
 use spot_core::sim::scenarios::Scenario;
@@ -276,8 +276,8 @@ fn audit_status(overflowed: &[&str]) -> Status {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use spot_core::fpga::fixed::audit::Audit;
-    use spot_core::fpga::fixed::signals::SIGNALS;
+    use spot_core::fpga::datapath::audit::Audit;
+    use spot_core::fpga::datapath::signals::SIGNALS;
 
     #[test]
     fn an_overflow_fails_the_audit() {

@@ -1,6 +1,6 @@
 //! The one error type of the crate.
 
-use crate::image::Rect;
+use crate::geom::Rect;
 
 /// Everything that can go wrong in `spot-core`.
 ///
@@ -61,7 +61,7 @@ pub enum Error {
         /// The valid keys, comma separated.
         valid: String,
     },
-    /// A method name that is not one of [`crate::method::MethodKind`].
+    /// A method name that is not one of [`crate::spot::MethodKind`].
     #[error("unknown method `{name}`; valid methods: {valid}")]
     UnknownMethod {
         /// The name given.

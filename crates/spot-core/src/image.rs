@@ -6,7 +6,8 @@
 //! front ends that accept either bit depth (the CLI, the viewer, Python).
 //!
 //! ```
-//! use spot_core::image::{ImageView, Rect};
+//! use spot_core::geom::Rect;
+//! use spot_core::image::ImageView;
 //! let pixels: Vec<u8> = (0..12).collect();
 //! let view = ImageView::new(&pixels, 4, 3).unwrap();
 //! assert_eq!(view.get(1, 2), 9);
@@ -16,6 +17,7 @@
 //! ```
 
 use crate::error::Error;
+use crate::geom::Rect;
 
 /// A pixel type the pipelines accept: `u8` or `u16`.
 ///
@@ -78,149 +80,6 @@ impl Pixel for u16 {
     #[inline]
     fn from_u32_saturating(v: u32) -> Self {
         v.min(u16::MAX as u32) as u16
-    }
-}
-
-/// An axis-aligned rectangle of whole pixels: columns `x .. x + width`, rows
-/// `y .. y + height` (half-open).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Rect {
-    /// Left column.
-    pub x: usize,
-    /// Top row.
-    pub y: usize,
-    /// Width in pixels.
-    pub width: usize,
-    /// Height in pixels.
-    pub height: usize,
-}
-
-impl Rect {
-    /// A rectangle from its top-left corner and size.
-    pub const fn new(x: usize, y: usize, width: usize, height: usize) -> Self {
-        Rect {
-            x,
-            y,
-            width,
-            height,
-        }
-    }
-
-    /// The whole of a `width × height` image.
-    pub const fn full(width: usize, height: usize) -> Self {
-        Rect::new(0, 0, width, height)
-    }
-
-    /// The rectangle spanning columns `x0 ..= x1` and rows `y0 ..= y1` (inclusive,
-    /// possibly outside the image or inverted), clipped to a `width × height`
-    /// image. `None` if nothing of it lies inside.
-    pub fn from_corners_clamped(
-        x0: i64,
-        y0: i64,
-        x1: i64,
-        y1: i64,
-        width: usize,
-        height: usize,
-    ) -> Option<Rect> {
-        let (x0, x1) = (x0.min(x1), x0.max(x1));
-        let (y0, y1) = (y0.min(y1), y0.max(y1));
-        let cx0 = x0.max(0);
-        let cy0 = y0.max(0);
-        let cx1 = x1.min(width as i64 - 1);
-        let cy1 = y1.min(height as i64 - 1);
-        if cx1 < cx0 || cy1 < cy0 {
-            return None;
-        }
-        Some(Rect::new(
-            cx0 as usize,
-            cy0 as usize,
-            (cx1 - cx0 + 1) as usize,
-            (cy1 - cy0 + 1) as usize,
-        ))
-    }
-
-    /// The square of side `2·half + 1` centred on pixel `(cx, cy)`, clipped to the image.
-    pub fn around(cx: i64, cy: i64, half: i64, width: usize, height: usize) -> Option<Rect> {
-        Rect::from_corners_clamped(cx - half, cy - half, cx + half, cy + half, width, height)
-    }
-
-    /// One past the right-most column.
-    pub const fn right(&self) -> usize {
-        self.x + self.width
-    }
-
-    /// One past the bottom row.
-    pub const fn bottom(&self) -> usize {
-        self.y + self.height
-    }
-
-    /// Number of pixels covered.
-    pub const fn area(&self) -> usize {
-        self.width * self.height
-    }
-
-    /// Whether the rectangle covers no pixel.
-    pub const fn is_empty(&self) -> bool {
-        self.width == 0 || self.height == 0
-    }
-
-    /// Whether pixel `(x, y)` lies inside.
-    pub const fn contains(&self, x: usize, y: usize) -> bool {
-        x >= self.x && x < self.right() && y >= self.y && y < self.bottom()
-    }
-
-    /// Whether the point `(x, y)` in pixel-centre coordinates lies inside the
-    /// rectangle's area (each pixel covers ±0.5 around its centre).
-    pub fn contains_point(&self, x: f64, y: f64) -> bool {
-        x >= self.x as f64 - 0.5
-            && x < self.right() as f64 - 0.5
-            && y >= self.y as f64 - 0.5
-            && y < self.bottom() as f64 - 0.5
-    }
-
-    /// Whether the rectangle lies entirely inside a `width × height` image.
-    pub const fn fits_in(&self, width: usize, height: usize) -> bool {
-        self.right() <= width && self.bottom() <= height
-    }
-
-    /// The overlap of two rectangles, `None` if they do not overlap.
-    pub fn intersect(&self, other: &Rect) -> Option<Rect> {
-        let x0 = self.x.max(other.x);
-        let y0 = self.y.max(other.y);
-        let x1 = self.right().min(other.right());
-        let y1 = self.bottom().min(other.bottom());
-        (x1 > x0 && y1 > y0).then(|| Rect::new(x0, y0, x1 - x0, y1 - y0))
-    }
-
-    /// The smallest rectangle covering both.
-    pub fn union(&self, other: &Rect) -> Rect {
-        if self.is_empty() {
-            return *other;
-        }
-        if other.is_empty() {
-            return *self;
-        }
-        let x0 = self.x.min(other.x);
-        let y0 = self.y.min(other.y);
-        let x1 = self.right().max(other.right());
-        let y1 = self.bottom().max(other.bottom());
-        Rect::new(x0, y0, x1 - x0, y1 - y0)
-    }
-
-    /// Grows the rectangle by `margin` pixels on every side, clipped to the image.
-    pub fn expand_clamped(&self, margin: usize, width: usize, height: usize) -> Rect {
-        let x0 = self.x.saturating_sub(margin);
-        let y0 = self.y.saturating_sub(margin);
-        let x1 = (self.right() + margin).min(width);
-        let y1 = (self.bottom() + margin).min(height);
-        Rect::new(x0, y0, x1.saturating_sub(x0), y1.saturating_sub(y0))
-    }
-}
-
-impl std::fmt::Display for Rect {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}x{}+{}+{}", self.width, self.height, self.x, self.y)
     }
 }
 
@@ -496,7 +355,7 @@ impl<P: Pixel> Image<P> {
     }
 }
 
-/// A borrowed frame of either pixel type: what front ends hand to a [`crate::method::Locator`].
+/// A borrowed frame of either pixel type: what front ends hand to a [`crate::locator::Locator`].
 #[derive(Clone, Copy, Debug)]
 pub enum FrameView<'a> {
     /// 8-bit pixels.

@@ -29,6 +29,7 @@ pub mod adaptive;
 pub mod baselines;
 #[cfg(feature = "serde")]
 pub mod config;
+pub mod detect;
 pub mod error;
 pub mod eval;
 pub mod fpga;
@@ -36,17 +37,17 @@ pub mod geom;
 pub mod image;
 #[cfg(feature = "io")]
 pub mod io;
+pub mod locator;
 pub mod math;
-pub mod method;
-pub mod refine;
+pub mod registry;
 pub mod sim;
 pub mod spot;
 pub mod trace;
 pub mod track;
 
 pub use error::Error;
-pub use geom::{Circle, Ellipse, Point, Transform};
-pub use image::{Frame, FrameView, Image, ImageView, Pixel, Rect};
-pub use method::{Locator, MethodKind};
-pub use spot::{Detections, Flags, Spot};
+pub use geom::{Circle, Ellipse, Point, Rect, Transform};
+pub use image::{Frame, FrameView, Image, ImageView, Pixel};
+pub use locator::Locator;
+pub use spot::{Detections, Flags, MethodKind, Spot};
 pub use trace::Trace;

@@ -1,8 +1,7 @@
 //! The one output type, [`Spot`], and the per-frame [`Detections`].
 
-use crate::geom::Point;
-use crate::image::Rect;
-use crate::method::MethodKind;
+use crate::error::Error;
+use crate::geom::{Point, Rect};
 
 /// Quality flags of a [`Spot`], a bit set.
 ///
@@ -103,7 +102,7 @@ impl std::fmt::Display for Flags {
 }
 
 impl std::str::FromStr for Flags {
-    type Err = crate::Error;
+    type Err = crate::error::Error;
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let mut flags = Flags::NONE;
         for part in s.split('|').map(str::trim).filter(|p| !p.is_empty()) {
@@ -111,7 +110,7 @@ impl std::str::FromStr for Flags {
             match found {
                 Some((flag, _)) => flags.insert(*flag),
                 None => {
-                    return Err(crate::Error::Parse {
+                    return Err(crate::error::Error::Parse {
                         what: "flags".into(),
                         line: 0,
                         message: format!(
@@ -235,6 +234,97 @@ impl Detections {
     /// Whether no spot was found.
     pub fn is_empty(&self) -> bool {
         self.spots.is_empty()
+    }
+}
+
+/// The methods `spot` implements.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[non_exhaustive]
+pub enum MethodKind {
+    /// Intensity-weighted centroid with local background subtraction.
+    Centroid,
+    /// Pixel-integrated 2-D Gaussian least-squares fit (Levenberg–Marquardt).
+    Gauss,
+    /// Paper 1: the adaptive Otsu/Canny → Sobel → ramp-Zernike → robust circle path.
+    Adaptive,
+    /// Paper 1's baseline: step-model Zernike edges + least-squares circle.
+    Zernike,
+    /// Paper 2's streaming path, floating-point reference.
+    Fpga,
+    /// Paper 2's streaming path, bit-accurate fixed-point model.
+    FpgaFixed,
+}
+
+impl MethodKind {
+    /// Every method, in the order the CLI lists them.
+    pub const ALL: [MethodKind; 6] = [
+        MethodKind::Adaptive,
+        MethodKind::Zernike,
+        MethodKind::Gauss,
+        MethodKind::Centroid,
+        MethodKind::Fpga,
+        MethodKind::FpgaFixed,
+    ];
+
+    /// The name used on the command line, in CSV files and in Python.
+    pub const fn name(self) -> &'static str {
+        match self {
+            MethodKind::Centroid => "centroid",
+            MethodKind::Gauss => "gauss",
+            MethodKind::Adaptive => "adaptive",
+            MethodKind::Zernike => "zernike",
+            MethodKind::Fpga => "fpga",
+            MethodKind::FpgaFixed => "fpga-fixed",
+        }
+    }
+
+    /// One line saying what the method is.
+    pub const fn description(self) -> &'static str {
+        match self {
+            MethodKind::Centroid => {
+                "intensity-weighted centroid after local background subtraction (baseline)"
+            }
+            MethodKind::Gauss => {
+                "pixel-integrated 2-D Gaussian least squares, saturated pixels censored (reaches the CRLB)"
+            }
+            MethodKind::Adaptive => {
+                "paper 1: Otsu/adaptive Canny, x3 bilinear, multi-direction Sobel, ramp Zernike, robust circle fit"
+            }
+            MethodKind::Zernike => {
+                "paper 1 baseline: step-model Zernike edges + least-squares circle"
+            }
+            MethodKind::Fpga => {
+                "paper 2: streaming 3x3 candidates, NMS, 6x6 weighted quadratic fit (f64 reference)"
+            }
+            MethodKind::FpgaFixed => "paper 2: bit-accurate fixed-point model of the FPGA datapath",
+        }
+    }
+
+    /// Comma-separated list of every name, for error messages.
+    pub fn valid_names() -> String {
+        MethodKind::ALL.map(MethodKind::name).join(", ")
+    }
+}
+
+impl std::fmt::Display for MethodKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for MethodKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        let norm = s.trim().to_ascii_lowercase().replace('_', "-");
+        MethodKind::ALL
+            .into_iter()
+            .find(|m| m.name() == norm)
+            .ok_or_else(|| Error::UnknownMethod {
+                name: s.to_string(),
+                valid: MethodKind::valid_names(),
+            })
     }
 }
 

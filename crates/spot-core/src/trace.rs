@@ -6,8 +6,8 @@
 //! (the convention of [`crate::geom`]), already mapped back from crops and
 //! up-sampling.
 
+use crate::geom::Rect;
 use crate::geom::{Circle, Ellipse, Point};
-use crate::image::Rect;
 
 /// A binary mask over a rectangle of the frame (e.g. the Otsu foreground of an ROI).
 #[derive(Clone, Debug, PartialEq, Default)]

@@ -11,7 +11,8 @@ use pyo3::prelude::*;
 use pyo3::types::PyList;
 use serde_json::Value;
 use spot_core::Error;
-use spot_core::method::{MethodConfig, MethodKind};
+use spot_core::registry::MethodConfig;
+use spot_core::spot::MethodKind;
 
 use crate::errors::{IntoPyResult, guard};
 use crate::values;

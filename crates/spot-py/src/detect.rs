@@ -4,8 +4,10 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
-use spot_core::image::{FrameView, Rect};
-use spot_core::method::{self, MethodConfig};
+use spot_core::geom::Rect;
+use spot_core::image::FrameView;
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
 use spot_core::trace::Trace;
 use spot_core::{Detections, Error, Point};
 
@@ -22,7 +24,7 @@ pub fn detect_one(
     frame: FrameView<'_>,
     trace: bool,
 ) -> Result<Located, Error> {
-    let mut locator = method::build(config)?;
+    let mut locator = registry::build(config)?;
     let mut t = trace.then(Trace::new);
     let d = locator.locate(frame, t.as_mut())?;
     Ok((d, t))
@@ -41,7 +43,7 @@ pub fn detect_many(
     let results: Vec<Result<Located, Error>> = frames
         .par_iter()
         .map_init(
-            || method::build(config),
+            || registry::build(config),
             |locator, frame| {
                 let locator = locator
                     .as_mut()

@@ -307,7 +307,7 @@ fn _error_classes(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
 /// maps to its class with its fields).
 #[pyfunction]
 fn _raise_for_test(py: Python<'_>, variant: &str) -> PyResult<()> {
-    use spot_core::image::Rect;
+    use spot_core::geom::Rect;
     let e = match variant {
         "EmptyImage" => Error::EmptyImage {
             width: 0,

@@ -7,10 +7,10 @@ use pyo3::types::PyDict;
 use serde_json::Value;
 use spot_core::Error;
 use spot_core::config::apply_overrides;
-use spot_core::eval::crlb::{Crlb, CrlbParams, crlb_for_spot_with};
 use spot_core::eval::metrics::{AxisStats, Evaluation, FoundPoint, TruthPoint, evaluate};
 use spot_core::geom::Point;
-use spot_core::image::Rect;
+use spot_core::geom::Rect;
+use spot_core::sim::crlb::{Crlb, CrlbParams, crlb_for_spot_with};
 use spot_core::sim::model::{Profile, SpotSpec};
 use spot_core::sim::sensor::Sensor;
 

@@ -11,11 +11,12 @@ use serde_json::Value;
 use spot_core::Error;
 use spot_core::config::apply_overrides;
 use spot_core::fpga::cycles::{CycleParams, CycleReport, report};
-use spot_core::fpga::fixed::audit::AuditReport;
+use spot_core::fpga::datapath::audit::AuditReport;
 use spot_core::fpga::vectors::{self, VectorSet};
 use spot_core::fpga::{FpgaFixed, FpgaParams, FpgaReference, FrameStats};
 use spot_core::image::{Frame, FrameView};
-use spot_core::method::{Locator, MethodConfig};
+use spot_core::locator::Locator;
+use spot_core::registry::MethodConfig;
 use spot_core::trace::Trace;
 use spot_core::{Detections, Point};
 

@@ -15,7 +15,7 @@ use serde_json::Value;
 use spot_core::Error;
 use spot_core::config::{apply_overrides, param_keys};
 use spot_core::image::FrameView;
-use spot_core::method::MethodConfig;
+use spot_core::registry::MethodConfig;
 use spot_core::trace::Trace;
 use spot_core::track::{TrackedFrame, Tracker, TrackerParams};
 

@@ -1,7 +1,7 @@
 //! Python values ↔ `serde_json::Value`, the currency of parameter trees.
 //!
 //! Parameters cross the boundary as JSON-shaped values because the core's
-//! registry ([`spot_core::method::MethodConfig`], [`spot_core::config`]) already
+//! registry ([`spot_core::registry::MethodConfig`], [`spot_core::config`]) already
 //! speaks serde: defaults, presets, dotted-key overrides and their error
 //! messages come from the core, never from a second copy in Python.
 

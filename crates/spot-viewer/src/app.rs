@@ -11,7 +11,7 @@ use std::collections::BTreeMap;
 
 use serde_json::Value;
 use spot_core::MethodKind;
-use spot_core::method::MethodConfig;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::scenarios::ScenarioParams;
 use web_time::Instant;
 

@@ -1,6 +1,6 @@
 //! Runs the chosen method on a frame with a [`Trace`], and keeps what it found.
 //!
-//! No algorithm lives here: detection is [`spot_core::method::build`] +
+//! No algorithm lives here: detection is [`spot_core::registry::build`] +
 //! [`Locator::locate`]; tracking is the core's sequence API. Independent frames
 //! (stepping back, jumping, changing parameters) are measured on their own; a
 //! forward step with tracking on continues the sequence, so predicted ROIs and
@@ -11,7 +11,9 @@
 //! paper 2's streaming α-β tracker): stable ids, predicted ROIs, predictions.
 
 use spot_core::eval::matching::{Matching, match_points};
-use spot_core::method::{self, Locator, MethodConfig};
+use spot_core::locator::Locator;
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::truth::TruthRow;
 use spot_core::track::{Tracker, TrackerParams};
 use spot_core::{Detections, FrameView, MethodKind, Point, Trace};
@@ -100,7 +102,7 @@ impl std::fmt::Debug for Engine {
 impl Engine {
     /// An engine for `config` (validated by the core).
     pub fn new(config: MethodConfig) -> Result<Engine, String> {
-        let locator = method::build(&config).map_err(|e| e.to_string())?;
+        let locator = registry::build(&config).map_err(|e| e.to_string())?;
         Ok(Engine {
             config,
             locator,

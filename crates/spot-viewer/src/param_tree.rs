@@ -351,7 +351,7 @@ fn leaf(ui: &mut egui::Ui, path: &str, value: &mut Value, info: &FieldInfo) -> b
 mod tests {
     use super::*;
     use spot_core::MethodKind;
-    use spot_core::method::MethodConfig;
+    use spot_core::registry::MethodConfig;
 
     use crate::settings::{config_from_tree, params_tree};
 

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 use spot_core::MethodKind;
-use spot_core::method::MethodConfig;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::scenarios::ScenarioParams;
 
 use crate::overlays::OverlayKind;

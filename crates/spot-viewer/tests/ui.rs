@@ -8,7 +8,8 @@ use egui::epaint::{CircleShape, EllipseShape};
 use egui::{Pos2, Shape};
 use egui_kittest::Harness;
 use egui_kittest::kittest::Queryable;
-use spot_core::method::{self, MethodConfig};
+use spot_core::registry;
+use spot_core::registry::MethodConfig;
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::{Detections, MethodKind, Trace};
 use spot_viewer::overlays::{MarkerShape, OverlayKind, Prim};
@@ -73,7 +74,7 @@ fn core_result(
     )
     .unwrap();
     let (frame, _) = s.frame(i).unwrap();
-    let mut locator = method::build(config).unwrap();
+    let mut locator = registry::build(config).unwrap();
     let mut trace = Trace::new();
     let d = locator.locate(frame.view(), Some(&mut trace)).unwrap();
     (d, trace)

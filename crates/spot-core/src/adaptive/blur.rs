@@ -10,7 +10,7 @@
 //! reflect-101; for the pipeline this matters only within `size / 2` pixels of a
 //! region border, which the region margins keep away from the spots.)
 
-use super::Plane;
+use crate::adaptive::plane::Plane;
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
 

@@ -22,8 +22,8 @@
 //! disc edge blurred to σ ≈ 1.3 px, far above the gradient noise, and they do
 //! not move with a background offset. The ratio 1.5 is the paper's.
 
-use super::Plane;
-use super::threshold::OtsuResult;
+use crate::adaptive::plane::Plane;
+use crate::adaptive::threshold::OtsuResult;
 use crate::error::{Error, check};
 
 /// How the gradient and the thresholds are scaled.

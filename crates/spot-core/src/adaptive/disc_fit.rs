@@ -35,8 +35,9 @@
 //! spot is flagged `FALLBACK`.
 
 use crate::error::{Error, check};
+use crate::geom::Rect;
 use crate::geom::{Circle, Point};
-use crate::image::{ImageView, Pixel, Rect};
+use crate::image::{ImageView, Pixel};
 use nalgebra::{SMatrix, SVector};
 
 /// Parameters of the refinement.

@@ -11,7 +11,7 @@
 //! as copies of the nearest border pixel (replicate), so a spot cut by the
 //! image border is not eroded away by the border itself.
 
-use super::Plane;
+use crate::adaptive::plane::Plane;
 use crate::error::Error;
 
 /// Parameters of the morphology stage.

@@ -79,26 +79,29 @@
 // Negated comparisons (`!(x > 0.0)`) are deliberate here: they also reject NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::Plane;
-use super::blur::{BlurParams, GaussianBlur};
-use super::canny::{Canny, CannyParams};
-use super::circle_fit::{CircleFitParams, RobustCircleFitter, fit_ellipse};
-use super::disc_fit::{DiscFitParams, DiscFitter};
-use super::morphology::{MorphologyParams, open};
-use super::prescreen::{Prescreen, PrescreenParams};
-use super::regions::{Region, RegionExtractor, RegionParams, Skipped};
-use super::roi::RoiParams;
-use super::sobel::{SobelParams, gradient_magnitude};
-use super::threshold::{Histogram, OtsuParams, OtsuResult, otsu};
-use super::upsample::{UpsampleParams, upsample_bilinear};
-use super::zernike::{ZernikeDetector, ZernikeParams};
+use crate::adaptive::blur::{BlurParams, GaussianBlur};
+use crate::adaptive::canny::{Canny, CannyParams};
+use crate::adaptive::circle_fit::{CircleFitParams, RobustCircleFitter, fit_ellipse};
+use crate::adaptive::disc_fit::{DiscFitParams, DiscFitter};
+use crate::adaptive::morphology::{MorphologyParams, open};
+use crate::adaptive::plane::Plane;
+use crate::adaptive::prescreen::{Prescreen, PrescreenParams};
+use crate::adaptive::regions::{Region, RegionExtractor, RegionParams, Skipped};
+use crate::adaptive::sobel::{SobelParams, gradient_magnitude};
+use crate::adaptive::threshold::{Histogram, OtsuParams, OtsuResult, otsu};
+use crate::adaptive::upsample::{UpsampleParams, upsample_bilinear};
+use crate::adaptive::zernike::{ZernikeDetector, ZernikeParams};
+use crate::baselines::context::SpotContext;
+use crate::baselines::gauss::{GaussFitParams, GaussFitter};
 use crate::error::{Error, check};
+use crate::geom::Rect;
 use crate::geom::{Circle, Point, Transform};
-use crate::image::{FrameView, ImageView, Pixel, Rect};
-use crate::method::{Locator, MethodKind};
-use crate::refine::{GaussFitParams, GaussFitter, SpotContext};
+use crate::image::{FrameView, ImageView, Pixel};
+use crate::locator::Locator;
+use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Mask, Trace, record};
+use crate::track::roi::RoiParams;
 
 /// Which pixels the per-spot sub-images are cut from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -185,7 +188,7 @@ pub struct AdaptiveParams {
     pub crowded_rms: f64,
     /// Spots the edge model does not describe (ours; off in `paper_exact()`):
     /// an unsaturated spot is also fitted with the pixel-integrated Gaussian of
-    /// [`crate::refine::gauss`](mod@crate::refine::gauss) on its sub-image `s_i`, and the Gaussian is
+    /// [`crate::baselines::gauss`](mod@crate::baselines::gauss) on its sub-image `s_i`, and the Gaussian is
     /// reported (flag `FALLBACK`, `radius` = σ) when its RMS residual is below
     /// the disc refinement's or the edge stages failed; it also replaces the
     /// centroid when there are too few edge points. Saturated (over-exposed)

@@ -10,7 +10,7 @@
 //!    **frame** grid (so an ROI and the full frame see the same tiles around a
 //!    spot). Which tiles are active depends on [`ScreenMode`]:
 //!    * [`ScreenMode::MatchedFilter`] (default): the full-frame detector of
-//!      [`crate::baselines::detector`] runs on the search area — background
+//!      [`crate::detect::detector`] runs on the search area — background
 //!      mesh, noise measured on the smoothed image, a binomial matched filter
 //!      (σ ≈ 1.2 px), threshold `k·σ_smoothed` — and every tile a candidate's
 //!      foreground touches is active. The smoothing gains about 3× in SNR for
@@ -40,9 +40,10 @@
 //! Otsu's between-class variance can prefer splitting the background noise).
 //! `paper_exact()` disables this stage and processes the ROI as one area.
 
-use crate::baselines::detector::{Detector, DetectorParams};
+use crate::detect::detector::{Detector, DetectorParams};
 use crate::error::{Error, check};
-use crate::image::{ImageView, Pixel, Rect};
+use crate::geom::Rect;
+use crate::image::{ImageView, Pixel};
 
 /// How the prescreen decides which tiles hold a spot.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

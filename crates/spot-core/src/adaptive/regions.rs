@@ -21,9 +21,9 @@
 //! close spots apart even when their Canny contours touch, and the ownership map
 //! lets later stages drop edge points that belong to a neighbour.
 
-use super::Plane;
+use crate::adaptive::plane::Plane;
 use crate::error::{Error, check};
-use crate::image::Rect;
+use crate::geom::Rect;
 
 /// Parameters of the region stage.
 #[derive(Clone, Debug, PartialEq)]

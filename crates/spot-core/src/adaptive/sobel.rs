@@ -30,7 +30,7 @@
 //! `|l| ≤ √2/N` (eq. 25) then keeps the samples nearest the edge.
 //! [`SobelThreshold::PaperGrey`] compares the raw six-kernel mean with `factor·g`.
 
-use super::Plane;
+use crate::adaptive::plane::Plane;
 use crate::error::{Error, check};
 
 /// How the directional responses are combined into one magnitude.

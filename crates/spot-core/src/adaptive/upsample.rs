@@ -9,7 +9,8 @@
 //! resampling, `x = (x_up + 0.5)/R − 0.5`, eq. 29 would be off by `1/3` px.)
 //!
 //! ```
-//! use spot_core::adaptive::{Plane, upsample::{upsample_bilinear, upsampled_len}};
+//! use spot_core::adaptive::plane::Plane;
+//! use spot_core::adaptive::upsample::{upsample_bilinear, upsampled_len};
 //! use spot_core::geom::{Point, Transform};
 //! let mut src = Plane::with_size(3, 2);
 //! src.data.copy_from_slice(&[0.0, 3.0, 6.0, 30.0, 33.0, 36.0]); // 3x + 30y
@@ -21,7 +22,7 @@
 //! assert_eq!(Transform::upsample(3).apply(Point::new(4.0, 2.0)), Point::new(4.0 / 3.0, 2.0 / 3.0));
 //! ```
 
-use super::Plane;
+use crate::adaptive::plane::Plane;
 use crate::error::{Error, check};
 
 /// Parameters of the up-sampling stage.

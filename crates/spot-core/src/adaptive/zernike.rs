@@ -51,7 +51,7 @@
 // Negated comparisons (`!(x > 0.0)`) are deliberate here: they also reject NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use super::Plane;
+use crate::adaptive::plane::Plane;
 use crate::error::{Error, check};
 
 /// Which edge model turns the moments into `l` and `k`.

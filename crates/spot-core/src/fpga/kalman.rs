@@ -43,9 +43,9 @@
 //!   pixels measured the same spot: the younger (higher id) is deleted.
 
 use crate::error::{Error, check};
-use crate::fpga::fixed::audit::Audit;
-use crate::fpga::fixed::q::Fx;
-use crate::fpga::fixed::signals::{KalE, KalP, KalV};
+use crate::fpga::datapath::audit::Audit;
+use crate::fpga::datapath::q::Fx;
+use crate::fpga::datapath::signals::{KalE, KalP, KalV};
 use crate::geom::Point;
 
 /// Parameters of the tracker.

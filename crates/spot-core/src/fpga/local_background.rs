@@ -44,11 +44,12 @@
 //! below 10⁻³ DN for any 16-bit ring. The f64 reference uses the same integers
 //! (this stage is shared, like the frame histogram).
 
-use crate::fpga::fixed::audit::Audit;
-use crate::fpga::fixed::q::Fx;
-use crate::fpga::fixed::signals::{BgPix, BgPlane, RingS0, RingSu};
+use crate::fpga::datapath::audit::Audit;
+use crate::fpga::datapath::q::Fx;
+use crate::fpga::datapath::signals::{BgPix, BgPlane, RingS0, RingSu};
 use crate::fpga::stream::StreamScale;
-use crate::image::{ImageView, Pixel, Rect};
+use crate::geom::Rect;
+use crate::image::{ImageView, Pixel};
 
 /// Where the fit's background comes from.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -28,6 +28,7 @@
 
 pub mod candidate;
 pub mod cycles;
+pub mod datapath;
 pub mod fixed;
 pub mod kalman;
 pub mod local_background;

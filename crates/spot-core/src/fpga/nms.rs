@@ -31,7 +31,7 @@
 
 use crate::error::{Error, check};
 use crate::fpga::candidate::Candidate;
-use crate::image::Rect;
+use crate::geom::Rect;
 
 /// Fraction bits of seed positions (NMS output, ROI placement input).
 pub const SEED_FRAC_BITS: u32 = 8;

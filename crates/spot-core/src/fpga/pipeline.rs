@@ -7,11 +7,11 @@ use crate::fpga::candidate::{
     BackgroundEstimate, BackgroundScratch, Candidate, CandidateTest, estimate_background,
     resolve_threshold,
 };
-use crate::fpga::fixed::audit::Audit;
+use crate::fpga::datapath::audit::Audit;
+use crate::fpga::datapath::q::Fx;
+use crate::fpga::datapath::signals::BgPix;
+use crate::fpga::datapath::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
 use crate::fpga::fixed::fit::FitRecord;
-use crate::fpga::fixed::q::Fx;
-use crate::fpga::fixed::signals::BgPix;
-use crate::fpga::fixed::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
 use crate::fpga::kalman::{Filter2, Track, associate};
 use crate::fpga::local_background::{
     RingGeometry, RingSums, RoiBackground, plane_background, ring_rect, ring_sums,
@@ -22,8 +22,9 @@ use crate::fpga::stream::{ScanScratch, StreamScale, scan_candidates};
 use crate::fpga::surface_fit::FallbackReason;
 use crate::fpga::vectors::{FitKind, FitVector, FrameVectors, TrackVector};
 use crate::geom::Point;
-use crate::image::{FrameView, ImageView, Pixel, Rect};
-use crate::method::MethodKind;
+use crate::geom::Rect;
+use crate::image::{FrameView, ImageView, Pixel};
+use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Trace, record};
 

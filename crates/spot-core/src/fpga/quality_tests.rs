@@ -3,13 +3,13 @@
 //! median) and the per-spot uncertainty `Spot::sigma_x/sigma_y` (tested against
 //! the measured scatter).
 
-use super::local_background::RoiBackground;
-use super::surface_fit::tests::TestRng;
-use super::tests::{Scene, crlb_window, stats};
 use super::*;
+use crate::fpga::local_background::RoiBackground;
+use crate::fpga::surface_fit::tests::TestRng;
+use crate::fpga::tests::{Scene, crlb_window, stats};
 use crate::geom::Point;
 use crate::image::Image;
-use crate::method::Locator;
+use crate::locator::Locator;
 use crate::spot::{Detections, Flags};
 
 /// Per-axis errors of the truths matched within 1.5 px, and the counts.

@@ -2,16 +2,18 @@
 //! surface fit and the α-β filter in floating point.
 
 use crate::error::Error;
-use crate::fpga::fixed::audit::Audit;
+use crate::fpga::FpgaParams;
+use crate::fpga::datapath::audit::Audit;
 use crate::fpga::fixed::fit::FitRecord;
 use crate::fpga::kalman::AlphaBeta;
+use crate::fpga::pipeline::FrameStats;
 use crate::fpga::pipeline::{Backend, FitCtx, Measured, Pipeline};
 use crate::fpga::surface_fit::{FitInput, SurfaceFitParams, fit};
-use crate::fpga::{FpgaParams, FrameStats};
 use crate::geom::Point;
 use crate::image::FrameView;
-use crate::method::{Locator, MethodKind};
+use crate::locator::Locator;
 use crate::spot::Detections;
+use crate::spot::MethodKind;
 use crate::trace::Trace;
 
 #[derive(Debug)]

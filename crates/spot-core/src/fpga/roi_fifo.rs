@@ -26,7 +26,8 @@ use crate::error::{Error, check};
 use crate::fpga::local_background::RoiBackground;
 use crate::fpga::nms::SEED_FRAC_BITS;
 use crate::fpga::stream::{GroupBeat, StreamScale};
-use crate::image::{ImageView, Pixel, Rect};
+use crate::geom::Rect;
+use crate::image::{ImageView, Pixel};
 
 /// Where the window sits relative to the seed.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

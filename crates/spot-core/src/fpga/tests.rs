@@ -8,14 +8,15 @@
 //! over uniformly random sub-pixel positions, x and y errors pooled, and RMSE
 //! against the CRLB of the 6×6 window (amplitude, background and σ free).
 
-use super::fixed::fit::{FixedFitConfig, FixedFitInput, fit_fixed};
-use super::lut::Tables;
-use super::surface_fit::tests::{TestRng, gauss_value};
 use super::*;
-use crate::fpga::fixed::audit::Audit;
+use crate::fpga::datapath::audit::Audit;
+use crate::fpga::fixed::fit::{FixedFitConfig, FixedFitInput, fit_fixed};
+use crate::fpga::lut::Tables;
+use crate::fpga::surface_fit::tests::{TestRng, gauss_value};
 use crate::geom::Point;
-use crate::image::{Image, Rect};
-use crate::method::Locator;
+use crate::geom::Rect;
+use crate::image::Image;
+use crate::locator::Locator;
 use crate::spot::{Detections, Flags};
 use crate::trace::Trace;
 
@@ -1178,7 +1179,7 @@ fn docs_table_mirrors_the_declared_signals() {
             })
         })
         .collect();
-    let signals = super::fixed::signals::SIGNALS;
+    let signals = crate::fpga::datapath::signals::SIGNALS;
     assert_eq!(rows.len(), signals.len(), "one table row per signal");
     for (row, s) in rows.iter().zip(signals) {
         assert_eq!(row.0, s.name);
@@ -1388,7 +1389,7 @@ fn strict_overflow_turns_a_saturated_signal_into_an_error() {
     );
     p.strict_overflow = true;
     match FpgaFixed::new(p).unwrap().locate(img.view().into(), None) {
-        Err(crate::Error::Overflow { signal, format, .. }) => {
+        Err(crate::error::Error::Overflow { signal, format, .. }) => {
             assert_eq!(
                 (signal.as_str(), format.as_str()),
                 ("centre_uv", "s(24,12)")

@@ -44,7 +44,8 @@ use crate::fpga::local_background::RingSums;
 use crate::fpga::nms::Survivor;
 use crate::fpga::roi_fifo::RoiWindow;
 use crate::fpga::stream::{GroupBeat, clocked_candidates};
-use crate::image::{Frame, FrameView, Image, Rect};
+use crate::geom::Rect;
+use crate::image::{Frame, FrameView, Image};
 use crate::spot::Flags;
 use std::fmt::Write as _;
 

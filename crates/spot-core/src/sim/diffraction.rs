@@ -297,7 +297,7 @@ mod tests {
         // (plateau H, σ_b = 0.6 px, focus at ∞): peak overshoot above the plateau,
         // largest change of any pixel, shift of the intensity centroid, and the
         // Cramér–Rao bound on an 8-bit clipped sensor with and without ringing.
-        use crate::eval::crlb::{CrlbParams, crlb_for_spot_with};
+        use crate::sim::crlb::{CrlbParams, crlb_for_spot_with};
         use crate::sim::sensor::Sensor;
         let h = 200.0;
         for (z, d) in [(10.0, 15.0), (20.0, 9.75), (30.0, 8.0)] {

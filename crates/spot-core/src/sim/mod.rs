@@ -8,7 +8,7 @@
 //! | [`model`] | [`SpotSpec`]: Gaussian, elliptical Gaussian, blurred disc, integrated over pixels |
 //! | [`sensor`] | [`Sensor`]: gain, shot/read noise, background, quantisation, clipping |
 //! | [`diffraction`] | paper 1 eq. (31) as coherent defocus ringing |
-//! | [`scene`] | [`Scene`]: spots → noisy [`crate::Frame`] + [`TruthRow`]s |
+//! | [`scene`] | [`Scene`]: spots → noisy [`crate::image::Frame`] + [`TruthRow`]s |
 //! | [`truth`] | [`TruthRow`] and its CSV form, with per-spot Cramér–Rao bounds |
 //! | [`motion`] | paper 1's rail profile, camera, 12-LED target |
 //! | [`scenarios`] | the named scenarios (`paper1-discs`, `paper2-snr`, `led-target`, …) |
@@ -24,6 +24,7 @@
 //! assert!(truth[0].saturated); // plateau 10 + 500 DN clips at 255
 //! ```
 
+pub mod crlb;
 pub mod diffraction;
 pub mod model;
 pub mod motion;

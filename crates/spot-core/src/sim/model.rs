@@ -33,7 +33,7 @@
 //! error < 10⁻¹¹ of `H` against a 48 × 48 rule), skipped for
 //! pixels entirely on the plateau (value `H`) or entirely outside (value 0). The
 //! result is a smooth function of `(x, y, D)`, as the finite-difference
-//! Cramér–Rao bounds in [`crate::eval::crlb`] require.
+//! Cramér–Rao bounds in [`crate::sim::crlb`] require.
 //!
 //! ```
 //! use spot_core::sim::model::{Profile, SpotSpec};
@@ -50,7 +50,7 @@
 //! ```
 
 use crate::error::{Error, check};
-use crate::image::Rect;
+use crate::geom::Rect;
 use crate::math::{gauss_pixel_fraction, norm_cdf, norm_interval};
 use crate::sim::quad::Rule;
 use std::f64::consts::{FRAC_1_SQRT_2, PI};

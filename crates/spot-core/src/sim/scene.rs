@@ -30,8 +30,8 @@
 pub use crate::sim::diffraction::Diffraction;
 
 use crate::error::{Error, check};
-use crate::eval::crlb::{Crlb, CrlbParams, crlb_for_model};
 use crate::image::{Frame, Image};
+use crate::sim::crlb::{Crlb, CrlbParams, crlb_for_model};
 use crate::sim::model::{SpotModel, SpotSpec};
 use crate::sim::rng::Rng;
 use crate::sim::sensor::{RecordedDistribution, Sensor, Storage};
@@ -729,7 +729,7 @@ mod tests {
                 let _ = scene.expected_image(&sensor);
                 let _ = scene.render_f64(&sensor, &mut rng);
                 for s in &scene.spots {
-                    let _ = crate::eval::crlb::crlb_for_spot(s, &sensor, None);
+                    let _ = crate::sim::crlb::crlb_for_spot(s, &sensor, None);
                     let _ = s.pixel_mean(3, 4);
                     let _ = s.bounding_rect(width, height);
                 }

@@ -15,7 +15,7 @@
 //! reads as NaN / `false` / `"unknown"`. Blank lines and lines starting with `#`
 //! are skipped. Errors are [`Error::Parse`] with the 1-based line number.
 //!
-//! The CRLB columns are the bound for that spot from [`crate::eval::crlb`], for the
+//! The CRLB columns are the bound for that spot from [`crate::sim::crlb`], for the
 //! exact model and sensor, over the spot's whole support inside the frame with the
 //! nuisance parameters (amplitude, background, width) free — so `spot eval` can
 //! report RMSE / CRLB straight from the table.
@@ -36,7 +36,7 @@
 //! ```
 
 use crate::error::Error;
-use crate::eval::crlb::Crlb;
+use crate::sim::crlb::Crlb;
 use crate::sim::model::{Profile, SpotSpec};
 use std::fmt::Write as _;
 

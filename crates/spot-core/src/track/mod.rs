@@ -2,7 +2,7 @@
 //! gating, loss detection and re-acquisition in the same frame.
 //!
 //! Paper 1 (§3.1, eqs. 16–19) searches each frame only inside one box predicted
-//! from the previous frames ([`crate::adaptive::roi::RoiPredictor`]), and has
+//! from the previous frames ([`crate::track::roi::RoiPredictor`]), and has
 //! no answer when the box misses a spot: above 5 m/s² at 10 m it loses the
 //! outer LEDs (its Fig. 10). [`Tracker`] keeps that predictor and adds what a
 //! measurement system needs (`../shared/papers/NOTES.md`, paper 1 item 9):
@@ -58,7 +58,8 @@
 //!
 //! ```
 //! use spot_core::image::Image;
-//! use spot_core::method::{MethodConfig, MethodKind};
+//! use spot_core::registry::MethodConfig;
+//! use spot_core::MethodKind;
 //! use spot_core::track::{Tracker, TrackerParams};
 //! use spot_core::FrameView;
 //!
@@ -92,15 +93,20 @@
 //! ```
 
 pub mod assoc;
+pub mod roi;
 
-use crate::adaptive::roi::{RoiParams, RoiPredictor};
 use crate::error::{Error, check};
-use crate::fpga::{FpgaFixed, FpgaReference};
+use crate::fpga::fixed::FpgaFixed;
+use crate::fpga::reference::FpgaReference;
 use crate::geom::Point;
-use crate::image::{FrameView, Rect};
-use crate::method::{self, Locator, MethodConfig};
+use crate::geom::Rect;
+use crate::image::FrameView;
+use crate::locator::Locator;
+use crate::registry;
+use crate::registry::MethodConfig;
 use crate::spot::{Detections, Flags};
 use crate::trace::Trace;
+use crate::track::roi::{RoiParams, RoiPredictor};
 use assoc::{AssocParams, Associator, CommonMotion};
 
 /// Parameters of the [`Tracker`].
@@ -352,7 +358,7 @@ impl Tracker {
         let engine = match method {
             MethodConfig::Fpga(p) => Engine::Fpga(Box::new(FpgaReference::new(p.clone())?)),
             MethodConfig::FpgaFixed(p) => Engine::FpgaFixed(Box::new(FpgaFixed::new(p.clone())?)),
-            other => Engine::Roi(method::build(other)?),
+            other => Engine::Roi(registry::build(other)?),
         };
         Self::with_engine(engine, params)
     }

@@ -1,6 +1,6 @@
 use super::*;
 use crate::image::Image;
-use crate::method::MethodKind;
+use crate::spot::MethodKind;
 use proptest::prelude::*;
 
 /// An 8-bit frame with over-exposed discs (radius 5, tanh edge) on background 10.
@@ -261,7 +261,7 @@ fn params_validate_and_round_trip() {
     assert!(bad.validate().is_err());
     assert!(
         Tracker::new(
-            crate::method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
+            crate::registry::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
             bad
         )
         .is_err()

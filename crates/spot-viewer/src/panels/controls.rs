@@ -3,7 +3,7 @@
 //! contrast and display options, and the trace's notes.
 
 use spot_core::MethodKind;
-use spot_core::method::MethodConfig;
+use spot_core::registry::MethodConfig;
 
 use crate::ViewerApp;
 use crate::app::method_schema;

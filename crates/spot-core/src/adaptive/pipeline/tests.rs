@@ -124,7 +124,7 @@ fn accuracy_against_crlb_and_baseline() {
     })
     .unwrap();
     let mut printed = AdaptivePipeline::new(AdaptiveParams::paper_exact()).unwrap();
-    let mut zern = crate::baselines::zernike::ZernikeLocator::new(Default::default()).unwrap();
+    let mut zern = crate::adaptive::traditional::ZernikeLocator::new(Default::default()).unwrap();
     println!(
         "8-bit, background 20, plateau 470 (clipped at 255), 12 frames × 9 discs per row; x and y errors pooled"
     );
@@ -375,7 +375,7 @@ fn speed_full_frame_and_roi() {
         std::hint::black_box(p.process(img.view(), None, None).unwrap());
     });
     // The tracked ROI: the box around the spots plus Δ = 100 (eq. 18).
-    let mut roi = crate::adaptive::roi::RoiPredictor::new(Default::default()).unwrap();
+    let mut roi = crate::track::roi::RoiPredictor::new(Default::default()).unwrap();
     roi.init(&found.spots);
     let r = roi.predict(img.width(), img.height());
     let roi_t = min_median_ms(30, || {

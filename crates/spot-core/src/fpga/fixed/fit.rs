@@ -1,9 +1,9 @@
 //! The surface fit in fixed point: [`crate::fpga::surface_fit`]'s algorithm, step
 //! for step, on integers of the declared formats (`docs/fpga-datapath.md`).
 
-use super::audit::Audit;
-use super::q::Fx;
-use super::signals::*;
+use crate::fpga::datapath::audit::Audit;
+use crate::fpga::datapath::q::Fx;
+use crate::fpga::datapath::signals::*;
 use crate::fpga::lut::{CoordLut, LN_LUT_BITS, LN2_Q16, MONOMIALS, Tables, normal_monomial};
 use crate::fpga::nms::SEED_FRAC_BITS;
 use crate::fpga::roi_fifo::RoiWindow;

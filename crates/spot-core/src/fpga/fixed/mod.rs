@@ -5,33 +5,32 @@
 //! narrowing ([`q::Fx::narrow`]: truncate, round half up, truncate toward zero, or
 //! exact), and every value is recorded by the [`audit::Audit`] so that the widths
 //! are shown sufficient over a scenario. A value that does not fit saturates, is
-//! counted, and flags its spot [`crate::Flags::FIXED_POINT_CLIPPED`] (and, in the
+//! counted, and flags its spot [`crate::spot::Flags::FIXED_POINT_CLIPPED`] (and, in the
 //! solver, sends the spot to the fallback); with
 //! [`crate::fpga::FpgaParams::strict_overflow`] the frame returns
-//! [`crate::Error::Overflow`] instead.
+//! [`crate::error::Error::Overflow`] instead.
 //!
 //! The integer stages (stream, candidates, NMS, ROI capture, association) are the
 //! very code of the f64 reference; the fit ([`fit`]) and the α-β filter
 //! ([`crate::fpga::kalman::AlphaBetaFixed`]) are the fixed-point parts.
 
-pub mod audit;
 pub mod fit;
-pub mod q;
-pub mod signals;
 
 use crate::error::Error;
+use crate::fpga::FpgaParams;
+use crate::fpga::datapath::audit::{Audit, AuditReport};
 use crate::fpga::kalman::{AlphaBetaFixed, Filter2};
 use crate::fpga::lut::Tables;
+use crate::fpga::pipeline::FrameStats;
 use crate::fpga::pipeline::{Backend, FitCtx, Measured, Pipeline};
 use crate::fpga::surface_fit::FitModel;
 use crate::fpga::vectors::FrameVectors;
-use crate::fpga::{FpgaParams, FrameStats};
 use crate::geom::Point;
 use crate::image::FrameView;
-use crate::method::{Locator, MethodKind};
+use crate::locator::Locator;
 use crate::spot::Detections;
+use crate::spot::MethodKind;
 use crate::trace::Trace;
-use audit::{Audit, AuditReport};
 use fit::{FitRecord, FixedFitConfig, FixedFitInput, POS_FRAC, SOLVE_FRAC, fit_fixed};
 
 #[derive(Debug)]
@@ -113,7 +112,7 @@ impl FpgaFixed {
         &self.inner.params
     }
 
-    /// The sequence API (see [`crate::fpga::FpgaReference::process_frame`]).
+    /// The sequence API (see [`crate::fpga::reference::FpgaReference::process_frame`]).
     pub fn process_frame(
         &mut self,
         frame: FrameView<'_>,

@@ -24,7 +24,7 @@
 
 use crate::error::{Error, check};
 use crate::geom::Point;
-use crate::image::Rect;
+use crate::geom::Rect;
 use crate::spot::Spot;
 
 /// Parameters of the ROI model.

@@ -1,13 +1,15 @@
-//! The locator abstraction every path plugs into, and the method registry.
+//! The method registry: every method and its parameters as one [`MethodConfig`],
+//! and [`build`], which turns a configuration into a [`Locator`].
 //!
-//! A [`Locator`] turns a frame into [`Detections`]. Every method — the adaptive
+//! Every method — the adaptive
 //! edge path (paper 1), the FPGA reference and fixed-point model (paper 2), the
 //! traditional Zernike baseline, the Gaussian fit and the grey centroid — is a
 //! `Locator`, built from a [`MethodConfig`] by [`build`]. The CLI, the viewer and
 //! the Python bindings reach all of them through this one door.
 //!
 //! ```
-//! use spot_core::method::{self, MethodConfig, MethodKind};
+//! use spot_core::registry::{self, MethodConfig};
+//! use spot_core::MethodKind;
 //! use spot_core::image::{Image, FrameView};
 //! use spot_core::math::gauss_pixel_fraction;
 //!
@@ -19,177 +21,21 @@
 //!         * gauss_pixel_fraction(y as f64, 30.7, 1.5);
 //!     (100.0 + s).round() as u16
 //! });
-//! let mut locator = method::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap();
+//! let mut locator = registry::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap();
 //! let found = locator.locate(FrameView::from(img.view()), None).unwrap();
 //! assert_eq!(found.spots.len(), 1);
 //! assert!((found.spots[0].x - 20.3).abs() < 0.01 && (found.spots[0].y - 30.7).abs() < 0.01);
 //! ```
-//!
 
 use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
-use crate::baselines::zernike::{ZernikeLocator, ZernikeParams};
-use crate::baselines::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
+use crate::adaptive::traditional::{ZernikeLocator, ZernikeParams};
+use crate::baselines::locators::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
-use crate::fpga::{FpgaFixed, FpgaParams, FpgaReference};
-use crate::geom::Transform;
-use crate::image::{FrameView, Rect};
-use crate::spot::{Detections, Flags};
-use crate::trace::Trace;
-
-/// The methods `spot` implements.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
-#[non_exhaustive]
-pub enum MethodKind {
-    /// Intensity-weighted centroid with local background subtraction.
-    Centroid,
-    /// Pixel-integrated 2-D Gaussian least-squares fit (Levenberg–Marquardt).
-    Gauss,
-    /// Paper 1: the adaptive Otsu/Canny → Sobel → ramp-Zernike → robust circle path.
-    Adaptive,
-    /// Paper 1's baseline: step-model Zernike edges + least-squares circle.
-    Zernike,
-    /// Paper 2's streaming path, floating-point reference.
-    Fpga,
-    /// Paper 2's streaming path, bit-accurate fixed-point model.
-    FpgaFixed,
-}
-
-impl MethodKind {
-    /// Every method, in the order the CLI lists them.
-    pub const ALL: [MethodKind; 6] = [
-        MethodKind::Adaptive,
-        MethodKind::Zernike,
-        MethodKind::Gauss,
-        MethodKind::Centroid,
-        MethodKind::Fpga,
-        MethodKind::FpgaFixed,
-    ];
-
-    /// The name used on the command line, in CSV files and in Python.
-    pub const fn name(self) -> &'static str {
-        match self {
-            MethodKind::Centroid => "centroid",
-            MethodKind::Gauss => "gauss",
-            MethodKind::Adaptive => "adaptive",
-            MethodKind::Zernike => "zernike",
-            MethodKind::Fpga => "fpga",
-            MethodKind::FpgaFixed => "fpga-fixed",
-        }
-    }
-
-    /// One line saying what the method is.
-    pub const fn description(self) -> &'static str {
-        match self {
-            MethodKind::Centroid => {
-                "intensity-weighted centroid after local background subtraction (baseline)"
-            }
-            MethodKind::Gauss => {
-                "pixel-integrated 2-D Gaussian least squares, saturated pixels censored (reaches the CRLB)"
-            }
-            MethodKind::Adaptive => {
-                "paper 1: Otsu/adaptive Canny, x3 bilinear, multi-direction Sobel, ramp Zernike, robust circle fit"
-            }
-            MethodKind::Zernike => {
-                "paper 1 baseline: step-model Zernike edges + least-squares circle"
-            }
-            MethodKind::Fpga => {
-                "paper 2: streaming 3x3 candidates, NMS, 6x6 weighted quadratic fit (f64 reference)"
-            }
-            MethodKind::FpgaFixed => "paper 2: bit-accurate fixed-point model of the FPGA datapath",
-        }
-    }
-
-    /// Comma-separated list of every name, for error messages.
-    pub fn valid_names() -> String {
-        MethodKind::ALL.map(MethodKind::name).join(", ")
-    }
-}
-
-impl std::fmt::Display for MethodKind {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl std::str::FromStr for MethodKind {
-    type Err = Error;
-    fn from_str(s: &str) -> Result<Self, Error> {
-        let norm = s.trim().to_ascii_lowercase().replace('_', "-");
-        MethodKind::ALL
-            .into_iter()
-            .find(|m| m.name() == norm)
-            .ok_or_else(|| Error::UnknownMethod {
-                name: s.to_string(),
-                valid: MethodKind::valid_names(),
-            })
-    }
-}
-
-/// Something that finds and locates spots in a frame.
-///
-/// Implementations own their scratch buffers, so a `Locator` reused across
-/// frames allocates nothing in the steady state.
-pub trait Locator: Send {
-    /// Which method this is.
-    fn kind(&self) -> MethodKind;
-
-    /// Finds every spot in the frame. Positions are in frame coordinates; the
-    /// result is sorted ([`Detections::sort`]). A frame without spots gives an
-    /// empty result, not an error.
-    fn locate(
-        &mut self,
-        frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error>;
-
-    /// Finds the spots inside `roi` only (trackers call this with a predicted
-    /// region). Positions are still in frame coordinates. Spots whose support
-    /// touches an ROI edge that is not a frame edge are flagged
-    /// [`Flags::BORDER`].
-    ///
-    /// The default runs [`Locator::locate`] on the sub-view and maps back.
-    fn locate_in(
-        &mut self,
-        frame: FrameView<'_>,
-        roi: Rect,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error> {
-        let sub = frame.sub_view(roi)?;
-        let mut local_trace = trace.as_ref().map(|_| Trace::new());
-        let mut found = self.locate(sub, local_trace.as_mut())?;
-        let to_frame = Transform::crop(roi.x, roi.y);
-        for s in &mut found.spots {
-            let p = to_frame.apply(s.center());
-            s.x = p.x;
-            s.y = p.y;
-            let margin = if s.radius.is_finite() {
-                s.radius.max(1.0)
-            } else {
-                1.0
-            };
-            let inner_left = roi.x > 0 && p.x - margin < roi.x as f64;
-            let inner_top = roi.y > 0 && p.y - margin < roi.y as f64;
-            let inner_right =
-                roi.right() < frame.width() && p.x + margin > roi.right() as f64 - 1.0;
-            let inner_bottom =
-                roi.bottom() < frame.height() && p.y + margin > roi.bottom() as f64 - 1.0;
-            s.flags.set_if(
-                Flags::BORDER,
-                inner_left || inner_top || inner_right || inner_bottom,
-            );
-        }
-        found.width = frame.width();
-        found.height = frame.height();
-        found.roi = Some(roi);
-        if let (Some(t), Some(local)) = (trace, local_trace) {
-            t.merge_offset(local, roi.x, roi.y);
-        }
-        found.sort();
-        Ok(found)
-    }
-}
+use crate::fpga::FpgaParams;
+use crate::fpga::fixed::FpgaFixed;
+use crate::fpga::reference::FpgaReference;
+use crate::locator::Locator;
+use crate::spot::MethodKind;
 
 /// A method and its parameters: what [`build`] turns into a [`Locator`].
 ///

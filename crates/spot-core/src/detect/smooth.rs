@@ -334,8 +334,8 @@ impl Smoother {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::baselines::testutil::TestRng;
     use crate::image::Image;
-    use crate::refine::testutil::TestRng;
 
     #[test]
     fn every_path_equals_the_reference() {

@@ -8,7 +8,7 @@
 //! are dropped and saturates when the value does not fit, counting the event in
 //! the [`super::audit::Audit`] so no overflow is silent.
 
-use super::audit::Audit;
+use crate::fpga::datapath::audit::Audit;
 use std::marker::PhantomData;
 
 /// How fraction bits are dropped at a narrowing.

@@ -60,10 +60,11 @@
 //! A [`Detector`] owns every buffer and is reused across frames: the steady
 //! state allocates nothing (the candidate and run vectors keep their capacity).
 
-use super::smooth::binomial;
-pub use super::smooth::{Smoother, smooth_reference};
+use crate::detect::smooth::binomial;
+pub use crate::detect::smooth::{Smoother, smooth_reference};
 use crate::error::{Error, check};
-use crate::image::{ImageView, Pixel, Rect};
+use crate::geom::Rect;
+use crate::image::{ImageView, Pixel};
 use crate::spot::Flags;
 use crate::trace::{Mask, Trace};
 
@@ -820,7 +821,7 @@ impl Detector {
     /// vectorised compare against a constant); only blocks with a pixel above
     /// it get the exact per-pixel threshold.
     fn stream_threshold<P: Pixel>(&mut self, view: ImageView<'_, P>) {
-        use super::smooth::BLOCK;
+        use crate::detect::smooth::BLOCK;
         const BAND: usize = 16;
         let (w, h) = (view.width(), view.height());
         let taps = self.params.smoothing_taps;

@@ -49,7 +49,7 @@
 //! nothing is allocated. The normal equations are accumulated directly
 //! (`JᵀWJ` in a fixed-size `SMatrix<f64, 5, 5>`), never forming `J`.
 
-use super::{SpotContext, background_or_ring};
+use crate::baselines::context::{SpotContext, background_or_ring};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
 use crate::math::{norm_interval, norm_pdf};

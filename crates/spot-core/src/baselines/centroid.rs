@@ -25,7 +25,7 @@
 //! enters linearly. The threshold does not apply to `Signed` (it would re-introduce
 //! the truncation that `Signed` exists to avoid).
 
-use super::{SpotContext, background_or_ring};
+use crate::baselines::context::{SpotContext, background_or_ring};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
 
@@ -110,7 +110,8 @@ pub struct CentroidEstimate {
 ///
 /// ```
 /// use spot_core::image::Image;
-/// use spot_core::refine::{centroid, SpotContext, WeightedCentroidParams};
+/// use spot_core::baselines::centroid::{centroid, WeightedCentroidParams};
+/// use spot_core::baselines::context::SpotContext;
 /// let img = Image::<u8>::from_fn(5, 5, |x, y| if (x, y) == (2, 1) || (x, y) == (3, 1) { 110 } else { 10 });
 /// let c = centroid(img.view(), &SpotContext::new::<u8>(10.0, 1.0), &WeightedCentroidParams::default()).unwrap();
 /// assert_eq!((c.x, c.y), (2.5, 1.0));
@@ -202,8 +203,8 @@ pub fn centroid<P: Pixel>(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::baselines::testutil::*;
     use crate::image::Image;
-    use crate::refine::testutil::*;
 
     #[test]
     fn symmetric_blob_is_exact() {

@@ -1,6 +1,6 @@
 use super::*;
+use crate::baselines::testutil::*;
 use crate::image::Image;
-use crate::refine::testutil::*;
 
 /// Adds an over-exposed disc (top hat of diameter `d`, edge blur `sb`, plateau `hgt`).
 pub(crate) fn add_disc(
@@ -512,12 +512,14 @@ fn detector_speed_and_threshold_choice() {
         for (lname, mut loc) in [
             (
                 "gauss",
-                Box::new(crate::baselines::GaussLocator::new(Default::default()).unwrap())
-                    as Box<dyn crate::method::Locator>,
+                Box::new(crate::baselines::locators::GaussLocator::new(Default::default()).unwrap())
+                    as Box<dyn crate::locator::Locator>,
             ),
             (
                 "centroid",
-                Box::new(crate::baselines::CentroidLocator::new(Default::default()).unwrap()),
+                Box::new(
+                    crate::baselines::locators::CentroidLocator::new(Default::default()).unwrap(),
+                ),
             ),
         ] {
             let mut best = f64::INFINITY;

@@ -10,9 +10,9 @@
 //! multi-direction Sobel — and a Kåsa least-squares circle without rejection.
 //!
 //! ```
-//! use spot_core::baselines::zernike::ZernikeLocator;
+//! use spot_core::adaptive::traditional::ZernikeLocator;
 //! use spot_core::image::Image;
-//! use spot_core::method::{Locator, MethodKind};
+//! use spot_core::{Locator, MethodKind};
 //!
 //! let img = Image::from_fn(48, 48, |x, y| {
 //!     let r = ((x as f64 - 23.6).powi(2) + (y as f64 - 24.2).powi(2)).sqrt();
@@ -27,9 +27,11 @@
 
 use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
 use crate::error::Error;
-use crate::image::{FrameView, Rect};
-use crate::method::{Locator, MethodKind};
+use crate::geom::Rect;
+use crate::image::FrameView;
+use crate::locator::Locator;
 use crate::spot::Detections;
+use crate::spot::MethodKind;
 use crate::trace::Trace;
 
 /// Parameters of the traditional Zernike baseline: the adaptive pipeline's

@@ -1,33 +1,5 @@
-//! Per-spot estimators over a cut-out of the frame.
-//!
-//! Every estimator here takes an [`ImageView`](crate::image::ImageView) of one
-//! spot's neighbourhood (a *cut-out*, usually a sub-view of the frame handed
-//! over by a detector), a [`SpotContext`] (background estimate, noise, the
-//! saturation level) and its own `Params`, and returns positions in the
-//! cut-out's **local** coordinates: pixel `(0, 0)` of the cut-out has its centre
-//! at `(0, 0)` (see [`crate::geom`]). The caller maps them back to the frame with
-//! [`Transform::crop`](crate::geom::Transform::crop). None of them panics: a
-//! cut-out without usable signal gives `None` or an error value.
-//!
-//! | estimator | what | cost | accuracy |
-//! |---|---|---|---|
-//! | [`centroid()`] | intensity-weighted (grey) centroid, background subtracted | one pass | biased (pixel locking, truncation, background error): the baseline |
-//! | [`gauss()`] / [`GaussFitter`] | pixel-integrated 2-D Gaussian least squares (Levenberg–Marquardt), saturated pixels censored | ~5–10 passes | reaches the Cramér–Rao bound for Gaussian spots |
-//! | [`radial_symmetry()`] | Parthasarathy (2012) radial-symmetry centre, non-iterative | two passes | close to the bound for symmetric spots |
-
-pub mod centroid;
-pub mod gauss;
-pub mod radial_symmetry;
-
-#[cfg(test)]
-pub(crate) mod testutil;
-
-pub use centroid::{BelowBackground, CentroidEstimate, WeightedCentroidParams, centroid};
-pub use gauss::{
-    FitFailure, GaussFit, GaussFitParams, GaussFitter, GaussModel, InitialGuess, Uncertainty,
-    Weighting, gauss,
-};
-pub use radial_symmetry::{RadialSymmetryEstimate, RadialSymmetryParams, radial_symmetry};
+//! What an estimator knows about a spot's surroundings: [`SpotContext`], and the
+//! ring-median background of a cut-out.
 
 /// What the caller knows about one spot's surroundings, shared by every estimator.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -1,8 +1,8 @@
 //! The bit-width audit: per signal, how many values were produced, the largest
 //! magnitude reached, and how many did not fit the declared format.
 
-use super::q::Format;
-use super::signals::{SIGNAL_COUNT, SIGNALS};
+use crate::fpga::datapath::q::Format;
+use crate::fpga::datapath::signals::{SIGNAL_COUNT, SIGNALS};
 
 /// Running record of every signal's values (see [`super::q::Fx::narrow`]).
 #[derive(Clone, Debug)]

@@ -41,7 +41,7 @@
 //! scenes, crowded spots or other models get a bound by the same code.
 //!
 //! ```
-//! use spot_core::eval::crlb::crlb_for_spot;
+//! use spot_core::sim::crlb::crlb_for_spot;
 //! use spot_core::sim::{model::SpotSpec, sensor::Sensor};
 //! // Gaussian σ = 2 px, peak 100 DN, additive noise 5 DN: σ_x ≈ 0.815 · s/A.
 //! let spot = SpotSpec::gaussian(20.3, 19.8, 100.0, 2.0);
@@ -51,7 +51,7 @@
 //! ```
 
 use crate::error::{Error, check};
-use crate::image::Rect;
+use crate::geom::Rect;
 use crate::math::norm_cdf;
 use crate::sim::diffraction::Diffraction;
 use crate::sim::model::{SpotModel, SpotSpec};
@@ -412,7 +412,7 @@ pub fn invert_fisher(fisher: &DMatrix<f64>) -> Option<DMatrix<f64>> {
 /// derivative patterns of the two correlate with ρ ≈ 0.6).
 ///
 /// ```
-/// use spot_core::eval::crlb::{crlb_for_spot, crlb_from_model};
+/// use spot_core::sim::crlb::{crlb_for_spot, crlb_from_model};
 /// use spot_core::sim::{model::SpotSpec, sensor::Sensor};
 /// let sensor = Sensor::additive(65535, 100.0, 5.0);
 /// let (w, h) = (40usize, 30usize);

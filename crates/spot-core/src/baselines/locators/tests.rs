@@ -1,7 +1,7 @@
-use super::detector::tests::{add_disc, spot_grid};
 use super::*;
+use crate::baselines::testutil::*;
+use crate::detect::detector::tests::{add_disc, spot_grid};
 use crate::image::{Frame, Image};
-use crate::refine::testutil::*;
 use proptest::prelude::*;
 
 fn gauss_locator() -> GaussLocator {
@@ -307,16 +307,16 @@ proptest! {
                 prop_assert!(s.x.is_finite() && s.y.is_finite());
                 prop_assert!(s.x >= -1.0 && s.x <= w as f64 && s.y >= -1.0 && s.y <= h as f64, "{:?} in {}x{}", s, w, h);
             }
-            let roi = crate::image::Rect::new(0, 0, w.div_ceil(2), h);
+            let roi = crate::geom::Rect::new(0, 0, w.div_ceil(2), h);
             let _ = loc.locate_in(frame.view(), roi, None).unwrap();
         }
         // The estimators directly on the whole image.
         if let crate::image::FrameView::U8(v) = frame.view() {
             let ctx = SpotContext {
                 saturation: sat_level, ..SpotContext::new::<u8>(f64::NAN, f64::NAN) };
-            let _ = crate::refine::centroid(v, &ctx, &Default::default());
-            let _ = crate::refine::gauss(v, &ctx, &Default::default());
-            let _ = crate::refine::radial_symmetry(v, &Default::default());
+            let _ = crate::baselines::centroid::centroid(v, &ctx, &Default::default());
+            let _ = crate::baselines::gauss::gauss(v, &ctx, &Default::default());
+            let _ = crate::baselines::radial_symmetry::radial_symmetry(v, &Default::default());
         }
     }
 }

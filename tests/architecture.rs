@@ -57,166 +57,147 @@ fn lex(src: &str) -> Vec<(Tok, usize)> {
     let (mut i, mut line) = (0, 1);
     while i < b.len() {
         let c = b[i];
-        match c {
-            b'\n' => {
-                line += 1;
-                i += 1;
-            }
-            b'/' if b.get(i + 1) == Some(&b'/') => {
-                while i < b.len() && b[i] != b'\n' {
-                    i += 1;
-                }
-            }
-            b'/' if b.get(i + 1) == Some(&b'*') => {
-                let mut depth = 0;
-                while i < b.len() {
-                    if b[i] == b'/' && b.get(i + 1) == Some(&b'*') {
-                        depth += 1;
-                        i += 2;
-                    } else if b[i] == b'*' && b.get(i + 1) == Some(&b'/') {
-                        depth -= 1;
-                        i += 2;
-                        if depth == 0 {
-                            break;
-                        }
-                    } else {
-                        line += usize::from(b[i] == b'\n');
-                        i += 1;
-                    }
-                }
-            }
+        let start_line = line;
+        let (tok, next) = match c {
+            b'\n' => (None, i + 1),
+            b'/' if b.get(i + 1) == Some(&b'/') => (None, line_end(b, i)),
+            b'/' if b.get(i + 1) == Some(&b'*') => (None, block_comment_end(b, i)),
             b'r' if matches!(b.get(i + 1), Some(b'"') | Some(b'#')) && raw_string_start(b, i) => {
-                let start_line = line;
-                let mut j = i + 1;
-                let mut hashes = 0;
-                while b[j] == b'#' {
-                    hashes += 1;
-                    j += 1;
-                }
-                j += 1; // the opening quote
-                let body_start = j;
-                loop {
-                    if j >= b.len() {
-                        break;
-                    }
-                    if b[j] == b'"'
-                        && b[j + 1..]
-                            .iter()
-                            .take(hashes)
-                            .filter(|&&h| h == b'#')
-                            .count()
-                            == hashes
-                    {
-                        break;
-                    }
-                    line += usize::from(b[j] == b'\n');
-                    j += 1;
-                }
-                out.push((
-                    Tok::Str(src[body_start..j.min(b.len())].to_string()),
-                    start_line,
-                ));
-                i = (j + 1 + hashes).min(b.len());
+                let (body, end) = raw_string(src, i);
+                (Some(Tok::Str(body)), end)
             }
             b'"' => {
-                let start_line = line;
-                let mut j = i + 1;
-                let mut s = String::new();
-                while j < b.len() && b[j] != b'"' {
-                    if b[j] == b'\\' {
-                        j += 1;
-                    }
-                    if j < b.len() {
-                        line += usize::from(b[j] == b'\n');
-                        s.push(b[j] as char);
-                    }
-                    j += 1;
-                }
-                out.push((Tok::Str(s), start_line));
-                i = j + 1;
+                let (body, end) = string(b, i);
+                (Some(Tok::Str(body)), end)
             }
-            b'\'' => {
-                // A char literal ('a', '\n', '\'') or a lifetime ('a): a literal closes
-                // within a few bytes, a lifetime does not.
-                let close = if b.get(i + 1) == Some(&b'\\') {
-                    b[i + 2..]
-                        .iter()
-                        .position(|&x| x == b'\'')
-                        .map(|p| i + 2 + p)
-                } else if b.get(i + 2) == Some(&b'\'') {
-                    Some(i + 2)
-                } else {
-                    // Multi-byte UTF-8 char literal.
-                    src[i + 1..].chars().next().and_then(|ch| {
-                        let end = i + 1 + ch.len_utf8();
-                        (b.get(end) == Some(&b'\'') && ch.len_utf8() > 1).then_some(end)
-                    })
-                };
-                out.push((Tok::Other, line));
-                i = close.map_or(i + 1, |e| e + 1);
-            }
-            b':' if b.get(i + 1) == Some(&b':') => {
-                out.push((Tok::Punct("::"), line));
-                i += 2;
-            }
-            b';' => {
-                out.push((Tok::Punct(";"), line));
-                i += 1;
-            }
-            b',' => {
-                out.push((Tok::Punct(","), line));
-                i += 1;
-            }
-            b'*' => {
-                out.push((Tok::Punct("*"), line));
-                i += 1;
-            }
-            b'=' => {
-                out.push((Tok::Punct("="), line));
-                i += 1;
-            }
-            b'#' => {
-                out.push((Tok::Punct("#"), line));
-                i += 1;
-            }
-            b'{' | b'(' | b'[' => {
-                out.push((Tok::Open(c as char), line));
-                i += 1;
-            }
-            b'}' | b')' | b']' => {
-                out.push((Tok::Close(c as char), line));
-                i += 1;
-            }
+            b'\'' => (Some(Tok::Other), char_or_lifetime_end(src, i)),
+            b':' if b.get(i + 1) == Some(&b':') => (Some(Tok::Punct("::")), i + 2),
+            b';' => (Some(Tok::Punct(";")), i + 1),
+            b',' => (Some(Tok::Punct(",")), i + 1),
+            b'*' => (Some(Tok::Punct("*")), i + 1),
+            b'=' => (Some(Tok::Punct("=")), i + 1),
+            b'#' => (Some(Tok::Punct("#")), i + 1),
+            b'{' | b'(' | b'[' => (Some(Tok::Open(c as char)), i + 1),
+            b'}' | b')' | b']' => (Some(Tok::Close(c as char)), i + 1),
             _ if c == b'_' || c.is_ascii_alphabetic() => {
-                let mut j = i;
-                while j < b.len() && (b[j] == b'_' || b[j].is_ascii_alphanumeric()) {
-                    j += 1;
-                }
-                out.push((Tok::Ident(src[i..j].to_string()), line));
-                i = j;
+                let end = i + b[i..]
+                    .iter()
+                    .take_while(|&&x| x == b'_' || x.is_ascii_alphanumeric())
+                    .count();
+                (Some(Tok::Ident(src[i..end].to_string())), end)
             }
-            _ if c.is_ascii_digit() => {
-                // Numbers (with suffixes like 1u8 or 1e-3) are one token.
-                let mut j = i;
-                while j < b.len() && (b[j] == b'_' || b[j] == b'.' || b[j].is_ascii_alphanumeric())
-                {
-                    if b[j] == b'.' && b.get(j + 1) == Some(&b'.') {
-                        break;
-                    }
-                    j += 1;
-                }
-                out.push((Tok::Other, line));
-                i = j;
-            }
-            _ if c.is_ascii_whitespace() => i += 1,
-            _ => {
-                out.push((Tok::Other, line));
-                // Skip a whole UTF-8 character.
-                i += src[i..].chars().next().map_or(1, char::len_utf8);
-            }
+            _ if c.is_ascii_digit() => (Some(Tok::Other), number_end(b, i)),
+            _ if c.is_ascii_whitespace() => (None, i + 1),
+            // Anything else is one token; skip a whole UTF-8 character.
+            _ => (
+                Some(Tok::Other),
+                i + src[i..].chars().next().map_or(1, char::len_utf8),
+            ),
+        };
+        line += b[i..next.min(b.len())]
+            .iter()
+            .filter(|&&x| x == b'\n')
+            .count();
+        if let Some(t) = tok {
+            out.push((t, start_line));
         }
+        i = next;
     }
     out
+}
+
+fn line_end(b: &[u8], i: usize) -> usize {
+    i + b[i..].iter().take_while(|&&x| x != b'\n').count()
+}
+
+/// The end of a (nested) block comment starting at `i`.
+fn block_comment_end(b: &[u8], mut i: usize) -> usize {
+    let mut depth = 0;
+    while i < b.len() {
+        if b[i] == b'/' && b.get(i + 1) == Some(&b'*') {
+            depth += 1;
+            i += 2;
+        } else if b[i] == b'*' && b.get(i + 1) == Some(&b'/') {
+            depth -= 1;
+            i += 2;
+            if depth == 0 {
+                break;
+            }
+        } else {
+            i += 1;
+        }
+    }
+    i.min(b.len())
+}
+
+/// The body and end of a raw string `r#"…"#` starting at `i`.
+fn raw_string(src: &str, i: usize) -> (String, usize) {
+    let b = src.as_bytes();
+    let hashes = b[i + 1..].iter().take_while(|&&h| h == b'#').count();
+    let body_start = i + 1 + hashes + 1;
+    let mut j = body_start;
+    while j < b.len()
+        && !(b[j] == b'"'
+            && b[j + 1..]
+                .iter()
+                .take(hashes)
+                .filter(|&&h| h == b'#')
+                .count()
+                == hashes)
+    {
+        j += 1;
+    }
+    (
+        src[body_start.min(j)..j].to_string(),
+        (j + 1 + hashes).min(b.len()),
+    )
+}
+
+/// The body and end of a string literal starting at `i` (escapes kept raw).
+fn string(b: &[u8], i: usize) -> (String, usize) {
+    let mut j = i + 1;
+    let mut s = String::new();
+    while j < b.len() && b[j] != b'"' {
+        if b[j] == b'\\' {
+            j += 1;
+        }
+        if j < b.len() {
+            s.push(b[j] as char);
+        }
+        j += 1;
+    }
+    (s, (j + 1).min(b.len()))
+}
+
+/// A char literal ('a', '\n', '\'') closes within a few bytes; a lifetime ('a) does not.
+fn char_or_lifetime_end(src: &str, i: usize) -> usize {
+    let b = src.as_bytes();
+    let close = if b.get(i + 1) == Some(&b'\\') {
+        b[i + 2..]
+            .iter()
+            .position(|&x| x == b'\'')
+            .map(|p| i + 2 + p)
+    } else if b.get(i + 2) == Some(&b'\'') {
+        Some(i + 2)
+    } else {
+        // A multi-byte UTF-8 char literal.
+        src[i + 1..].chars().next().and_then(|ch| {
+            let end = i + 1 + ch.len_utf8();
+            (b.get(end) == Some(&b'\'') && ch.len_utf8() > 1).then_some(end)
+        })
+    };
+    close.map_or(i + 1, |e| e + 1)
+}
+
+/// Numbers (with suffixes like 1u8 or 1e-3) are one token; `1..n` stops at the range.
+fn number_end(b: &[u8], mut j: usize) -> usize {
+    while j < b.len() && (b[j] == b'_' || b[j] == b'.' || b[j].is_ascii_alphanumeric()) {
+        if b[j] == b'.' && b.get(j + 1) == Some(&b'.') {
+            break;
+        }
+        j += 1;
+    }
+    j
 }
 
 /// `r"…"` or `r#"…"#` starts at `i` (and not an identifier such as `r#type` or `rx`).

@@ -82,7 +82,7 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
                 return Err(Error::UnknownParameter {
                     name: key.clone(),
                     context: context.to_string(),
-                    valid: param_keys(base).join(", "),
+                    valid: param_keys(base),
                 });
             }
         }
@@ -117,13 +117,7 @@ pub fn apply_patch<T: Serialize + DeserializeOwned>(
 ) -> Result<T, Error> {
     let mut tree = serde_json::to_value(base)
         .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
-    merge(
-        &mut tree,
-        patch,
-        "",
-        &|| param_keys(base).join(", "),
-        context,
-    )?;
+    merge(&mut tree, patch, "", &|| param_keys(base), context)?;
     serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
         name: context.to_string(),
         value: patch.to_string(),
@@ -135,7 +129,7 @@ fn merge(
     base: &mut Value,
     patch: &Value,
     path: &str,
-    valid: &dyn Fn() -> String,
+    valid: &dyn Fn() -> Vec<String>,
     context: &str,
 ) -> Result<(), Error> {
     match (base, patch) {

@@ -52,30 +52,30 @@ pub enum Error {
         expected: String,
     },
     /// A parameter key that the method does not know.
-    #[error("unknown parameter `{name}` for {context}; valid parameters: {valid}")]
+    #[error("unknown parameter `{name}` for {context}; valid parameters: {}", .valid.join(", "))]
     UnknownParameter {
         /// The key given.
         name: String,
         /// The method or stage it was given to.
         context: String,
-        /// The valid keys, comma separated.
-        valid: String,
+        /// The valid keys.
+        valid: Vec<String>,
     },
     /// A method name that is not one of [`crate::spot::MethodKind`].
-    #[error("unknown method `{name}`; valid methods: {valid}")]
+    #[error("unknown method `{name}`; valid methods: {}", .valid.join(", "))]
     UnknownMethod {
         /// The name given.
         name: String,
-        /// The valid names, comma separated.
-        valid: String,
+        /// The valid names.
+        valid: Vec<String>,
     },
     /// A simulator scenario name that does not exist.
-    #[error("unknown scenario `{name}`; valid scenarios: {valid}")]
+    #[error("unknown scenario `{name}`; valid scenarios: {}", .valid.join(", "))]
     UnknownScenario {
         /// The name given.
         name: String,
-        /// The valid names, comma separated.
-        valid: String,
+        /// The valid names.
+        valid: Vec<String>,
     },
     /// A pixel format the pipelines cannot take (colour with distinct channels, float ...).
     #[error("unsupported pixel format{}: {what}", path_suffix(.path))]

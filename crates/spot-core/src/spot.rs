@@ -302,9 +302,9 @@ impl MethodKind {
         }
     }
 
-    /// Comma-separated list of every name, for error messages.
-    pub fn valid_names() -> String {
-        MethodKind::ALL.map(MethodKind::name).join(", ")
+    /// Every name, for error messages.
+    pub fn valid_names() -> Vec<String> {
+        MethodKind::ALL.map(|m| m.name().to_string()).to_vec()
     }
 }
 

@@ -57,7 +57,7 @@ pub fn from_tree(kind: MethodKind, tree: Value) -> Result<MethodConfig, Error> {
         &params_tree(&config),
         "",
         &method_context(&config),
-        &|| config.keys().join(", "),
+        &|| config.keys(),
     )?;
     config.validate()?;
     Ok(config)
@@ -78,7 +78,7 @@ pub fn with_overrides(
         &params_tree(&out),
         overrides,
         &method_context(&out),
-        &|| out.keys().join(", "),
+        &|| out.keys(),
     )?;
     out.validate()?;
     Ok(out)
@@ -96,7 +96,7 @@ pub(crate) fn check_override_keys(
     tree: &Value,
     overrides: &[(String, Value)],
     context: &str,
-    valid: &dyn Fn() -> String,
+    valid: &dyn Fn() -> Vec<String>,
 ) -> Result<(), Error> {
     for (key, value) in overrides {
         if let Some(node) = key.split('.').try_fold(tree, |n, part| n.get(part)) {
@@ -112,7 +112,7 @@ fn check_known(
     actual: &Value,
     prefix: &str,
     context: &str,
-    valid: &dyn Fn() -> String,
+    valid: &dyn Fn() -> Vec<String>,
 ) -> Result<(), Error> {
     if let (Value::Object(g), Value::Object(a)) = (given, actual) {
         for (k, v) in g {

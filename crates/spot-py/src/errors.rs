@@ -57,35 +57,35 @@ fn obj<'py, T: IntoPyObject<'py>>(py: Python<'py>, v: T) -> Py<PyAny> {
     v.into_py_any(py).unwrap_or_else(|_| py.None())
 }
 
-fn split_list(py: Python<'_>, valid: &str) -> Py<PyAny> {
-    let items: Vec<&str> = valid
-        .split(',')
-        .map(str::trim)
-        .filter(|s| !s.is_empty())
-        .collect();
-    obj(py, items)
+/// The Python exception for a core error: its class in the `spot.SpotError`
+/// hierarchy, with every field of the variant as an attribute.
+pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
+    let (class, fields) = argument_error(py, e)
+        .or_else(|| data_error(py, e))
+        // `Error` is non-exhaustive: a variant added later still arrives as a
+        // SpotError with its message.
+        .unwrap_or(("SpotError", Vec::new()));
+    make(py, class, e.to_string(), &fields)
 }
 
-/// The Python exception for a core error.
-pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
-    let msg = e.to_string();
-    match e {
-        Error::EmptyImage { width, height } => make(
-            py,
+/// Errors in what the caller passed: image sizes, rectangles, parameters, names.
+fn argument_error(
+    py: Python<'_>,
+    e: &Error,
+) -> Option<(&'static str, Vec<(&'static str, Py<PyAny>)>)> {
+    Some(match e {
+        Error::EmptyImage { width, height } => (
             "EmptyImageError",
-            msg,
-            &[("width", obj(py, *width)), ("height", obj(py, *height))],
+            vec![("width", obj(py, *width)), ("height", obj(py, *height))],
         ),
         Error::BufferSize {
             width,
             height,
             stride,
             len,
-        } => make(
-            py,
+        } => (
             "BufferSizeError",
-            msg,
-            &[
+            vec![
                 ("width", obj(py, *width)),
                 ("height", obj(py, *height)),
                 ("stride", obj(py, *stride)),
@@ -96,11 +96,9 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             rect,
             width,
             height,
-        } => make(
-            py,
+        } => (
             "RectOutOfBoundsError",
-            msg,
-            &[
+            vec![
                 ("rect", obj(py, (rect.x, rect.y, rect.width, rect.height))),
                 ("width", obj(py, *width)),
                 ("height", obj(py, *height)),
@@ -110,11 +108,9 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             name,
             value,
             expected,
-        } => make(
-            py,
+        } => (
             "InvalidParameterError",
-            msg,
-            &[
+            vec![
                 ("name", obj(py, name.as_str())),
                 ("value", obj(py, value.as_str())),
                 ("expected", obj(py, expected.as_str())),
@@ -124,39 +120,38 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             name,
             context,
             valid,
-        } => make(
-            py,
+        } => (
             "UnknownParameterError",
-            msg,
-            &[
+            vec![
                 ("name", obj(py, name.as_str())),
                 ("context", obj(py, context.as_str())),
-                ("valid", split_list(py, valid)),
+                ("valid", obj(py, valid.clone())),
             ],
         ),
-        Error::UnknownMethod { name, valid } => make(
-            py,
+        Error::UnknownMethod { name, valid } => (
             "UnknownMethodError",
-            msg,
-            &[
+            vec![
                 ("name", obj(py, name.as_str())),
-                ("valid", split_list(py, valid)),
+                ("valid", obj(py, valid.clone())),
             ],
         ),
-        Error::UnknownScenario { name, valid } => make(
-            py,
+        Error::UnknownScenario { name, valid } => (
             "UnknownScenarioError",
-            msg,
-            &[
+            vec![
                 ("name", obj(py, name.as_str())),
-                ("valid", split_list(py, valid)),
+                ("valid", obj(py, valid.clone())),
             ],
         ),
-        Error::UnsupportedFormat { path, what } => make(
-            py,
+        _ => return None,
+    })
+}
+
+/// Errors in the data: formats, decoding, parsing, fixed-point overflow, I/O.
+fn data_error(py: Python<'_>, e: &Error) -> Option<(&'static str, Vec<(&'static str, Py<PyAny>)>)> {
+    Some(match e {
+        Error::UnsupportedFormat { path, what } => (
             "UnsupportedFormatError",
-            msg,
-            &[
+            vec![
                 (
                     "path",
                     obj(py, path.as_ref().map(|p| p.display().to_string())),
@@ -164,11 +159,9 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
                 ("what", obj(py, what.as_str())),
             ],
         ),
-        Error::Decode { path, message } => make(
-            py,
+        Error::Decode { path, message } => (
             "DecodeError",
-            msg,
-            &[
+            vec![
                 (
                     "path",
                     obj(py, path.as_ref().map(|p| p.display().to_string())),
@@ -180,11 +173,9 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             what,
             line,
             message,
-        } => make(
-            py,
+        } => (
             "ParseError",
-            msg,
-            &[
+            vec![
                 ("what", obj(py, what.as_str())),
                 ("line", obj(py, *line)),
                 ("detail", obj(py, message.as_str())),
@@ -194,29 +185,23 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
             signal,
             value,
             format,
-        } => make(
-            py,
+        } => (
             "FixedPointOverflowError",
-            msg,
-            &[
+            vec![
                 ("signal", obj(py, signal.as_str())),
                 ("value", obj(py, *value)),
                 ("format", obj(py, format.as_str())),
             ],
         ),
-        Error::Io { path, source } => make(
-            py,
+        Error::Io { path, source } => (
             "SpotIOError",
-            msg,
-            &[
+            vec![
                 ("filename", obj(py, path.display().to_string())),
                 ("errno", obj(py, source.raw_os_error())),
             ],
         ),
-        // `Error` is non-exhaustive: a variant added later still arrives as a
-        // SpotError with its message.
-        _ => make(py, "SpotError", msg, &[]),
-    }
+        _ => return None,
+    })
 }
 
 /// Converts a core result into a Python result.
@@ -328,7 +313,7 @@ fn _raise_for_test(py: Python<'_>, variant: &str) -> PyResult<()> {
         "UnknownParameter" => Error::UnknownParameter {
             name: "bogus".into(),
             context: "method `gauss`".into(),
-            valid: "a, b.c".into(),
+            valid: vec!["a".into(), "b.c".into()],
         },
         "UnknownMethod" => {
             "bogus"
@@ -336,12 +321,12 @@ fn _raise_for_test(py: Python<'_>, variant: &str) -> PyResult<()> {
                 .err()
                 .unwrap_or(Error::UnknownMethod {
                     name: "bogus".into(),
-                    valid: String::new(),
+                    valid: Vec::new(),
                 })
         }
         "UnknownScenario" => Error::UnknownScenario {
             name: "bogus".into(),
-            valid: "a, b".into(),
+            valid: vec!["a".into(), "b".into()],
         },
         "UnsupportedFormat" => Error::UnsupportedFormat {
             path: Some("x.png".into()),

@@ -48,9 +48,7 @@ pub fn tracker_with_overrides(
         apply_overrides(params, overrides, CONTEXT)?
     };
     let tree = serde_json::to_value(&out).unwrap_or(Value::Null);
-    crate::config::check_override_keys(&tree, overrides, CONTEXT, &|| {
-        param_keys(params).join(", ")
-    })?;
+    crate::config::check_override_keys(&tree, overrides, CONTEXT, &|| param_keys(params))?;
     out.validate()?;
     Ok(out)
 }

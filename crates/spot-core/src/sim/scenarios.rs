@@ -338,7 +338,7 @@ impl Scenario {
                 .find(|n| *n == name)
                 .ok_or_else(|| Error::UnknownScenario {
                     name: name.to_string(),
-                    valid: NAMES.join(", "),
+                    valid: NAMES.iter().map(|n| n.to_string()).collect(),
                 })?;
         let mut diffraction = None;
         let (kind, sensor, frames, width, height) = match name {
@@ -695,7 +695,7 @@ mod tests {
             Err(Error::UnknownScenario { name, valid }) => {
                 assert_eq!(name, "paper3");
                 for n in NAMES {
-                    assert!(valid.contains(n));
+                    assert!(valid.iter().any(|v| v == n));
                 }
             }
             other => panic!("{other:?}"),

@@ -57,6 +57,9 @@ fn obj<'py, T: IntoPyObject<'py>>(py: Python<'py>, v: T) -> Py<PyAny> {
     v.into_py_any(py).unwrap_or_else(|_| py.None())
 }
 
+/// An exception class of the `spot.SpotError` hierarchy and its attributes.
+type PyErrorSpec = (&'static str, Vec<(&'static str, Py<PyAny>)>);
+
 /// The Python exception for a core error: its class in the `spot.SpotError`
 /// hierarchy, with every field of the variant as an attribute.
 pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
@@ -72,7 +75,7 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
 fn argument_error(
     py: Python<'_>,
     e: &Error,
-) -> Option<(&'static str, Vec<(&'static str, Py<PyAny>)>)> {
+) -> Option<PyErrorSpec> {
     Some(match e {
         Error::EmptyImage { width, height } => (
             "EmptyImageError",
@@ -147,7 +150,7 @@ fn argument_error(
 }
 
 /// Errors in the data: formats, decoding, parsing, fixed-point overflow, I/O.
-fn data_error(py: Python<'_>, e: &Error) -> Option<(&'static str, Vec<(&'static str, Py<PyAny>)>)> {
+fn data_error(py: Python<'_>, e: &Error) -> Option<PyErrorSpec> {
     Some(match e {
         Error::UnsupportedFormat { path, what } => (
             "UnsupportedFormatError",

@@ -39,7 +39,7 @@ pub struct MethodArgs {
     /// Parameters from a JSON file (as printed by `spot params METHOD`); keys left out keep their defaults.
     #[arg(long, value_name = "FILE")]
     pub params: Option<PathBuf>,
-    /// Override one parameter by dotted key, e.g. `--set detector.threshold_sigma=6` (repeatable).
+    /// Override one parameter by dotted key, e.g. `--set detector.threshold.sigma=6` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// Start from the paper-as-printed preset instead of the corrected defaults.

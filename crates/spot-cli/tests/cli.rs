@@ -255,7 +255,7 @@ fn usage_errors_exit_2_with_a_clear_message() {
     let out = spot(&["detect", s(&dir), "--set", "detector.no_such=1"]);
     assert_eq!(out.status.code(), Some(2));
     assert!(
-        text(&out.stderr).contains("detector.threshold_sigma"),
+        text(&out.stderr).contains("detector.threshold.sigma"),
         "{}",
         text(&out.stderr)
     );
@@ -296,7 +296,7 @@ fn params_print_and_read_back() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let keys = text(&spot(&["params", "gauss", "--keys"]).stdout);
     assert!(
-        keys.lines().any(|k| k == "detector.threshold_sigma"),
+        keys.lines().any(|k| k == "detector.threshold.sigma"),
         "{keys}"
     );
     let methods = text(&spot(&["methods"]).stdout);

@@ -3,7 +3,7 @@
 //!
 //! Any `Params` struct that derives `Serialize` + `Deserialize` can be
 //! overridden: the struct is turned into a JSON tree, each `key = value` replaces
-//! one leaf (`detector.threshold_sigma`), and the tree is turned back. An unknown
+//! one leaf (`detector.threshold.sigma`), and the tree is turned back. An unknown
 //! key is an [`Error::UnknownParameter`] that lists every valid key; a value of the
 //! wrong type is an [`Error::InvalidParameter`].
 //!

@@ -92,7 +92,7 @@ PRESET_CASES = [
     ("fpga", "paper2-small", (), {}, ("--paper-exact",), {}, "paper"),
     ("fpga-fixed", "paper2-small", (), {}, ("--paper-exact",), {}, "paper"),
     # Dotted overrides: `--set` on the CLI, keywords in Python.
-    ("centroid", "paper2-small", (), {}, ("--set", "detector.threshold_sigma=4.5"), {"detector__threshold_sigma": 4.5}, None),
+    ("centroid", "paper2-small", (), {}, ("--set", "detector.threshold.sigma=4.5"), {"detector__threshold__sigma": 4.5}, None),
     ("gauss", "paper2-small", (), {}, ("--set", "model=elliptical", "--set", "max_iterations=40"), {"model": "elliptical", "max_iterations": 40}, None),
 ]
 

@@ -283,18 +283,18 @@ def test_unknown_keyword_names_the_valid_keys():
     with pytest.raises(spot.UnknownParameterError) as e:
         spot.detect(np.zeros((8, 8), np.uint8), "gauss", max_iteration=5)
     assert "max_iteration" in str(e.value) and "max_iterations" in str(e.value)
-    assert "detector.threshold_sigma" in e.value.valid
+    assert "detector.threshold.sigma" in e.value.valid
     assert isinstance(e.value, TypeError)  # like any unexpected keyword
 
 
 @pytest.mark.parametrize(
     "method,kw,name",
     [
-        ("gauss", {"detector__threshold_sigma": float("nan")}, "detector.threshold_sigma"),
-        ("gauss", {"detector__threshold_sigma": -1.0}, "threshold_sigma"),
+        ("gauss", {"detector__threshold__sigma": float("nan")}, "detector.threshold.sigma"),
+        ("gauss", {"detector__threshold__sigma": -1.0}, "threshold.sigma"),
         ("adaptive", {"blur__sigma": float("inf")}, "blur.sigma"),
         ("adaptive", {"blur__sigma": -0.5}, "sigma"),
-        ("centroid", {"detector__min_area": -3}, "detector.min_area"),
+        ("centroid", {"detector__components__min_area": -3}, "detector.components.min_area"),
         ("fpga", {"roi__size": 0}, "size"),
         ("gauss", {"max_iterations": "many"}, "max_iterations"),
     ],

@@ -41,7 +41,7 @@ def test_help_of_detect_is_useful():
     for word in ("uint8", "uint16", "trace", "copied", "SPOT_DTYPE", "UnknownParameterError", "list"):
         assert word in text, word
     text = pydoc.render_doc(spot.GaussParams, renderer=pydoc.plaintext)
-    assert "max_iterations" in text and "detector.threshold_sigma" in text
+    assert "max_iterations" in text and "detector.threshold.sigma" in text
 
 
 def test_all_names_exist():

@@ -98,26 +98,27 @@ def test_nested_fields_read_and_write_through_attributes():
 
 
 def test_constructor_forms_agree():
-    a = spot.GaussParams(detector={"threshold_sigma": 5.0}, max_iterations=40)
-    b = spot.GaussParams(detector__threshold_sigma=5.0, max_iterations=40)
-    c = spot.GaussParams(**{"detector.threshold_sigma": 5.0, "max_iterations": 40})
-    d = spot.GaussParams().replace(detector__threshold_sigma=5, max_iterations=40)
+    a = spot.GaussParams(detector={"threshold": {"sigma": 5.0}}, max_iterations=40)
+    b = spot.GaussParams(detector__threshold__sigma=5.0, max_iterations=40)
+    c = spot.GaussParams(**{"detector.threshold.sigma": 5.0, "max_iterations": 40})
+    d = spot.GaussParams().replace(detector__threshold__sigma=5, max_iterations=40)
     assert a == b == c == d
-    assert a.detector.mesh_cell == spot.GaussParams().detector.mesh_cell  # merged, not replaced
+    assert a.detector.background.mesh_cell == spot.GaussParams().detector.background.mesh_cell  # merged, not replaced
+    assert a.detector.threshold.floor_quanta == spot.GaussParams().detector.threshold.floor_quanta
     assert a != spot.GaussParams()
 
 
 def test_unknown_keys_are_errors_naming_the_valid_ones():
-    for kw in ({"bogus": 1}, {"detector": {"bogus": 1}}, {"detector__bogus": 1}, {"detector": {"threshold_sigma": 5, "bogus": 1}}):
+    for kw in ({"bogus": 1}, {"detector": {"bogus": 1}}, {"detector__bogus": 1}, {"detector": {"threshold": {"sigma": 5}, "bogus": 1}}):
         with pytest.raises(spot.UnknownParameterError) as e:
             spot.GaussParams(**kw)
-        assert "bogus" in str(e.value) and "detector.threshold_sigma" in str(e.value), kw
+        assert "bogus" in str(e.value) and "detector.threshold.sigma" in str(e.value), kw
     with pytest.raises(spot.UnknownParameterError):
         spot.GaussParams.from_dict({"detector": {"bogus": 1}})
 
 
 def test_invalid_values_are_refused_at_construction():
-    for kw in ({"max_iterations": -1}, {"detector__threshold_sigma": float("nan")}, {"detector__threshold_sigma": -2.0},
+    for kw in ({"max_iterations": -1}, {"detector__threshold__sigma": float("nan")}, {"detector__threshold__sigma": -2.0},
                {"saturation": -5}, {"model": "square"}):
         with pytest.raises(spot.InvalidParameterError):
             spot.GaussParams(**kw)
@@ -154,15 +155,15 @@ def test_to_dict_from_dict_json_round_trip_and_pickle():
 
 def test_repr_is_readable_and_reconstructs():
     assert repr(spot.GaussParams()) == "GaussParams()"
-    p = spot.GaussParams(max_iterations=40, detector={"threshold_sigma": 5.0})
+    p = spot.GaussParams(max_iterations=40, detector={"threshold": {"sigma": 5.0}})
     r = repr(p)
-    assert r == "GaussParams(detector={'threshold_sigma': 5.0}, max_iterations=40)"
+    assert r == "GaussParams(detector={'threshold': {'sigma': 5.0}}, max_iterations=40)"
     assert eval(r, {"GaussParams": spot.GaussParams}) == p
     for cls in CLASSES.values():
         q = cls.paper_exact()
         assert eval(repr(q), {cls.__name__: cls}) == q
     s = str(p)
-    assert "* max_iterations = 40" in s and "  detector.mesh_cell = 64" in s
+    assert "* max_iterations = 40" in s and "  detector.background.mesh_cell = 64" in s
 
 
 def test_keys_match_the_leaves():

@@ -336,7 +336,7 @@ fn parameter_changes_rerun_the_detection() {
 
     // A threshold so high nothing passes: the frame is re-measured at once.
     h.state_mut()
-        .set_param("detector.threshold_sigma", serde_json::json!(1.0e4))
+        .set_param("detector.threshold.sigma", serde_json::json!(1.0e4))
         .unwrap();
     h.run_steps(2);
     assert_eq!(h.state().detections_run(), runs + 1);
@@ -353,9 +353,9 @@ fn parameter_changes_rerun_the_detection() {
     // An invalid value is refused by the core's validation; the last result stays.
     let e = h
         .state_mut()
-        .set_param("detector.threshold_sigma", serde_json::json!(-1.0))
+        .set_param("detector.threshold.sigma", serde_json::json!(-1.0))
         .unwrap_err();
-    assert!(e.contains("threshold_sigma"), "{e}");
+    assert!(e.contains("threshold.sigma"), "{e}");
     assert_eq!(h.state().detections_run(), runs + 1);
     h.run_steps(2);
     assert!(h.query_by_label_contains("not applied").is_some());

@@ -22,7 +22,8 @@ use crate::baselines::centroid::WeightedCentroidParams;
 use crate::baselines::centroid::centroid;
 use crate::baselines::context::SpotContext;
 use crate::baselines::gauss::{GaussFitParams, GaussFitter, GaussModel, Uncertainty, Weighting};
-use crate::detect::detector::{Candidate, Detector, DetectorParams, FrameStats};
+use crate::detect::cutout::Candidate;
+use crate::detect::detector::{DetectionStats, Detector, DetectorParams};
 use crate::error::Error;
 use crate::geom::Transform;
 use crate::image::{FrameView, ImageView, Pixel};
@@ -326,7 +327,7 @@ fn fit_candidate<P: Pixel>(
     fitter: &mut GaussFitter,
     view: ImageView<'_, P>,
     cand: &Candidate,
-    stats: &FrameStats,
+    stats: &DetectionStats,
     sat: u32,
     fallback: &WeightedCentroidParams,
     want_notes: bool,
@@ -398,7 +399,7 @@ impl Locator for GaussLocator {
     }
 }
 
-fn frame_detections(width: usize, height: usize, stats: &FrameStats) -> Detections {
+fn frame_detections(width: usize, height: usize, stats: &DetectionStats) -> Detections {
     let mut d = Detections::empty(width, height);
     d.background = Some(stats.background);
     d.noise = Some(stats.noise);

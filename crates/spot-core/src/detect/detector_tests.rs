@@ -1,5 +1,6 @@
 use super::*;
 use crate::baselines::testutil::*;
+use crate::detect::threshold::border_noise_gain;
 use crate::image::Image;
 
 /// Adds an over-exposed disc (top hat of diameter `d`, edge blur `sb`, plateau `hgt`).
@@ -66,50 +67,6 @@ pub(crate) fn match_candidates(cands: &[Candidate], truths: &[(f64, f64)]) -> (u
         }
     }
     (found, used.iter().filter(|u| !**u).count())
-}
-
-#[test]
-fn histogram_cell_stats_match_the_exact_reference() {
-    let mut det = Detector::new(DetectorParams::default()).unwrap();
-    let mut rng = TestRng::new(2);
-    for &(mean, s, shift, outliers) in &[
-        (100.0f64, 0.0f64, 0u32, 0usize),
-        (100.0, 0.0, 0u32, 0usize),
-        (50.0, 1.0, 0, 0),
-        (30.0, 3.0, 0, 20),
-        (2000.0, 40.0, 0, 50),
-        (300.0, 30.0, 4, 30),
-        (20000.0, 1000.0, 0, 100),
-        (3.0, 2.0, 0, 0),
-    ] {
-        det.samples.clear();
-        for k in 0..1024 {
-            let v = if k < outliers {
-                mean + 50.0 * s.max(1.0)
-            } else {
-                mean + s * rng.normal()
-            };
-            let q = ((v.max(0.0) as u32) >> shift) << shift;
-            det.samples.push(q);
-        }
-        let (m, sg) = det.cell_stats();
-        let (mr, sr) = clipped_stats_reference(&det.samples, 3.0).unwrap();
-        // Both estimate the same thing; the histogram interpolates inside bins,
-        // the reference returns order statistics: they agree to a fraction of σ.
-        let step = (1u32 << shift) as f64;
-        let tol = 0.05 * sr.max(step) + 0.5 * step;
-        assert!(
-            (m - mr).abs() <= tol,
-            "mean {mean} s {s}: hist {m} vs exact {mr}"
-        );
-        assert!(
-            (sg - sr).abs() <= 0.15 * sr + step,
-            "σ: hist {sg} vs exact {sr}"
-        );
-        if s == 0.0 {
-            assert_eq!(m, mean, "a constant cell gives its value exactly");
-        }
-    }
 }
 
 #[test]
@@ -303,11 +260,9 @@ fn hot_pixels_are_rejected_and_noted() {
         cands.iter().map(|c| c.area).sum::<usize>()
     );
     // Disabled: they come back.
-    let mut det = Detector::new(DetectorParams {
-        hot_pixel_ratio: 0.0,
-        ..Default::default()
-    })
-    .unwrap();
+    let mut params = DetectorParams::default();
+    params.components.hot_pixel_ratio = 0.0;
+    let mut det = Detector::new(params).unwrap();
     assert!(det.detect(img.view(), 255, None).len() >= truths.len() + 10);
 }
 
@@ -438,29 +393,14 @@ fn blends_are_flagged_crowded() {
 
 #[test]
 fn invalid_params_are_errors() {
-    for p in [
-        DetectorParams {
-            smoothing_taps: 4,
-            ..Default::default()
-        },
-        DetectorParams {
-            threshold_sigma: f64::NAN,
-            ..Default::default()
-        },
-        DetectorParams {
-            mesh_cell: 0,
-            ..Default::default()
-        },
-        DetectorParams {
-            min_area: 10,
-            max_area: 5,
-            ..Default::default()
-        },
-        DetectorParams {
-            crowding_dip: 1.5,
-            ..Default::default()
-        },
-    ] {
+    let mut cases = vec![DetectorParams::default(); 5];
+    cases[0].smoothing.taps = 4;
+    cases[1].threshold.sigma = f64::NAN;
+    cases[2].background.mesh_cell = 0;
+    cases[3].components.min_area = 10;
+    cases[3].components.max_area = 5;
+    cases[4].blend.dip = 1.5;
+    for p in cases {
         assert!(Detector::new(p).is_err());
     }
 }
@@ -538,11 +478,9 @@ fn detector_speed_and_threshold_choice() {
     // False alarms vs k on noise-only frames (the default is 6).
     let noise = quantize::<u8>(w, h, &render_f64(w, h, 50.0, &[], 4.0, &mut rng), 255);
     for k in [4.0, 4.5, 5.0, 5.5, 6.0] {
-        let mut d = Detector::new(DetectorParams {
-            threshold_sigma: k,
-            ..Default::default()
-        })
-        .unwrap();
+        let mut params = DetectorParams::default();
+        params.threshold.sigma = k;
+        let mut d = Detector::new(params).unwrap();
         let n = d.detect(noise.view(), 255, None).len();
         println!("noise-only 2432×2048, k = {k}: {n} detections");
     }
@@ -581,10 +519,8 @@ fn border_noise_gain_known_values() {
 /// interior's; unscaled it is several times higher.
 #[test]
 fn false_spot_density_is_uniform_up_to_the_border() {
-    let params = DetectorParams {
-        threshold_sigma: 3.5,
-        ..Default::default()
-    };
+    let mut params = DetectorParams::default();
+    params.threshold.sigma = 3.5;
     let mut det = Detector::new(params).unwrap();
     let (w, h) = (256usize, 256usize);
     let band = 2;

@@ -19,7 +19,40 @@
 //! [`smooth_reference`] is the plain 2-D definition; the tests hold every path
 //! equal to it.
 
+use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
+
+/// Parameters of the detector's matched filter (key `detector.smoothing`).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct SmoothingParams {
+    /// Taps of the binomial smoothing kernel, odd, 1..=9 (1 = no smoothing;
+    /// 3, 5, 7, 9 have σ = 0.71, 1.0, 1.22, 1.41 px). Default 7, close to the
+    /// optimal matched filter for spots of σ ≈ 1–2 px.
+    pub taps: usize,
+}
+
+impl Default for SmoothingParams {
+    fn default() -> Self {
+        SmoothingParams { taps: 7 }
+    }
+}
+
+impl SmoothingParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check::int_in_range("smoothing.taps", self.taps, 1, 9)?;
+        if self.taps.is_multiple_of(2) {
+            return Err(Error::invalid(
+                "smoothing.taps",
+                self.taps,
+                "an odd number of taps (1, 3, 5, 7, 9)",
+            ));
+        }
+        Ok(())
+    }
+}
 
 /// Binomial coefficients of `taps` taps (row `taps − 1` of Pascal's triangle).
 pub(crate) fn binomial(taps: usize) -> [u32; 9] {

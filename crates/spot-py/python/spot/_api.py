@@ -91,8 +91,8 @@ def detect(
         Parameters set on top of ``params``, e.g. ``saturation=4095`` (for
         every method, like the CLI's ``--saturation``: set wherever the method
         keeps it, e.g. ``stream.saturation`` on the FPGA path),
-        ``max_iterations=50``, nested as ``detector={"threshold_sigma": 5}``,
-        ``detector__threshold_sigma=5`` or ``**{"detector.threshold_sigma": 5}``.
+        ``max_iterations=50``, nested as ``detector={"threshold": {"sigma": 5}}``,
+        ``detector__threshold__sigma=5`` or ``**{"detector.threshold.sigma": 5}``.
         An unknown key raises :class:`spot.UnknownParameterError` listing the
         valid ones; a bad value :class:`spot.InvalidParameterError`.
 

@@ -148,9 +148,9 @@ class Params:
 
     Construct with keyword arguments; nested groups take dicts (merged into the
     defaults), and any dotted key of :meth:`keys` works too, as
-    ``GaussParams(**{"detector.threshold_sigma": 5})`` or
-    ``GaussParams(detector__threshold_sigma=5)``. Attributes read and assign the
-    fields (``p.detector.threshold_sigma = 5``); every change is validated by the
+    ``GaussParams(**{"detector.threshold.sigma": 5})`` or
+    ``GaussParams(detector__threshold__sigma=5)``. Attributes read and assign the
+    fields (``p.detector.threshold.sigma = 5``); every change is validated by the
     core and an invalid one leaves the object unchanged.
     """
 

@@ -170,7 +170,7 @@ fn params_validate() {
     p.centroid.threshold_sigma = -1.0;
     assert!(CentroidLocator::new(p).is_err());
     let mut p = GaussParams::default();
-    p.detector.smoothing_taps = 2;
+    p.detector.smoothing.taps = 2;
     assert!(GaussLocator::new(p).is_err());
     assert!(
         GaussLocator::new(GaussParams {
@@ -193,9 +193,12 @@ fn params_round_trip_through_json() {
     assert_eq!(serde_json::from_str::<GaussParams>(&j).unwrap(), p);
     // Missing fields take their defaults.
     let q: CentroidParams =
-        serde_json::from_str(r#"{"detector": {"threshold_sigma": 7.0}}"#).unwrap();
-    assert_eq!(q.detector.threshold_sigma, 7.0);
-    assert_eq!(q.detector.mesh_cell, DetectorParams::default().mesh_cell);
+        serde_json::from_str(r#"{"detector": {"threshold": {"sigma": 7.0}}}"#).unwrap();
+    assert_eq!(q.detector.threshold.sigma, 7.0);
+    assert_eq!(
+        q.detector.background.mesh_cell,
+        DetectorParams::default().background.mesh_cell
+    );
 }
 
 /// A noise-free 8-bit scene of a few Gaussian spots on a flat background.

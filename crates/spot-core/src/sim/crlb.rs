@@ -53,7 +53,7 @@
 use crate::error::{Error, check};
 use crate::geom::Rect;
 use crate::math::norm_cdf;
-use crate::sim::diffraction::Diffraction;
+use crate::sim::diffraction::{Diffraction, diffracted_window};
 use crate::sim::model::{SpotModel, SpotSpec};
 use crate::sim::sensor::Sensor;
 use nalgebra::DMatrix;
@@ -368,14 +368,14 @@ fn crlb_from_fisher(names: &[&'static str], fisher: DMatrix<f64>, pixels: usize)
 }
 
 /// Largest number of pixels a bound is summed over (8192²): bounds memory.
-pub const MAX_PIXELS: usize = 1 << 26;
+pub const MAX_WINDOW_PIXELS: usize = 1 << 26;
 
 fn check_pixels(n: usize) -> Result<(), Error> {
-    if n > MAX_PIXELS {
+    if n > MAX_WINDOW_PIXELS {
         return Err(Error::invalid(
             "window",
             format!("{n} pixels"),
-            &format!("at most {MAX_PIXELS} pixels"),
+            &format!("at most {MAX_WINDOW_PIXELS} pixels"),
         ));
     }
     Ok(())
@@ -534,7 +534,7 @@ pub fn crlb_for_model(
     let n = w * h;
     let render = |m: &SpotModel, out: &mut [f64]| -> Result<(), Error> {
         match &params.diffraction {
-            Some(d) => crate::sim::scene::diffracted_window(m, d, x0, y0, w, h, out),
+            Some(d) => diffracted_window(m, d, x0, y0, w, h, out),
             None => m.render_window(x0, y0, w, h, out),
         }
     };
@@ -972,6 +972,80 @@ mod tests {
             let brute = (cont + point) * s * s;
             let f = censored_information_factor(mu, s, lo, hi);
             assert!((f - brute).abs() < 1e-6, "μ={mu}: {f} vs {brute}");
+        }
+    }
+
+    #[test]
+    fn diffraction_effect_size_at_paper_distances() {
+        // How big is the ringing? Discs of the led-target sizes at 10, 20, 30 m
+        // (plateau H, σ_b = 0.6 px, focus at ∞): peak overshoot above the plateau,
+        // largest change of any pixel, shift of the intensity centroid, and the
+        // Cramér–Rao bound on an 8-bit clipped sensor with and without ringing.
+        let h = 200.0;
+        for (z, d) in [(10.0, 15.0), (20.0, 9.75), (30.0, 8.0)] {
+            let diff = Diffraction::default().at_distance(z);
+            let spec = SpotSpec::disc(31.37, 31.81, h, d, 0.6);
+            let n = 64;
+            let mut patch = vec![0.0; n * n];
+            spec.model()
+                .unwrap()
+                .render_window(0, 0, n, n, &mut patch)
+                .unwrap();
+            let before = patch.clone();
+            diff.apply(&mut patch, n, n).unwrap();
+            let overshoot = patch.iter().cloned().fold(0.0, f64::max) / h - 1.0;
+            let max_change = patch
+                .iter()
+                .zip(&before)
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max)
+                / h;
+            let centroid = |p: &[f64]| {
+                let t: f64 = p.iter().sum();
+                let cx: f64 = p
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| (k % n) as f64 * v)
+                    .sum::<f64>()
+                    / t;
+                let cy: f64 = p
+                    .iter()
+                    .enumerate()
+                    .map(|(k, v)| (k / n) as f64 * v)
+                    .sum::<f64>()
+                    / t;
+                (cx, cy)
+            };
+            let (c0, c1) = (centroid(&before), centroid(&patch));
+            let shift = (c1.0 - c0.0).hypot(c1.1 - c0.1);
+            let sensor = Sensor::additive(255, 10.0, 2.0);
+            let bright = SpotSpec::disc(31.37, 31.81, 490.0, d, 0.6);
+            let plain = crlb_for_spot_with(&bright, &sensor, &CrlbParams::default())
+                .unwrap()
+                .sigma_x;
+            let rung = crlb_for_spot_with(
+                &bright,
+                &sensor,
+                &CrlbParams {
+                    diffraction: Some(diff.clone()),
+                    ..CrlbParams::default()
+                },
+            )
+            .unwrap()
+            .sigma_x;
+            println!(
+                "Z = {z} m, D = {d} px: Δz = {:.0} µm, reach {:.1} px, overshoot {:.1} % of H, max pixel change {:.1} % of H, centroid shift {shift:.1e} px, CRLB x {plain:.4} → {rung:.4} px",
+                diff.defocus_m() * 1e6,
+                diff.spread_px(),
+                overshoot * 100.0,
+                max_change * 100.0
+            );
+            assert!(overshoot > 0.0 && overshoot < 0.6);
+            assert!(max_change > 0.01);
+            // Exact in the continuum for a real (flat-phase) field; the periodic
+            // discrete transform leaves a residue far below any measurable level.
+            assert!(shift < 1e-5, "the centre must not move: {shift}");
+            assert!(rung.is_finite() && rung > 0.0);
         }
     }
 }

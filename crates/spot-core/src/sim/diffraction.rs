@@ -50,6 +50,7 @@
 //! ```
 
 use crate::error::{Error, check};
+use crate::sim::model::SpotModel;
 use rustfft::FftPlanner;
 use rustfft::num_complex::Complex64;
 use std::f64::consts::PI;
@@ -218,6 +219,61 @@ fn fft_2d(
     }
 }
 
+/// Largest side of a diffracted patch, px: bounds memory (a complex 2048² patch
+/// is 64 MB) for huge spots.
+const MAX_FFT_SIDE: usize = 2048;
+
+/// Refuses a patch wider or taller than [`MAX_FFT_SIDE`].
+pub(crate) fn check_fft_size(w: usize, h: usize) -> Result<(), Error> {
+    if w > MAX_FFT_SIDE || h > MAX_FFT_SIDE {
+        return Err(Error::invalid(
+            "spot size with diffraction",
+            format!("{w}×{h} px patch"),
+            &format!("a support plus ringing of at most {MAX_FFT_SIDE} px"),
+        ));
+    }
+    Ok(())
+}
+
+/// The diffracted signal of `model` on the window `(x0, y0, w, h)`: the model is
+/// rendered on its support padded by the ringing's reach, diffracted, and the
+/// window cut out (zero where the padded patch does not reach).
+pub(crate) fn diffracted_window(
+    model: &SpotModel,
+    d: &Diffraction,
+    x0: i64,
+    y0: i64,
+    w: usize,
+    h: usize,
+    out: &mut [f64],
+) -> Result<(), Error> {
+    let spec = model.spec();
+    let (sx0, sy0, sx1, sy1) = spec
+        .support_bounds()
+        .ok_or_else(|| Error::invalid("spot", format!("{spec:?}"), "a finite spot"))?;
+    let pad = d.padding_px() as i64;
+    let (px0, py0) = (sx0 - pad, sy0 - pad);
+    let (pw, ph) = (
+        (sx1 - sx0 + 1 + 2 * pad) as usize,
+        (sy1 - sy0 + 1 + 2 * pad) as usize,
+    );
+    check_fft_size(pw, ph)?;
+    let mut patch = vec![0.0; pw * ph];
+    model.render_window(px0, py0, pw, ph, &mut patch)?;
+    d.apply(&mut patch, pw, ph)?;
+    for j in 0..h {
+        for i in 0..w {
+            let (px, py) = (x0 + i as i64 - px0, y0 + j as i64 - py0);
+            out[j * w + i] = if px >= 0 && py >= 0 && (px as usize) < pw && (py as usize) < ph {
+                patch[py as usize * pw + px as usize]
+            } else {
+                0.0
+            };
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -289,81 +345,5 @@ mod tests {
             ..Diffraction::default()
         };
         assert!(bad.apply(&mut p, 2, 2).is_err());
-    }
-
-    #[test]
-    fn effect_size_at_paper_distances() {
-        // How big is the ringing? Discs of the led-target sizes at 10, 20, 30 m
-        // (plateau H, σ_b = 0.6 px, focus at ∞): peak overshoot above the plateau,
-        // largest change of any pixel, shift of the intensity centroid, and the
-        // Cramér–Rao bound on an 8-bit clipped sensor with and without ringing.
-        use crate::sim::crlb::{CrlbParams, crlb_for_spot_with};
-        use crate::sim::sensor::Sensor;
-        let h = 200.0;
-        for (z, d) in [(10.0, 15.0), (20.0, 9.75), (30.0, 8.0)] {
-            let diff = Diffraction::default().at_distance(z);
-            let spec = SpotSpec::disc(31.37, 31.81, h, d, 0.6);
-            let n = 64;
-            let mut patch = vec![0.0; n * n];
-            spec.model()
-                .unwrap()
-                .render_window(0, 0, n, n, &mut patch)
-                .unwrap();
-            let before = patch.clone();
-            diff.apply(&mut patch, n, n).unwrap();
-            let overshoot = patch.iter().cloned().fold(0.0, f64::max) / h - 1.0;
-            let max_change = patch
-                .iter()
-                .zip(&before)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0, f64::max)
-                / h;
-            let centroid = |p: &[f64]| {
-                let t: f64 = p.iter().sum();
-                let cx: f64 = p
-                    .iter()
-                    .enumerate()
-                    .map(|(k, v)| (k % n) as f64 * v)
-                    .sum::<f64>()
-                    / t;
-                let cy: f64 = p
-                    .iter()
-                    .enumerate()
-                    .map(|(k, v)| (k / n) as f64 * v)
-                    .sum::<f64>()
-                    / t;
-                (cx, cy)
-            };
-            let (c0, c1) = (centroid(&before), centroid(&patch));
-            let shift = (c1.0 - c0.0).hypot(c1.1 - c0.1);
-            let sensor = Sensor::additive(255, 10.0, 2.0);
-            let bright = SpotSpec::disc(31.37, 31.81, 490.0, d, 0.6);
-            let plain = crlb_for_spot_with(&bright, &sensor, &CrlbParams::default())
-                .unwrap()
-                .sigma_x;
-            let rung = crlb_for_spot_with(
-                &bright,
-                &sensor,
-                &CrlbParams {
-                    diffraction: Some(diff.clone()),
-                    ..CrlbParams::default()
-                },
-            )
-            .unwrap()
-            .sigma_x;
-            println!(
-                "Z = {z} m, D = {d} px: Δz = {:.0} µm, reach {:.1} px, overshoot {:.1} % of H, max pixel change {:.1} % of H, centroid shift {shift:.1e} px, CRLB x {plain:.4} → {rung:.4} px",
-                diff.defocus_m() * 1e6,
-                diff.spread_px(),
-                overshoot * 100.0,
-                max_change * 100.0
-            );
-            assert!(overshoot > 0.0 && overshoot < 0.6);
-            assert!(max_change > 0.01);
-            // Exact in the continuum for a real (flat-phase) field; the periodic
-            // discrete transform leaves a residue far below any measurable level.
-            assert!(shift < 1e-5, "the centre must not move: {shift}");
-            assert!(rung.is_finite() && rung > 0.0);
-        }
     }
 }

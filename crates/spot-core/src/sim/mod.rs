@@ -8,10 +8,13 @@
 //! | [`model`] | [`SpotSpec`]: Gaussian, elliptical Gaussian, blurred disc, integrated over pixels |
 //! | [`sensor`] | [`Sensor`]: gain, shot/read noise, background, quantisation, clipping |
 //! | [`diffraction`] | paper 1 eq. (31) as coherent defocus ringing |
-//! | [`scene`] | [`Scene`]: spots → noisy [`crate::image::Frame`] + [`TruthRow`]s |
+//! | [`crlb`] | the Cramér–Rao bound of a spot model seen through a sensor |
 //! | [`truth`] | [`TruthRow`] and its CSV form, with per-spot Cramér–Rao bounds |
+//! | [`scene`] | [`Scene`]: spots → noisy [`crate::image::Frame`] + [`TruthRow`]s |
 //! | [`motion`] | paper 1's rail profile, camera, 12-LED target |
 //! | [`scenarios`] | the named scenarios (`paper1-discs`, `paper2-snr`, `led-target`, …) |
+//!
+//! The table is in import order: each module imports only those above it.
 //!
 //! Everything is deterministic given a seed and runs on wasm32 (no threads, no
 //! file I/O outside the `io` feature).
@@ -35,9 +38,10 @@ pub mod scene;
 pub mod sensor;
 pub mod truth;
 
+pub use diffraction::Diffraction;
 pub use model::{Profile, SpotModel, SpotSpec};
 pub use rng::Rng;
 pub use scenarios::{Scenario, ScenarioParams};
-pub use scene::{Diffraction, Scene};
+pub use scene::Scene;
 pub use sensor::{Sensor, Storage};
 pub use truth::TruthRow;

@@ -27,11 +27,10 @@
 //! assert!(truth[0].crlb_x > 0.0 && truth[0].crlb_x < 0.05);
 //! ```
 
-pub use crate::sim::diffraction::Diffraction;
-
 use crate::error::{Error, check};
 use crate::image::{Frame, Image};
 use crate::sim::crlb::{Crlb, CrlbParams, crlb_for_model};
+use crate::sim::diffraction::{Diffraction, check_fft_size};
 use crate::sim::model::{SpotModel, SpotSpec};
 use crate::sim::rng::Rng;
 use crate::sim::sensor::{RecordedDistribution, Sensor, Storage};
@@ -384,21 +383,6 @@ impl Scene {
     }
 }
 
-/// Largest side of a diffracted patch, px: bounds memory (a complex 2048² patch
-/// is 64 MB) for huge spots.
-const MAX_FFT_SIDE: usize = 2048;
-
-fn check_fft_size(w: usize, h: usize) -> Result<(), Error> {
-    if w > MAX_FFT_SIDE || h > MAX_FFT_SIDE {
-        return Err(Error::invalid(
-            "spot size with diffraction",
-            format!("{w}×{h} px patch"),
-            &format!("a support plus ringing of at most {MAX_FFT_SIDE} px"),
-        ));
-    }
-    Ok(())
-}
-
 /// Calls `f(x, y, value)` for every pixel of `p` inside the `w × h` frame.
 fn add_patch(p: &Patch, w: usize, h: usize, mut f: impl FnMut(usize, usize, f64)) {
     for j in 0..p.h {
@@ -414,45 +398,6 @@ fn add_patch(p: &Patch, w: usize, h: usize, mut f: impl FnMut(usize, usize, f64)
             f(x as usize, y as usize, p.data[j * p.w + i]);
         }
     }
-}
-
-/// The diffracted signal of `model` on the window `(x0, y0, w, h)`: the model is
-/// rendered on its support padded by the ringing's reach, diffracted, and the
-/// window cut out (zero where the padded patch does not reach).
-pub(crate) fn diffracted_window(
-    model: &SpotModel,
-    d: &Diffraction,
-    x0: i64,
-    y0: i64,
-    w: usize,
-    h: usize,
-    out: &mut [f64],
-) -> Result<(), Error> {
-    let spec = model.spec();
-    let (sx0, sy0, sx1, sy1) = spec
-        .support_bounds()
-        .ok_or_else(|| Error::invalid("spot", format!("{spec:?}"), "a finite spot"))?;
-    let pad = d.padding_px() as i64;
-    let (px0, py0) = (sx0 - pad, sy0 - pad);
-    let (pw, ph) = (
-        (sx1 - sx0 + 1 + 2 * pad) as usize,
-        (sy1 - sy0 + 1 + 2 * pad) as usize,
-    );
-    check_fft_size(pw, ph)?;
-    let mut patch = vec![0.0; pw * ph];
-    model.render_window(px0, py0, pw, ph, &mut patch)?;
-    d.apply(&mut patch, pw, ph)?;
-    for j in 0..h {
-        for i in 0..w {
-            let (px, py) = (x0 + i as i64 - px0, y0 + j as i64 - py0);
-            out[j * w + i] = if px >= 0 && py >= 0 && (px as usize) < pw && (py as usize) < ph {
-                patch[py as usize * pw + px as usize]
-            } else {
-                0.0
-            };
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

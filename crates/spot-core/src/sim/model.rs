@@ -455,8 +455,10 @@ impl DiscProfile {
     }
 }
 
+/// A [`Profile`] with the constants and quadrature rules of its pixel integral
+/// computed once.
 #[derive(Clone, Debug)]
-enum Kind {
+enum PreparedProfile {
     Gauss {
         sigma: f64,
         /// `A · 2πσ²`: the peak times the area of the unit-peak Gaussian.
@@ -490,7 +492,7 @@ enum Kind {
 #[derive(Clone, Debug)]
 pub struct SpotModel {
     spec: SpotSpec,
-    kind: Kind,
+    kind: PreparedProfile,
 }
 
 impl SpotModel {
@@ -498,7 +500,7 @@ impl SpotModel {
     pub fn new(spec: &SpotSpec) -> Result<Self, Error> {
         spec.validate()?;
         let kind = match spec.profile {
-            Profile::Gaussian { sigma } => Kind::Gauss {
+            Profile::Gaussian { sigma } => PreparedProfile::Gauss {
                 sigma,
                 scale: spec.amplitude * 2.0 * PI * sigma * sigma,
             },
@@ -520,7 +522,7 @@ impl SpotModel {
                 let n = ((6.0 / scale_y).ceil() as usize + 6).clamp(8, 64);
                 let gl = Rule::legendre(n);
                 let (nodes, weights) = gl.mapped(-0.5, 0.5);
-                Kind::Elliptical {
+                PreparedProfile::Elliptical {
                     sqrt_p00: p00.sqrt(),
                     shear: p01 / p00,
                     half_inv_s11: 0.5 / s11,
@@ -543,7 +545,7 @@ impl SpotModel {
                         rule.push((dx, dy, wx * wy));
                     }
                 }
-                Kind::Disc {
+                PreparedProfile::Disc {
                     r_in: table.r0,
                     r_out: table.r_end,
                     table,
@@ -562,11 +564,13 @@ impl SpotModel {
         m.spec.y = y;
         m.spec.amplitude = amplitude;
         match &mut m.kind {
-            Kind::Gauss { sigma, scale } => *scale = amplitude * 2.0 * PI * *sigma * *sigma,
-            Kind::Elliptical {
+            PreparedProfile::Gauss { sigma, scale } => {
+                *scale = amplitude * 2.0 * PI * *sigma * *sigma
+            }
+            PreparedProfile::Elliptical {
                 sqrt_p00, scale, ..
             } => *scale = amplitude * (2.0 * PI).sqrt() / *sqrt_p00,
-            Kind::Disc { .. } => {}
+            PreparedProfile::Disc { .. } => {}
         }
         m
     }
@@ -582,12 +586,12 @@ impl SpotModel {
         let dx = px as f64 - self.spec.x;
         let dy = py as f64 - self.spec.y;
         match &self.kind {
-            Kind::Gauss { sigma, scale } => {
+            PreparedProfile::Gauss { sigma, scale } => {
                 scale
                     * gauss_pixel_fraction(dx, 0.0, *sigma)
                     * gauss_pixel_fraction(dy, 0.0, *sigma)
             }
-            Kind::Elliptical {
+            PreparedProfile::Elliptical {
                 sqrt_p00,
                 shear,
                 half_inv_s11,
@@ -603,7 +607,7 @@ impl SpotModel {
                 }
                 scale * acc
             }
-            Kind::Disc {
+            PreparedProfile::Disc {
                 table,
                 r_in,
                 r_out,
@@ -649,7 +653,7 @@ impl SpotModel {
                 len: out.len(),
             });
         }
-        if let Kind::Gauss { sigma, scale } = self.kind {
+        if let PreparedProfile::Gauss { sigma, scale } = self.kind {
             let fx: Vec<f64> = (0..w)
                 .map(|i| gauss_pixel_fraction((x0 + i as i64) as f64, self.spec.x, sigma))
                 .collect();
@@ -689,7 +693,7 @@ impl SpotModel {
         let r = self.spec.support_radius();
         let r_pix = r + FRAC_1_SQRT_2;
         match self.kind {
-            Kind::Gauss { sigma, scale } => {
+            PreparedProfile::Gauss { sigma, scale } => {
                 let fx: Vec<f64> = (rect.x..rect.right())
                     .map(|i| gauss_pixel_fraction(i as f64, self.spec.x, sigma))
                     .collect();
@@ -724,10 +728,10 @@ impl SpotModel {
     pub fn point_value(&self, dx: f64, dy: f64) -> f64 {
         let a = self.spec.amplitude;
         match &self.kind {
-            Kind::Gauss { sigma, .. } => {
+            PreparedProfile::Gauss { sigma, .. } => {
                 a * libm::exp(-0.5 * (dx * dx + dy * dy) / (sigma * sigma))
             }
-            Kind::Elliptical {
+            PreparedProfile::Elliptical {
                 sqrt_p00,
                 shear,
                 half_inv_s11,
@@ -736,7 +740,7 @@ impl SpotModel {
                 let u = (dx + shear * dy) * sqrt_p00;
                 a * libm::exp(-0.5 * u * u - half_inv_s11 * dy * dy)
             }
-            Kind::Disc { table, .. } => a * table.eval((dx * dx + dy * dy).sqrt()),
+            PreparedProfile::Disc { table, .. } => a * table.eval((dx * dx + dy * dy).sqrt()),
         }
     }
 }
@@ -950,7 +954,7 @@ mod tests {
         for (d, s) in [(10.0, 0.6), (15.0, 0.3), (8.0, 1.2), (3.0, 0.5)] {
             let spec = SpotSpec::disc(0.31, -0.17, 1.0, d, s);
             let m = spec.model().unwrap();
-            let Kind::Disc { table, .. } = &m.kind else {
+            let PreparedProfile::Disc { table, .. } = &m.kind else {
                 unreachable!()
             };
             let (nodes, weights) = Rule::legendre(48).mapped(-0.5, 0.5);

@@ -87,7 +87,7 @@ impl Phase {
             Phase::Accelerating { acceleration } | Phase::Decelerating { acceleration } => {
                 acceleration
             }
-            _ => 0.0,
+            Phase::Static | Phase::Cruising { .. } => 0.0,
         }
     }
 }

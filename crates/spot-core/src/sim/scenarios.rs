@@ -74,16 +74,67 @@ use crate::sim::sensor::Sensor;
 use crate::sim::truth::TruthRow;
 
 /// Every scenario name, in the order the CLI lists them.
-pub const NAMES: [&str; 8] = [
-    "paper1-discs",
-    "paper2-snr",
-    "paper2-flicker",
-    "paper2-small",
-    "led-target",
-    "noise-only",
-    "saturated",
-    "empty",
-];
+pub const NAMES: [&str; 8] = {
+    let mut names = [""; 8];
+    let mut i = 0;
+    while i < names.len() {
+        names[i] = ScenarioName::ALL[i].as_str();
+        i += 1;
+    }
+    names
+};
+
+/// One variant per scenario: every `match` on it names them all, so a new
+/// scenario cannot fall silently into another's branch.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum ScenarioName {
+    Paper1Discs,
+    Paper2Snr,
+    Paper2Flicker,
+    Paper2Small,
+    LedTarget,
+    NoiseOnly,
+    Saturated,
+    Empty,
+}
+
+impl ScenarioName {
+    /// Every scenario, in the order of [`NAMES`].
+    const ALL: [ScenarioName; 8] = [
+        ScenarioName::Paper1Discs,
+        ScenarioName::Paper2Snr,
+        ScenarioName::Paper2Flicker,
+        ScenarioName::Paper2Small,
+        ScenarioName::LedTarget,
+        ScenarioName::NoiseOnly,
+        ScenarioName::Saturated,
+        ScenarioName::Empty,
+    ];
+
+    const fn as_str(self) -> &'static str {
+        match self {
+            ScenarioName::Paper1Discs => "paper1-discs",
+            ScenarioName::Paper2Snr => "paper2-snr",
+            ScenarioName::Paper2Flicker => "paper2-flicker",
+            ScenarioName::Paper2Small => "paper2-small",
+            ScenarioName::LedTarget => "led-target",
+            ScenarioName::NoiseOnly => "noise-only",
+            ScenarioName::Saturated => "saturated",
+            ScenarioName::Empty => "empty",
+        }
+    }
+
+    /// The scenario called `name`; [`Error::UnknownScenario`] lists the valid names.
+    fn parse(name: &str) -> Result<ScenarioName, Error> {
+        ScenarioName::ALL
+            .into_iter()
+            .find(|n| n.as_str() == name)
+            .ok_or_else(|| Error::UnknownScenario {
+                name: name.to_string(),
+                valid: NAMES.join(", "),
+            })
+    }
+}
 
 /// Paper 2's SNR levels, dB (Tables 1–3).
 pub const PAPER2_SNR_DB: [f64; 5] = [15.0, 17.5, 20.0, 22.5, 25.0];
@@ -254,7 +305,7 @@ impl ScenarioParams {
 
 /// Which generator.
 #[derive(Clone, Debug, PartialEq)]
-enum Kind {
+enum Generator {
     Paper1Discs {
         diameter: f64,
         edge_sigma: f64,
@@ -292,7 +343,7 @@ enum Amplitude {
 pub struct Scenario {
     name: &'static str,
     params: ScenarioParams,
-    kind: Kind,
+    generator: Generator,
     sensor: Sensor,
     frames: usize,
     width: usize,
@@ -316,6 +367,159 @@ fn apply_overrides(mut sensor: Sensor, p: &ScenarioParams) -> Sensor {
     sensor
 }
 
+/// What a scenario's builder fixes before the parameter overrides of the
+/// sensor ([`apply_overrides`]) are applied.
+struct Setup {
+    generator: Generator,
+    sensor: Sensor,
+    frames: usize,
+    width: usize,
+    height: usize,
+    diffraction: Option<Diffraction>,
+}
+
+impl Setup {
+    /// `paper1-discs`: 9 discs on a jittered 3×3 grid of cells large enough for
+    /// the disc, its blur and its ringing.
+    fn paper1_discs(p: &ScenarioParams, base: Sensor) -> Setup {
+        let fs = base.full_scale as f64;
+        let scale = fs / 255.0;
+        let diameter = p.diameter.unwrap_or(12.0);
+        let edge_sigma = p.edge_sigma.unwrap_or(0.6);
+        let (gain, read) = p.noise.gain_and_read_noise();
+        let sensor = Sensor {
+            gain: gain * scale,
+            read_noise: read * scale,
+            ..base
+        };
+        let diffraction = p
+            .diffraction
+            .then(|| Diffraction::default().at_distance(p.distance_m.unwrap_or(30.0)));
+        let support = diameter + 2.0 * 4.8 * edge_sigma;
+        let pad = diffraction.as_ref().map_or(0, |d| d.padding_px()) as f64;
+        let cell = ((support + 2.0 * pad + 16.0).max(64.0) / 8.0).ceil() as usize * 8;
+        let jitter = 4.0;
+        let side = 3 * cell;
+        Setup {
+            generator: Generator::Paper1Discs {
+                diameter,
+                edge_sigma,
+                plateau: 2.0 * fs,
+                cell,
+                jitter,
+            },
+            sensor,
+            frames: p.frames.unwrap_or(100),
+            width: p.width.unwrap_or(side).max(side),
+            height: p.height.unwrap_or(side).max(side),
+            diffraction,
+        }
+    }
+
+    /// `paper2-snr` and `paper2-flicker`: σ = 2 px spots of `amplitude` on
+    /// `background` (DN), the additive noise set by the SNR relative to the
+    /// amplitude `a_ref` (DN).
+    fn paper2(
+        p: &ScenarioParams,
+        base: &Sensor,
+        amplitude: Amplitude,
+        background: f64,
+        a_ref: f64,
+    ) -> Setup {
+        let snr = p.snr_db.unwrap_or(20.0);
+        let count = p.spots_per_frame.unwrap_or(1);
+        let noise = a_ref / libm::pow(10.0, snr / 20.0);
+        let sensor = Sensor::additive(base.full_scale, background, noise);
+        let cell = 32;
+        let cols = (count as f64).sqrt().ceil() as usize;
+        let rows = count.div_ceil(cols);
+        Setup {
+            generator: Generator::Paper2 {
+                sigma: 2.0,
+                cell,
+                cols,
+                count,
+                amplitude,
+                sigma_range: None,
+            },
+            sensor,
+            frames: p.frames.unwrap_or(200),
+            width: cols * cell,
+            height: rows * cell,
+            diffraction: None,
+        }
+    }
+
+    /// `paper2-small`: 12 spots of Ø 4–7 px (σ = Ø/6) at 60 % of full scale.
+    fn paper2_small(p: &ScenarioParams, base: Sensor) -> Setup {
+        let fs = base.full_scale as f64;
+        let count = p.spots_per_frame.unwrap_or(12);
+        let cell = 24;
+        let cols = if count == 12 {
+            4
+        } else {
+            (count as f64).sqrt().ceil() as usize
+        };
+        let rows = count.div_ceil(cols);
+        Setup {
+            generator: Generator::Paper2 {
+                sigma: 1.0,
+                cell,
+                cols,
+                count,
+                amplitude: Amplitude::Fixed(0.6 * fs),
+                sigma_range: Some((4.0 / 6.0, 7.0 / 6.0)),
+            },
+            sensor: base,
+            frames: p.frames.unwrap_or(100),
+            width: cols * cell,
+            height: rows * cell,
+            diffraction: None,
+        }
+    }
+
+    /// `led-target`: the 12-LED target moved along paper 1's rail profile.
+    fn led_target(p: &ScenarioParams, base: Sensor) -> Setup {
+        let fs = base.full_scale as f64;
+        let z = p.distance_m.unwrap_or(10.0);
+        let fps = p.fps.unwrap_or(200.0);
+        let mut setup = RailSetup::paper1(p.mode, z);
+        setup.camera.width = p.width.unwrap_or(setup.camera.width);
+        setup.camera.height = p.height.unwrap_or(setup.camera.height);
+        let diffraction = p.diffraction.then(|| Diffraction::default().at_distance(z));
+        let frames = p
+            .frames
+            .unwrap_or((setup.profile.duration() * fps).floor() as usize + 1);
+        let (width, height) = (setup.camera.width, setup.camera.height);
+        Setup {
+            generator: Generator::Led {
+                setup: Box::new(setup),
+                fps,
+                edge_sigma: p.edge_sigma.unwrap_or(0.6),
+                plateau: 2.0 * fs,
+            },
+            sensor: base,
+            frames,
+            width,
+            height,
+            diffraction,
+        }
+    }
+
+    /// `noise-only`, `saturated`, `empty`: no spot, `sensor` alone; 256×256
+    /// unless the parameters set the size.
+    fn flat(p: &ScenarioParams, sensor: Sensor) -> Setup {
+        Setup {
+            generator: Generator::Flat,
+            sensor,
+            frames: p.frames.unwrap_or(10),
+            width: p.width.unwrap_or(256),
+            height: p.height.unwrap_or(256),
+            diffraction: None,
+        }
+    }
+}
+
 impl Scenario {
     /// Every scenario name.
     pub fn names() -> &'static [&'static str] {
@@ -325,179 +529,58 @@ impl Scenario {
     /// The scenario `name` with `params`; [`Error::UnknownScenario`] lists the valid names.
     pub fn by_name(name: &str, params: ScenarioParams) -> Result<Scenario, Error> {
         params.validate()?;
+        let name = ScenarioName::parse(name)?;
         let p = &params;
-        let bits = p.bits.unwrap_or(8);
-        let base = Sensor::bits(bits);
+        let base = Sensor::bits(p.bits.unwrap_or(8));
         let fs = base.full_scale as f64;
         // DN at 8 bits → DN at this bit depth.
         let scale = fs / 255.0;
-        let name =
-            NAMES
-                .iter()
-                .copied()
-                .find(|n| *n == name)
-                .ok_or_else(|| Error::UnknownScenario {
-                    name: name.to_string(),
-                    valid: NAMES.join(", "),
-                })?;
-        let mut diffraction = None;
-        let (kind, sensor, frames, width, height) = match name {
-            "paper1-discs" => {
-                let diameter = p.diameter.unwrap_or(12.0);
-                let edge_sigma = p.edge_sigma.unwrap_or(0.6);
-                let (gain, read) = p.noise.gain_and_read_noise();
-                let sensor = Sensor {
-                    gain: gain * scale,
-                    read_noise: read * scale,
-                    ..base
-                };
-                if p.diffraction {
-                    diffraction =
-                        Some(Diffraction::default().at_distance(p.distance_m.unwrap_or(30.0)));
-                }
-                let support = diameter + 2.0 * 4.8 * edge_sigma;
-                let pad = diffraction.as_ref().map_or(0, |d| d.padding_px()) as f64;
-                let cell = ((support + 2.0 * pad + 16.0).max(64.0) / 8.0).ceil() as usize * 8;
-                let jitter = 4.0;
-                let side = 3 * cell;
-                (
-                    Kind::Paper1Discs {
-                        diameter,
-                        edge_sigma,
-                        plateau: 2.0 * fs,
-                        cell,
-                        jitter,
-                    },
-                    sensor,
-                    p.frames.unwrap_or(100),
-                    p.width.unwrap_or(side).max(side),
-                    p.height.unwrap_or(side).max(side),
-                )
+        let setup = match name {
+            ScenarioName::Paper1Discs => Setup::paper1_discs(p, base),
+            ScenarioName::Paper2Snr => Setup::paper2(
+                p,
+                &base,
+                Amplitude::Fixed(90.0 * scale),
+                82.0 * scale,
+                90.0 * scale,
+            ),
+            ScenarioName::Paper2Flicker => {
+                let b = 60.0 * scale;
+                let amplitude = Amplitude::Uniform(180.0 * scale - b, 230.0 * scale - b);
+                Setup::paper2(p, &base, amplitude, b, 145.0 * scale)
             }
-            "paper2-snr" | "paper2-flicker" => {
-                let snr = p.snr_db.unwrap_or(20.0);
-                let count = p.spots_per_frame.unwrap_or(1);
-                let (amplitude, background, a_ref) = if name == "paper2-snr" {
-                    (Amplitude::Fixed(90.0 * scale), 82.0 * scale, 90.0 * scale)
-                } else {
-                    let b = 60.0 * scale;
-                    (
-                        Amplitude::Uniform(180.0 * scale - b, 230.0 * scale - b),
-                        b,
-                        145.0 * scale,
-                    )
-                };
-                let noise = a_ref / libm::pow(10.0, snr / 20.0);
-                let sensor = Sensor::additive(base.full_scale, background, noise);
-                let cell = 32;
-                let cols = (count as f64).sqrt().ceil() as usize;
-                let rows = count.div_ceil(cols);
-                (
-                    Kind::Paper2 {
-                        sigma: 2.0,
-                        cell,
-                        cols,
-                        count,
-                        amplitude,
-                        sigma_range: None,
-                    },
-                    sensor,
-                    p.frames.unwrap_or(200),
-                    cols * cell,
-                    rows * cell,
-                )
-            }
-            "paper2-small" => {
-                let count = p.spots_per_frame.unwrap_or(12);
-                let cell = 24;
-                let cols = if count == 12 {
-                    4
-                } else {
-                    (count as f64).sqrt().ceil() as usize
-                };
-                let rows = count.div_ceil(cols);
-                (
-                    Kind::Paper2 {
-                        sigma: 1.0,
-                        cell,
-                        cols,
-                        count,
-                        amplitude: Amplitude::Fixed(0.6 * fs),
-                        sigma_range: Some((4.0 / 6.0, 7.0 / 6.0)),
-                    },
-                    base,
-                    p.frames.unwrap_or(100),
-                    cols * cell,
-                    rows * cell,
-                )
-            }
-            "led-target" => {
-                let z = p.distance_m.unwrap_or(10.0);
-                let fps = p.fps.unwrap_or(200.0);
-                let mut setup = RailSetup::paper1(p.mode, z);
-                setup.camera.width = p.width.unwrap_or(setup.camera.width);
-                setup.camera.height = p.height.unwrap_or(setup.camera.height);
-                if p.diffraction {
-                    diffraction = Some(Diffraction::default().at_distance(z));
-                }
-                let frames = p
-                    .frames
-                    .unwrap_or((setup.profile.duration() * fps).floor() as usize + 1);
-                let (w, h) = (setup.camera.width, setup.camera.height);
-                (
-                    Kind::Led {
-                        setup: Box::new(setup),
-                        fps,
-                        edge_sigma: p.edge_sigma.unwrap_or(0.6),
-                        plateau: 2.0 * fs,
-                    },
-                    base,
-                    frames,
-                    w,
-                    h,
-                )
-            }
-            "noise-only" => (Kind::Flat, base, p.frames.unwrap_or(10), 256, 256),
-            "saturated" => (
-                Kind::Flat,
+            ScenarioName::Paper2Small => Setup::paper2_small(p, base),
+            ScenarioName::LedTarget => Setup::led_target(p, base),
+            ScenarioName::NoiseOnly => Setup::flat(p, base),
+            ScenarioName::Saturated => Setup::flat(
+                p,
                 Sensor {
                     gain: 0.0,
                     read_noise: 0.0,
                     background: fs,
                     ..base
                 },
-                p.frames.unwrap_or(10),
-                256,
-                256,
             ),
-            // "empty"
-            _ => (
-                Kind::Flat,
+            ScenarioName::Empty => Setup::flat(
+                p,
                 Sensor {
                     gain: 0.0,
                     read_noise: 0.0,
                     ..base
                 },
-                p.frames.unwrap_or(10),
-                256,
-                256,
             ),
         };
-        let (width, height) = match kind {
-            Kind::Flat => (p.width.unwrap_or(width), p.height.unwrap_or(height)),
-            _ => (width, height),
-        };
-        let sensor = apply_overrides(sensor, p);
+        let sensor = apply_overrides(setup.sensor, p);
         sensor.validate()?;
         let s = Scenario {
-            name,
+            name: name.as_str(),
             params,
-            kind,
+            generator: setup.generator,
             sensor,
-            frames,
-            width,
-            height,
-            diffraction,
+            frames: setup.frames,
+            width: setup.width,
+            height: setup.height,
+            diffraction: setup.diffraction,
         };
         // Building frame 0's scene validates the generated specs once.
         s.scene(0).validate()?;
@@ -541,9 +624,9 @@ impl Scenario {
 
     /// Time of frame `i`, s (`led-target`: `i / fps`; others: 0).
     pub fn time(&self, i: usize) -> f64 {
-        match &self.kind {
-            Kind::Led { fps, .. } => i as f64 / fps,
-            _ => 0.0,
+        match &self.generator {
+            Generator::Led { fps, .. } => i as f64 / fps,
+            Generator::Paper1Discs { .. } | Generator::Paper2 { .. } | Generator::Flat => 0.0,
         }
     }
 
@@ -561,8 +644,8 @@ impl Scenario {
     fn scene_with(&self, i: usize, layout: &mut Rng) -> Scene {
         let mut scene = Scene::new(self.width, self.height);
         scene.diffraction = self.diffraction.clone();
-        match &self.kind {
-            Kind::Paper1Discs {
+        match &self.generator {
+            Generator::Paper1Discs {
                 diameter,
                 edge_sigma,
                 plateau,
@@ -578,7 +661,7 @@ impl Scenario {
                         .push(SpotSpec::disc(x, y, *plateau, *diameter, *edge_sigma));
                 }
             }
-            Kind::Paper2 {
+            Generator::Paper2 {
                 sigma,
                 cell,
                 cols,
@@ -611,7 +694,7 @@ impl Scenario {
                     scene.spots.push(SpotSpec::gaussian(x, y, a, s));
                 }
             }
-            Kind::Led {
+            Generator::Led {
                 setup,
                 fps,
                 edge_sigma,
@@ -631,7 +714,7 @@ impl Scenario {
                     ));
                 }
             }
-            Kind::Flat => {}
+            Generator::Flat => {}
         }
         scene
     }

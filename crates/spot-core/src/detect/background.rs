@@ -6,7 +6,7 @@
 //! [`clipped_stats_reference`], is kept for the tests). The cell medians are
 //! interpolated bilinearly between cell centres (linearly extrapolated beyond
 //! the outer centres), so gradients and vignetting cancel. Every later stage
-//! reads the background through [`BackgroundMesh`].
+//! reads the background from this mesh.
 
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};

@@ -118,11 +118,50 @@ pub fn apply_patch<T: Serialize + DeserializeOwned>(
     let mut tree = serde_json::to_value(base)
         .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
     merge(&mut tree, patch, "", &|| param_keys(base), context)?;
-    serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
+    let out: T = serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
         name: context.to_string(),
         value: patch.to_string(),
         expected: format!("values of the right type: {e}"),
-    })
+    })?;
+    // A variant switch replaces a one-key object whole, so a misspelt key inside a
+    // one-field struct would pass the merge and vanish in serde: every key given
+    // must still be there after the round trip.
+    let kept = serde_json::to_value(&out)
+        .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
+    check_kept(patch, &kept, "", &|| param_keys(base), context)?;
+    Ok(out)
+}
+
+/// Fails with [`Error::UnknownParameter`] on the first key of `given` that `kept`
+/// does not have at the same place.
+fn check_kept(
+    given: &Value,
+    kept: &Value,
+    path: &str,
+    valid: &dyn Fn() -> Vec<String>,
+    context: &str,
+) -> Result<(), Error> {
+    let Value::Object(g) = given else {
+        return Ok(());
+    };
+    for (k, v) in g {
+        let key = if path.is_empty() {
+            k.clone()
+        } else {
+            format!("{path}.{k}")
+        };
+        match kept.get(k) {
+            Some(slot) => check_kept(v, slot, &key, valid, context)?,
+            None => {
+                return Err(Error::UnknownParameter {
+                    name: key,
+                    context: context.to_string(),
+                    valid: valid(),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 fn merge(
@@ -229,6 +268,31 @@ mod tests {
         );
         let e = apply_patch(&base, &serde_json::json!({"size": "big"}), "t").unwrap_err();
         assert!(matches!(e, Error::InvalidParameter { .. }), "{e}");
+    }
+
+    #[test]
+    fn patch_rejects_a_misspelt_key_inside_a_one_field_struct() {
+        #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone, Default)]
+        #[serde(default)]
+        struct One {
+            taps: u32,
+        }
+        #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone, Default)]
+        #[serde(default)]
+        struct Outer {
+            smoothing: One,
+            size: u32,
+        }
+        let base = Outer::default();
+        let ok: Outer =
+            apply_patch(&base, &serde_json::json!({"smoothing": {"taps": 9}}), "t").unwrap();
+        assert_eq!(ok.smoothing.taps, 9);
+        let e = apply_patch(&base, &serde_json::json!({"smoothing": {"tapps": 9}}), "t")
+            .unwrap_err();
+        assert!(
+            matches!(&e, Error::UnknownParameter { name, .. } if name == "smoothing.tapps"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use spot_core::config::parse_value;
 
 /// Sub-pixel localisation of bright compact spots.
 #[derive(Parser, Debug)]
@@ -268,4 +269,16 @@ pub struct ParamsArgs {
     /// List the dotted keys that `--set` accepts instead of the JSON.
     #[arg(long)]
     pub keys: bool,
+}
+
+/// Parses the `KEY=VALUE` pairs of `--set` and `--track-set`.
+pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, String> {
+    sets.iter()
+        .map(|s| {
+            let (k, v) = s
+                .split_once('=')
+                .ok_or_else(|| format!("--set expects KEY=VALUE, got `{s}`"))?;
+            Ok((k.trim().to_string(), parse_value(v.trim())))
+        })
+        .collect()
 }

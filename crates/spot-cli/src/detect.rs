@@ -2,29 +2,16 @@
 
 use std::io::Write;
 
-use spot_core::config::parse_value;
 use spot_core::io::ColourPolicy;
 use spot_core::registry;
 use spot_core::registry::MethodConfig;
 use spot_core::spot::MethodKind;
 use spot_core::track::{Tracker, TrackerParams};
 
-use crate::Status;
-use crate::args::{DetectArgs, MethodArgs, ParamsArgs};
+use crate::args::{DetectArgs, MethodArgs, ParamsArgs, parse_sets};
 use crate::output::{Format, Sink};
 use crate::run::{Batch, FrameProcessor, run_parallel, run_sequential};
-
-/// Parses `KEY=VALUE` pairs.
-pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, String> {
-    sets.iter()
-        .map(|s| {
-            let (k, v) = s
-                .split_once('=')
-                .ok_or_else(|| format!("--set expects KEY=VALUE, got `{s}`"))?;
-            Ok((k.trim().to_string(), parse_value(v.trim())))
-        })
-        .collect()
-}
+use crate::status::Status;
 
 /// The validated method configuration the arguments describe.
 pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {

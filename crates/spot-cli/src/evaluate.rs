@@ -7,9 +7,9 @@ use spot_core::eval::metrics::{FoundPoint, TruthPoint, evaluate};
 use spot_core::eval::report::Table;
 use spot_core::sim::truth::read_csv_file;
 
-use crate::Status;
 use crate::args::EvalArgs;
 use crate::output::split_csv_line;
+use crate::status::Status;
 
 /// Reads the `frame`, `x`, `y`, `method` columns of a results CSV, grouped by method.
 fn read_results(path: &std::path::Path) -> Result<BTreeMap<String, Vec<FoundPoint>>, String> {

@@ -9,9 +9,9 @@ use spot_core::fpga::{FpgaFixed, FpgaParams, vectors};
 use spot_core::io::{ColourPolicy, load_frame_with};
 use spot_core::sim::scenarios::Scenario;
 
-use crate::Status;
 use crate::args::{FpgaArgs, FpgaAuditArgs, FpgaCommand, FpgaReportArgs, FpgaVectorsArgs};
 use crate::simulate::scenario_params;
+use crate::status::Status;
 
 pub fn run(a: FpgaArgs) -> Result<Status, String> {
     match a.command {

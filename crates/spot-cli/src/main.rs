@@ -16,21 +16,11 @@ mod inputs;
 mod output;
 mod run;
 mod simulate;
+mod status;
 
 use std::process::ExitCode;
 
 use clap::Parser;
-
-/// Exit status of a command that ran to completion.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Status {
-    /// Everything worked.
-    Ok,
-    /// Some frames failed and were skipped.
-    Partial,
-    /// The command ran, but what it checks failed (a `spot fpga audit` overflow).
-    Failed,
-}
 
 fn main() -> ExitCode {
     let cli = args::Cli::parse();
@@ -42,12 +32,5 @@ fn main() -> ExitCode {
         args::Command::Params(a) => detect::print_params(a),
         args::Command::Fpga(a) => fpga::run(a),
     };
-    match result {
-        Ok(Status::Ok) => ExitCode::SUCCESS,
-        Ok(Status::Partial | Status::Failed) => ExitCode::from(1),
-        Err(msg) => {
-            eprintln!("spot: error: {msg}");
-            ExitCode::from(2)
-        }
-    }
+    status::exit_code(result)
 }

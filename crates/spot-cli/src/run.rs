@@ -207,19 +207,7 @@ pub fn run_sequential(
             }
         });
         for (i, frame) in rx.into_iter().enumerate() {
-            let result = frame.and_then(|f| {
-                // As in the parallel path, a panic costs one frame, not the batch.
-                let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-                    processor.process(f.view())
-                }));
-                match outcome {
-                    Ok(r) => r.map_err(|e| e.to_string()),
-                    Err(_) => Err(
-                        "internal error (panic) while processing this frame; please report it"
-                            .into(),
-                    ),
-                }
-            });
+            let result = frame.and_then(|f| process_guarded(f.view(), processor));
             writer.accept(i, result)?;
         }
         Ok::<(), std::io::Error>(())
@@ -235,9 +223,13 @@ fn process_one(
     p: &mut dyn FrameProcessor,
 ) -> FrameResult {
     let frame = load_frame_with(path, colour).map_err(|e| e.to_string())?;
-    // A panic inside a method is a bug, but it must cost one frame, not the batch.
-    let outcome =
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.process(frame.view())));
+    process_guarded(frame.view(), p)
+}
+
+/// Processes one frame. A panic inside a method is a bug, but it must cost one
+/// frame, not the batch.
+fn process_guarded(frame: FrameView<'_>, p: &mut dyn FrameProcessor) -> FrameResult {
+    let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| p.process(frame)));
     match outcome {
         Ok(r) => r.map_err(|e| e.to_string()),
         Err(_) => {

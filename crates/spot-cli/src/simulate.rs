@@ -9,9 +9,8 @@ use spot_core::io::save_frame;
 use spot_core::sim::scenarios::{NAMES, Scenario, ScenarioParams};
 use spot_core::sim::truth;
 
-use crate::Status;
-use crate::args::{ScenarioOptions, SimulateArgs};
-use crate::detect::parse_sets;
+use crate::args::{ScenarioOptions, SimulateArgs, parse_sets};
+use crate::status::Status;
 
 /// The scenario parameters the options describe (`--set` applied last).
 pub fn scenario_params(o: &ScenarioOptions) -> Result<ScenarioParams, String> {

@@ -17,7 +17,8 @@
 //!
 //! | module | what |
 //! |---|---|
-//! | [`app`] | [`ViewerApp`]: state, the frame loop, wiring of panels and canvas |
+//! | [`app`] | [`ViewerApp`]: the state, and the actions panels and tests call |
+//! | `frame_loop` | one pass of the UI: input, playback, panels, canvas, timing, hooks |
 //! | [`settings`] | what persists between runs (method, parameters, overlay toggles …) |
 //! | [`source`] | frame sources: the simulator's scenarios, files, dropped bytes |
 //! | [`engine`] | runs the chosen method (or tracker) on a frame with a trace |
@@ -33,6 +34,7 @@ pub mod app;
 pub mod canvas;
 pub mod engine;
 pub mod export;
+mod frame_loop;
 pub mod history;
 pub mod overlays;
 pub mod panels;
@@ -45,10 +47,6 @@ pub mod source;
 mod web;
 
 pub use app::{StartOptions, ViewerApp};
-
-/// The key under which the settings are stored (eframe storage: a file on
-/// native, `localStorage` on the web).
-pub const STORAGE_KEY: &str = "spot-viewer-settings";
 
 /// Opens the native window and runs the viewer until it is closed.
 #[cfg(not(target_arch = "wasm32"))]

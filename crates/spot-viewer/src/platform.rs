@@ -1,5 +1,5 @@
 //! What differs between the native window and the browser: file dialogs, reading
-//! dropped files, saving a CSV. Results that arrive later (the browser reads
+//! dropped files, saving a CSV (a file dialog, or a browser download). Results that arrive later (the browser reads
 //! files asynchronously) are posted to an [`Inbox`] the app empties each frame.
 
 use std::sync::{Arc, Mutex};
@@ -184,9 +184,33 @@ pub fn save_text(suggested_name: &str, text: &str) -> String {
     }
     #[cfg(target_arch = "wasm32")]
     {
-        match crate::web::download(suggested_name, text) {
+        match download(suggested_name, text) {
             Ok(()) => format!("downloaded {suggested_name}"),
             Err(e) => format!("download failed: {e}"),
         }
     }
+}
+
+/// Offers `text` as a file download.
+#[cfg(target_arch = "wasm32")]
+fn download(name: &str, text: &str) -> Result<(), String> {
+    use wasm_bindgen::{JsCast, JsValue};
+    let err = |e: JsValue| format!("{e:?}");
+    let window = web_sys::window().ok_or("no window")?;
+    let document = window.document().ok_or("no document")?;
+    let parts = js_sys::Array::of1(&JsValue::from_str(text));
+    let props = web_sys::BlobPropertyBag::new();
+    props.set_type("text/csv");
+    let blob = web_sys::Blob::new_with_str_sequence_and_options(&parts, &props).map_err(err)?;
+    let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(err)?;
+    let a = document
+        .create_element("a")
+        .map_err(err)?
+        .dyn_into::<web_sys::HtmlAnchorElement>()
+        .map_err(|_| "not an anchor")?;
+    a.set_href(&url);
+    a.set_download(name);
+    a.click();
+    web_sys::Url::revoke_object_url(&url).map_err(err)?;
+    Ok(())
 }

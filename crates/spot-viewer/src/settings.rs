@@ -17,6 +17,10 @@ use spot_core::sim::scenarios::ScenarioParams;
 
 use crate::overlays::OverlayKind;
 
+/// The key under which the settings are stored (eframe storage: a file on
+/// native, `localStorage` on the web).
+pub const STORAGE_KEY: &str = "spot-viewer-settings";
+
 /// How grey values map to screen brightness.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]

@@ -9,7 +9,7 @@
 
 use wasm_bindgen::{JsCast, prelude::*};
 
-use crate::{StartOptions, ViewerApp};
+use crate::app::{StartOptions, Summary, ViewerApp};
 
 /// The running app, kept so the page can ask whether it panicked.
 #[wasm_bindgen]
@@ -98,7 +98,7 @@ fn options_from_query(search: &str) -> StartOptions {
     o
 }
 
-fn publish(s: &crate::app::Summary, draws: u64) {
+fn publish(s: &Summary, draws: u64) {
     let Some(window) = web_sys::window() else {
         return;
     };
@@ -151,26 +151,4 @@ fn publish(s: &crate::app::Summary, draws: u64) {
             s.detect_ms
         )));
     }
-}
-
-/// Offers `text` as a file download.
-pub fn download(name: &str, text: &str) -> Result<(), String> {
-    let err = |e: JsValue| format!("{e:?}");
-    let window = web_sys::window().ok_or("no window")?;
-    let document = window.document().ok_or("no document")?;
-    let parts = js_sys::Array::of1(&JsValue::from_str(text));
-    let props = web_sys::BlobPropertyBag::new();
-    props.set_type("text/csv");
-    let blob = web_sys::Blob::new_with_str_sequence_and_options(&parts, &props).map_err(err)?;
-    let url = web_sys::Url::create_object_url_with_blob(&blob).map_err(err)?;
-    let a = document
-        .create_element("a")
-        .map_err(err)?
-        .dyn_into::<web_sys::HtmlAnchorElement>()
-        .map_err(|_| "not an anchor")?;
-    a.set_href(&url);
-    a.set_download(name);
-    a.click();
-    web_sys::Url::revoke_object_url(&url).map_err(err)?;
-    Ok(())
 }

@@ -5,7 +5,7 @@
 use spot_core::MethodKind;
 use spot_core::registry::MethodConfig;
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 use crate::app::method_schema;
 use crate::overlays::OverlayKind;
 use crate::param_tree;

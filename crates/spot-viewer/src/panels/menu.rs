@@ -2,7 +2,7 @@
 
 use spot_core::sim::scenarios::NAMES;
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 use crate::export;
 use crate::platform;
 

@@ -1,4 +1,4 @@
-//! The panels around the canvas. Each reads and changes the [`crate::ViewerApp`]
+//! The panels around the canvas. Each reads and changes the [`crate::app::ViewerApp`]
 //! through its methods; none draws on the image (that is [`crate::overlays`]).
 //!
 //! | panel | where | what |

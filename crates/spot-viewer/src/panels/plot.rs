@@ -4,7 +4,7 @@
 
 use egui_plot::{Legend, Line, Plot, PlotPoints, Points};
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 
 /// Draws the plot.
 pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {

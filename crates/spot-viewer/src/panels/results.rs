@@ -1,6 +1,6 @@
 //! The right panel: the spot table above the track plot.
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 
 /// Draws the panel.
 pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {

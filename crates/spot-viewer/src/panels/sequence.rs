@@ -2,7 +2,7 @@
 //! chosen frame rate with tracking, measure every frame for the plot, and the
 //! status line (cursor position and grey value, zoom, timings).
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 
 /// Draws the panel.
 pub fn show(app: &mut ViewerApp, ui: &mut egui::Ui) {

@@ -4,8 +4,8 @@
 use egui_extras::{Column, TableBuilder};
 use spot_core::Spot;
 
-use crate::ViewerApp;
 use crate::app::TableSort;
+use crate::app::ViewerApp;
 use crate::engine::FrameResult;
 
 /// The column titles; the last three only when the truth is known.

@@ -4,7 +4,7 @@
 use serde_json::Value;
 use spot_core::sim::scenarios::{NAMES, ScenarioParams};
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 use crate::app::scenario_schema;
 use crate::param_tree;
 

@@ -12,7 +12,9 @@ use egui::{
 };
 use spot_core::{Frame, FrameView, Point};
 
-use crate::overlays::{self, OverlayKind, Prim, ViewTransform};
+use crate::overlays::OverlayKind;
+use crate::overlays::paint::{ViewTransform, paint};
+use crate::overlays::prim::Prim;
 use crate::settings::{ContrastMode, Display};
 
 /// Largest zoom, screen points per frame pixel.
@@ -413,7 +415,7 @@ impl Canvas {
         let mut labels = Vec::new();
         let mut drawn = 0;
         for (_, prims) in layers {
-            drawn += overlays::paint(prims, &transform, visible, &ids, &mut shapes, &mut labels);
+            drawn += paint(prims, &transform, visible, &ids, &mut shapes, &mut labels);
         }
         painter.extend(shapes);
         // Labels only once a region is large on screen: at overview zoom they would hide the spots.

@@ -9,7 +9,8 @@
 use web_time::Instant;
 
 use crate::app::ViewerApp;
-use crate::overlays::{OverlayInput, OverlayKind};
+use crate::overlays::OverlayKind;
+use crate::overlays::prim::OverlayInput;
 use crate::platform::Incoming;
 use crate::settings::STORAGE_KEY;
 use crate::source::Source;

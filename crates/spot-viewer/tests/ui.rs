@@ -12,7 +12,8 @@ use spot_core::registry;
 use spot_core::registry::MethodConfig;
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::{Detections, MethodKind, Trace};
-use spot_viewer::overlays::{MarkerShape, OverlayKind, Prim};
+use spot_viewer::overlays::OverlayKind;
+use spot_viewer::overlays::prim::{MarkerShape, Prim};
 use spot_viewer::{StartOptions, ViewerApp};
 
 /// The scene each method is made for.

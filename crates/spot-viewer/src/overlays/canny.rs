@@ -3,7 +3,7 @@
 
 use egui::Color32;
 
-use super::{OverlayInput, Prim};
+use crate::overlays::prim::{OverlayInput, Prim};
 
 /// Translucent blue.
 pub const COLOR: Color32 = Color32::from_rgba_unmultiplied_const(60, 120, 255, 110);

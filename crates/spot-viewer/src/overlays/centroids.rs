@@ -6,7 +6,7 @@
 
 use egui::Color32;
 
-use super::{MarkerShape, OverlayInput, Prim};
+use crate::overlays::prim::{MarkerShape, OverlayInput, Prim};
 
 /// Red.
 pub const COLOR: Color32 = Color32::from_rgb(255, 50, 50);

@@ -2,7 +2,7 @@
 
 use egui::Color32;
 
-use super::{OverlayInput, Prim};
+use crate::overlays::prim::{OverlayInput, Prim};
 
 /// Cyan (circles).
 pub const COLOR: Color32 = Color32::from_rgb(0, 210, 255);

@@ -4,7 +4,7 @@
 use egui::Color32;
 use spot_core::Rect;
 
-use super::{OverlayInput, Prim};
+use crate::overlays::prim::{OverlayInput, Prim};
 
 /// Pale yellow.
 pub const COLOR: Color32 = Color32::from_rgb(255, 255, 140);

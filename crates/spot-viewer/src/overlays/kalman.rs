@@ -3,10 +3,10 @@
 
 use egui::Color32;
 
-use super::{MarkerShape, OverlayInput, Prim, markers};
+use crate::overlays::prim::{MarkerShape, OverlayInput, Prim, markers};
 
 /// Orange, as the predicted ROIs.
-pub const COLOR: Color32 = super::rois_predicted::COLOR;
+pub const COLOR: Color32 = crate::overlays::rois_predicted::COLOR;
 
 /// `Trace::kalman_predictions` as crosses.
 pub fn build(input: &OverlayInput<'_>, out: &mut Vec<Prim>) {

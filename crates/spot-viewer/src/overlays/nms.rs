@@ -3,7 +3,7 @@
 
 use egui::Color32;
 
-use super::{MarkerShape, OverlayInput, Prim, markers};
+use crate::overlays::prim::{MarkerShape, OverlayInput, Prim, markers};
 
 /// Magenta.
 pub const COLOR: Color32 = Color32::from_rgb(255, 60, 255);

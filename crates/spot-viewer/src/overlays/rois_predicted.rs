@@ -3,7 +3,7 @@
 
 use egui::Color32;
 
-use super::{OverlayInput, Prim, rects};
+use crate::overlays::prim::{OverlayInput, Prim, rects};
 
 /// Orange: every prediction (ROIs, Kalman) is orange, every measurement is not.
 pub const COLOR: Color32 = Color32::from_rgb(255, 160, 40);

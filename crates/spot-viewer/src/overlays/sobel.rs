@@ -4,7 +4,7 @@
 
 use egui::Color32;
 
-use super::{OverlayInput, Prim};
+use crate::overlays::prim::{OverlayInput, Prim};
 
 /// Khaki.
 pub const COLOR: Color32 = Color32::from_rgba_unmultiplied_const(210, 210, 90, 200);

@@ -3,7 +3,7 @@
 
 use egui::Color32;
 
-use super::{OverlayInput, Prim, rects};
+use crate::overlays::prim::{OverlayInput, Prim, rects};
 
 /// Light grey.
 pub const COLOR: Color32 = Color32::from_rgb(190, 190, 190);

@@ -5,7 +5,7 @@
 use egui::Color32;
 use spot_core::Point;
 
-use super::{OverlayInput, Prim};
+use crate::overlays::prim::{OverlayInput, Prim};
 
 /// Translucent magenta.
 pub const COLOR: Color32 = Color32::from_rgba_unmultiplied_const(255, 40, 200, 90);

@@ -6,7 +6,7 @@
 use egui::Color32;
 use spot_core::Point;
 
-use super::{MarkerShape, OverlayInput, Prim};
+use crate::overlays::prim::{MarkerShape, OverlayInput, Prim};
 
 /// Yellow.
 pub const COLOR: Color32 = Color32::from_rgb(255, 230, 0);

@@ -40,24 +40,25 @@ pub struct Stretch {
     pub gamma: f64,
 }
 
-/// Grey-level statistics of a frame (for the contrast stretch and the status bar).
+/// The grey-level histogram of a frame and its extent (for the contrast
+/// stretch and the status bar).
 #[derive(Clone, Debug, PartialEq)]
-pub struct FrameStats {
+pub struct GreyHistogram {
     /// Smallest grey value.
     pub min: u32,
     /// Largest grey value.
     pub max: u32,
     /// Storage maximum (255 or 65535).
     pub storage_max: u32,
-    /// Histogram with one bin per grey level.
-    histogram: Vec<u32>,
+    /// Pixels of each grey level `0 ..= storage_max`.
+    bins: Vec<u32>,
     /// Number of pixels.
     count: u64,
 }
 
-impl FrameStats {
-    /// Computes the statistics of a frame (one pass).
-    pub fn of(frame: &Frame) -> FrameStats {
+impl GreyHistogram {
+    /// The histogram of a frame (one pass).
+    pub fn of(frame: &Frame) -> GreyHistogram {
         fn hist<P: spot_core::Pixel>(v: spot_core::ImageView<'_, P>) -> Vec<u32> {
             let mut h = vec![0u32; P::MAX_VALUE as usize + 1];
             for row in v.rows() {
@@ -67,18 +68,18 @@ impl FrameStats {
             }
             h
         }
-        let (histogram, storage_max) = match frame.view() {
+        let (bins, storage_max) = match frame.view() {
             FrameView::U8(v) => (hist(v), 255),
             FrameView::U16(v) => (hist(v), 65535),
         };
-        let min = histogram.iter().position(|&c| c > 0).unwrap_or(0) as u32;
-        let max = histogram.iter().rposition(|&c| c > 0).unwrap_or(0) as u32;
-        let count = histogram.iter().map(|&c| c as u64).sum();
-        FrameStats {
+        let min = bins.iter().position(|&c| c > 0).unwrap_or(0) as u32;
+        let max = bins.iter().rposition(|&c| c > 0).unwrap_or(0) as u32;
+        let count = bins.iter().map(|&c| c as u64).sum();
+        GreyHistogram {
             min,
             max,
             storage_max,
-            histogram,
+            bins,
             count,
         }
     }
@@ -87,7 +88,7 @@ impl FrameStats {
     pub fn percentile(&self, percent: f64) -> u32 {
         let target = (self.count as f64 * (percent / 100.0).clamp(0.0, 1.0)).ceil() as u64;
         let mut acc = 0u64;
-        for (v, &c) in self.histogram.iter().enumerate() {
+        for (v, &c) in self.bins.iter().enumerate() {
             acc += c as u64;
             if acc >= target.max(1) {
                 return v as u32;
@@ -205,7 +206,7 @@ pub struct Canvas {
     texture: Option<TextureHandle>,
     texture_key: Option<(u64, Stretch)>,
     step: usize,
-    stats: Option<(u64, FrameStats)>,
+    histogram: Option<(u64, GreyHistogram)>,
     lut: Vec<u8>,
     masks: Vec<TextureHandle>,
     masks_key: u64,
@@ -253,12 +254,12 @@ impl Canvas {
         self.last_rect
     }
 
-    /// The statistics of the frame shown (`generation` identifies it).
-    pub fn stats(&mut self, frame: &Frame, generation: u64) -> &FrameStats {
-        if self.stats.as_ref().map(|s| s.0) != Some(generation) {
-            self.stats = Some((generation, FrameStats::of(frame)));
+    /// The grey-level histogram of the frame shown (`generation` identifies it).
+    pub fn histogram(&mut self, frame: &Frame, generation: u64) -> &GreyHistogram {
+        if self.histogram.as_ref().map(|s| s.0) != Some(generation) {
+            self.histogram = Some((generation, GreyHistogram::of(frame)));
         }
-        &self.stats.as_ref().expect("just set").1
+        &self.histogram.as_ref().expect("just set").1
     }
 
     /// Multiplies the zoom by `factor` about the canvas centre.
@@ -282,8 +283,12 @@ impl Canvas {
         result_generation: u64,
     ) -> CanvasOutput {
         let (w, h) = (frame.width(), frame.height());
-        let stretch = self.stats(frame, frame_generation).stretch(display);
-        let storage_max = self.stats.as_ref().map(|s| s.1.storage_max).unwrap_or(255);
+        let stretch = self.histogram(frame, frame_generation).stretch(display);
+        let storage_max = self
+            .histogram
+            .as_ref()
+            .map(|s| s.1.storage_max)
+            .unwrap_or(255);
         self.update_texture(ui.ctx(), frame, frame_generation, stretch, storage_max);
         self.update_masks(ui.ctx(), masks, result_generation);
 
@@ -534,7 +539,7 @@ mod tests {
     fn stretch_modes_on_a_12_bit_frame() {
         // A 12-bit ramp stored in u16: 0 … 4095.
         let img = Image::<u16>::from_fn(64, 64, |x, y| ((y * 64 + x) as u32 * 4095 / 4095) as u16);
-        let stats = FrameStats::of(&Frame::from(img));
+        let stats = GreyHistogram::of(&Frame::from(img));
         assert_eq!((stats.min, stats.max, stats.storage_max), (0, 4095, 65535));
         let mut d = Display {
             contrast: ContrastMode::MinMax,
@@ -577,7 +582,7 @@ mod tests {
             Frame::from(Image::<u8>::filled(1, 1, 7)),
             Frame::from(Image::<u16>::filled(3, 2, 65535)),
         ] {
-            let stats = FrameStats::of(&frame);
+            let stats = GreyHistogram::of(&frame);
             for contrast in [
                 ContrastMode::Auto,
                 ContrastMode::MinMax,

@@ -241,7 +241,7 @@ fn display_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     if let (Some(f), Some(_)) = (&app.frame, app.canvas.view()) {
         let fr = f.frame.clone();
         let generation = app.frame_generation;
-        let stats = app.canvas.stats(&fr, generation);
+        let stats = app.canvas.histogram(&fr, generation);
         let s = stats.stretch(&app.settings.display);
         ui.weak(format!(
             "{}-bit storage, grey {} … {}; shown {} … {}",

@@ -294,6 +294,68 @@ impl Canvas {
 
         let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
         self.last_rect = Some(rect);
+        let view = self.navigate(ui, rect, &response, w, h);
+        let transform = ViewTransform {
+            origin: Pos2::new(
+                (rect.center().x as f64 - view.center.x * view.zoom as f64) as f32,
+                (rect.center().y as f64 - view.center.y * view.zoom as f64) as f32,
+            ),
+            zoom: view.zoom,
+        };
+        self.last_transform = Some(transform);
+
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, ui.visuals().extreme_bg_color);
+        if let Some(tex) = &self.texture {
+            let img = ScreenRect::from_min_max(
+                transform.to_screen(Point::new(-0.5, -0.5)),
+                transform.to_screen(Point::new(w as f64 - 0.5, h as f64 - 0.5)),
+            );
+            let uv = ScreenRect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
+            painter.image(tex.id(), img, uv, Color32::WHITE);
+        }
+        let on_screen = OnScreen::of(&transform, rect, w, h);
+        if display.pixel_grid && view.zoom >= GRID_ZOOM && on_screen.has_pixels() {
+            paint_grid(&painter, &transform, &on_screen);
+        }
+        if display.pixel_values && view.zoom >= VALUES_ZOOM && on_screen.has_pixels() {
+            self.paint_values(&painter, frame, &transform, &on_screen);
+        }
+        let drawn = self.paint_layers(&painter, &transform, on_screen.visible, layers);
+
+        self.hover = response.hover_pos().map(|s| {
+            let at = transform.to_frame(s);
+            let pixel = at.nearest_pixel();
+            Hover {
+                at,
+                pixel,
+                value: frame.view().get_checked(pixel.0, pixel.1),
+            }
+        });
+        let clicked = if response.clicked() {
+            response
+                .interact_pointer_pos()
+                .map(|s| transform.to_frame(s))
+        } else {
+            None
+        };
+        CanvasOutput {
+            clicked,
+            prims_drawn: drawn,
+        }
+    }
+
+    /// The pan and zoom of this draw: a requested fit or focus first, then
+    /// dragging (pan), the wheel or a pinch (zoom about the cursor) and a double
+    /// click (fit again). Stores and returns the view.
+    fn navigate(
+        &mut self,
+        ui: &egui::Ui,
+        rect: ScreenRect,
+        response: &egui::Response,
+        w: usize,
+        h: usize,
+    ) -> ViewState {
         let fit_zoom = (rect.width() / w as f32)
             .min(rect.height() / h as f32)
             .max(0.001);
@@ -339,92 +401,62 @@ impl Canvas {
         }
         view.zoom = view.zoom.clamp(min_zoom, MAX_ZOOM);
         self.view = Some(view);
+        view
+    }
 
-        let transform = ViewTransform {
-            origin: Pos2::new(
-                (rect.center().x as f64 - view.center.x * view.zoom as f64) as f32,
-                (rect.center().y as f64 - view.center.y * view.zoom as f64) as f32,
-            ),
-            zoom: view.zoom,
-        };
-        self.last_transform = Some(transform);
-
-        let painter = ui.painter_at(rect);
-        painter.rect_filled(rect, 0.0, ui.visuals().extreme_bg_color);
-        if let Some(tex) = &self.texture {
-            let img = ScreenRect::from_min_max(
-                transform.to_screen(Point::new(-0.5, -0.5)),
-                transform.to_screen(Point::new(w as f64 - 0.5, h as f64 - 0.5)),
-            );
-            let uv = ScreenRect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
-            painter.image(tex.id(), img, uv, Color32::WHITE);
-        }
-
-        // The visible part of the frame, in frame coordinates.
-        let tl = transform.to_frame(rect.min);
-        let br = transform.to_frame(rect.max);
-        let visible = (tl.x, tl.y, br.x, br.y);
-        let px0 = tl.x.round().max(0.0) as usize;
-        let py0 = tl.y.round().max(0.0) as usize;
-        let px1 = (br.x.round().max(-1.0) as i64).min(w as i64 - 1);
-        let py1 = (br.y.round().max(-1.0) as i64).min(h as i64 - 1);
-
-        if display.pixel_grid && view.zoom >= GRID_ZOOM && px1 >= px0 as i64 && py1 >= py0 as i64 {
-            let alpha = ((view.zoom - GRID_ZOOM) * 8.0 + 30.0).min(90.0) as u8;
-            let stroke = Stroke::new(1.0, Color32::from_rgba_unmultiplied(128, 128, 128, alpha));
-            let y_range = transform.to_screen(Point::new(0.0, py0 as f64 - 0.5)).y
-                ..=transform.to_screen(Point::new(0.0, py1 as f64 + 0.5)).y;
-            for i in px0..=(px1 as usize + 1) {
-                let x = transform.to_screen(Point::new(i as f64 - 0.5, 0.0)).x;
-                painter.vline(x, y_range.clone(), stroke);
-            }
-            let x_range = transform.to_screen(Point::new(px0 as f64 - 0.5, 0.0)).x
-                ..=transform.to_screen(Point::new(px1 as f64 + 0.5, 0.0)).x;
-            for j in py0..=(py1 as usize + 1) {
-                let y = transform.to_screen(Point::new(0.0, j as f64 - 0.5)).y;
-                painter.hline(x_range.clone(), y, stroke);
+    /// Each visible pixel's grey value printed inside it, dark on bright pixels
+    /// and light on dark ones.
+    fn paint_values(
+        &self,
+        painter: &egui::Painter,
+        frame: &Frame,
+        transform: &ViewTransform,
+        on_screen: &OnScreen,
+    ) {
+        let font = egui::FontId::monospace((transform.zoom / 4.5).clamp(9.0, 16.0));
+        let fv = frame.view();
+        for j in on_screen.py0..=on_screen.py1 as usize {
+            for i in on_screen.px0..=on_screen.px1 as usize {
+                let Some(v) = fv.get_checked(i as i64, j as i64) else {
+                    continue;
+                };
+                let shown = self.lut.get(v as usize).copied().unwrap_or(0);
+                let color = if shown > 140 {
+                    Color32::from_gray(20)
+                } else {
+                    Color32::from_gray(235)
+                };
+                let c = transform.to_screen(Point::new(i as f64, j as f64 + 0.28));
+                painter.text(
+                    c,
+                    egui::Align2::CENTER_CENTER,
+                    v.to_string(),
+                    font.clone(),
+                    color,
+                );
             }
         }
-        if display.pixel_values
-            && view.zoom >= VALUES_ZOOM
-            && px1 >= px0 as i64
-            && py1 >= py0 as i64
-        {
-            let font = egui::FontId::monospace((view.zoom / 4.5).clamp(9.0, 16.0));
-            let fv = frame.view();
-            for j in py0..=py1 as usize {
-                for i in px0..=px1 as usize {
-                    let Some(v) = fv.get_checked(i as i64, j as i64) else {
-                        continue;
-                    };
-                    let shown = self.lut.get(v as usize).copied().unwrap_or(0);
-                    let color = if shown > 140 {
-                        Color32::from_gray(20)
-                    } else {
-                        Color32::from_gray(235)
-                    };
-                    let c = transform.to_screen(Point::new(i as f64, j as f64 + 0.28));
-                    painter.text(
-                        c,
-                        egui::Align2::CENTER_CENTER,
-                        v.to_string(),
-                        font.clone(),
-                        color,
-                    );
-                }
-            }
-        }
+    }
 
+    /// The overlay layers, culled to `visible`, and their text labels; returns
+    /// how many primitives were drawn.
+    fn paint_layers(
+        &self,
+        painter: &egui::Painter,
+        transform: &ViewTransform,
+        visible: (f64, f64, f64, f64),
+        layers: &[(OverlayKind, Vec<Prim>)],
+    ) -> usize {
         let ids: Vec<egui::TextureId> = self.masks.iter().map(|t| t.id()).collect();
         let mut shapes: Vec<Shape> = Vec::new();
         let mut labels = Vec::new();
         let mut drawn = 0;
         for (_, prims) in layers {
-            drawn += paint(prims, &transform, visible, &ids, &mut shapes, &mut labels);
+            drawn += paint(prims, transform, visible, &ids, &mut shapes, &mut labels);
         }
         painter.extend(shapes);
         // Labels only once a region is large on screen: at overview zoom they would hide the spots.
-        if view.zoom >= LABEL_ZOOM {
+        if transform.zoom >= LABEL_ZOOM {
             let font = egui::FontId::proportional(12.0);
             for (pos, text, color) in labels {
                 painter.text(
@@ -436,27 +468,7 @@ impl Canvas {
                 );
             }
         }
-
-        self.hover = response.hover_pos().map(|s| {
-            let at = transform.to_frame(s);
-            let pixel = at.nearest_pixel();
-            Hover {
-                at,
-                pixel,
-                value: frame.view().get_checked(pixel.0, pixel.1),
-            }
-        });
-        let clicked = if response.clicked() {
-            response
-                .interact_pointer_pos()
-                .map(|s| transform.to_frame(s))
-        } else {
-            None
-        };
-        CanvasOutput {
-            clicked,
-            prims_drawn: drawn,
-        }
+        drawn
     }
 
     fn update_texture(
@@ -519,6 +531,58 @@ impl Canvas {
             })
             .collect();
         self.masks_key = generation;
+    }
+}
+
+/// The part of the frame inside the canvas: `visible` = `(x0, y0, x1, y1)` in
+/// frame coordinates, and the pixels `px0 ..= px1` × `py0 ..= py1` of the frame
+/// it shows (empty when `px1 < px0` or `py1 < py0`).
+struct OnScreen {
+    visible: (f64, f64, f64, f64),
+    px0: usize,
+    py0: usize,
+    px1: i64,
+    py1: i64,
+}
+
+impl OnScreen {
+    fn of(transform: &ViewTransform, rect: ScreenRect, w: usize, h: usize) -> OnScreen {
+        let tl = transform.to_frame(rect.min);
+        let br = transform.to_frame(rect.max);
+        OnScreen {
+            visible: (tl.x, tl.y, br.x, br.y),
+            px0: tl.x.round().max(0.0) as usize,
+            py0: tl.y.round().max(0.0) as usize,
+            px1: (br.x.round().max(-1.0) as i64).min(w as i64 - 1),
+            py1: (br.y.round().max(-1.0) as i64).min(h as i64 - 1),
+        }
+    }
+
+    /// Whether any pixel of the frame is on screen.
+    fn has_pixels(&self) -> bool {
+        self.px1 >= self.px0 as i64 && self.py1 >= self.py0 as i64
+    }
+}
+
+/// Pixel boundaries over the visible pixels, fading in as the zoom grows past
+/// [`GRID_ZOOM`].
+fn paint_grid(painter: &egui::Painter, transform: &ViewTransform, on_screen: &OnScreen) {
+    let OnScreen {
+        px0, py0, px1, py1, ..
+    } = *on_screen;
+    let alpha = ((transform.zoom - GRID_ZOOM) * 8.0 + 30.0).min(90.0) as u8;
+    let stroke = Stroke::new(1.0, Color32::from_rgba_unmultiplied(128, 128, 128, alpha));
+    let y_range = transform.to_screen(Point::new(0.0, py0 as f64 - 0.5)).y
+        ..=transform.to_screen(Point::new(0.0, py1 as f64 + 0.5)).y;
+    for i in px0..=(px1 as usize + 1) {
+        let x = transform.to_screen(Point::new(i as f64 - 0.5, 0.0)).x;
+        painter.vline(x, y_range.clone(), stroke);
+    }
+    let x_range = transform.to_screen(Point::new(px0 as f64 - 0.5, 0.0)).x
+        ..=transform.to_screen(Point::new(px1 as f64 + 0.5, 0.0)).x;
+    for j in py0..=(py1 as usize + 1) {
+        let y = transform.to_screen(Point::new(0.0, j as f64 - 0.5)).y;
+        painter.hline(x_range.clone(), y, stroke);
     }
 }
 

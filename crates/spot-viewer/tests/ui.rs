@@ -134,185 +134,12 @@ fn every_method_draws_what_the_core_records() {
             "{kind}: the core found nothing on `{scenario}`"
         );
 
-        // Centres: one crosshair per spot, at the spot.
-        let centres = app.layer(OverlayKind::Centroids);
-        let cross = marker_points(centres, MarkerShape::Crosshair);
-        let want: Vec<(f64, f64)> = core.spots.iter().map(|s| (s.x, s.y)).collect();
-        assert_eq!(cross, want, "{kind}");
-        let with_sigma = core
-            .spots
-            .iter()
-            .filter(|s| s.sigma_x.is_some() && s.sigma_y.is_some())
-            .count();
-        let sigma_ellipses = centres
-            .iter()
-            .filter(|p| matches!(p, Prim::Ellipse { .. }))
-            .count();
-        assert_eq!(sigma_ellipses, with_sigma, "{kind}");
-
-        // Edge points, kept and rejected, each at its recorded position.
-        let kept = marker_points(app.layer(OverlayKind::SubpixelKept), MarkerShape::Dot);
-        assert_eq!(
-            kept,
-            trace
-                .subpixel_kept
-                .iter()
-                .map(|p| (p.x, p.y))
-                .collect::<Vec<_>>(),
-            "{kind}"
-        );
-        let rejected = marker_points(
-            app.layer(OverlayKind::SubpixelRejected),
-            MarkerShape::Saltire,
-        );
-        assert_eq!(
-            rejected,
-            trace
-                .subpixel_rejected
-                .iter()
-                .map(|p| (p.x, p.y))
-                .collect::<Vec<_>>(),
-            "{kind}"
-        );
-
-        // Fits: one circle per fitted circle, same centre and radius.
-        let circles: Vec<_> = app
-            .layer(OverlayKind::Fits)
-            .iter()
-            .filter_map(|p| match p {
-                Prim::Circle { center, radius, .. } => Some((center.x, center.y, *radius)),
-                _ => None,
-            })
-            .collect();
-        let want: Vec<_> = trace
-            .circles
-            .iter()
-            .map(|c| (c.center.x, c.center.y, c.radius))
-            .collect();
-        assert_eq!(circles, want, "{kind}");
-        let ellipses = app
-            .layer(OverlayKind::Fits)
-            .iter()
-            .filter(|p| matches!(p, Prim::Ellipse { .. }))
-            .count();
-        assert_eq!(ellipses, trace.ellipses.len(), "{kind}");
-
-        // Rectangles and the remaining point records: one primitive per record.
-        let rect_count = |k: OverlayKind| {
-            app.layer(k)
-                .iter()
-                .filter(|p| matches!(p, Prim::Rect { .. }))
-                .count()
-        };
-        assert_eq!(
-            rect_count(OverlayKind::RoisPredicted),
-            trace.rois_predicted.len(),
-            "{kind}"
-        );
-        assert_eq!(
-            rect_count(OverlayKind::RoisMeasured),
-            trace.rois_measured.len(),
-            "{kind}"
-        );
-        assert_eq!(
-            rect_count(OverlayKind::SpotRegions),
-            trace.spot_regions.len(),
-            "{kind}"
-        );
-        assert_eq!(
-            rect_count(OverlayKind::FpgaRois),
-            trace.fpga_rois.len(),
-            "{kind}"
-        );
-        let fpga_rois: Vec<_> = app
-            .layer(OverlayKind::FpgaRois)
-            .iter()
-            .filter_map(|p| {
-                if let Prim::Rect { rect, .. } = p {
-                    Some(*rect)
-                } else {
-                    None
-                }
-            })
-            .collect();
-        assert_eq!(fpga_rois, trace.fpga_rois, "{kind}");
-        let interior_candidates = trace
-            .fpga_candidates
-            .iter()
-            .filter(|p| p.x >= 0.5 && p.y >= 0.5)
-            .count();
-        assert_eq!(
-            rect_count(OverlayKind::FpgaCandidates),
-            interior_candidates,
-            "{kind}"
-        );
-        assert_eq!(
-            app.layer(OverlayKind::CannyEdges).len(),
-            trace.canny_edges.len(),
-            "{kind}"
-        );
-        assert_eq!(
-            app.layer(OverlayKind::SobelEdges).len(),
-            trace.sobel_edges.len(),
-            "{kind}"
-        );
-        let nms = marker_points(app.layer(OverlayKind::NmsSurvivors), MarkerShape::Plus);
-        assert_eq!(
-            nms,
-            trace
-                .nms_survivors
-                .iter()
-                .map(|p| (p.x, p.y))
-                .collect::<Vec<_>>(),
-            "{kind}"
-        );
-        let masks = app
-            .layer(OverlayKind::ThresholdMask)
-            .iter()
-            .filter(|p| matches!(p, Prim::Mask { .. }))
-            .count();
-        assert_eq!(masks, trace.masks.len(), "{kind}");
-
-        // Truth: a diamond per matched truth spot, an error segment from it.
-        let m = result
-            .matching
-            .as_ref()
-            .expect("simulated frames carry truth");
-        let segments = app
-            .layer(OverlayKind::Truth)
-            .iter()
-            .filter(|p| matches!(p, Prim::Segment { .. }))
-            .count();
-        assert_eq!(segments, m.matched(), "{kind}");
-        assert!(m.matched() > 0, "{kind}: nothing matched the truth");
-
-        // And the painted screen shapes are where the transform puts the circles.
-        let t = app.canvas().transform().expect("drawn");
-        let painted = painted_circles(&h);
-        for c in &trace.circles {
-            let want = t.to_screen(c.center);
-            let r = c.radius as f32 * t.zoom;
-            assert!(
-                painted
-                    .iter()
-                    .any(|p| (p.center - want).length() < 0.01 && (p.radius - r).abs() < 0.01),
-                "{kind}: circle at {:?} r {} not painted at {want:?} r {r}",
-                c.center,
-                c.radius
-            );
-        }
-        if with_sigma > 0 {
-            let s = core.spots.iter().find(|s| s.sigma_x.is_some()).unwrap();
-            let want = t.to_screen(s.center());
-            let rx = (s.sigma_x.unwrap() * app.settings.display.magnification) as f32 * t.zoom;
-            assert!(
-                painted_ellipses(&h)
-                    .iter()
-                    .any(|e| (e.center - want).length() < 0.01
-                        && (e.radius.x - rx.max(0.5)).abs() < 0.01),
-                "{kind}: 1σ ellipse not painted"
-            );
-        }
+        let with_sigma = assert_centres_drawn(kind, app, &core);
+        assert_edge_points_drawn(kind, app, &trace);
+        assert_fits_drawn(kind, app, &trace);
+        assert_rects_and_points_drawn(kind, app, &trace);
+        let matched = assert_truth_drawn(kind, app);
+        assert_painted_where_the_transform_puts_them(kind, &h, &core, &trace, with_sigma);
         println!(
             "{kind:>10} on {scenario}: {} spots, {} circles, {} kept / {} rejected edge points, {} canny px, {} fpga rois, {} matched of {} truth",
             core.spots.len(),
@@ -321,8 +148,214 @@ fn every_method_draws_what_the_core_records() {
             trace.subpixel_rejected.len(),
             trace.canny_edges.len(),
             trace.fpga_rois.len(),
-            m.matched(),
+            matched,
             result.truth.len()
+        );
+    }
+}
+
+/// Centres: one crosshair per spot, at the spot, and a 1σ ellipse for every
+/// spot with both σ. Returns how many spots have both σ.
+fn assert_centres_drawn(kind: MethodKind, app: &ViewerApp, core: &Detections) -> usize {
+    let centres = app.layer(OverlayKind::Centroids);
+    let cross = marker_points(centres, MarkerShape::Crosshair);
+    let want: Vec<(f64, f64)> = core.spots.iter().map(|s| (s.x, s.y)).collect();
+    assert_eq!(cross, want, "{kind}");
+    let with_sigma = core
+        .spots
+        .iter()
+        .filter(|s| s.sigma_x.is_some() && s.sigma_y.is_some())
+        .count();
+    let sigma_ellipses = centres
+        .iter()
+        .filter(|p| matches!(p, Prim::Ellipse { .. }))
+        .count();
+    assert_eq!(sigma_ellipses, with_sigma, "{kind}");
+    with_sigma
+}
+
+/// Edge points, kept and rejected, each at its recorded position.
+fn assert_edge_points_drawn(kind: MethodKind, app: &ViewerApp, trace: &Trace) {
+    let kept = marker_points(app.layer(OverlayKind::SubpixelKept), MarkerShape::Dot);
+    assert_eq!(
+        kept,
+        trace
+            .subpixel_kept
+            .iter()
+            .map(|p| (p.x, p.y))
+            .collect::<Vec<_>>(),
+        "{kind}"
+    );
+    let rejected = marker_points(
+        app.layer(OverlayKind::SubpixelRejected),
+        MarkerShape::Saltire,
+    );
+    assert_eq!(
+        rejected,
+        trace
+            .subpixel_rejected
+            .iter()
+            .map(|p| (p.x, p.y))
+            .collect::<Vec<_>>(),
+        "{kind}"
+    );
+}
+
+/// Fits: one circle per fitted circle, same centre and radius; one ellipse per
+/// fitted ellipse.
+fn assert_fits_drawn(kind: MethodKind, app: &ViewerApp, trace: &Trace) {
+    let circles: Vec<_> = app
+        .layer(OverlayKind::Fits)
+        .iter()
+        .filter_map(|p| match p {
+            Prim::Circle { center, radius, .. } => Some((center.x, center.y, *radius)),
+            _ => None,
+        })
+        .collect();
+    let want: Vec<_> = trace
+        .circles
+        .iter()
+        .map(|c| (c.center.x, c.center.y, c.radius))
+        .collect();
+    assert_eq!(circles, want, "{kind}");
+    let ellipses = app
+        .layer(OverlayKind::Fits)
+        .iter()
+        .filter(|p| matches!(p, Prim::Ellipse { .. }))
+        .count();
+    assert_eq!(ellipses, trace.ellipses.len(), "{kind}");
+}
+
+/// Rectangles and the remaining point records: one primitive per record.
+fn assert_rects_and_points_drawn(kind: MethodKind, app: &ViewerApp, trace: &Trace) {
+    let rect_count = |k: OverlayKind| {
+        app.layer(k)
+            .iter()
+            .filter(|p| matches!(p, Prim::Rect { .. }))
+            .count()
+    };
+    assert_eq!(
+        rect_count(OverlayKind::RoisPredicted),
+        trace.rois_predicted.len(),
+        "{kind}"
+    );
+    assert_eq!(
+        rect_count(OverlayKind::RoisMeasured),
+        trace.rois_measured.len(),
+        "{kind}"
+    );
+    assert_eq!(
+        rect_count(OverlayKind::SpotRegions),
+        trace.spot_regions.len(),
+        "{kind}"
+    );
+    assert_eq!(
+        rect_count(OverlayKind::FpgaRois),
+        trace.fpga_rois.len(),
+        "{kind}"
+    );
+    let fpga_rois: Vec<_> = app
+        .layer(OverlayKind::FpgaRois)
+        .iter()
+        .filter_map(|p| {
+            if let Prim::Rect { rect, .. } = p {
+                Some(*rect)
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(fpga_rois, trace.fpga_rois, "{kind}");
+    let interior_candidates = trace
+        .fpga_candidates
+        .iter()
+        .filter(|p| p.x >= 0.5 && p.y >= 0.5)
+        .count();
+    assert_eq!(
+        rect_count(OverlayKind::FpgaCandidates),
+        interior_candidates,
+        "{kind}"
+    );
+    assert_eq!(
+        app.layer(OverlayKind::CannyEdges).len(),
+        trace.canny_edges.len(),
+        "{kind}"
+    );
+    assert_eq!(
+        app.layer(OverlayKind::SobelEdges).len(),
+        trace.sobel_edges.len(),
+        "{kind}"
+    );
+    let nms = marker_points(app.layer(OverlayKind::NmsSurvivors), MarkerShape::Plus);
+    assert_eq!(
+        nms,
+        trace
+            .nms_survivors
+            .iter()
+            .map(|p| (p.x, p.y))
+            .collect::<Vec<_>>(),
+        "{kind}"
+    );
+    let masks = app
+        .layer(OverlayKind::ThresholdMask)
+        .iter()
+        .filter(|p| matches!(p, Prim::Mask { .. }))
+        .count();
+    assert_eq!(masks, trace.masks.len(), "{kind}");
+}
+
+/// Truth: one error segment per matched truth spot, and at least one match.
+/// Returns the number of matches.
+fn assert_truth_drawn(kind: MethodKind, app: &ViewerApp) -> usize {
+    let result = app.result().expect("a result");
+    let m = result
+        .matching
+        .as_ref()
+        .expect("simulated frames carry truth");
+    let segments = app
+        .layer(OverlayKind::Truth)
+        .iter()
+        .filter(|p| matches!(p, Prim::Segment { .. }))
+        .count();
+    assert_eq!(segments, m.matched(), "{kind}");
+    assert!(m.matched() > 0, "{kind}: nothing matched the truth");
+    m.matched()
+}
+
+/// The painted screen shapes are where the canvas transform puts the fitted
+/// circles and (when a spot has σ) the 1σ ellipse.
+fn assert_painted_where_the_transform_puts_them(
+    kind: MethodKind,
+    h: &Harness<'_, ViewerApp>,
+    core: &Detections,
+    trace: &Trace,
+    with_sigma: usize,
+) {
+    let app = h.state();
+    let t = app.canvas().transform().expect("drawn");
+    let painted = painted_circles(h);
+    for c in &trace.circles {
+        let want = t.to_screen(c.center);
+        let r = c.radius as f32 * t.zoom;
+        assert!(
+            painted
+                .iter()
+                .any(|p| (p.center - want).length() < 0.01 && (p.radius - r).abs() < 0.01),
+            "{kind}: circle at {:?} r {} not painted at {want:?} r {r}",
+            c.center,
+            c.radius
+        );
+    }
+    if with_sigma > 0 {
+        let s = core.spots.iter().find(|s| s.sigma_x.is_some()).unwrap();
+        let want = t.to_screen(s.center());
+        let rx = (s.sigma_x.unwrap() * app.settings.display.magnification) as f32 * t.zoom;
+        assert!(
+            painted_ellipses(h)
+                .iter()
+                .any(|e| (e.center - want).length() < 0.01
+                    && (e.radius.x - rx.max(0.5)).abs() < 0.01),
+            "{kind}: 1σ ellipse not painted"
         );
     }
 }

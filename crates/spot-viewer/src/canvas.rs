@@ -12,7 +12,9 @@ use egui::{
 };
 use spot_core::{Frame, FrameView, Point};
 
-use crate::overlays::{self, OverlayKind, Prim, ViewTransform};
+use crate::overlays::OverlayKind;
+use crate::overlays::paint::{ViewTransform, paint};
+use crate::overlays::prim::Prim;
 use crate::settings::{ContrastMode, Display};
 
 /// Largest zoom, screen points per frame pixel.
@@ -38,24 +40,25 @@ pub struct Stretch {
     pub gamma: f64,
 }
 
-/// Grey-level statistics of a frame (for the contrast stretch and the status bar).
+/// The grey-level histogram of a frame and its extent (for the contrast
+/// stretch and the status bar).
 #[derive(Clone, Debug, PartialEq)]
-pub struct FrameStats {
+pub struct GreyHistogram {
     /// Smallest grey value.
     pub min: u32,
     /// Largest grey value.
     pub max: u32,
     /// Storage maximum (255 or 65535).
     pub storage_max: u32,
-    /// Histogram with one bin per grey level.
-    histogram: Vec<u32>,
+    /// Pixels of each grey level `0 ..= storage_max`.
+    bins: Vec<u32>,
     /// Number of pixels.
     count: u64,
 }
 
-impl FrameStats {
-    /// Computes the statistics of a frame (one pass).
-    pub fn of(frame: &Frame) -> FrameStats {
+impl GreyHistogram {
+    /// The histogram of a frame (one pass).
+    pub fn of(frame: &Frame) -> GreyHistogram {
         fn hist<P: spot_core::Pixel>(v: spot_core::ImageView<'_, P>) -> Vec<u32> {
             let mut h = vec![0u32; P::MAX_VALUE as usize + 1];
             for row in v.rows() {
@@ -65,18 +68,18 @@ impl FrameStats {
             }
             h
         }
-        let (histogram, storage_max) = match frame.view() {
+        let (bins, storage_max) = match frame.view() {
             FrameView::U8(v) => (hist(v), 255),
             FrameView::U16(v) => (hist(v), 65535),
         };
-        let min = histogram.iter().position(|&c| c > 0).unwrap_or(0) as u32;
-        let max = histogram.iter().rposition(|&c| c > 0).unwrap_or(0) as u32;
-        let count = histogram.iter().map(|&c| c as u64).sum();
-        FrameStats {
+        let min = bins.iter().position(|&c| c > 0).unwrap_or(0) as u32;
+        let max = bins.iter().rposition(|&c| c > 0).unwrap_or(0) as u32;
+        let count = bins.iter().map(|&c| c as u64).sum();
+        GreyHistogram {
             min,
             max,
             storage_max,
-            histogram,
+            bins,
             count,
         }
     }
@@ -85,7 +88,7 @@ impl FrameStats {
     pub fn percentile(&self, percent: f64) -> u32 {
         let target = (self.count as f64 * (percent / 100.0).clamp(0.0, 1.0)).ceil() as u64;
         let mut acc = 0u64;
-        for (v, &c) in self.histogram.iter().enumerate() {
+        for (v, &c) in self.bins.iter().enumerate() {
             acc += c as u64;
             if acc >= target.max(1) {
                 return v as u32;
@@ -203,7 +206,7 @@ pub struct Canvas {
     texture: Option<TextureHandle>,
     texture_key: Option<(u64, Stretch)>,
     step: usize,
-    stats: Option<(u64, FrameStats)>,
+    histogram: Option<(u64, GreyHistogram)>,
     lut: Vec<u8>,
     masks: Vec<TextureHandle>,
     masks_key: u64,
@@ -251,12 +254,12 @@ impl Canvas {
         self.last_rect
     }
 
-    /// The statistics of the frame shown (`generation` identifies it).
-    pub fn stats(&mut self, frame: &Frame, generation: u64) -> &FrameStats {
-        if self.stats.as_ref().map(|s| s.0) != Some(generation) {
-            self.stats = Some((generation, FrameStats::of(frame)));
+    /// The grey-level histogram of the frame shown (`generation` identifies it).
+    pub fn histogram(&mut self, frame: &Frame, generation: u64) -> &GreyHistogram {
+        if self.histogram.as_ref().map(|s| s.0) != Some(generation) {
+            self.histogram = Some((generation, GreyHistogram::of(frame)));
         }
-        &self.stats.as_ref().expect("just set").1
+        &self.histogram.as_ref().expect("just set").1
     }
 
     /// Multiplies the zoom by `factor` about the canvas centre.
@@ -280,13 +283,79 @@ impl Canvas {
         result_generation: u64,
     ) -> CanvasOutput {
         let (w, h) = (frame.width(), frame.height());
-        let stretch = self.stats(frame, frame_generation).stretch(display);
-        let storage_max = self.stats.as_ref().map(|s| s.1.storage_max).unwrap_or(255);
+        let stretch = self.histogram(frame, frame_generation).stretch(display);
+        let storage_max = self
+            .histogram
+            .as_ref()
+            .map(|s| s.1.storage_max)
+            .unwrap_or(255);
         self.update_texture(ui.ctx(), frame, frame_generation, stretch, storage_max);
         self.update_masks(ui.ctx(), masks, result_generation);
 
         let (rect, response) = ui.allocate_exact_size(ui.available_size(), Sense::click_and_drag());
         self.last_rect = Some(rect);
+        let view = self.navigate(ui, rect, &response, w, h);
+        let transform = ViewTransform {
+            origin: Pos2::new(
+                (rect.center().x as f64 - view.center.x * view.zoom as f64) as f32,
+                (rect.center().y as f64 - view.center.y * view.zoom as f64) as f32,
+            ),
+            zoom: view.zoom,
+        };
+        self.last_transform = Some(transform);
+
+        let painter = ui.painter_at(rect);
+        painter.rect_filled(rect, 0.0, ui.visuals().extreme_bg_color);
+        if let Some(tex) = &self.texture {
+            let img = ScreenRect::from_min_max(
+                transform.to_screen(Point::new(-0.5, -0.5)),
+                transform.to_screen(Point::new(w as f64 - 0.5, h as f64 - 0.5)),
+            );
+            let uv = ScreenRect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
+            painter.image(tex.id(), img, uv, Color32::WHITE);
+        }
+        let on_screen = OnScreen::of(&transform, rect, w, h);
+        if display.pixel_grid && view.zoom >= GRID_ZOOM && on_screen.has_pixels() {
+            paint_grid(&painter, &transform, &on_screen);
+        }
+        if display.pixel_values && view.zoom >= VALUES_ZOOM && on_screen.has_pixels() {
+            self.paint_values(&painter, frame, &transform, &on_screen);
+        }
+        let drawn = self.paint_layers(&painter, &transform, on_screen.visible, layers);
+
+        self.hover = response.hover_pos().map(|s| {
+            let at = transform.to_frame(s);
+            let pixel = at.nearest_pixel();
+            Hover {
+                at,
+                pixel,
+                value: frame.view().get_checked(pixel.0, pixel.1),
+            }
+        });
+        let clicked = if response.clicked() {
+            response
+                .interact_pointer_pos()
+                .map(|s| transform.to_frame(s))
+        } else {
+            None
+        };
+        CanvasOutput {
+            clicked,
+            prims_drawn: drawn,
+        }
+    }
+
+    /// The pan and zoom of this draw: a requested fit or focus first, then
+    /// dragging (pan), the wheel or a pinch (zoom about the cursor) and a double
+    /// click (fit again). Stores and returns the view.
+    fn navigate(
+        &mut self,
+        ui: &egui::Ui,
+        rect: ScreenRect,
+        response: &egui::Response,
+        w: usize,
+        h: usize,
+    ) -> ViewState {
         let fit_zoom = (rect.width() / w as f32)
             .min(rect.height() / h as f32)
             .max(0.001);
@@ -332,92 +401,62 @@ impl Canvas {
         }
         view.zoom = view.zoom.clamp(min_zoom, MAX_ZOOM);
         self.view = Some(view);
+        view
+    }
 
-        let transform = ViewTransform {
-            origin: Pos2::new(
-                (rect.center().x as f64 - view.center.x * view.zoom as f64) as f32,
-                (rect.center().y as f64 - view.center.y * view.zoom as f64) as f32,
-            ),
-            zoom: view.zoom,
-        };
-        self.last_transform = Some(transform);
-
-        let painter = ui.painter_at(rect);
-        painter.rect_filled(rect, 0.0, ui.visuals().extreme_bg_color);
-        if let Some(tex) = &self.texture {
-            let img = ScreenRect::from_min_max(
-                transform.to_screen(Point::new(-0.5, -0.5)),
-                transform.to_screen(Point::new(w as f64 - 0.5, h as f64 - 0.5)),
-            );
-            let uv = ScreenRect::from_min_max(Pos2::ZERO, Pos2::new(1.0, 1.0));
-            painter.image(tex.id(), img, uv, Color32::WHITE);
-        }
-
-        // The visible part of the frame, in frame coordinates.
-        let tl = transform.to_frame(rect.min);
-        let br = transform.to_frame(rect.max);
-        let visible = (tl.x, tl.y, br.x, br.y);
-        let px0 = tl.x.round().max(0.0) as usize;
-        let py0 = tl.y.round().max(0.0) as usize;
-        let px1 = (br.x.round().max(-1.0) as i64).min(w as i64 - 1);
-        let py1 = (br.y.round().max(-1.0) as i64).min(h as i64 - 1);
-
-        if display.pixel_grid && view.zoom >= GRID_ZOOM && px1 >= px0 as i64 && py1 >= py0 as i64 {
-            let alpha = ((view.zoom - GRID_ZOOM) * 8.0 + 30.0).min(90.0) as u8;
-            let stroke = Stroke::new(1.0, Color32::from_rgba_unmultiplied(128, 128, 128, alpha));
-            let y_range = transform.to_screen(Point::new(0.0, py0 as f64 - 0.5)).y
-                ..=transform.to_screen(Point::new(0.0, py1 as f64 + 0.5)).y;
-            for i in px0..=(px1 as usize + 1) {
-                let x = transform.to_screen(Point::new(i as f64 - 0.5, 0.0)).x;
-                painter.vline(x, y_range.clone(), stroke);
-            }
-            let x_range = transform.to_screen(Point::new(px0 as f64 - 0.5, 0.0)).x
-                ..=transform.to_screen(Point::new(px1 as f64 + 0.5, 0.0)).x;
-            for j in py0..=(py1 as usize + 1) {
-                let y = transform.to_screen(Point::new(0.0, j as f64 - 0.5)).y;
-                painter.hline(x_range.clone(), y, stroke);
+    /// Each visible pixel's grey value printed inside it, dark on bright pixels
+    /// and light on dark ones.
+    fn paint_values(
+        &self,
+        painter: &egui::Painter,
+        frame: &Frame,
+        transform: &ViewTransform,
+        on_screen: &OnScreen,
+    ) {
+        let font = egui::FontId::monospace((transform.zoom / 4.5).clamp(9.0, 16.0));
+        let fv = frame.view();
+        for j in on_screen.py0..=on_screen.py1 as usize {
+            for i in on_screen.px0..=on_screen.px1 as usize {
+                let Some(v) = fv.get_checked(i as i64, j as i64) else {
+                    continue;
+                };
+                let shown = self.lut.get(v as usize).copied().unwrap_or(0);
+                let color = if shown > 140 {
+                    Color32::from_gray(20)
+                } else {
+                    Color32::from_gray(235)
+                };
+                let c = transform.to_screen(Point::new(i as f64, j as f64 + 0.28));
+                painter.text(
+                    c,
+                    egui::Align2::CENTER_CENTER,
+                    v.to_string(),
+                    font.clone(),
+                    color,
+                );
             }
         }
-        if display.pixel_values
-            && view.zoom >= VALUES_ZOOM
-            && px1 >= px0 as i64
-            && py1 >= py0 as i64
-        {
-            let font = egui::FontId::monospace((view.zoom / 4.5).clamp(9.0, 16.0));
-            let fv = frame.view();
-            for j in py0..=py1 as usize {
-                for i in px0..=px1 as usize {
-                    let Some(v) = fv.get_checked(i as i64, j as i64) else {
-                        continue;
-                    };
-                    let shown = self.lut.get(v as usize).copied().unwrap_or(0);
-                    let color = if shown > 140 {
-                        Color32::from_gray(20)
-                    } else {
-                        Color32::from_gray(235)
-                    };
-                    let c = transform.to_screen(Point::new(i as f64, j as f64 + 0.28));
-                    painter.text(
-                        c,
-                        egui::Align2::CENTER_CENTER,
-                        v.to_string(),
-                        font.clone(),
-                        color,
-                    );
-                }
-            }
-        }
+    }
 
+    /// The overlay layers, culled to `visible`, and their text labels; returns
+    /// how many primitives were drawn.
+    fn paint_layers(
+        &self,
+        painter: &egui::Painter,
+        transform: &ViewTransform,
+        visible: (f64, f64, f64, f64),
+        layers: &[(OverlayKind, Vec<Prim>)],
+    ) -> usize {
         let ids: Vec<egui::TextureId> = self.masks.iter().map(|t| t.id()).collect();
         let mut shapes: Vec<Shape> = Vec::new();
         let mut labels = Vec::new();
         let mut drawn = 0;
         for (_, prims) in layers {
-            drawn += overlays::paint(prims, &transform, visible, &ids, &mut shapes, &mut labels);
+            drawn += paint(prims, transform, visible, &ids, &mut shapes, &mut labels);
         }
         painter.extend(shapes);
         // Labels only once a region is large on screen: at overview zoom they would hide the spots.
-        if view.zoom >= LABEL_ZOOM {
+        if transform.zoom >= LABEL_ZOOM {
             let font = egui::FontId::proportional(12.0);
             for (pos, text, color) in labels {
                 painter.text(
@@ -429,27 +468,7 @@ impl Canvas {
                 );
             }
         }
-
-        self.hover = response.hover_pos().map(|s| {
-            let at = transform.to_frame(s);
-            let pixel = at.nearest_pixel();
-            Hover {
-                at,
-                pixel,
-                value: frame.view().get_checked(pixel.0, pixel.1),
-            }
-        });
-        let clicked = if response.clicked() {
-            response
-                .interact_pointer_pos()
-                .map(|s| transform.to_frame(s))
-        } else {
-            None
-        };
-        CanvasOutput {
-            clicked,
-            prims_drawn: drawn,
-        }
+        drawn
     }
 
     fn update_texture(
@@ -515,6 +534,58 @@ impl Canvas {
     }
 }
 
+/// The part of the frame inside the canvas: `visible` = `(x0, y0, x1, y1)` in
+/// frame coordinates, and the pixels `px0 ..= px1` × `py0 ..= py1` of the frame
+/// it shows (empty when `px1 < px0` or `py1 < py0`).
+struct OnScreen {
+    visible: (f64, f64, f64, f64),
+    px0: usize,
+    py0: usize,
+    px1: i64,
+    py1: i64,
+}
+
+impl OnScreen {
+    fn of(transform: &ViewTransform, rect: ScreenRect, w: usize, h: usize) -> OnScreen {
+        let tl = transform.to_frame(rect.min);
+        let br = transform.to_frame(rect.max);
+        OnScreen {
+            visible: (tl.x, tl.y, br.x, br.y),
+            px0: tl.x.round().max(0.0) as usize,
+            py0: tl.y.round().max(0.0) as usize,
+            px1: (br.x.round().max(-1.0) as i64).min(w as i64 - 1),
+            py1: (br.y.round().max(-1.0) as i64).min(h as i64 - 1),
+        }
+    }
+
+    /// Whether any pixel of the frame is on screen.
+    fn has_pixels(&self) -> bool {
+        self.px1 >= self.px0 as i64 && self.py1 >= self.py0 as i64
+    }
+}
+
+/// Pixel boundaries over the visible pixels, fading in as the zoom grows past
+/// [`GRID_ZOOM`].
+fn paint_grid(painter: &egui::Painter, transform: &ViewTransform, on_screen: &OnScreen) {
+    let OnScreen {
+        px0, py0, px1, py1, ..
+    } = *on_screen;
+    let alpha = ((transform.zoom - GRID_ZOOM) * 8.0 + 30.0).min(90.0) as u8;
+    let stroke = Stroke::new(1.0, Color32::from_rgba_unmultiplied(128, 128, 128, alpha));
+    let y_range = transform.to_screen(Point::new(0.0, py0 as f64 - 0.5)).y
+        ..=transform.to_screen(Point::new(0.0, py1 as f64 + 0.5)).y;
+    for i in px0..=(px1 as usize + 1) {
+        let x = transform.to_screen(Point::new(i as f64 - 0.5, 0.0)).x;
+        painter.vline(x, y_range.clone(), stroke);
+    }
+    let x_range = transform.to_screen(Point::new(px0 as f64 - 0.5, 0.0)).x
+        ..=transform.to_screen(Point::new(px1 as f64 + 0.5, 0.0)).x;
+    for j in py0..=(py1 as usize + 1) {
+        let y = transform.to_screen(Point::new(0.0, j as f64 - 0.5)).y;
+        painter.hline(x_range.clone(), y, stroke);
+    }
+}
+
 fn to_frame(rect: ScreenRect, view: ViewState, s: Pos2) -> Point {
     let off = s - rect.center();
     Point::new(
@@ -532,7 +603,7 @@ mod tests {
     fn stretch_modes_on_a_12_bit_frame() {
         // A 12-bit ramp stored in u16: 0 … 4095.
         let img = Image::<u16>::from_fn(64, 64, |x, y| ((y * 64 + x) as u32 * 4095 / 4095) as u16);
-        let stats = FrameStats::of(&Frame::from(img));
+        let stats = GreyHistogram::of(&Frame::from(img));
         assert_eq!((stats.min, stats.max, stats.storage_max), (0, 4095, 65535));
         let mut d = Display {
             contrast: ContrastMode::MinMax,
@@ -575,7 +646,7 @@ mod tests {
             Frame::from(Image::<u8>::filled(1, 1, 7)),
             Frame::from(Image::<u16>::filled(3, 2, 65535)),
         ] {
-            let stats = FrameStats::of(&frame);
+            let stats = GreyHistogram::of(&frame);
             for contrast in [
                 ContrastMode::Auto,
                 ContrastMode::MinMax,

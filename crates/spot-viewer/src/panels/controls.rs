@@ -5,7 +5,7 @@
 use spot_core::MethodKind;
 use spot_core::registry::MethodConfig;
 
-use crate::ViewerApp;
+use crate::app::ViewerApp;
 use crate::app::method_schema;
 use crate::overlays::OverlayKind;
 use crate::param_tree;
@@ -241,7 +241,7 @@ fn display_section(app: &mut ViewerApp, ui: &mut egui::Ui) {
     if let (Some(f), Some(_)) = (&app.frame, app.canvas.view()) {
         let fr = f.frame.clone();
         let generation = app.frame_generation;
-        let stats = app.canvas.stats(&fr, generation);
+        let stats = app.canvas.histogram(&fr, generation);
         let s = stats.stretch(&app.settings.display);
         ui.weak(format!(
             "{}-bit storage, grey {} … {}; shown {} … {}",

@@ -11,7 +11,8 @@
 //! default start: nearly unbiased, as cheap).
 //!
 //! The geometric fit is Gauss–Newton with a Levenberg fallback (the damping is
-//! raised only when a step would increase the cost). Its covariance
+//! raised only when a step would increase the cost), both through the crate's
+//! one solver, [`crate::math::lsq`]. Its covariance
 //! `s²·(JᵀJ)⁻¹`, `s² = Σe² / (n − 3)`, gives the per-axis centre uncertainty; it
 //! assumes independent points, which edge points taken every 1/R pixel from an
 //! up-sampled image are not — the pipeline corrects for that (see
@@ -28,7 +29,11 @@
 
 use crate::error::{Error, check};
 use crate::geom::{Circle, Ellipse, Point};
-use nalgebra::{Matrix3, Vector3};
+use crate::math::lsq::{
+    Acceptance, Damping, Evaluation, Iteration, LambdaFloor, LeastSquares, NormalEquations,
+    Schedule, Step, minimize,
+};
+use nalgebra::{Matrix3, Vector3, Vector5};
 
 /// The algebraic fit used as the start.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -259,6 +264,68 @@ fn normal_equations(points: &[Point], c: &Circle) -> (f64, Matrix3<f64>, Vector3
     (cost, jtj, Vector3::new(ex, ey, -e1))
 }
 
+/// The geometric fit's iteration (see [`crate::math::lsq`]).
+///
+/// * Gauss–Newton first (`λ = 0`): the start is an algebraic fit, already
+///   close, and the geometric cost is nearly quadratic there. Damping is
+///   raised only when a step fails — from 1e-6, then ×10 — and falls ×0.1
+///   after each accepted step, back to 0 below 1e-12 (the Levenberg fallback
+///   of the module docs).
+/// * Multiplicative damping `A_kk·(1 + λ)`: the three curvatures (two centre
+///   coordinates, the radius) are of the same order, the number of points.
+/// * An iteration is one accepted step within at most 30 trials; none
+///   accepted means the minimum to machine precision.
+/// * A trial is accepted when its cost is finite and at most `1e-15`
+///   (relative) plus `1e-300` above the current one, so that near an exact
+///   fit (noise-free points, a cost at the rounding level) a step is not
+///   rejected for rounding alone.
+const GEOMETRIC: Schedule = Schedule {
+    initial_lambda: 0.0,
+    increase: 10.0,
+    decrease: 0.1,
+    floor: LambdaFloor::ZeroBelow {
+        threshold: 1e-12,
+        restart: 1e-6,
+    },
+    damping: Damping::Multiplicative,
+    iteration: Iteration::UntilAccepted { max_trials: 30 },
+    max_lambda: None,
+    accept: Acceptance {
+        finite_only: true,
+        relative: 1e-15,
+        absolute: 1e-300,
+    },
+    small_rejected_step: None,
+};
+
+/// The geometric circle model `p = [cx, cy, r]` over a set of points.
+struct Geometric<'a> {
+    points: &'a [Point],
+    tolerance: f64,
+}
+
+fn circle_of(p: &Vector3<f64>) -> Circle {
+    Circle {
+        center: Point::new(p[0], p[1]),
+        radius: p[2],
+    }
+}
+
+impl LeastSquares<3> for Geometric<'_> {
+    fn evaluate(&mut self, p: &Vector3<f64>) -> Option<Evaluation<3>> {
+        let (cost, jtj, jte) = normal_equations(self.points, &circle_of(p));
+        // `normal_equations` linearises the residual `model − data`.
+        Some(Evaluation {
+            cost,
+            normals: Some(NormalEquations { jtj, jtr: -jte }),
+        })
+    }
+
+    fn converged(&self, step: &Step<'_, 3>) -> bool {
+        step.delta.norm() < self.tolerance
+    }
+}
+
 /// Geometric fit minimising `Σ (‖p − c‖ − r)²` from `start`. Returns the
 /// circle, the iterations run and whether the step fell below `tolerance`.
 pub fn fit_geometric(
@@ -270,48 +337,10 @@ pub fn fit_geometric(
     if points.len() < 3 {
         return None;
     }
-    let mut c = start;
-    let (mut cost, mut jtj, mut jte) = normal_equations(points, &c);
-    let mut lambda = 0.0f64;
-    for it in 1..=max_iterations {
-        let mut accepted = false;
-        for _ in 0..30 {
-            let mut a = jtj;
-            for k in 0..3 {
-                a[(k, k)] *= 1.0 + lambda;
-            }
-            let Some(delta) = a.cholesky().map(|ch| ch.solve(&(-jte))) else {
-                lambda = if lambda == 0.0 { 1e-6 } else { lambda * 10.0 };
-                continue;
-            };
-            let trial = Circle {
-                center: Point::new(c.center.x + delta[0], c.center.y + delta[1]),
-                radius: c.radius + delta[2],
-            };
-            let (tc, tj, te) = normal_equations(points, &trial);
-            if tc.is_finite() && tc <= cost * (1.0 + 1e-15) + 1e-300 {
-                c = trial;
-                cost = tc;
-                jtj = tj;
-                jte = te;
-                lambda *= 0.1;
-                if lambda < 1e-12 {
-                    lambda = 0.0;
-                }
-                accepted = true;
-                if delta.norm() < tolerance {
-                    return Some((c, it, true));
-                }
-                break;
-            }
-            lambda = if lambda == 0.0 { 1e-6 } else { lambda * 10.0 };
-        }
-        if !accepted {
-            // No downhill step: at the minimum to machine precision.
-            return Some((c, it, true));
-        }
-    }
-    Some((c, max_iterations, false))
+    let mut model = Geometric { points, tolerance };
+    let p0 = Vector3::new(start.center.x, start.center.y, start.radius);
+    let fit = minimize(&mut model, p0, &GEOMETRIC, max_iterations)?;
+    Some((circle_of(&fit.p), fit.iterations, fit.converged))
 }
 
 /// The robust fitter of §3.3 with its scratch buffers.
@@ -557,27 +586,60 @@ fn sampson(p: &Point, q: &[f64; 5]) -> f64 {
     if g > 0.0 { val / g } else { val }
 }
 
-/// Direct fit refined by Levenberg–Marquardt on the Sampson distance.
-pub fn fit_ellipse(points: &[Point], max_iterations: usize) -> Option<EllipseFit> {
-    let e0 = fit_ellipse_direct(points)?;
-    let mut q = [
-        e0.center.x,
-        e0.center.y,
-        e0.semi_major,
-        e0.semi_minor,
-        e0.angle,
-    ];
-    let cost = |q: &[f64; 5]| points.iter().map(|p| sampson(p, q).powi(2)).sum::<f64>();
-    let mut c0 = cost(&q);
-    let mut lambda = 1e-4;
-    let mut converged = false;
-    for _ in 0..max_iterations {
-        // Numerical Jacobian (5 columns).
+/// The ellipse refinement's iteration (see [`crate::math::lsq`]).
+///
+/// * `λ` starts at 1e-4, falls ×0.1 to at least 1e-12 and rises ×10; the
+///   start is the direct fit, close to the answer.
+/// * Multiplicative damping `A_kk·(1 + λ)`.
+/// * An iteration is one accepted step within at most 20 trials; none
+///   accepted means the minimum to machine precision.
+/// * Semi-axes must stay positive (infeasible trials are rejected); a trial
+///   is accepted when its cost is finite and not higher.
+const SAMPSON: Schedule = Schedule {
+    initial_lambda: 1e-4,
+    increase: 10.0,
+    decrease: 0.1,
+    floor: LambdaFloor::Clamp(1e-12),
+    damping: Damping::Multiplicative,
+    iteration: Iteration::UntilAccepted { max_trials: 20 },
+    max_lambda: None,
+    accept: Acceptance::NOT_HIGHER,
+    small_rejected_step: None,
+};
+
+/// The Sampson-distance ellipse model `q = [x0, y0, a, b, θ]`, with a
+/// numerical Jacobian: five more residual passes per linearisation, so the
+/// cost of a trial point is evaluated alone and the normal equations are
+/// built only at accepted points.
+struct SampsonModel<'a> {
+    points: &'a [Point],
+}
+
+fn array5(q: &Vector5<f64>) -> [f64; 5] {
+    [q[0], q[1], q[2], q[3], q[4]]
+}
+
+impl LeastSquares<5> for SampsonModel<'_> {
+    fn evaluate(&mut self, q: &Vector5<f64>) -> Option<Evaluation<5>> {
+        let q = array5(q);
+        let cost = self
+            .points
+            .iter()
+            .map(|p| sampson(p, &q).powi(2))
+            .sum::<f64>();
+        Some(Evaluation {
+            cost,
+            normals: None,
+        })
+    }
+
+    fn normals(&mut self, q: &Vector5<f64>) -> Option<NormalEquations<5>> {
+        let q = array5(q);
         let mut jtj = nalgebra::Matrix5::<f64>::zeros();
-        let mut jte = nalgebra::Vector5::<f64>::zeros();
-        for p in points {
+        let mut jte = Vector5::<f64>::zeros();
+        for p in self.points {
             let r = sampson(p, &q);
-            let mut j = nalgebra::Vector5::<f64>::zeros();
+            let mut j = Vector5::<f64>::zeros();
             for k in 0..5 {
                 let h = 1e-6 * q[k].abs().max(1.0);
                 let mut qh = q;
@@ -587,39 +649,31 @@ pub fn fit_ellipse(points: &[Point], max_iterations: usize) -> Option<EllipseFit
             jtj += j * j.transpose();
             jte += j * r;
         }
-        let mut step_ok = false;
-        for _ in 0..20 {
-            let mut a = jtj;
-            for k in 0..5 {
-                a[(k, k)] *= 1.0 + lambda;
-            }
-            let Some(delta) = a.cholesky().map(|ch| ch.solve(&(-jte))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut qn = q;
-            for k in 0..5 {
-                qn[k] += delta[k];
-            }
-            let cn = cost(&qn);
-            if cn.is_finite() && cn <= c0 && qn[2] > 0.0 && qn[3] > 0.0 {
-                let small = delta.norm() < 1e-10;
-                q = qn;
-                c0 = cn;
-                lambda = (lambda * 0.1).max(1e-12);
-                step_ok = true;
-                if small {
-                    converged = true;
-                }
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !step_ok || converged {
-            converged = true;
-            break;
-        }
+        // `j` is the derivative of the residual itself, not of `data − model`.
+        Some(NormalEquations { jtj, jtr: -jte })
     }
+
+    fn feasible(&self, q: &Vector5<f64>) -> bool {
+        q[2] > 0.0 && q[3] > 0.0
+    }
+
+    fn converged(&self, step: &Step<'_, 5>) -> bool {
+        step.delta.norm() < 1e-10
+    }
+}
+
+/// Direct fit refined by Levenberg–Marquardt on the Sampson distance.
+pub fn fit_ellipse(points: &[Point], max_iterations: usize) -> Option<EllipseFit> {
+    let e0 = fit_ellipse_direct(points)?;
+    let q0 = Vector5::new(
+        e0.center.x,
+        e0.center.y,
+        e0.semi_major,
+        e0.semi_minor,
+        e0.angle,
+    );
+    let fit = minimize(&mut SampsonModel { points }, q0, &SAMPSON, max_iterations)?;
+    let (q, c0, converged) = (array5(&fit.p), fit.cost, fit.converged);
     // Canonical form: semi_major ≥ semi_minor, angle in [0, π).
     let (mut a, mut b, mut th) = (q[2].abs(), q[3].abs(), q[4]);
     if b > a {

@@ -15,7 +15,8 @@
 //! # What
 //!
 //! Starting from the paper's robust circle, a Levenberg–Marquardt least-squares
-//! fit of a **clipped, blurred disc** to the raw pixels of the spot:
+//! fit ([`crate::math::lsq`]) of a **clipped, blurred disc** to the raw pixels
+//! of the spot:
 //!
 //! ```text
 //! m(x, y) = min(S, b + H·Φ((R − ‖(x, y) − c‖) / σ))
@@ -38,6 +39,10 @@ use crate::error::{Error, check};
 use crate::geom::Rect;
 use crate::geom::{Circle, Point};
 use crate::image::{ImageView, Pixel};
+use crate::math::lsq::{
+    Acceptance, Damping, Evaluation, Iteration, LambdaFloor, LeastSquares, NormalEquations,
+    Schedule, Step, minimize,
+};
 use nalgebra::{SMatrix, SVector};
 
 /// Parameters of the refinement.
@@ -261,7 +266,7 @@ impl DiscFitter {
         } else {
             ((peak - background).max(1.0), init.radius)
         };
-        let mut q = Vec6::new(
+        let q = Vec6::new(
             init.center.x,
             init.center.y,
             r0.max(0.5),
@@ -269,51 +274,14 @@ impl DiscFitter {
             background,
             h0,
         );
-        let (mut cost, mut jtj, mut jtr) = self.normal(&q, sat);
-        let mut lambda = 1e-4;
-        let mut converged = false;
-        let mut iterations = 0;
-        for it in 1..=params.max_iterations {
-            iterations = it;
-            let mut accepted = false;
-            for _ in 0..12 {
-                let mut a = jtj;
-                for k in 0..6 {
-                    a[(k, k)] += lambda * jtj[(k, k)].max(1e-12);
-                }
-                let Some(delta) = a.cholesky().map(|c| c.solve(&jtr)) else {
-                    lambda *= 10.0;
-                    continue;
-                };
-                let t = q + delta;
-                if !(t[3] > 0.05
-                    && t[3] < 20.0
-                    && t[5] > 0.0
-                    && t[2] > 0.0
-                    && t.iter().all(|v| v.is_finite()))
-                {
-                    lambda *= 10.0;
-                    continue;
-                }
-                let (c2, j2, r2) = self.normal(&t, sat);
-                if c2 <= cost {
-                    let step = delta[0].hypot(delta[1]);
-                    q = t;
-                    cost = c2;
-                    jtj = j2;
-                    jtr = r2;
-                    lambda = (lambda * 0.3).max(1e-9);
-                    accepted = true;
-                    converged = step < params.tolerance;
-                    break;
-                }
-                lambda *= 10.0;
-            }
-            if !accepted || converged {
-                converged |= !accepted;
-                break;
-            }
-        }
+        let mut model = DiscModel {
+            fitter: self,
+            sat,
+            tolerance: params.tolerance,
+        };
+        let fit = minimize(&mut model, q, &SCHEDULE, params.max_iterations)?;
+        let (q, cost, jtj) = (fit.p, fit.cost, fit.normals.jtj);
+        let (iterations, converged) = (fit.iterations, fit.converged);
         let n = self.pix.len();
         let s2 = cost / (n as f64 - 6.0).max(1.0);
         let cov = jtj.try_inverse()?;
@@ -336,6 +304,67 @@ impl DiscFitter {
             iterations,
             converged,
         })
+    }
+}
+
+/// The refinement's iteration (see [`crate::math::lsq`]).
+///
+/// * `λ` starts at 1e-4, falls ×0.3 to at least 1e-9 and rises ×10: the start
+///   is the circle fit, close to the answer, so the steps are nearly
+///   Gauss–Newton from the first; the gentler decrease (the Gaussian fit uses
+///   ×0.1) is the tuning the refinement was validated with — the paper-1
+///   accuracy tables are measured with it.
+/// * Marquardt's scaling with an absolute floor of 1e-12 (the curvatures, in
+///   grey levels², are far above it): a plateau hidden under the clip level
+///   has no curvature and must still be damped.
+/// * An iteration is one accepted step within at most 12 trials: twelve ×10
+///   rises of `λ` without a step downhill mean the minimum to machine
+///   precision.
+/// * Trial points with an edge width outside (0.05, 20) px, a non-positive
+///   radius or plateau, or a non-finite value are rejected (see
+///   [`DiscModel`]'s `feasible`), not projected: the bounds are far from any
+///   real disc, a trial there is a step too long.
+/// * A trial is accepted when its cost is not higher, without a separate
+///   finiteness test: a feasible point is finite, and so are its pixel sums.
+const SCHEDULE: Schedule = Schedule {
+    initial_lambda: 1e-4,
+    increase: 10.0,
+    decrease: 0.3,
+    floor: LambdaFloor::Clamp(1e-9),
+    damping: Damping::Additive { floor: 1e-12 },
+    iteration: Iteration::UntilAccepted { max_trials: 12 },
+    max_lambda: None,
+    accept: Acceptance {
+        finite_only: false,
+        relative: 0.0,
+        absolute: 0.0,
+    },
+    small_rejected_step: None,
+};
+
+/// The clipped-disc model `q = [cx, cy, R, σ, b, H]` over the fitter's pixels.
+struct DiscModel<'a> {
+    fitter: &'a DiscFitter,
+    sat: f64,
+    /// Convergence: centre step below this, px.
+    tolerance: f64,
+}
+
+impl LeastSquares<6> for DiscModel<'_> {
+    fn evaluate(&mut self, q: &Vec6) -> Option<Evaluation<6>> {
+        let (cost, jtj, jtr) = self.fitter.normal(q, self.sat);
+        Some(Evaluation {
+            cost,
+            normals: Some(NormalEquations { jtj, jtr }),
+        })
+    }
+
+    fn feasible(&self, t: &Vec6) -> bool {
+        t[3] > 0.05 && t[3] < 20.0 && t[5] > 0.0 && t[2] > 0.0 && t.iter().all(|v| v.is_finite())
+    }
+
+    fn converged(&self, step: &Step<'_, 6>) -> bool {
+        step.delta[0].hypot(step.delta[1]) < self.tolerance
     }
 }
 

@@ -19,10 +19,11 @@
 //!   starts from the circular fit.
 //!
 //! # Fit
-//! Levenberg–Marquardt with Marquardt's diagonal scaling, a start from moments
-//! (background from the caller, peak, half-maximum centroid, σ from the
-//! half-maximum area), bounded iterations, and convergence when an accepted
-//! step moves the centre and width by less than [`GaussFitParams::tolerance`].
+//! Levenberg–Marquardt ([`crate::math::lsq`]) with Marquardt's diagonal
+//! scaling, a start from moments (background from the caller, peak,
+//! half-maximum centroid, σ from the half-maximum area), bounded iterations,
+//! and convergence when an accepted step moves the centre and width by less
+//! than [`GaussFitParams::tolerance`].
 //! A fit that runs out of iterations is returned with `converged = false`
 //! (the locator flags it `NOT_CONVERGED`); one that leaves the cut-out or turns
 //! non-finite is an error ([`FitFailure`]) and the caller falls back.
@@ -52,6 +53,10 @@
 use crate::baselines::context::{SpotContext, background_or_ring};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
+use crate::math::lsq::{
+    Acceptance, Damping, Evaluation, Iteration, LambdaFloor, LeastSquares, NormalEquations,
+    Schedule, Solution, Step, minimize,
+};
 use crate::math::{norm_interval, norm_pdf};
 use crate::spot::Flags;
 use nalgebra::{SMatrix, SVector};
@@ -349,92 +354,44 @@ impl Axis {
 type V5 = SVector<f64, 5>;
 type V7 = SVector<f64, 7>;
 
-/// Outcome of one Levenberg–Marquardt run.
-struct LmResult<const N: usize> {
-    p: SVector<f64, N>,
-    jtj: SMatrix<f64, N, N>,
-    chi2: f64,
-    iterations: usize,
-    converged: bool,
-}
+/// The Gaussian fits' iteration (see [`crate::math::lsq`]).
+///
+/// * `λ` starts at 1e-3, falls ×0.1 to at least 1e-12 and rises ×10: the fit
+///   usually starts from the moments close enough for near-Gauss–Newton steps.
+/// * Marquardt's scaling with a floor **relative** to the largest curvature
+///   (1e-12) plus 1e-300: the curvatures of x, y, A, b and σ differ by orders
+///   of magnitude with the spot's brightness and size, and a parameter with
+///   zero curvature must not make the damped matrix singular.
+/// * Every trial is an iteration ([`GaussFitParams::max_iterations`] counts
+///   model evaluations); the fit gives up unconverged when `λ` passes 1e16
+///   (steps then vanish against the parameters), and a rejected step already
+///   below the tolerance at `λ ≤ 1e-2` is the minimum to machine precision.
+/// * Trial points are projected onto the width bounds
+///   ([`GaussFitParams::min_sigma`] … [`GaussFitParams::max_sigma`]) rather than
+///   rejected, so a spot at the bound still converges.
+const SCHEDULE: Schedule = Schedule {
+    initial_lambda: 1e-3,
+    increase: 10.0,
+    decrease: 0.1,
+    floor: LambdaFloor::Clamp(1e-12),
+    damping: Damping::AdditiveRelative {
+        floor: 1e-12,
+        tiny: 1e-300,
+    },
+    iteration: Iteration::EachTrial,
+    max_lambda: Some(1e16),
+    accept: Acceptance::NOT_HIGHER,
+    small_rejected_step: Some(1e-2),
+};
 
-/// A least-squares model the Levenberg–Marquardt driver can minimise.
-trait LmModel<const N: usize> {
-    /// `(JᵀWJ, JᵀW r, χ²)` at `p` (r = data − model), `None` if `p` is outside
-    /// the model's domain.
-    fn normals(
-        &mut self,
-        p: &SVector<f64, N>,
-    ) -> Option<(SMatrix<f64, N, N>, SVector<f64, N>, f64)>;
-    /// Projects a trial point onto the feasible box.
-    fn project(&self, p: SVector<f64, N>) -> SVector<f64, N>;
-    /// Whether a step is below the convergence tolerance.
-    fn small(&self, d: &SVector<f64, N>, p: &SVector<f64, N>) -> bool;
-}
-
-fn levenberg_marquardt<const N: usize, M: LmModel<N>>(
+/// Runs the solver on one model; the start outside the model's domain is
+/// [`FitFailure::Singular`] (no normal equations to start from).
+fn levenberg_marquardt<const N: usize, M: LeastSquares<N>>(
     m: &mut M,
     p0: SVector<f64, N>,
     max_iter: usize,
-) -> Result<LmResult<N>, FitFailure> {
-    let mut p = m.project(p0);
-    let (mut jtj, mut jtr, mut chi2) = m.normals(&p).ok_or(FitFailure::Singular)?;
-    let mut lambda = 1e-3;
-    let mut iterations = 0;
-    let mut converged = false;
-    while iterations < max_iter {
-        iterations += 1;
-        // Marquardt scaling: damp each parameter relative to its own curvature;
-        // the floor keeps a parameter with zero curvature from making the
-        // damped matrix singular.
-        let dmax = (0..N).map(|k| jtj[(k, k)]).fold(0.0f64, f64::max);
-        let mut a = jtj;
-        for k in 0..N {
-            a[(k, k)] += lambda * jtj[(k, k)].max(1e-12 * dmax) + 1e-300;
-        }
-        let Some(ch) = a.cholesky() else {
-            lambda *= 10.0;
-            if lambda > 1e16 {
-                break;
-            }
-            continue;
-        };
-        let d = ch.solve(&jtr);
-        let trial = m.project(p + d);
-        let small = m.small(&(trial - p), &p);
-        match m.normals(&trial) {
-            Some((tj, tr, tc)) if tc.is_finite() && tc <= chi2 => {
-                p = trial;
-                jtj = tj;
-                jtr = tr;
-                chi2 = tc;
-                lambda = (lambda * 0.1).max(1e-12);
-                if small {
-                    converged = true;
-                    break;
-                }
-            }
-            _ => {
-                // The step made things worse. If it was already below the
-                // tolerance we are at the minimum to machine precision.
-                if small && lambda <= 1e-2 {
-                    converged = true;
-                    break;
-                }
-                lambda *= 10.0;
-                if lambda > 1e16 {
-                    break;
-                }
-            }
-        }
-    }
-    Ok(LmResult {
-        p,
-        jtj,
-        chi2,
-        iterations,
-        converged,
-    })
+) -> Result<Solution<N>, FitFailure> {
+    minimize(m, p0, &SCHEDULE, max_iter).ok_or(FitFailure::Singular)
 }
 
 /// The circular separable model over the fitter's buffers.
@@ -450,8 +407,8 @@ struct Circular<'a> {
     tol: f64,
 }
 
-impl LmModel<5> for Circular<'_> {
-    fn normals(&mut self, p: &V5) -> Option<(SMatrix<f64, 5, 5>, V5, f64)> {
+impl LeastSquares<5> for Circular<'_> {
+    fn evaluate(&mut self, p: &V5) -> Option<Evaluation<5>> {
         let (x, y, a, b, s) = (p[0], p[1], p[2], p[3], p[4]);
         if !(s > 0.0 && p.iter().all(|v| v.is_finite())) {
             return None;
@@ -496,7 +453,7 @@ impl LmModel<5> for Circular<'_> {
                 chi2 += wt * r * r;
             }
         }
-        Some((unpack::<5>(&n), V5::from_column_slice(&g), chi2))
+        Some(evaluation(unpack::<5>(&n), V5::from_column_slice(&g), chi2))
     }
 
     fn project(&self, mut p: V5) -> V5 {
@@ -504,7 +461,8 @@ impl LmModel<5> for Circular<'_> {
         p
     }
 
-    fn small(&self, d: &V5, p: &V5) -> bool {
+    fn converged(&self, step: &Step<'_, 5>) -> bool {
+        let (d, p) = (step.to - step.from, step.from);
         d[0].abs() < self.tol
             && d[1].abs() < self.tol
             && d[4].abs() < self.tol
@@ -535,8 +493,8 @@ impl Elliptical<'_> {
     }
 }
 
-impl LmModel<7> for Elliptical<'_> {
-    fn normals(&mut self, p: &V7) -> Option<(SMatrix<f64, 7, 7>, V7, f64)> {
+impl LeastSquares<7> for Elliptical<'_> {
+    fn evaluate(&mut self, p: &V7) -> Option<Evaluation<7>> {
         let (x, y, amp, bg, a, b, c) = (p[0], p[1], p[2], p[3], p[4], p[5], p[6]);
         if !p.iter().all(|v| v.is_finite()) {
             return None;
@@ -594,14 +552,11 @@ impl LmModel<7> for Elliptical<'_> {
                 chi2 += wt * r * r;
             }
         }
-        Some((unpack::<7>(&n), V7::from_column_slice(&g), chi2))
+        Some(evaluation(unpack::<7>(&n), V7::from_column_slice(&g), chi2))
     }
 
-    fn project(&self, p: V7) -> V7 {
-        p
-    }
-
-    fn small(&self, d: &V7, p: &V7) -> bool {
+    fn converged(&self, step: &Step<'_, 7>) -> bool {
+        let (d, p) = (step.to - step.from, step.from);
         let shape = |k: usize| d[k].abs() <= self.tol * (p[4].abs() + p[6].abs());
         d[0].abs() < self.tol
             && d[1].abs() < self.tol
@@ -610,6 +565,18 @@ impl LmModel<7> for Elliptical<'_> {
             && shape(4)
             && shape(5)
             && shape(6)
+    }
+}
+
+/// A model evaluation with its normal equations (the models build both in one pass).
+fn evaluation<const N: usize>(
+    jtj: SMatrix<f64, N, N>,
+    jtr: SVector<f64, N>,
+    chi2: f64,
+) -> Evaluation<N> {
+    Evaluation {
+        cost: chi2,
+        normals: Some(NormalEquations { jtj, jtr }),
     }
 }
 
@@ -995,10 +962,10 @@ impl GaussFitter {
                 amplitude: p[2],
             });
         }
-        let scale = self.cov_scale(ctx, circ.chi2, used, n_par);
+        let scale = self.cov_scale(ctx, circ.cost, used, n_par);
         let mut fit = match self.params.model {
             GaussModel::Circular => {
-                let cov = circ.jtj.try_inverse().ok_or(FitFailure::Singular)?;
+                let cov = circ.normals.jtj.try_inverse().ok_or(FitFailure::Singular)?;
                 let s = p[4];
                 GaussFit {
                     x: p[0],
@@ -1017,7 +984,7 @@ impl GaussFitter {
                     converged: circ.converged,
                     pixels_used: used,
                     censored: self.censored(),
-                    chi2: circ.chi2,
+                    chi2: circ.cost,
                     flags: Flags::NONE,
                 }
             }
@@ -1067,8 +1034,8 @@ impl GaussFitter {
                         amplitude: q[2],
                     });
                 }
-                let cov = ell.jtj.try_inverse().ok_or(FitFailure::Singular)?;
-                let scale = self.cov_scale(ctx, ell.chi2, used, n_par);
+                let cov = ell.normals.jtj.try_inverse().ok_or(FitFailure::Singular)?;
+                let scale = self.cov_scale(ctx, ell.cost, used, n_par);
                 let (e_lo, e_hi) = Elliptical::eigen(q[4], q[5], q[6]);
                 let major = 1.0 / e_lo.sqrt();
                 let minor = 1.0 / e_hi.sqrt();
@@ -1098,7 +1065,7 @@ impl GaussFitter {
                     converged: ell.converged,
                     pixels_used: used,
                     censored: self.censored(),
-                    chi2: ell.chi2,
+                    chi2: ell.cost,
                     flags: Flags::NONE,
                 }
             }

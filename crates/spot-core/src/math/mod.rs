@@ -1,4 +1,7 @@
-//! Small numerical helpers shared by the models, the estimators and the bounds.
+//! Small numerical helpers shared by the models, the estimators and the bounds,
+//! and the one damped least-squares solver of every iterative fit ([`lsq`]).
+
+pub mod lsq;
 
 use std::f64::consts::{FRAC_1_SQRT_2, PI};
 

@@ -344,54 +344,33 @@ impl Prescreen {
         let ts = params.tile;
         let (tx0, ty0) = (area.x / ts, area.y / ts);
         let (tx1, ty1) = ((area.right() - 1) / ts, (area.bottom() - 1) / ts);
-        let (ntx, nty) = (tx1 - tx0 + 1, ty1 - ty0 + 1);
+        let grid = TileGrid {
+            size: ts,
+            x0: tx0,
+            y0: ty0,
+            nx: tx1 - tx0 + 1,
+            ny: ty1 - ty0 + 1,
+        };
         self.candidates.clear();
         self.cand_maxima.clear();
         self.group_start.clear();
         let matched = self.detector.is_some() && params.mode == ScreenMode::MatchedFilter;
-        let (noise, t) = match self.detector.as_mut().filter(|_| matched) {
-            Some(det) => {
-                self.active.clear();
-                self.active.resize(ntx * nty, 0);
-                let noise = match view.sub_view(area) {
-                    Ok(sub) => {
-                        det.detect(sub, saturation, None);
-                        det.stats().noise
-                    }
-                    Err(_) => 0.0,
-                };
-                for c in det.candidates() {
-                    let b = Rect::new(
-                        c.bbox.x + area.x,
-                        c.bbox.y + area.y,
-                        c.bbox.width,
-                        c.bbox.height,
-                    );
-                    self.candidates.push(b);
-                    self.cand_maxima
-                        .push(c.maxima.min(u32::MAX as usize) as u32);
-                    for ty in b.y / ts..=(b.bottom() - 1) / ts {
-                        for tx in b.x / ts..=(b.right() - 1) / ts {
-                            self.active[(ty - ty0) * ntx + (tx - tx0)] = 1;
-                        }
-                    }
-                }
-                // Blobs and Otsu splits must stand 2σ clear of the background.
-                (noise, 0.2 * params.noise_factor * noise)
-            }
+        let (noise, t) = match self.matched_tiles(view, area, saturation, params, &grid) {
+            Some(screened) => screened,
             None => {
                 let noise = self.noise(view, area, params.noise_row_step);
                 let t = (params.noise_factor * noise).max(params.min_contrast * saturation as f64);
-                self.contrast_tiles(view, area, t, ts, (tx0, ty0, ntx, nty));
+                self.contrast_tiles(view, area, t, ts, (grid.x0, grid.y0, grid.nx, grid.ny));
                 (noise, t)
             }
         };
+        let tiles = grid.nx * grid.ny;
         let active_tiles = self.active.iter().filter(|&&a| a != 0).count();
         let screen = Screen {
             noise,
             min_contrast: t,
             active_tiles,
-            tiles: ntx * nty,
+            tiles,
             matched,
         };
         if active_tiles == 0 {
@@ -399,15 +378,82 @@ impl Prescreen {
         }
         // (Matched-filter mode never collapses: one Otsu over many faint spots
         // and their background splits the noise, not the spots.)
-        if !matched && active_tiles as f64 > params.max_active_fraction * (ntx * nty) as f64 {
+        if !matched && active_tiles as f64 > params.max_active_fraction * tiles as f64 {
             out.push(area);
             return screen;
         }
         let first = out.len();
+        let groups = self.group_tiles(area, &grid, params.margin, out);
+        if matched {
+            // Each work area keeps the candidates of its own tile group, and
+            // areas are not merged: a spot's blob is reported by the area of
+            // its candidate only, never a second time from a neighbour's margin.
+            self.group_candidates(&grid, groups);
+        } else {
+            merge_touching(out, first);
+        }
+        screen
+    }
+
+    /// [`ScreenMode::MatchedFilter`]: runs the detector on `area`, keeps its
+    /// candidates' boxes and marks the tiles they touch; the noise and the
+    /// contrast floor. `None` in contrast mode (no detector).
+    fn matched_tiles<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        area: Rect,
+        saturation: u32,
+        params: &PrescreenParams,
+        grid: &TileGrid,
+    ) -> Option<(f64, f64)> {
+        let det = self
+            .detector
+            .as_mut()
+            .filter(|_| params.mode == ScreenMode::MatchedFilter)?;
+        let ts = grid.size;
+        self.active.clear();
+        self.active.resize(grid.nx * grid.ny, 0);
+        let noise = match view.sub_view(area) {
+            Ok(sub) => {
+                det.detect(sub, saturation, None);
+                det.stats().noise
+            }
+            Err(_) => 0.0,
+        };
+        for c in det.candidates() {
+            let b = Rect::new(
+                c.bbox.x + area.x,
+                c.bbox.y + area.y,
+                c.bbox.width,
+                c.bbox.height,
+            );
+            self.candidates.push(b);
+            self.cand_maxima
+                .push(c.maxima.min(u32::MAX as usize) as u32);
+            for ty in b.y / ts..=(b.bottom() - 1) / ts {
+                for tx in b.x / ts..=(b.right() - 1) / ts {
+                    self.active[(ty - grid.y0) * grid.nx + (tx - grid.x0)] = 1;
+                }
+            }
+        }
+        // Blobs and Otsu splits must stand 2σ clear of the background.
+        Some((noise, 0.2 * params.noise_factor * noise))
+    }
+
+    /// Groups of 8-connected active tiles → pixel boxes grown by `margin`,
+    /// clipped to `area`, pushed to `out`; `tile_group` records each tile's
+    /// group. Returns the number of groups.
+    fn group_tiles(
+        &mut self,
+        area: Rect,
+        grid: &TileGrid,
+        margin: usize,
+        out: &mut Vec<Rect>,
+    ) -> u32 {
+        let (ts, tx0, ty0, ntx, nty) = (grid.size, grid.x0, grid.y0, grid.nx, grid.ny);
         self.tile_group.clear();
         self.tile_group.resize(ntx * nty, u32::MAX);
         let mut groups = 0u32;
-        // Groups of 8-connected active tiles → pixel boxes grown by the margin.
         for start in 0..ntx * nty {
             if self.active[start] != 1 {
                 continue;
@@ -434,7 +480,7 @@ impl Prescreen {
                     }
                 }
             }
-            let m = params.margin as i64;
+            let m = margin as i64;
             let x0 = ((tx0 + gx0) * ts) as i64 - m;
             let y0 = ((ty0 + gy0) * ts) as i64 - m;
             let x1 = ((tx0 + gx1 + 1) * ts) as i64 - 1 + m;
@@ -446,65 +492,78 @@ impl Prescreen {
             out.push(r);
             groups += 1;
         }
-        if matched {
-            // Each work area keeps the candidates of its own tile group, and
-            // areas are not merged: a spot's blob is reported by the area of
-            // its candidate only, never a second time from a neighbour's margin.
-            self.group_start.clear();
-            self.group_start.resize(groups as usize + 1, 0);
-            self.cand_group.clear();
-            for c in &self.candidates {
-                let g = self.tile_group[(c.y / ts - ty0) * ntx + (c.x / ts - tx0)];
-                self.cand_group.push(g);
-                self.group_start[g as usize + 1] += 1;
-            }
-            for g in 0..groups as usize {
-                self.group_start[g + 1] += self.group_start[g];
-            }
-            self.grouped.clear();
-            self.grouped.resize(self.candidates.len(), Rect::default());
-            self.fill.clear();
-            self.fill
-                .extend_from_slice(&self.group_start[..groups as usize]);
-            self.grouped_maxima.clear();
-            self.grouped_maxima.resize(self.candidates.len(), 1);
-            for ((c, &m), &g) in self
-                .candidates
-                .iter()
-                .zip(&self.cand_maxima)
-                .zip(&self.cand_group)
-            {
-                self.grouped[self.fill[g as usize]] = *c;
-                self.grouped_maxima[self.fill[g as usize]] = m;
-                self.fill[g as usize] += 1;
-            }
-            return screen;
+        groups
+    }
+
+    /// Matched-filter mode: sorts the candidates (and their maxima counts) by
+    /// the tile group of their top-left corner into `grouped`, group `g` at
+    /// `group_start[g]..group_start[g + 1]`.
+    fn group_candidates(&mut self, grid: &TileGrid, groups: u32) {
+        let (ts, tx0, ty0, ntx) = (grid.size, grid.x0, grid.y0, grid.nx);
+        self.group_start.clear();
+        self.group_start.resize(groups as usize + 1, 0);
+        self.cand_group.clear();
+        for c in &self.candidates {
+            let g = self.tile_group[(c.y / ts - ty0) * ntx + (c.x / ts - tx0)];
+            self.cand_group.push(g);
+            self.group_start[g as usize + 1] += 1;
         }
-        // Merge boxes that overlap or touch, so no pixel is processed twice.
-        loop {
-            let mut merged = false;
-            'outer: for i in first..out.len() {
-                for j in i + 1..out.len() {
-                    let (a, b) = (out[i], out[j]);
-                    let touch = a.x <= b.right()
-                        && b.x <= a.right()
-                        && a.y <= b.bottom()
-                        && b.y <= a.bottom();
-                    if touch {
-                        out[i] = a.union(&b);
-                        out.swap_remove(j);
-                        merged = true;
-                        break 'outer;
-                    }
+        for g in 0..groups as usize {
+            self.group_start[g + 1] += self.group_start[g];
+        }
+        self.grouped.clear();
+        self.grouped.resize(self.candidates.len(), Rect::default());
+        self.fill.clear();
+        self.fill
+            .extend_from_slice(&self.group_start[..groups as usize]);
+        self.grouped_maxima.clear();
+        self.grouped_maxima.resize(self.candidates.len(), 1);
+        for ((c, &m), &g) in self
+            .candidates
+            .iter()
+            .zip(&self.cand_maxima)
+            .zip(&self.cand_group)
+        {
+            self.grouped[self.fill[g as usize]] = *c;
+            self.grouped_maxima[self.fill[g as usize]] = m;
+            self.fill[g as usize] += 1;
+        }
+    }
+}
+
+/// The tiles of a search area: side `size`, the first tile's index
+/// `(x0, y0)` on the frame grid, `nx × ny` of them.
+struct TileGrid {
+    size: usize,
+    x0: usize,
+    y0: usize,
+    nx: usize,
+    ny: usize,
+}
+
+/// Merges the boxes of `out[first..]` that overlap or touch, so no pixel is
+/// processed twice, and sorts them in reading order.
+fn merge_touching(out: &mut Vec<Rect>, first: usize) {
+    loop {
+        let mut merged = false;
+        'outer: for i in first..out.len() {
+            for j in i + 1..out.len() {
+                let (a, b) = (out[i], out[j]);
+                let touch =
+                    a.x <= b.right() && b.x <= a.right() && a.y <= b.bottom() && b.y <= a.bottom();
+                if touch {
+                    out[i] = a.union(&b);
+                    out.swap_remove(j);
+                    merged = true;
+                    break 'outer;
                 }
             }
-            if !merged {
-                break;
-            }
         }
-        out[first..].sort_by_key(|r| (r.y, r.x));
-        screen
+        if !merged {
+            break;
+        }
     }
+    out[first..].sort_by_key(|r| (r.y, r.x));
 }
 
 #[cfg(test)]

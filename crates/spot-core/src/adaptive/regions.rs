@@ -156,7 +156,27 @@ impl RegionExtractor {
         if w == 0 || h == 0 {
             return;
         }
-        // 1. Components of the mask.
+        self.label_components(mask, params);
+        self.apply_limits(origin, params);
+        self.grow_ownership(w, h, params.margin);
+        self.attach_edges(edges);
+        self.push_regions(origin, bounds, params, out);
+    }
+
+    /// Rect of a component in frame coordinates.
+    fn comp_rect(c: &Comp, origin: (usize, usize)) -> Rect {
+        Rect::new(
+            c.x0 + origin.0,
+            c.y0 + origin.1,
+            c.x1 - c.x0 + 1,
+            c.y1 - c.y0 + 1,
+        )
+    }
+
+    /// Step 1: the 8-connected components of the mask into `labels` and
+    /// `comps`, those smaller than `min_area` marked as dropped.
+    fn label_components(&mut self, mask: &Plane<u8>, params: &RegionParams) {
+        let (w, h) = (mask.width, mask.height);
         for start in 0..w * h {
             if mask.data[start] == 0 || self.labels.data[start] != 0 {
                 continue;
@@ -190,16 +210,16 @@ impl RegionExtractor {
             c.keep = c.area >= params.min_area;
             self.comps.push(c);
         }
-        // Size and count limits.
+    }
+
+    /// The size and count limits: components beyond them are dropped and
+    /// recorded in `skipped`.
+    fn apply_limits(&mut self, origin: (usize, usize), params: &RegionParams) {
         for c in self.comps.iter_mut() {
             if c.keep && (c.x1 - c.x0 + 1 > params.max_size || c.y1 - c.y0 + 1 > params.max_size) {
                 c.keep = false;
-                self.skipped.push(Skipped::TooLarge(Rect::new(
-                    c.x0 + origin.0,
-                    c.y0 + origin.1,
-                    c.x1 - c.x0 + 1,
-                    c.y1 - c.y0 + 1,
-                )));
+                self.skipped
+                    .push(Skipped::TooLarge(Self::comp_rect(c, origin)));
             }
         }
         let kept = self.comps.iter().filter(|c| c.keep).count();
@@ -213,15 +233,15 @@ impl RegionExtractor {
             for &i in &self.order[params.max_regions..] {
                 let c = &mut self.comps[i];
                 c.keep = false;
-                self.skipped.push(Skipped::TooMany(Rect::new(
-                    c.x0 + origin.0,
-                    c.y0 + origin.1,
-                    c.x1 - c.x0 + 1,
-                    c.y1 - c.y0 + 1,
-                )));
+                self.skipped
+                    .push(Skipped::TooMany(Self::comp_rect(c, origin)));
             }
         }
-        // 2. Ownership: multi-source breadth-first growth by `margin` layers.
+    }
+
+    /// Step 2, ownership: every kept blob owns its pixels and, by a
+    /// multi-source breadth-first growth, those within `margin` layers.
+    fn grow_ownership(&mut self, w: usize, h: usize, margin: usize) {
         self.queue.clear();
         for i in 0..w * h {
             let l = self.labels.data[i];
@@ -247,7 +267,7 @@ impl RegionExtractor {
                 }
             }
         }
-        for _ in 0..params.margin {
+        for _ in 0..margin {
             self.next.clear();
             for &i in &self.queue {
                 let l = self.owner.data[i as usize];
@@ -267,7 +287,11 @@ impl RegionExtractor {
                 break;
             }
         }
-        // 3. Edge pixels join their owner.
+    }
+
+    /// Step 3: edge pixels join their owner, extending its bounding box.
+    fn attach_edges(&mut self, edges: &Plane<u8>) {
+        let (w, h) = (self.owner.width, self.owner.height);
         for y in 0..h {
             let er = edges.row(y);
             let orow = self.owner.row(y);
@@ -282,18 +306,22 @@ impl RegionExtractor {
                 }
             }
         }
-        // 4. Padded, clipped sub-images.
+    }
+
+    /// Step 4: each kept blob's padded sub-image, clipped to `bounds`, into `out`.
+    fn push_regions(
+        &self,
+        origin: (usize, usize),
+        bounds: Rect,
+        params: &RegionParams,
+        out: &mut Vec<Region>,
+    ) {
         let m = params.margin as i64;
         for (i, c) in self.comps.iter().enumerate() {
             if !c.keep {
                 continue;
             }
-            let bbox = Rect::new(
-                c.x0 + origin.0,
-                c.y0 + origin.1,
-                c.x1 - c.x0 + 1,
-                c.y1 - c.y0 + 1,
-            );
+            let bbox = Self::comp_rect(c, origin);
             let (bx0, by0) = (bbox.x as i64 - m, bbox.y as i64 - m);
             let (bx1, by1) = (bbox.right() as i64 - 1 + m, bbox.bottom() as i64 - 1 + m);
             let clipped = bx0 < bounds.x as i64

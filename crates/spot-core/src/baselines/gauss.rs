@@ -882,6 +882,8 @@ impl GaussFitter {
         }
     }
 
+    /// Fits the loaded cut-out: the circular model (with its re-weighting
+    /// passes), then the elliptical one from it when asked for.
     fn fit_loaded(
         &mut self,
         ctx: &SpotContext,
@@ -897,6 +899,27 @@ impl GaussFitter {
         if used < needed {
             return Err(FitFailure::TooFewPixels { used, needed });
         }
+        let p0 = self.start_point(b0, start);
+        let (circ, iterations) = self.fit_circular(p0)?;
+        self.check_inside(&circ.p)?;
+        let fit = Fitted {
+            ctx,
+            used,
+            n_par,
+            iterations,
+        };
+        let mut fit = match self.params.model {
+            GaussModel::Circular => self.circular_result(&circ, &fit)?,
+            GaussModel::Elliptical => self.fit_elliptical(&circ.p, &fit)?,
+        };
+        fit.flags.set_if(Flags::NOT_CONVERGED, !fit.converged);
+        fit.flags.set_if(Flags::SATURATED, self.saturated > 0);
+        fit.flags.set_if(Flags::FEW_SAMPLES, used < 3 * n_par);
+        Ok(fit)
+    }
+
+    /// The moments' start, with the caller's explicit values over them.
+    fn start_point(&self, b0: f64, start: Option<&InitialGuess>) -> V5 {
         let mut p0 = self.moments(b0);
         if let Some(s) = start {
             p0[0] = s.x;
@@ -911,9 +934,15 @@ impl GaussFitter {
                 p0[4] = sg;
             }
         }
+        p0
+    }
+
+    /// The circular fit from `p0`, re-weighted and re-fitted
+    /// [`GaussFitParams::reweight_passes`] times with Poisson weights; the
+    /// iterations of all passes.
+    fn fit_circular(&mut self, p0: V5) -> Result<(Solution<5>, usize), FitFailure> {
         let max_iter = self.params.max_iterations;
         let (w, h) = (self.w, self.h);
-        let mut iterations = 0;
         let mut circ = {
             let mut m = Self::circular(
                 w,
@@ -926,7 +955,7 @@ impl GaussFitter {
             );
             levenberg_marquardt(&mut m, p0, max_iter)?
         };
-        iterations += circ.iterations;
+        let mut iterations = circ.iterations;
         let passes = match self.params.weighting {
             Weighting::Uniform => 0,
             Weighting::Poisson { .. } => self.params.reweight_passes,
@@ -953,127 +982,141 @@ impl GaussFitter {
             circ = levenberg_marquardt(&mut m, p, max_iter)?;
             iterations += circ.iterations;
         }
-        let in_window = |x: f64, y: f64| x > -1.0 && y > -1.0 && x < w as f64 && y < h as f64;
-        let p = circ.p;
-        if !(in_window(p[0], p[1]) && p[2] > 0.0) {
-            return Err(FitFailure::Diverged {
-                x: p[0],
-                y: p[1],
+        Ok((circ, iterations))
+    }
+
+    /// [`FitFailure::Diverged`] unless the centre `(p[0], p[1])` lies within a
+    /// pixel of the cut-out and the amplitude `p[2]` is positive.
+    fn check_inside<const N: usize>(&self, p: &SVector<f64, N>) -> Result<(), FitFailure> {
+        let (w, h) = (self.w as f64, self.h as f64);
+        let (x, y) = (p[0], p[1]);
+        if x > -1.0 && y > -1.0 && x < w && y < h && p[2] > 0.0 {
+            Ok(())
+        } else {
+            Err(FitFailure::Diverged {
+                x,
+                y,
                 amplitude: p[2],
-            });
+            })
         }
-        let scale = self.cov_scale(ctx, circ.cost, used, n_par);
-        let mut fit = match self.params.model {
-            GaussModel::Circular => {
-                let cov = circ.normals.jtj.try_inverse().ok_or(FitFailure::Singular)?;
-                let s = p[4];
-                GaussFit {
-                    x: p[0],
-                    y: p[1],
-                    amplitude: p[2],
-                    background: p[3],
-                    sigma: s,
-                    sigma_major: s,
-                    sigma_minor: s,
-                    angle: 0.0,
-                    flux: p[2] * 2.0 * PI * s * s,
-                    std_x: std_of(cov[(0, 0)], scale),
-                    std_y: std_of(cov[(1, 1)], scale),
-                    std_amplitude: std_of(cov[(2, 2)], scale),
-                    iterations,
-                    converged: circ.converged,
-                    pixels_used: used,
-                    censored: self.censored(),
-                    chi2: circ.cost,
-                    flags: Flags::NONE,
-                }
-            }
-            GaussModel::Elliptical => {
-                let s2 = p[4] * p[4];
-                let inv = 1.0 / s2;
-                let mut q0 = V7::from_column_slice(&[p[0], p[1], p[2], p[3], inv, 0.0, inv]);
-                let bounds = |x: f64| x.clamp(self.params.min_sigma, self.params.max_sigma);
-                // Start from the shape of the second moments (this
-                // parameterisation has no degeneracy at circularity).
-                let (ma, mb, mc) = self.moment_shape(&p);
-                if ma.is_finite() {
-                    q0[4] = ma;
-                    q0[5] = mb;
-                    q0[6] = mc;
-                }
-                let (e_lo, e_hi) = Elliptical::eigen(q0[4], q0[5], q0[6]);
-                let (lo, hi) = (
-                    1.0 / (self.params.max_sigma * self.params.max_sigma),
-                    1.0 / (self.params.min_sigma * self.params.min_sigma),
-                );
-                if !(e_lo >= lo && e_hi <= hi) {
-                    let b = 1.0 / (bounds(p[4]) * bounds(p[4]));
-                    q0[4] = b;
-                    q0[5] = 0.0;
-                    q0[6] = b;
-                }
-                let ell = {
-                    let mut m = Elliptical {
-                        w,
-                        h,
-                        values: &self.values,
-                        weights: &self.weights,
-                        nodes: &self.nodes,
-                        min_eig: lo,
-                        max_eig: hi,
-                        tol: self.params.tolerance,
-                    };
-                    levenberg_marquardt(&mut m, q0, max_iter)?
-                };
-                iterations += ell.iterations;
-                let q = ell.p;
-                if !(in_window(q[0], q[1]) && q[2] > 0.0) {
-                    return Err(FitFailure::Diverged {
-                        x: q[0],
-                        y: q[1],
-                        amplitude: q[2],
-                    });
-                }
-                let cov = ell.normals.jtj.try_inverse().ok_or(FitFailure::Singular)?;
-                let scale = self.cov_scale(ctx, ell.cost, used, n_par);
-                let (e_lo, e_hi) = Elliptical::eigen(q[4], q[5], q[6]);
-                let major = 1.0 / e_lo.sqrt();
-                let minor = 1.0 / e_hi.sqrt();
-                // The major axis is the eigenvector of the smallest eigenvalue
-                // of the inverse covariance [[a, β], [β, c]].
-                let mut angle = 0.5 * (-2.0 * q[5]).atan2(q[6] - q[4]);
-                if (major - minor).abs() <= 1e-12 * major {
-                    angle = 0.0;
-                }
-                if angle <= -PI / 2.0 {
-                    angle += PI;
-                }
-                GaussFit {
-                    x: q[0],
-                    y: q[1],
-                    amplitude: q[2],
-                    background: q[3],
-                    sigma: (major * minor).sqrt(),
-                    sigma_major: major,
-                    sigma_minor: minor,
-                    angle,
-                    flux: q[2] * 2.0 * PI * major * minor,
-                    std_x: std_of(cov[(0, 0)], scale),
-                    std_y: std_of(cov[(1, 1)], scale),
-                    std_amplitude: std_of(cov[(2, 2)], scale),
-                    iterations,
-                    converged: ell.converged,
-                    pixels_used: used,
-                    censored: self.censored(),
-                    chi2: ell.cost,
-                    flags: Flags::NONE,
-                }
-            }
+    }
+
+    /// The result of the circular model.
+    fn circular_result(&self, circ: &Solution<5>, f: &Fitted<'_>) -> Result<GaussFit, FitFailure> {
+        let p = circ.p;
+        let scale = self.cov_scale(f.ctx, circ.cost, f.used, f.n_par);
+        let cov = circ.normals.jtj.try_inverse().ok_or(FitFailure::Singular)?;
+        let s = p[4];
+        Ok(GaussFit {
+            x: p[0],
+            y: p[1],
+            amplitude: p[2],
+            background: p[3],
+            sigma: s,
+            sigma_major: s,
+            sigma_minor: s,
+            angle: 0.0,
+            flux: p[2] * 2.0 * PI * s * s,
+            std_x: std_of(cov[(0, 0)], scale),
+            std_y: std_of(cov[(1, 1)], scale),
+            std_amplitude: std_of(cov[(2, 2)], scale),
+            iterations: f.iterations,
+            converged: circ.converged,
+            pixels_used: f.used,
+            censored: self.censored(),
+            chi2: circ.cost,
+            flags: Flags::NONE,
+        })
+    }
+
+    /// The elliptical start from the circular fit `p`: the shape of the
+    /// second moments, or the circle's width (clamped to the bounds) when
+    /// that shape is outside them.
+    fn elliptical_start(&self, p: &V5) -> V7 {
+        let s2 = p[4] * p[4];
+        let inv = 1.0 / s2;
+        let mut q0 = V7::from_column_slice(&[p[0], p[1], p[2], p[3], inv, 0.0, inv]);
+        let bounds = |x: f64| x.clamp(self.params.min_sigma, self.params.max_sigma);
+        // Start from the shape of the second moments (this
+        // parameterisation has no degeneracy at circularity).
+        let (ma, mb, mc) = self.moment_shape(p);
+        if ma.is_finite() {
+            q0[4] = ma;
+            q0[5] = mb;
+            q0[6] = mc;
+        }
+        let (e_lo, e_hi) = Elliptical::eigen(q0[4], q0[5], q0[6]);
+        let (lo, hi) = self.eigen_bounds();
+        if !(e_lo >= lo && e_hi <= hi) {
+            let b = 1.0 / (bounds(p[4]) * bounds(p[4]));
+            q0[4] = b;
+            q0[5] = 0.0;
+            q0[6] = b;
+        }
+        q0
+    }
+
+    /// Bounds on the eigenvalues of the inverse covariance: `1/max_σ²`, `1/min_σ²`.
+    fn eigen_bounds(&self) -> (f64, f64) {
+        (
+            1.0 / (self.params.max_sigma * self.params.max_sigma),
+            1.0 / (self.params.min_sigma * self.params.min_sigma),
+        )
+    }
+
+    /// The elliptical fit from the circular one at `p`, and its result.
+    fn fit_elliptical(&self, p: &V5, f: &Fitted<'_>) -> Result<GaussFit, FitFailure> {
+        let q0 = self.elliptical_start(p);
+        let (lo, hi) = self.eigen_bounds();
+        let ell = {
+            let mut m = Elliptical {
+                w: self.w,
+                h: self.h,
+                values: &self.values,
+                weights: &self.weights,
+                nodes: &self.nodes,
+                min_eig: lo,
+                max_eig: hi,
+                tol: self.params.tolerance,
+            };
+            levenberg_marquardt(&mut m, q0, self.params.max_iterations)?
         };
-        fit.flags.set_if(Flags::NOT_CONVERGED, !fit.converged);
-        fit.flags.set_if(Flags::SATURATED, self.saturated > 0);
-        fit.flags.set_if(Flags::FEW_SAMPLES, used < 3 * n_par);
-        Ok(fit)
+        let q = ell.p;
+        self.check_inside(&q)?;
+        let cov = ell.normals.jtj.try_inverse().ok_or(FitFailure::Singular)?;
+        let scale = self.cov_scale(f.ctx, ell.cost, f.used, f.n_par);
+        let (e_lo, e_hi) = Elliptical::eigen(q[4], q[5], q[6]);
+        let major = 1.0 / e_lo.sqrt();
+        let minor = 1.0 / e_hi.sqrt();
+        // The major axis is the eigenvector of the smallest eigenvalue
+        // of the inverse covariance [[a, β], [β, c]].
+        let mut angle = 0.5 * (-2.0 * q[5]).atan2(q[6] - q[4]);
+        if (major - minor).abs() <= 1e-12 * major {
+            angle = 0.0;
+        }
+        if angle <= -PI / 2.0 {
+            angle += PI;
+        }
+        Ok(GaussFit {
+            x: q[0],
+            y: q[1],
+            amplitude: q[2],
+            background: q[3],
+            sigma: (major * minor).sqrt(),
+            sigma_major: major,
+            sigma_minor: minor,
+            angle,
+            flux: q[2] * 2.0 * PI * major * minor,
+            std_x: std_of(cov[(0, 0)], scale),
+            std_y: std_of(cov[(1, 1)], scale),
+            std_amplitude: std_of(cov[(2, 2)], scale),
+            iterations: f.iterations + ell.iterations,
+            converged: ell.converged,
+            pixels_used: f.used,
+            censored: self.censored(),
+            chi2: ell.cost,
+            flags: Flags::NONE,
+        })
     }
 
     /// Inverse covariance `(a, β, c)` of the positive residual above the
@@ -1136,6 +1179,17 @@ impl GaussFitter {
             }
         }
     }
+}
+
+/// What the result of either model needs from the fit so far.
+struct Fitted<'a> {
+    ctx: &'a SpotContext,
+    /// Pixels with a positive weight.
+    used: usize,
+    /// Parameters of the requested model.
+    n_par: usize,
+    /// Iterations of the circular fit (all passes).
+    iterations: usize,
 }
 
 fn std_of(var: f64, scale: f64) -> Option<f64> {

@@ -28,7 +28,7 @@
 //! ```
 
 use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
-use crate::adaptive::traditional::{ZernikeLocator, ZernikeParams};
+use crate::adaptive::traditional::{TraditionalParams, TraditionalZernike};
 use crate::baselines::locators::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
 use crate::fpga::FpgaParams;
@@ -56,7 +56,7 @@ pub enum MethodConfig {
     /// [`MethodKind::Adaptive`].
     Adaptive(AdaptiveParams),
     /// [`MethodKind::Zernike`].
-    Zernike(ZernikeParams),
+    Zernike(TraditionalParams),
     /// [`MethodKind::Fpga`].
     Fpga(FpgaParams),
     /// [`MethodKind::FpgaFixed`] (the same parameters; the arithmetic differs).
@@ -84,7 +84,7 @@ impl MethodConfig {
             MethodKind::Centroid => MethodConfig::Centroid(CentroidParams::default()),
             MethodKind::Gauss => MethodConfig::Gauss(GaussParams::default()),
             MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::default()),
-            MethodKind::Zernike => MethodConfig::Zernike(ZernikeParams::default()),
+            MethodKind::Zernike => MethodConfig::Zernike(TraditionalParams::default()),
             MethodKind::Fpga => MethodConfig::Fpga(FpgaParams::default()),
             MethodKind::FpgaFixed => MethodConfig::FpgaFixed(FpgaParams::default()),
         }
@@ -95,7 +95,7 @@ impl MethodConfig {
     pub fn paper_exact(kind: MethodKind) -> MethodConfig {
         match kind {
             MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::paper_exact()),
-            MethodKind::Zernike => MethodConfig::Zernike(ZernikeParams::paper_exact()),
+            MethodKind::Zernike => MethodConfig::Zernike(TraditionalParams::paper_exact()),
             MethodKind::Fpga => MethodConfig::Fpga(FpgaParams::paper_exact()),
             MethodKind::FpgaFixed => MethodConfig::FpgaFixed(FpgaParams::paper_exact()),
             MethodKind::Centroid | MethodKind::Gauss => MethodConfig::default_for(kind),
@@ -217,7 +217,7 @@ pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
         MethodConfig::Centroid(p) => Box::new(CentroidLocator::new(p.clone())?),
         MethodConfig::Gauss(p) => Box::new(GaussLocator::new(p.clone())?),
         MethodConfig::Adaptive(p) => Box::new(AdaptivePipeline::new(p.clone())?),
-        MethodConfig::Zernike(p) => Box::new(ZernikeLocator::new(p.clone())?),
+        MethodConfig::Zernike(p) => Box::new(TraditionalZernike::new(p.clone())?),
         MethodConfig::Fpga(p) => Box::new(FpgaReference::new(p.clone())?),
         MethodConfig::FpgaFixed(p) => Box::new(FpgaFixed::new(p.clone())?),
     })

@@ -10,7 +10,7 @@
 //! multi-direction Sobel — and a Kåsa least-squares circle without rejection.
 //!
 //! ```
-//! use spot_core::adaptive::traditional::ZernikeLocator;
+//! use spot_core::adaptive::traditional::TraditionalZernike;
 //! use spot_core::image::Image;
 //! use spot_core::{Locator, MethodKind};
 //!
@@ -18,7 +18,7 @@
 //!     let r = ((x as f64 - 23.6).powi(2) + (y as f64 - 24.2).powi(2)).sqrt();
 //!     (10.0 + 400.0 * 0.5 * (1.0 + ((6.0 - r) / 0.8).tanh())).min(255.0) as u8
 //! });
-//! let mut z = ZernikeLocator::new(Default::default()).unwrap();
+//! let mut z = TraditionalZernike::new(Default::default()).unwrap();
 //! let found = z.locate(img.view().into(), None).unwrap();
 //! assert_eq!(found.spots.len(), 1);
 //! assert_eq!(found.spots[0].method, MethodKind::Zernike);
@@ -39,20 +39,20 @@ use crate::trace::Trace;
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default))]
-pub struct ZernikeParams {
+pub struct TraditionalParams {
     /// The stage parameters.
     pub pipeline: AdaptiveParams,
 }
 
-impl Default for ZernikeParams {
+impl Default for TraditionalParams {
     fn default() -> Self {
-        ZernikeParams {
+        TraditionalParams {
             pipeline: AdaptiveParams::traditional_zernike(),
         }
     }
 }
 
-impl ZernikeParams {
+impl TraditionalParams {
     /// The baseline as paper 1 describes it (the same as the default, but with
     /// the paper's own Canny thresholds and `k ≥ 0.5g`).
     pub fn paper_exact() -> Self {
@@ -61,7 +61,7 @@ impl ZernikeParams {
         p.prescreen = paper.prescreen;
         p.canny = paper.canny;
         p.zernike.step_reference = paper.zernike.step_reference;
-        ZernikeParams { pipeline: p }
+        TraditionalParams { pipeline: p }
     }
 
     /// Checks the parameters.
@@ -72,21 +72,21 @@ impl ZernikeParams {
 
 /// The traditional Zernike locator (`MethodKind::Zernike`).
 #[derive(Debug)]
-pub struct ZernikeLocator {
+pub struct TraditionalZernike {
     inner: AdaptivePipeline,
 }
 
-impl ZernikeLocator {
+impl TraditionalZernike {
     /// A locator with validated parameters.
-    pub fn new(params: ZernikeParams) -> Result<Self, Error> {
+    pub fn new(params: TraditionalParams) -> Result<Self, Error> {
         params.validate()?;
-        Ok(ZernikeLocator {
+        Ok(TraditionalZernike {
             inner: AdaptivePipeline::with_method(params.pipeline, MethodKind::Zernike)?,
         })
     }
 }
 
-impl Locator for ZernikeLocator {
+impl Locator for TraditionalZernike {
     fn kind(&self) -> MethodKind {
         MethodKind::Zernike
     }

@@ -8,9 +8,11 @@
 //!   least-squares fit of each cut-out, saturated pixels censored, falling
 //!   back to the centroid (flag `FALLBACK`) when a fit fails. Reaches the
 //!   Cramér–Rao bound for Gaussian spots.
-//! * [`zernike::ZernikeLocator`] (`--method zernike`): paper 1's traditional
-//!   baseline — its common pre-processing, step-model (Ghosal–Mehrotra) Zernike
-//!   edges and a least-squares circle, assembled from [`crate::adaptive`]'s stages.
+//!
+//! (Paper 1's third baseline, the traditional Zernike method, `--method
+//! zernike`, is not detector-fed: it is the adaptive pipeline configured with
+//! step-model Zernike edges and a least-squares circle,
+//! [`crate::adaptive::traditional::TraditionalZernike`].)
 //!
 //! Both are generic over the pixel type inside and take any [`FrameView`];
 //! both own their buffers (detector, fitter) and are reused across frames.

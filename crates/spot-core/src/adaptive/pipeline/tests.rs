@@ -124,7 +124,8 @@ fn accuracy_against_crlb_and_baseline() {
     })
     .unwrap();
     let mut printed = AdaptivePipeline::new(AdaptiveParams::paper_exact()).unwrap();
-    let mut zern = crate::adaptive::traditional::ZernikeLocator::new(Default::default()).unwrap();
+    let mut zern =
+        crate::adaptive::traditional::TraditionalZernike::new(Default::default()).unwrap();
     println!(
         "8-bit, background 20, plateau 470 (clipped at 255), 12 frames × 9 discs per row; x and y errors pooled"
     );

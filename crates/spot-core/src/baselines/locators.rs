@@ -1,5 +1,5 @@
-//! The baseline locators: a full-frame [`detector`] feeding cut-outs to the
-//! per-spot estimators of [`crate::baselines`].
+//! The baseline locators: a full-frame [`detector`](crate::detect::detector)
+//! feeding cut-outs to the per-spot estimators of [`crate::baselines`].
 //!
 //! * [`CentroidLocator`] (`--method centroid`): detector → intensity-weighted
 //!   centroid of each cut-out. The classic baseline, biased (see
@@ -216,8 +216,8 @@ pub struct GaussLocator {
     params: GaussParams,
     detector: Detector,
     fitter: GaussFitter,
-    /// One fitter per worker for the parallel path (feature `rayon`).
-    #[cfg_attr(not(feature = "rayon"), allow(dead_code))]
+    /// One fitter per worker for the parallel path.
+    #[cfg(feature = "rayon")]
     pool: Vec<GaussFitter>,
 }
 
@@ -231,6 +231,7 @@ impl GaussLocator {
             params,
             detector,
             fitter,
+            #[cfg(feature = "rayon")]
             pool: Vec::new(),
         })
     }

@@ -471,10 +471,10 @@ fn edges(graph: &CrateGraph) -> Vec<BTreeMap<usize, usize>> {
             .rev()
             .find_map(|n| graph.modules.get(&r.target[..n]))
             .or_else(|| graph.modules.get(&Vec::new()));
-        if let Some(m) = target {
-            if m.file != r.from_file {
-                out[r.from_file].entry(m.file).or_insert(r.line);
-            }
+        if let Some(m) = target
+            && m.file != r.from_file
+        {
+            out[r.from_file].entry(m.file).or_insert(r.line);
         }
     }
     out

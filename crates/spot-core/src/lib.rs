@@ -4,22 +4,28 @@
 //! targets, laser spots, star-like points — in 8- and 16-bit camera frames.
 //!
 //! The crate implements two published methods and the baselines they compare
-//! against, and measures every one of them against the Cramér–Rao lower bound:
+//! against, and measures every one of them against the Cramér–Rao lower bound.
+//! Its modules, in pipeline order — frame → candidates → locators → tracks →
+//! outputs — with dependencies running one way, from the leaves up
+//! (`docs/architecture.md`):
 //!
-//! | module | what |
-//! |---|---|
-//! | [`image`] | borrowed/owned `u8`/`u16` images with row stride, ROIs without copying |
-//! | [`geom`] | points, circles, **the coordinate convention** and the one back-transform |
-//! | [`spot`] | the output type [`Spot`] and per-frame [`Detections`] |
-//! | [`trace`] | optional record of intermediate products for the viewer |
-//! | [`method`] | the [`Locator`] trait every method implements, and the registry |
-//! | [`adaptive`] | paper 1: the adaptive edge path, stage by stage, and [`adaptive::AdaptivePipeline`] |
-//! | [`fpga`] | paper 2's streaming path: f64 reference and bit-accurate fixed-point model |
-//! | [`sim`] | the seeded scene simulator: spot models, sensor noise, diffraction, motion, scenarios |
-//! | [`eval`] | evaluation against ground truth, Cramér–Rao bounds |
-//! | [`baselines`] | the full-frame detector, the `centroid` / `gauss` locators and paper 1's traditional Zernike |
-//! | [`refine`] | per-spot estimators: weighted centroid, pixel-integrated Gaussian fit, radial symmetry |
-//! | [`track`] | multi-frame tracking: paper 1's ROI predictor, association, re-acquisition |
+//! | layer | module | what |
+//! |---|---|---|
+//! | leaves | [`geom`] | points, circles, rectangles, **the coordinate convention** and the one back-transform |
+//! | | [`error`] | the one [`Error`] enum |
+//! | | [`image`] | borrowed/owned `u8`/`u16` images with row stride, ROIs without copying |
+//! | | [`spot`] | the output: [`Spot`], per-frame [`Detections`], [`Flags`], [`MethodKind`] |
+//! | | [`math`] | special functions and the one damped least-squares solver of every fit |
+//! | | [`trace`], `config`, `io` | what the viewer draws; dotted-key parameters; file decoding |
+//! | contracts | [`locator`] | the [`Locator`] trait every method implements, and the sequence contract |
+//! | candidates | [`detect`] | background, matched filter, threshold, components, cut-outs |
+//! | methods | [`baselines`] | per-spot estimators (centroid, Gaussian fit, radial symmetry) and the `centroid` / `gauss` locators |
+//! | | [`adaptive`] | paper 1: the adaptive edge path, stage by stage, and its traditional-Zernike baseline |
+//! | | [`fpga`] | paper 2's streaming path: f64 reference and bit-accurate fixed-point model |
+//! | tracks | [`track`] | paper 1's ROI predictor, association, re-acquisition, for any locator |
+//! | limit & judgement | [`sim`] | the seeded scene simulator and the Cramér–Rao bound of each scene |
+//! | | [`eval`] | matching against ground truth, bias / std / RMSE, reports |
+//! | assembly | [`registry`] | every method's configuration and the one place that builds any of them |
 //!
 //! Coordinates: `x` right, `y` down, the centre of the top-left pixel is `(0, 0)`
 //! (see [`geom`]).

@@ -1,7 +1,7 @@
 //! The bit-width audit: per signal, how many values were produced, the largest
 //! magnitude reached, and how many did not fit the declared format.
 
-use crate::fpga::datapath::q::Format;
+use crate::fpga::datapath::formats::Format;
 use crate::fpga::datapath::signals::{SIGNAL_COUNT, SIGNALS};
 
 /// Running record of every signal's values (see [`super::q::Fx::narrow`]).

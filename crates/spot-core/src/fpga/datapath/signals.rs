@@ -3,7 +3,7 @@
 //! This list is the table of `docs/fpga-datapath.md`, row for row (a test holds
 //! the two equal). Each signal is a marker type; values are [`Fx<Signal>`](super::q::Fx).
 
-use crate::fpga::datapath::q::{Format, Round, Signal, SignalSpec};
+use crate::fpga::datapath::formats::{Format, Round, Signal, SignalSpec};
 
 macro_rules! signals {
     ($( $ty:ident = $name:literal : $sgn:ident ($w:literal, $f:literal), $round:ident, $stage:literal, $doc:literal; )*) => {

@@ -17,7 +17,7 @@ use spot_core::Locator;
 use spot_core::registry;
 use spot_core::registry::MethodConfig;
 use spot_core::spot::MethodKind;
-use spot_core::track::{Tracker, TrackerParams};
+use spot_core::track::TrackerParams;
 
 use common::{check, led_frames, median_ms, memory_read};
 
@@ -35,7 +35,7 @@ fn paper1(c: &mut Criterion) {
     let frames = led_frames(96, 100);
     let (frame, truth) = &frames[4];
     let view = frame.view();
-    let mut tracker = Tracker::from_config(
+    let mut tracker = registry::build_tracker(
         &MethodConfig::default_for(MethodKind::Adaptive),
         TrackerParams::default(),
     )

@@ -17,6 +17,7 @@ use std::time::{Duration, Instant};
 use criterion::Criterion;
 use spot_core::fpga::{FpgaFixed, FpgaParams, FpgaReference};
 use spot_core::image::{Frame, FrameView};
+use spot_core::locator::SequenceLocator;
 use spot_core::{Detections, Locator};
 
 /// Reads every pixel once (the floor any full-frame method pays).

@@ -14,6 +14,7 @@ use spot_core::eval::matching::match_points;
 use spot_core::eval::metrics::{peak_to_peak, std_dev};
 use spot_core::fpga::{FpgaFixed, FpgaParams, FpgaReference};
 use spot_core::geom::Point;
+use spot_core::locator::SequenceLocator;
 use spot_core::sim::motion::RailMode;
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::{Detections, Flags};

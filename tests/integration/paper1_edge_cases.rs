@@ -10,7 +10,7 @@ use spot_core::sim::scene::Scene;
 use spot_core::sim::sensor::Sensor;
 use spot_core::spot::Flags;
 use spot_core::spot::MethodKind;
-use spot_core::track::{Tracker, TrackerParams};
+use spot_core::track::TrackerParams;
 use spot_core::{Detections, Locator};
 
 use crate::common::locator_preset as locator;
@@ -175,7 +175,7 @@ fn empty_saturated_and_tiny_frames_give_nothing() {
     }
     // And the tracker over them as one sequence (sizes change: each change
     // starts a new sequence).
-    let mut tr = Tracker::from_config(
+    let mut tr = spot_core::registry::build_tracker(
         &spot_core::registry::MethodConfig::default_for(MethodKind::Adaptive),
         TrackerParams::default(),
     )

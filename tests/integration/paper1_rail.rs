@@ -13,8 +13,9 @@
 //!    across the axis (at 10 fps at 10 m), and on to 1 fps for the along-axis
 //!    runs, where only the looming changes the box: it stays within Δ even
 //!    there (largest corner error 59 px at 10 m), so η = 100 % throughout.
-//! 2. The [`Tracker`] with re-acquisition on **rendered** frames (the adaptive
-//!    path in the loop): every LED found, with a stable id, on every frame —
+//! 2. The tracker (`spot_core::track::Tracker`) with re-acquisition on
+//!    **rendered** frames (the adaptive path in the loop): every LED found,
+//!    with a stable id, on every frame —
 //!    at 5 fps for every mode and distance (the rate where the bare predictor
 //!    fails worst) and at 200 fps through the 10 m/s² phase at 10 m. To keep
 //!    the runtime sane the rendered frames are 2432 px wide as in the paper
@@ -25,12 +26,12 @@
 use spot_core::eval::report::Table;
 use spot_core::geom::Point;
 use spot_core::geom::Rect;
-use spot_core::registry::MethodConfig;
+use spot_core::registry::{self, MethodConfig};
 use spot_core::sim::motion::{RailMode, RailSetup};
 use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 use spot_core::spot::MethodKind;
+use spot_core::track::TrackerParams;
 use spot_core::track::roi::{RoiParams, RoiPredictor};
-use spot_core::track::{Tracker, TrackerParams};
 
 /// Frame rates of the bare-predictor table; the tracker runs at 5 and 200 fps.
 /// (Along the axis only the looming changes the box; measured: even at 1 fps
@@ -218,7 +219,7 @@ fn track_rendered(mode: RailMode, z: f64, fps: f64, frames: std::ops::Range<usiz
     )
     .unwrap();
     let config = MethodConfig::default_for(MethodKind::Adaptive);
-    let mut tracker = Tracker::from_config(&config, TrackerParams::default()).unwrap();
+    let mut tracker = registry::build_tracker(&config, TrackerParams::default()).unwrap();
     let mut ids: Vec<Option<u32>> = vec![None; 12];
     let mut run = TrackRun {
         frames: 0,

@@ -19,13 +19,13 @@
 //! Then the repeatability set-up (`static_position`: the same positions in
 //! every frame, std over frames — what Table 1 measured), which hides the bias.
 
-use spot_core::Locator;
 use spot_core::eval::matching::match_points;
 use spot_core::eval::metrics::{ErrorAccumulator, ErrorStats, FoundPoint, TruthPoint, evaluate};
 use spot_core::eval::report::Table;
 use spot_core::fpga::{FpgaParams, FpgaReference};
 use spot_core::geom::Point;
 use spot_core::geom::Rect;
+use spot_core::locator::{Locator, SequenceLocator};
 use spot_core::registry;
 use spot_core::registry::MethodConfig;
 use spot_core::sim::crlb::crlb_for_spot;

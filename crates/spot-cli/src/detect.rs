@@ -7,7 +7,7 @@ use spot_core::io::ColourPolicy;
 use spot_core::registry;
 use spot_core::registry::MethodConfig;
 use spot_core::spot::MethodKind;
-use spot_core::track::{Tracker, TrackerParams};
+use spot_core::track::TrackerParams;
 
 use crate::Status;
 use crate::args::{DetectArgs, MethodArgs, ParamsArgs};
@@ -99,7 +99,7 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
             "tracker",
         )
         .map_err(|e| e.to_string())?;
-        let mut tracker = Tracker::from_config(&config, params).map_err(|e| e.to_string())?;
+        let mut tracker = registry::build_tracker(&config, params).map_err(|e| e.to_string())?;
         run_sequential(&batch, &mut tracker, &mut sink)?
     } else {
         let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> {

@@ -1,12 +1,12 @@
 //! `spot fpga`: the cycle / latency / frame-rate report, golden vectors of one
 //! frame, and the bit-width audit of the fixed-point model over a scenario.
 
-use spot_core::Locator;
 use spot_core::eval::report::Table;
 use spot_core::fpga::cycles::{CycleParams, report};
 use spot_core::fpga::datapath::audit::AuditReport;
 use spot_core::fpga::{FpgaFixed, FpgaParams, vectors};
 use spot_core::io::{ColourPolicy, load_frame_with};
+use spot_core::locator::{Locator, SequenceLocator};
 use spot_core::sim::scenarios::Scenario;
 
 use crate::Status;

@@ -4,9 +4,14 @@
 //! edge path (paper 1), the streaming path (paper 2) in f64 and fixed point, the
 //! traditional Zernike baseline, the Gaussian fit and the grey centroid — is one.
 //! [`crate::registry::build`] makes any of them from a configuration.
+//!
+//! A [`SequenceLocator`] follows spots through a sequence by itself (frames in
+//! order), reporting its live tracks as [`TrackState`]s: the streaming path of
+//! paper 2, whose α-β tracker is part of the pipeline. [`crate::track::Tracker`]
+//! drives either kind.
 
 use crate::error::Error;
-use crate::geom::{Rect, Transform};
+use crate::geom::{Point, Rect, Transform};
 use crate::image::FrameView;
 use crate::spot::{Detections, Flags, MethodKind};
 use crate::trace::Trace;
@@ -73,4 +78,53 @@ pub trait Locator: Send {
         found.sort();
         Ok(found)
     }
+}
+
+/// One live track of a sequence, as a tracker reports it.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct TrackState {
+    /// Stable id, never reused within a sequence (until a reset).
+    pub id: u32,
+    /// Where the track is, frame px: its last measurement (ROI tracker) or its
+    /// filtered position (a [`SequenceLocator`]'s filter); while missed, the
+    /// position carried on by the motion.
+    pub position: Point,
+    /// Displacement per frame, px.
+    pub velocity: Point,
+    /// Radius of the spot, px (NaN if the method gave none; see each tracker
+    /// for when a missed track keeps its last one).
+    pub radius: f64,
+    /// Consecutive frames without a measurement.
+    pub missed: u32,
+    /// Frames since the track was born.
+    pub age: u32,
+}
+
+impl TrackState {
+    /// Where the track expects its spot in the next frame: `position + velocity`.
+    pub fn predict(&self) -> Point {
+        self.position + self.velocity
+    }
+}
+
+/// A method that tracks by itself: it sees the frames of a sequence in order,
+/// keeps its own tracks, and reports them after each frame.
+pub trait SequenceLocator: Send {
+    /// Which method this is.
+    fn kind(&self) -> MethodKind;
+
+    /// Processes the next frame of the sequence. `Spot::id` is the stable track
+    /// id of each spot.
+    fn process_frame(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error>;
+
+    /// Forgets every track (a new sequence); ids restart.
+    fn reset(&mut self);
+
+    /// The live tracks after the last frame.
+    fn tracks(&self) -> Vec<TrackState>;
 }

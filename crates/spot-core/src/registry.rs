@@ -1,5 +1,7 @@
 //! The method registry: every method and its parameters as one [`MethodConfig`],
-//! and [`build`], which turns a configuration into a [`Locator`].
+//! [`build`], which turns a configuration into a [`Locator`], and
+//! [`build_tracker`], which turns it into the [`Tracker`] that method is
+//! followed through a sequence with.
 //!
 //! Every method — the adaptive
 //! edge path (paper 1), the FPGA reference and fixed-point model (paper 2), the
@@ -31,11 +33,12 @@ use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
 use crate::adaptive::traditional::{ZernikeLocator, ZernikeParams};
 use crate::baselines::locators::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
-use crate::fpga::FpgaParams;
 use crate::fpga::fixed::FpgaFixed;
+use crate::fpga::params::FpgaParams;
 use crate::fpga::reference::FpgaReference;
 use crate::locator::Locator;
 use crate::spot::MethodKind;
+use crate::track::{Tracker, TrackerParams};
 
 /// A method and its parameters: what [`build`] turns into a [`Locator`].
 ///
@@ -223,9 +226,28 @@ pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
     })
 }
 
+/// Builds the tracker for a method configuration (validating it first). For
+/// [`MethodConfig::Fpga`] and [`MethodConfig::FpgaFixed`] this is the FPGA
+/// path's own streaming α-β tracker ([`Tracker::with_sequence`]); every other
+/// method is run in the predicted ROI ([`Tracker::new`]). Every front end drives
+/// one type.
+pub fn build_tracker(config: &MethodConfig, params: TrackerParams) -> Result<Tracker, Error> {
+    config.validate()?;
+    match config {
+        MethodConfig::Fpga(p) => {
+            Tracker::with_sequence(Box::new(FpgaReference::new(p.clone())?), params)
+        }
+        MethodConfig::FpgaFixed(p) => {
+            Tracker::with_sequence(Box::new(FpgaFixed::new(p.clone())?), params)
+        }
+        other => Tracker::new(build(other)?, params),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::{FrameView, Image};
 
     #[test]
     fn every_method_builds_from_defaults_and_paper_presets() {
@@ -277,5 +299,42 @@ mod tests {
         let g = MethodConfig::default_for(MethodKind::Gauss);
         let bad = g.with_overrides(&[("max_iterations".into(), serde_json::json!("many"))]);
         assert!(matches!(bad, Err(Error::InvalidParameter { .. })));
+    }
+
+    #[test]
+    fn fpga_config_uses_the_streaming_tracker() {
+        // Gaussian spots σ = 1.5 (paper 2's regime), moving 1 px per frame.
+        let img = |dx: f64| {
+            Image::<u8>::from_fn(128, 96, |x, y| {
+                let g = |cx: f64, cy: f64| {
+                    200.0 * (-((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)) / 4.5).exp()
+                };
+                (20.0 + g(30.2 + dx, 40.7) + g(80.6 + dx, 50.3)).round() as u8
+            })
+        };
+        for config in [
+            MethodConfig::default_for(MethodKind::Fpga),
+            MethodConfig::default_for(MethodKind::FpgaFixed),
+        ] {
+            let mut t = build_tracker(&config, TrackerParams::default()).unwrap();
+            let f0 = t.update(FrameView::from(img(0.0).view()), None).unwrap();
+            assert_eq!(f0.born.len(), 2, "{:?}", config.kind());
+            for k in 1..5 {
+                let f = t
+                    .update(FrameView::from(img(k as f64).view()), None)
+                    .unwrap();
+                assert!(f.born.is_empty() && f.lost.is_empty() && f.roi.is_none());
+                let mut ids: Vec<u32> = f.detections.spots.iter().map(|s| s.id).collect();
+                ids.sort();
+                assert_eq!(ids, f0.born);
+                assert!(f.detections.spots.iter().all(|s| s.filtered.is_some()));
+            }
+            assert_eq!(t.tracks().len(), 2);
+            assert!(
+                t.tracks().iter().all(|tr| tr.velocity.x > 0.1),
+                "{:?}",
+                t.tracks()
+            );
+        }
     }
 }

@@ -2,6 +2,7 @@
 //! model as stateful objects, the bit-width audit, the cycle report and the
 //! golden vectors.
 
+use std::any::Any;
 use std::sync::Mutex;
 
 use numpy::PyArray1;
@@ -9,16 +10,17 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use serde_json::Value;
 use spot_core::Error;
+use spot_core::Point;
 use spot_core::config::apply_overrides;
+use spot_core::fpga::backend::Backend;
 use spot_core::fpga::cycles::{CycleParams, CycleReport, report};
 use spot_core::fpga::datapath::audit::AuditReport;
 use spot_core::fpga::vectors::{self, VectorSet};
-use spot_core::fpga::{FpgaFixed, FpgaParams, FpgaReference, FrameStats};
+use spot_core::fpga::{Fpga, FpgaFixed, FpgaParams, FpgaReference, PipelineStats};
 use spot_core::image::{Frame, FrameView};
-use spot_core::locator::Locator;
+use spot_core::locator::{Locator, SequenceLocator};
 use spot_core::registry::MethodConfig;
 use spot_core::trace::Trace;
-use spot_core::{Detections, Point};
 
 use crate::config::Config;
 use crate::detect::result_tuple;
@@ -26,70 +28,40 @@ use crate::errors::{IntoPyResult, guard};
 use crate::frames::InputFrame;
 use crate::values;
 
-/// Either FPGA pipeline.
-#[derive(Debug)]
-pub enum Engine {
-    /// `fpga`: the f64 reference.
-    Reference(Box<FpgaReference>),
-    /// `fpga-fixed`: the fixed-point model.
-    Fixed(Box<FpgaFixed>),
+/// What a Python model drives: either FPGA pipeline (`Fpga<B>` for any
+/// arithmetic backend), through the core's two traits and the methods the
+/// generic pipeline has.
+trait Engine: Locator + SequenceLocator + std::fmt::Debug {
+    /// Counters of the last frame.
+    fn stats(&self) -> PipelineStats;
+    /// Where each live track is predicted next frame.
+    fn predictions(&self) -> Vec<(u32, Point)>;
+    /// The fixed-point model, if this is it (the one with a bit-width audit).
+    fn fixed(&mut self) -> Option<&mut FpgaFixed>;
 }
 
-impl Engine {
-    /// The pipeline a configuration of method `fpga` or `fpga-fixed` describes.
-    pub fn new(config: &MethodConfig) -> Result<Engine, Error> {
-        match config {
-            MethodConfig::Fpga(p) => {
-                Ok(Engine::Reference(Box::new(FpgaReference::new(p.clone())?)))
-            }
-            MethodConfig::FpgaFixed(p) => Ok(Engine::Fixed(Box::new(FpgaFixed::new(p.clone())?))),
-            other => Err(Error::invalid(
-                "method",
-                other.kind(),
-                "`fpga` (f64 reference) or `fpga-fixed` (fixed-point model)",
-            )),
-        }
+impl<B: Backend + 'static> Engine for Fpga<B> {
+    fn stats(&self) -> PipelineStats {
+        Fpga::stats(self)
     }
-
-    /// Single-frame detection (no tracks touched).
-    pub fn locate(&mut self, f: FrameView<'_>, t: Option<&mut Trace>) -> Result<Detections, Error> {
-        match self {
-            Engine::Reference(e) => e.locate(f, t),
-            Engine::Fixed(e) => e.locate(f, t),
-        }
-    }
-
-    /// The sequence API: detection, ROI fits at predictions, α-β update.
-    pub fn process_frame(
-        &mut self,
-        f: FrameView<'_>,
-        t: Option<&mut Trace>,
-    ) -> Result<Detections, Error> {
-        match self {
-            Engine::Reference(e) => e.process_frame(f, t),
-            Engine::Fixed(e) => e.process_frame(f, t),
-        }
-    }
-
-    fn stats(&self) -> FrameStats {
-        match self {
-            Engine::Reference(e) => e.stats(),
-            Engine::Fixed(e) => e.stats(),
-        }
-    }
-
     fn predictions(&self) -> Vec<(u32, Point)> {
-        match self {
-            Engine::Reference(e) => e.predictions(),
-            Engine::Fixed(e) => e.predictions(),
-        }
+        Fpga::predictions(self)
     }
+    fn fixed(&mut self) -> Option<&mut FpgaFixed> {
+        (self as &mut dyn Any).downcast_mut::<FpgaFixed>()
+    }
+}
 
-    fn reset(&mut self) {
-        match self {
-            Engine::Reference(e) => e.reset(),
-            Engine::Fixed(e) => e.reset(),
-        }
+/// The pipeline a configuration of method `fpga` or `fpga-fixed` describes.
+fn engine(config: &MethodConfig) -> Result<Box<dyn Engine>, Error> {
+    match config {
+        MethodConfig::Fpga(p) => Ok(Box::new(FpgaReference::new(p.clone())?)),
+        MethodConfig::FpgaFixed(p) => Ok(Box::new(FpgaFixed::new(p.clone())?)),
+        other => Err(Error::invalid(
+            "method",
+            other.kind(),
+            "`fpga` (f64 reference) or `fpga-fixed` (fixed-point model)",
+        )),
     }
 }
 
@@ -98,15 +70,15 @@ impl Engine {
 #[pyclass(name = "FpgaModel", module = "spot._native", frozen)]
 #[derive(Debug)]
 pub struct FpgaModel {
-    engine: Mutex<Engine>,
+    engine: Mutex<Box<dyn Engine>>,
     method: &'static str,
 }
 
 impl FpgaModel {
-    fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut Engine) -> T + Send) -> T {
+    fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut dyn Engine) -> T + Send) -> T {
         py.detach(|| {
             let mut g = self.engine.lock().unwrap_or_else(|p| p.into_inner());
-            f(&mut g)
+            f(g.as_mut())
         })
     }
 }
@@ -132,7 +104,7 @@ fn audit_rows<'py>(py: Python<'py>, r: &AuditReport) -> PyResult<Bound<'py, PyLi
     Ok(rows)
 }
 
-fn stats_dict<'py>(py: Python<'py>, s: &FrameStats) -> PyResult<Bound<'py, PyDict>> {
+fn stats_dict<'py>(py: Python<'py>, s: &PipelineStats) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     d.set_item("candidates", s.candidates)?;
     d.set_item("survivors", s.survivors)?;
@@ -156,7 +128,7 @@ impl FpgaModel {
     #[new]
     fn new(py: Python<'_>, config: &Config) -> PyResult<FpgaModel> {
         guard(py, || {
-            let engine = Engine::new(&config.config).py_err(py)?;
+            let engine = engine(&config.config).py_err(py)?;
             Ok(FpgaModel {
                 engine: Mutex::new(engine),
                 method: config.config.kind().name(),
@@ -236,10 +208,7 @@ impl FpgaModel {
     /// The running bit-width audit: `(rows, text)`; `fpga-fixed` only.
     fn audit<'py>(&self, py: Python<'py>) -> PyResult<(Bound<'py, PyList>, String)> {
         guard(py, || {
-            let r = self.with(py, |e| match e {
-                Engine::Fixed(f) => Some(f.audit_report()),
-                Engine::Reference(_) => None,
-            });
+            let r = self.with(py, |e| e.fixed().map(|f| f.audit_report()));
             match r {
                 Some(r) => Ok((audit_rows(py, &r)?, r.to_string())),
                 None => Err(crate::errors::to_py(
@@ -257,7 +226,7 @@ impl FpgaModel {
     /// Starts a new audit (`fpga-fixed`).
     fn clear_audit(&self, py: Python<'_>) {
         self.with(py, |e| {
-            if let Engine::Fixed(f) = e {
+            if let Some(f) = e.fixed() {
                 f.clear_audit()
             }
         })

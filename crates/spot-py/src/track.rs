@@ -15,7 +15,8 @@ use serde_json::Value;
 use spot_core::Error;
 use spot_core::config::{apply_overrides, param_keys};
 use spot_core::image::FrameView;
-use spot_core::registry::MethodConfig;
+use spot_core::locator::TrackState;
+use spot_core::registry::{self, MethodConfig};
 use spot_core::trace::Trace;
 use spot_core::track::{TrackedFrame, Tracker, TrackerParams};
 
@@ -152,7 +153,7 @@ pub fn track_sequence(
     frames: &[FrameView<'_>],
     trace: bool,
 ) -> Result<Vec<Tracked>, (usize, Error)> {
-    let mut tracker = Tracker::from_config(config, params.clone()).map_err(|e| (0, e))?;
+    let mut tracker = registry::build_tracker(config, params.clone()).map_err(|e| (0, e))?;
     let mut out = Vec::with_capacity(frames.len());
     for (i, f) in frames.iter().enumerate() {
         let mut t = trace.then(Trace::new);
@@ -195,7 +196,8 @@ impl PyTracker {
     #[new]
     fn new(py: Python<'_>, config: &Config, params: &TrackerConfig) -> PyResult<PyTracker> {
         guard(py, || {
-            let tracker = Tracker::from_config(&config.config, params.params.clone()).py_err(py)?;
+            let tracker =
+                registry::build_tracker(&config.config, params.params.clone()).py_err(py)?;
             Ok(PyTracker {
                 inner: Mutex::new(TrackerState { tracker, frame: 0 }),
                 method: config.config.kind().name(),
@@ -243,9 +245,7 @@ impl PyTracker {
     fn tracks<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let tracks = self.with(py, |s| s.tracker.tracks().to_vec());
         let d = PyDict::new(py);
-        let col = |f: &dyn Fn(&spot_core::track::Track) -> f64| -> Vec<f64> {
-            tracks.iter().map(f).collect()
-        };
+        let col = |f: &dyn Fn(&TrackState) -> f64| -> Vec<f64> { tracks.iter().map(f).collect() };
         d.set_item("id", tracks.iter().map(|t| t.id).collect::<Vec<u32>>())?;
         d.set_item("x", col(&|t| t.position.x))?;
         d.set_item("y", col(&|t| t.position.y))?;

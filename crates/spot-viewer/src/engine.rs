@@ -200,6 +200,6 @@ impl Engine {
     fn start_sequence(&mut self) {
         // The configuration was validated when the engine was built, so this only
         // fails on tracker parameters; then the frame is measured on its own.
-        self.tracker = Tracker::from_config(&self.config, TrackerParams::default()).ok();
+        self.tracker = registry::build_tracker(&self.config, TrackerParams::default()).ok();
     }
 }

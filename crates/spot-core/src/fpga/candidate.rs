@@ -20,13 +20,13 @@
 //! stream width, and the f64 reference and the fixed-point model share it.
 
 use crate::error::{Error, check};
-use crate::fpga::stream::StreamScale;
+use crate::fpga::scale::StreamScale;
 use crate::image::{ImageView, Pixel};
 
 /// A 3×3 window that passed the test: its centre and brightness.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Candidate {
+pub struct WindowHit {
     /// Centre column (eq. 2, `X = N·g + Δi`).
     pub x: u32,
     /// Centre row (eq. 2, `Y`; see [`crate::fpga::stream`] for which row that is).

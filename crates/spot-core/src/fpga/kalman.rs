@@ -249,9 +249,9 @@ impl Filter2 for AlphaBetaFixed {
     }
 }
 
-/// One tracked spot.
+/// One track of the streaming path: its α-β filter and the bookkeeping around it.
 #[derive(Clone, Debug)]
-pub struct Track<F> {
+pub struct FilterTrack<F> {
     /// Stable id (never reused within a sequence).
     pub id: u32,
     /// The filter.
@@ -262,6 +262,8 @@ pub struct Track<F> {
     pub age: u32,
     /// Eq. (19)'s σ input for the next frame: the raw κ (fixed) or grey std (f64).
     pub grey: Option<f64>,
+    /// Radius of the spot measured in the last frame, pixels (NaN after a coast).
+    pub radius: f64,
 }
 
 /// Gated nearest-neighbour one-to-one association: returns, for each track, the

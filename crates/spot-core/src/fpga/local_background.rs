@@ -47,7 +47,7 @@
 use crate::fpga::datapath::audit::Audit;
 use crate::fpga::datapath::q::Fx;
 use crate::fpga::datapath::signals::{BgPix, BgPlane, RingS0, RingSu};
-use crate::fpga::stream::StreamScale;
+use crate::fpga::scale::StreamScale;
 use crate::geom::Rect;
 use crate::image::{ImageView, Pixel};
 

@@ -30,7 +30,7 @@
 //! reference and the fixed-point model.
 
 use crate::error::{Error, check};
-use crate::fpga::candidate::Candidate;
+use crate::fpga::candidate::WindowHit;
 use crate::geom::Rect;
 
 /// Fraction bits of seed positions (NMS output, ROI placement input).
@@ -138,7 +138,7 @@ impl Survivor {
 /// Reusable buffers of [`suppress`].
 #[derive(Clone, Debug, Default)]
 pub struct NmsScratch {
-    sorted: Vec<Candidate>,
+    sorted: Vec<WindowHit>,
     parent: Vec<u32>,
     acc: Vec<Acc>,
     acc_spare: Vec<Acc>,
@@ -178,7 +178,7 @@ pub fn seed_div(num: u64, den: u64) -> i64 {
 /// (row, column). Returns `false` when the candidate FIFO overflowed (then `out`
 /// is empty).
 pub fn suppress(
-    cands: &[Candidate],
+    cands: &[WindowHit],
     params: &NmsParams,
     scratch: &mut NmsScratch,
     out: &mut Vec<Survivor>,
@@ -196,7 +196,7 @@ pub fn suppress(
 }
 
 fn cluster(
-    cands: &[Candidate],
+    cands: &[WindowHit],
     params: &NmsParams,
     scratch: &mut NmsScratch,
     out: &mut Vec<Survivor>,
@@ -325,7 +325,7 @@ fn cluster(
     }
 }
 
-fn greedy(cands: &[Candidate], params: &NmsParams, out: &mut Vec<Survivor>) {
+fn greedy(cands: &[WindowHit], params: &NmsParams, out: &mut Vec<Survivor>) {
     let one = 1i64 << SEED_FRAC_BITS;
     let reach = i64::from(params.radius) * one;
     for c in cands {
@@ -370,12 +370,12 @@ fn greedy(cands: &[Candidate], params: &NmsParams, out: &mut Vec<Survivor>) {
 mod tests {
     use super::*;
 
-    fn blob(cx: u32, cy: u32, half: u32, peak: u32) -> Vec<Candidate> {
+    fn blob(cx: u32, cy: u32, half: u32, peak: u32) -> Vec<WindowHit> {
         let mut v = Vec::new();
         for y in cy - half..=cy + half {
             for x in cx - half..=cx + half {
                 let d = x.abs_diff(cx) + y.abs_diff(cy);
-                v.push(Candidate {
+                v.push(WindowHit {
                     x,
                     y,
                     weight: peak - 10 * d,
@@ -386,7 +386,7 @@ mod tests {
     }
 
     /// Components by brute force (O(n²) flood fill), for checking the union-find.
-    fn brute(c: &[Candidate], r: u32) -> Vec<Vec<usize>> {
+    fn brute(c: &[WindowHit], r: u32) -> Vec<Vec<usize>> {
         let mut label = vec![usize::MAX; c.len()];
         let mut groups = Vec::new();
         for s in 0..c.len() {
@@ -428,7 +428,7 @@ mod tests {
     fn cluster_is_eq5_over_all_members_and_order_independent() {
         let mut c = blob(20, 20, 1, 200);
         c.extend(blob(60, 30, 4, 250)); // a 9×9 blob: wider than 5×5
-        c.push(Candidate {
+        c.push(WindowHit {
             x: 100,
             y: 5,
             weight: 50,
@@ -458,7 +458,7 @@ mod tests {
                 s ^= s << 13;
                 s ^= s >> 7;
                 s ^= s << 17;
-                c.push(Candidate {
+                c.push(WindowHit {
                     x: (s % 40) as u32,
                     y: ((s >> 20) % 30) as u32,
                     weight: 1 + (s >> 40) as u32 % 255,

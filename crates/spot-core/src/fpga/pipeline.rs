@@ -1,10 +1,12 @@
-//! The pipeline both FPGA models share: stream → candidates → NMS → tracks →
-//! ROI capture → fit. Only the fit backend (and its α-β filter) differs.
+//! The streaming pipeline of paper 2: stream → candidates → NMS → tracks → ROI
+//! capture → fit, one type generic over the arithmetic of the fit and the α-β
+//! filter ([`Backend`]): [`crate::fpga::reference::FpgaReference`] (f64) and
+//! [`crate::fpga::fixed::FpgaFixed`] (fixed point) are its two instances.
 
 use crate::error::Error;
-use crate::fpga::FpgaParams;
+use crate::fpga::backend::{Backend, FitCtx, Measured};
 use crate::fpga::candidate::{
-    BackgroundEstimate, BackgroundScratch, Candidate, CandidateTest, estimate_background,
+    BackgroundEstimate, BackgroundScratch, CandidateTest, WindowHit, estimate_background,
     resolve_threshold,
 };
 use crate::fpga::datapath::audit::Audit;
@@ -12,65 +14,27 @@ use crate::fpga::datapath::q::Fx;
 use crate::fpga::datapath::signals::BgPix;
 use crate::fpga::datapath::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
 use crate::fpga::fixed::fit::FitRecord;
-use crate::fpga::kalman::{Filter2, Track, associate};
+use crate::fpga::frame_vectors::{FitKind, FitVector, FrameVectors, TrackVector};
+use crate::fpga::kalman::{Filter2, FilterTrack, associate};
 use crate::fpga::local_background::{
     RingGeometry, RingSums, RoiBackground, plane_background, ring_rect, ring_sums,
 };
 use crate::fpga::nms::{NmsScratch, SEED_FRAC_BITS, Survivor, suppress};
+use crate::fpga::params::FpgaParams;
 use crate::fpga::roi_fifo::{RoiWindow, capture, place};
-use crate::fpga::stream::{ScanScratch, StreamScale, scan_candidates};
-use crate::fpga::surface_fit::FallbackReason;
-use crate::fpga::vectors::{FitKind, FitVector, FrameVectors, TrackVector};
+use crate::fpga::scale::StreamScale;
+use crate::fpga::stream::{ScanScratch, scan_candidates};
 use crate::geom::Point;
 use crate::geom::Rect;
 use crate::image::{FrameView, ImageView, Pixel};
+use crate::locator::{Locator, SequenceLocator, TrackState};
 use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Trace, record};
 
-/// What a fit backend needs for one ROI.
-#[derive(Clone, Copy, Debug)]
-pub(crate) struct FitCtx<'a> {
-    pub pixels: &'a [u32],
-    pub window: RoiWindow,
-    pub seed_q: (i64, i64),
-    /// Per-pixel background (`bg_pix`), row-major like `pixels`.
-    pub background: &'a [i32],
-    pub saturation: u32,
-    pub stream_bits: u32,
-    /// Eq. (19) state of the track (grey std for f64, raw κ for fixed).
-    pub prev_grey: Option<f64>,
-}
-
-/// What a fit backend returns.
-#[derive(Clone, Debug)]
-pub(crate) struct Measured {
-    pub x: f64,
-    pub y: f64,
-    pub sigma_x: f64,
-    pub sigma_y: f64,
-    /// Per-axis 1σ uncertainty of the centre, pixels.
-    pub std: Option<(f64, f64)>,
-    pub peak: f64,
-    pub flux: f64,
-    pub flags: Flags,
-    pub grey_next: f64,
-    pub raw: Option<(i64, i64)>,
-    pub fallback: Option<FallbackReason>,
-}
-
-/// The arithmetic of the fit and of the α-β filter.
-pub(crate) trait Backend: Send + std::fmt::Debug {
-    type Filter: Filter2;
-    const KIND: MethodKind;
-    fn new(params: &FpgaParams) -> Self;
-    fn fit(&mut self, ctx: &FitCtx<'_>, audit: &mut Audit, rec: Option<&mut FitRecord>)
-    -> Measured;
-}
-
 /// Counters of the last processed frame.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct FrameStats {
+pub struct PipelineStats {
     /// Candidate windows (eq. 1).
     pub candidates: usize,
     /// NMS survivors.
@@ -104,20 +68,45 @@ struct FrameFormat {
     to_input: f64,
 }
 
-/// The shared pipeline.
+/// What the stages of one frame share: the format, the background and the
+/// candidate test the fits use.
+#[derive(Clone, Copy, Debug)]
+struct FrameSetup {
+    fmt: FrameFormat,
+    bg: BackgroundEstimate,
+    test: CandidateTest,
+}
+
+/// The optional records of one frame: the viewer's trace and the golden vectors.
+struct Records<'r, 't> {
+    trace: Option<&'r mut Trace>,
+    vectors: Option<&'t mut FrameVectors>,
+}
+
+/// Paper 2's streaming path with the fit and the α-β filter in the arithmetic
+/// of `B` (see [`crate::fpga`] for the stages).
+///
+/// As a [`Locator`], one frame: full-frame detection and a fit at every NMS
+/// survivor (no track is touched). As a [`SequenceLocator`]: full-frame detection
+/// every frame, ROI fits at each track's prediction, α-β update, birth and death
+/// of tracks. `Spot::id` is then the stable track id, `Spot::predicted` the
+/// prediction the ROI was placed at, `Spot::filtered` the filtered position;
+/// `x`, `y` are always the fit's (or its flagged fallback's) centre.
 #[derive(Debug)]
-pub(crate) struct Pipeline<B: Backend> {
-    pub params: FpgaParams,
-    pub backend: B,
-    pub audit: Audit,
-    pub stats: FrameStats,
-    pub tracks: Vec<Track<B::Filter>>,
+pub struct Fpga<B: Backend> {
+    params: FpgaParams,
+    backend: B,
+    /// The bit-width audit of every signal produced since construction (the
+    /// integer stages' and, with the fixed backend, the fit's and filter's).
+    pub(crate) audit: Audit,
+    stats: PipelineStats,
+    tracks: Vec<FilterTrack<B::Filter>>,
     next_id: u32,
     prev_bg: Option<BackgroundEstimate>,
     scan: ScanScratch,
     bg: BackgroundScratch,
     nms: NmsScratch,
-    cands: Vec<Candidate>,
+    cands: Vec<WindowHit>,
     survivors: Vec<Survivor>,
     roi: Vec<u32>,
     bgpix: Vec<i32>,
@@ -133,7 +122,7 @@ pub(crate) struct Pipeline<B: Backend> {
 }
 
 /// The seed format of a point (round half up to 8 fraction bits).
-pub(crate) fn seed_q(p: Point) -> (i64, i64) {
+fn seed_q(p: Point) -> (i64, i64) {
     let s = (SEED_FRAC_BITS as f64).exp2();
     let q = |v: f64| {
         if v.is_finite() {
@@ -170,34 +159,19 @@ fn roi_has_candidate(px: &[u32], n: usize, test: CandidateTest) -> bool {
     false
 }
 
-impl<B: Backend> Pipeline<B> {
-    /// The live tracks: `(id, filtered position, velocity per frame, missed, age)`.
-    pub fn track_states(&self) -> Vec<(u32, Point, Point, u32, u32)> {
-        self.tracks
-            .iter()
-            .map(|t| {
-                (
-                    t.id,
-                    t.filter.position(),
-                    t.filter.velocity(),
-                    t.missed,
-                    t.age,
-                )
-            })
-            .collect()
-    }
-
+impl<B: Backend> Fpga<B> {
+    /// A pipeline; the parameters are validated here, once.
     pub fn new(params: FpgaParams) -> Result<Self, Error> {
         params.validate()?;
         let ring = (params.roi.background == RoiBackground::RingPlane).then(|| {
             let t = params.roi.ring_width;
             RingGeometry::new(params.roi.size + 2 * (params.roi.ring_margin + t - 1), t)
         });
-        Ok(Pipeline {
+        Ok(Fpga {
             backend: B::new(&params),
             params,
             audit: Audit::new(),
-            stats: FrameStats::default(),
+            stats: PipelineStats::default(),
             tracks: Vec::new(),
             next_id: 0,
             prev_bg: None,
@@ -220,23 +194,37 @@ impl<B: Backend> Pipeline<B> {
         })
     }
 
-    /// Forgets the tracks and the previous frame's background.
-    pub fn reset(&mut self) {
-        self.tracks.clear();
-        self.next_id = 0;
-        self.prev_bg = None;
+    /// The parameters.
+    pub fn params(&self) -> &FpgaParams {
+        &self.params
     }
 
-    pub fn run(
+    /// Counters of the last frame.
+    pub fn stats(&self) -> PipelineStats {
+        self.stats
+    }
+
+    /// The predictions for the next frame, one per live track: `(id, position)`.
+    pub fn predictions(&self) -> Vec<(u32, Point)> {
+        self.tracks
+            .iter()
+            .map(|t| (t.id, t.filter.predict()))
+            .collect()
+    }
+
+    /// One frame: single-frame detection (`sequence = false`) or the next frame
+    /// of the sequence, recording into `vectors` when given.
+    pub(crate) fn run(
         &mut self,
         frame: FrameView<'_>,
         trace: Option<&mut Trace>,
         vectors: Option<&mut FrameVectors>,
         sequence: bool,
     ) -> Result<Detections, Error> {
+        let mut rec = Records { trace, vectors };
         match frame {
-            FrameView::U8(v) => self.process(&v, trace, vectors, sequence),
-            FrameView::U16(v) => self.process(&v, trace, vectors, sequence),
+            FrameView::U8(v) => self.process(&v, &mut rec, sequence),
+            FrameView::U16(v) => self.process(&v, &mut rec, sequence),
         }
     }
 
@@ -252,18 +240,19 @@ impl<B: Backend> Pipeline<B> {
         })
     }
 
+    /// Places the ROI at `seed`, captures it with its background and fits it.
+    /// `None` when the frame is smaller than the ROI.
     fn measure<P: Pixel>(
         &mut self,
         view: &ImageView<'_, P>,
-        fmt: FrameFormat,
-        bg: &BackgroundEstimate,
+        setup: &FrameSetup,
         seed: (i64, i64),
         prev_grey: Option<f64>,
         kind: FitKind,
         track: Option<u32>,
-        trace: &mut Option<&mut Trace>,
-        vectors: &mut Option<&mut FrameVectors>,
+        rec: &mut Records<'_, '_>,
     ) -> Option<(Measured, RoiWindow)> {
+        let fmt = setup.fmt;
         let window = place(
             seed.0,
             seed.1,
@@ -272,8 +261,8 @@ impl<B: Backend> Pipeline<B> {
             view.height(),
         )?;
         capture(view, fmt.scale, fmt.lanes, window.rect, &mut self.roi);
-        let ring = self.local_background(view, fmt, bg, window.rect);
-        record(trace, |t| t.fpga_rois.push(window.rect));
+        let ring = self.local_background(view, fmt, &setup.bg, window.rect);
+        record(&mut rec.trace, |t| t.fpga_rois.push(window.rect));
         let ctx = FitCtx {
             pixels: &self.roi,
             window,
@@ -283,8 +272,8 @@ impl<B: Backend> Pipeline<B> {
             stream_bits: fmt.scale.stream_bits,
             prev_grey,
         };
-        let mut rec = vectors.as_ref().map(|_| FitRecord::default());
-        let mut m = self.backend.fit(&ctx, &mut self.audit, rec.as_mut());
+        let mut fit_rec = rec.vectors.as_ref().map(|_| FitRecord::default());
+        let mut m = self.backend.fit(&ctx, &mut self.audit, fit_rec.as_mut());
         // A centre the window cannot be centred on (closer than n/2 − 1 px to an
         // edge) has its support cut by the frame, even if the ROI was not clamped.
         let n = window.rect.width as f64;
@@ -296,7 +285,7 @@ impl<B: Backend> Pipeline<B> {
         );
         self.stats.fits += 1;
         self.stats.fallbacks += usize::from(m.fallback.is_some());
-        if let (Some(v), Some(rec)) = (vectors.as_deref_mut(), rec) {
+        if let (Some(v), Some(fit_rec)) = (rec.vectors.as_deref_mut(), fit_rec) {
             v.fits.push(FitVector {
                 kind,
                 track,
@@ -305,7 +294,7 @@ impl<B: Backend> Pipeline<B> {
                 pixels: self.roi.clone(),
                 ring,
                 background: self.bgpix.clone(),
-                record: rec,
+                record: fit_rec,
                 out_q: m.raw.unwrap_or_default(),
                 flags: m.flags,
             });
@@ -363,13 +352,56 @@ impl<B: Backend> Pipeline<B> {
     fn process<P: Pixel>(
         &mut self,
         view: &ImageView<'_, P>,
-        mut trace: Option<&mut Trace>,
-        mut vectors: Option<&mut FrameVectors>,
+        rec: &mut Records<'_, '_>,
         sequence: bool,
     ) -> Result<Detections, Error> {
         let fmt = self.format::<P>()?;
         let overflow_mark = self.audit.total_overflows();
-        self.stats = FrameStats::default();
+        self.stats = PipelineStats::default();
+        let setup = self.frame_setup(view, fmt, sequence);
+        self.detect(view, &setup, rec);
+        let mut spots = Vec::new();
+        if sequence {
+            self.track_frame(view, &setup, rec, &mut spots);
+        } else {
+            self.fit_survivors(view, &setup, rec, &mut spots);
+        }
+        if self.params.strict_overflow
+            && self.audit.total_overflows() != overflow_mark
+            && let Some((signal, value, format)) = self.audit.first_overflow()
+        {
+            return Err(Error::Overflow {
+                signal: signal.to_string(),
+                value,
+                format: format.to_string(),
+            });
+        }
+        let bg = setup.bg;
+        let mut det = Detections::empty(view.width(), view.height());
+        det.background = Some(bg.level as f64 * fmt.to_input);
+        det.noise = Some(bg.noise() * fmt.to_input);
+        det.spots = spots;
+        if sequence {
+            // Reading order, but keep the stable track ids.
+            det.spots.sort_by(|a, b| {
+                a.y.total_cmp(&b.y)
+                    .then(a.x.total_cmp(&b.x))
+                    .then(a.id.cmp(&b.id))
+            });
+        } else {
+            det.sort();
+        }
+        Ok(det)
+    }
+
+    /// The frame's background estimate, the one its fits use and the candidate
+    /// test they imply.
+    fn frame_setup<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        fmt: FrameFormat,
+        sequence: bool,
+    ) -> FrameSetup {
         let bg_now = match self.params.candidate.background.fixed_level {
             Some(level) => BackgroundEstimate {
                 level,
@@ -400,6 +432,19 @@ impl<B: Backend> Pipeline<B> {
         };
         self.stats.background = bg;
         self.stats.threshold = threshold;
+        FrameSetup { fmt, bg, test }
+    }
+
+    /// The detector: candidate scan and NMS into `self.survivors`, with their
+    /// signals audited and recorded.
+    fn detect<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        setup: &FrameSetup,
+        rec: &mut Records<'_, '_>,
+    ) {
+        let (fmt, bg, test) = (setup.fmt, setup.bg, setup.test);
+        let threshold = test.threshold;
         // The integer stages' signals, audited like the fit's.
         Fx::<BgLevel>::exact(i128::from(bg.level), &mut self.audit);
         Fx::<BgMad>::exact(i128::from(bg.mad), &mut self.audit);
@@ -421,7 +466,7 @@ impl<B: Backend> Pipeline<B> {
             Fx::<Seed>::exact(i128::from(s.y_q), &mut self.audit);
         }
         self.stats.candidate_overflow = !fifo_ok;
-        record(&mut trace, |t| {
+        record(&mut rec.trace, |t| {
             t.threshold(
                 view.rect(),
                 "fpga_threshold",
@@ -442,81 +487,82 @@ impl<B: Backend> Pipeline<B> {
                 ));
             }
         });
-        if let Some(v) = vectors.as_deref_mut() {
+        if let Some(v) = rec.vectors.as_deref_mut() {
             v.background = bg;
             v.threshold = threshold;
             v.candidates = self.cands.clone();
             v.survivors = self.survivors.clone();
         }
-
-        let mut spots = Vec::new();
-        if !sequence {
-            let survivors = std::mem::take(&mut self.survivors);
-            for s in &survivors {
-                let seed = (s.x_q, s.y_q);
-                match self.measure(
-                    view,
-                    fmt,
-                    &bg,
-                    seed,
-                    None,
-                    FitKind::Detect,
-                    None,
-                    &mut trace,
-                    &mut vectors,
-                ) {
-                    Some((m, _)) => spots.push(self.spot(&m, fmt)),
-                    None => {
-                        let p = seed_point(seed);
-                        let mut sp = Spot::new(p.x, p.y, B::KIND);
-                        sp.flags = Flags::FALLBACK | Flags::BORDER;
-                        spots.push(sp);
-                    }
-                }
-            }
-            self.survivors = survivors;
-        } else {
-            self.track_frame(view, fmt, &bg, test, &mut trace, &mut vectors, &mut spots);
-        }
-        if self.params.strict_overflow
-            && self.audit.total_overflows() != overflow_mark
-            && let Some((signal, value, format)) = self.audit.first_overflow()
-        {
-            return Err(Error::Overflow {
-                signal: signal.to_string(),
-                value,
-                format: format.to_string(),
-            });
-        }
-        let mut det = Detections::empty(view.width(), view.height());
-        det.background = Some(bg.level as f64 * fmt.to_input);
-        det.noise = Some(bg.noise() * fmt.to_input);
-        det.spots = spots;
-        if sequence {
-            // Reading order, but keep the stable track ids.
-            det.spots.sort_by(|a, b| {
-                a.y.total_cmp(&b.y)
-                    .then(a.x.total_cmp(&b.x))
-                    .then(a.id.cmp(&b.id))
-            });
-        } else {
-            det.sort();
-        }
-        Ok(det)
     }
 
-    #[allow(clippy::too_many_arguments)]
+    /// Single frame: a fit at every survivor (a flagged seed where no ROI fits).
+    fn fit_survivors<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        setup: &FrameSetup,
+        rec: &mut Records<'_, '_>,
+        spots: &mut Vec<Spot>,
+    ) {
+        let survivors = std::mem::take(&mut self.survivors);
+        for s in &survivors {
+            let seed = (s.x_q, s.y_q);
+            match self.measure(view, setup, seed, None, FitKind::Detect, None, rec) {
+                Some((m, _)) => spots.push(self.spot(&m, setup.fmt)),
+                None => {
+                    let p = seed_point(seed);
+                    let mut sp = Spot::new(p.x, p.y, B::KIND);
+                    sp.flags = Flags::FALLBACK | Flags::BORDER;
+                    spots.push(sp);
+                }
+            }
+        }
+        self.survivors = survivors;
+    }
+
+    /// One frame of the sequence: predict and associate, measure every track,
+    /// drop duplicates, update or coast the filters, give birth, report.
     fn track_frame<P: Pixel>(
         &mut self,
         view: &ImageView<'_, P>,
-        fmt: FrameFormat,
-        bg: &BackgroundEstimate,
-        test: CandidateTest,
-        trace: &mut Option<&mut Trace>,
-        vectors: &mut Option<&mut FrameVectors>,
+        setup: &FrameSetup,
+        rec: &mut Records<'_, '_>,
         spots: &mut Vec<Spot>,
     ) {
-        let kp = self.params.kalman.clone();
+        self.predict_and_associate(view, rec);
+        let mut measured = std::mem::take(&mut self.measured);
+        self.measure_tracks(view, setup, rec, &mut measured);
+        let mut dead = std::mem::take(&mut self.dead);
+        self.mark_duplicates(&measured, &mut dead);
+        self.update_tracks(&measured, &mut dead, setup.fmt, spots);
+        self.measured = measured;
+        self.dead = dead;
+        self.births(view, setup, rec, spots);
+        self.stats.tracks = self.tracks.len();
+        record(&mut rec.trace, |t| {
+            t.kalman_predictions
+                .extend(self.tracks.iter().map(|k| k.filter.predict()))
+        });
+        if let Some(v) = rec.vectors.as_deref_mut() {
+            v.tracks = self
+                .tracks
+                .iter()
+                .map(|t| TrackVector {
+                    id: t.id,
+                    state: t.filter.raw_state().unwrap_or_default(),
+                    missed: t.missed,
+                })
+                .collect();
+        }
+    }
+
+    /// Each track's prediction, and the gated one-to-one match of the tracks to
+    /// this frame's survivors (`self.assoc`; `self.claimed` marks the matched
+    /// survivors).
+    fn predict_and_associate<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        rec: &mut Records<'_, '_>,
+    ) {
         self.preds.clear();
         self.preds
             .extend(self.tracks.iter().map(|t| t.filter.predict()));
@@ -526,11 +572,11 @@ impl<B: Backend> Pipeline<B> {
         associate(
             &self.preds,
             &self.surv_pts,
-            kp.gate,
+            self.params.kalman.gate,
             &mut self.pairs,
             &mut self.assoc,
         );
-        record(trace, |t| {
+        record(&mut rec.trace, |t| {
             t.rois_predicted.extend(self.preds.iter().filter_map(|p| {
                 let q = seed_q(*p);
                 place(q.0, q.1, &self.params.roi, view.width(), view.height()).map(|w| w.rect)
@@ -541,8 +587,17 @@ impl<B: Backend> Pipeline<B> {
         for a in self.assoc.iter().flatten() {
             self.claimed[*a] = true;
         }
-        // Measure every track: at its prediction, else re-acquired at its survivor.
-        let mut measured = std::mem::take(&mut self.measured);
+    }
+
+    /// Measures every track: at its prediction, else re-acquired at its
+    /// survivor. `measured` receives `(track index, measurement)`.
+    fn measure_tracks<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        setup: &FrameSetup,
+        rec: &mut Records<'_, '_>,
+        measured: &mut Vec<(usize, Measured)>,
+    ) {
         measured.clear();
         let tracks = std::mem::take(&mut self.tracks);
         for (i, t) in tracks.iter().enumerate() {
@@ -559,18 +614,22 @@ impl<B: Backend> Pipeline<B> {
                 view.width(),
                 view.height(),
             ) {
-                capture(view, fmt.scale, fmt.lanes, w.rect, &mut self.roi);
-                if roi_has_candidate(&self.roi, w.rect.width, test) {
+                capture(
+                    view,
+                    setup.fmt.scale,
+                    setup.fmt.lanes,
+                    w.rect,
+                    &mut self.roi,
+                );
+                if roi_has_candidate(&self.roi, w.rect.width, setup.test) {
                     got = self.measure(
                         view,
-                        fmt,
-                        bg,
+                        setup,
                         pred_q,
                         t.grey,
                         FitKind::Predict,
                         Some(t.id),
-                        trace,
-                        vectors,
+                        rec,
                     );
                 }
             }
@@ -586,14 +645,12 @@ impl<B: Backend> Pipeline<B> {
                 let sv = self.survivors[s];
                 let again = self.measure(
                     view,
-                    fmt,
-                    bg,
+                    setup,
                     (sv.x_q, sv.y_q),
                     t.grey,
                     FitKind::Reacquire,
                     Some(t.id),
-                    trace,
-                    vectors,
+                    rec,
                 );
                 if let Some((mut m, w)) = again {
                     m.flags.insert(Flags::REACQUIRED);
@@ -606,9 +663,13 @@ impl<B: Backend> Pipeline<B> {
             }
         }
         self.tracks = tracks;
-        // Duplicates: the younger of two tracks on the same spot goes.
-        let sep2 = kp.min_separation * kp.min_separation;
-        let mut dead = std::mem::take(&mut self.dead);
+    }
+
+    /// Duplicates: of two tracks whose measurements lie closer than
+    /// `min_separation`, the younger goes (`dead[track index]`).
+    fn mark_duplicates(&self, measured: &[(usize, Measured)], dead: &mut Vec<bool>) {
+        let sep = self.params.kalman.min_separation;
+        let sep2 = sep * sep;
         dead.clear();
         dead.resize(self.tracks.len(), false);
         for a in 0..measured.len() {
@@ -625,29 +686,35 @@ impl<B: Backend> Pipeline<B> {
                 }
             }
         }
+    }
+
+    /// The α-β update of every measured track (reported as a spot), the coast of
+    /// every other one; tracks past `max_missed` and duplicates are deleted.
+    fn update_tracks(
+        &mut self,
+        measured: &[(usize, Measured)],
+        dead: &mut [bool],
+        fmt: FrameFormat,
+        spots: &mut Vec<Spot>,
+    ) {
+        let kp = &self.params.kalman;
         let mut was_measured = std::mem::take(&mut self.was_measured);
         was_measured.clear();
         was_measured.resize(self.tracks.len(), false);
-        for (i, m) in &measured {
+        for (i, m) in measured {
             if dead[*i] {
                 continue;
             }
             was_measured[*i] = true;
+            let mut s = self.spot(m, fmt);
             let t = &mut self.tracks[*i];
-            let pred = self.preds[*i];
-            t.filter.update(Point::new(m.x, m.y), &kp, &mut self.audit);
+            t.filter.update(Point::new(m.x, m.y), kp, &mut self.audit);
             t.missed = 0;
             t.age += 1;
             t.grey = Some(m.grey_next);
-            let mut s = Spot::new(m.x, m.y, B::KIND);
+            t.radius = s.radius;
             s.id = t.id;
-            s.radius = 0.5 * (m.sigma_x + m.sigma_y);
-            s.sigma_x = m.std.map(|v| v.0);
-            s.sigma_y = m.std.map(|v| v.1);
-            s.peak = m.peak * fmt.to_input;
-            s.flux = m.flux * fmt.to_input;
-            s.flags = m.flags;
-            s.predicted = Some(pred);
+            s.predicted = Some(self.preds[*i]);
             s.filtered = Some(t.filter.position());
             spots.push(s);
         }
@@ -657,6 +724,7 @@ impl<B: Backend> Pipeline<B> {
                 t.filter.coast(&mut self.audit);
                 t.missed += 1;
                 t.age += 1;
+                t.radius = f64::NAN;
                 if t.missed > kp.max_missed {
                     dead[i] = true;
                 }
@@ -669,91 +737,124 @@ impl<B: Backend> Pipeline<B> {
             !dead[k - 1]
         });
         self.stats.deaths = before - self.tracks.len();
-        self.measured = measured;
-        self.dead = dead;
         self.was_measured = was_measured;
-        // Births: survivors no track claimed and no measured spot explains.
+    }
+
+    /// Births: survivors no track claimed and no measured spot explains start a
+    /// track, measured at once; beyond `max_tracks` the spot is still measured
+    /// and reported, untracked.
+    fn births<P: Pixel>(
+        &mut self,
+        view: &ImageView<'_, P>,
+        setup: &FrameSetup,
+        rec: &mut Records<'_, '_>,
+        spots: &mut Vec<Spot>,
+    ) {
+        let (gate, max_tracks) = (self.params.kalman.gate, self.params.kalman.max_tracks);
         let survivors = std::mem::take(&mut self.survivors);
         for (si, sv) in survivors.iter().enumerate() {
             if self.claimed[si] {
                 continue;
             }
             let p = sv.position();
-            if spots.iter().any(|s| s.center().distance(p) <= kp.gate) {
+            if spots.iter().any(|s| s.center().distance(p) <= gate) {
                 continue;
             }
-            if self.tracks.len() >= kp.max_tracks {
+            let seed = (sv.x_q, sv.y_q);
+            if self.tracks.len() >= max_tracks {
                 // No capture unit left for a new track: the spot is still measured
                 // and reported (id u32::MAX, no prediction), never dropped.
-                let seed = (sv.x_q, sv.y_q);
-                if let Some((m, _)) = self.measure(
-                    view,
-                    fmt,
-                    bg,
-                    seed,
-                    None,
-                    FitKind::Detect,
-                    None,
-                    trace,
-                    vectors,
-                ) {
-                    let mut s = self.spot(&m, fmt);
+                if let Some((m, _)) =
+                    self.measure(view, setup, seed, None, FitKind::Detect, None, rec)
+                {
+                    let mut s = self.spot(&m, setup.fmt);
                     s.id = u32::MAX;
                     spots.push(s);
-                    record(trace, |t| {
+                    record(&mut rec.trace, |t| {
                         t.notes.push(format!(
-                            "fpga: track table full ({}), spot at {p:?} untracked",
-                            kp.max_tracks
+                            "fpga: track table full ({max_tracks}), spot at {p:?} untracked"
                         ))
                     });
                 }
                 continue;
             }
             let id = self.next_id;
-            if let Some((m, _)) = self.measure(
-                view,
-                fmt,
-                bg,
-                (sv.x_q, sv.y_q),
-                None,
-                FitKind::Detect,
-                Some(id),
-                trace,
-                vectors,
-            ) {
+            if let Some((m, _)) =
+                self.measure(view, setup, seed, None, FitKind::Detect, Some(id), rec)
+            {
                 self.next_id += 1;
-                let filter = B::Filter::init(Point::new(m.x, m.y), &kp, &mut self.audit);
-                let mut s = self.spot(&m, fmt);
+                let filter =
+                    B::Filter::init(Point::new(m.x, m.y), &self.params.kalman, &mut self.audit);
+                let mut s = self.spot(&m, setup.fmt);
                 s.id = id;
                 s.filtered = Some(filter.position());
-                spots.push(s);
-                self.tracks.push(Track {
+                self.tracks.push(FilterTrack {
                     id,
                     filter,
                     missed: 0,
                     age: 0,
                     grey: Some(m.grey_next),
+                    radius: s.radius,
                 });
+                spots.push(s);
                 self.stats.births += 1;
             }
         }
         self.survivors = survivors;
-        self.stats.tracks = self.tracks.len();
-        record(trace, |t| {
-            t.kalman_predictions
-                .extend(self.tracks.iter().map(|k| k.filter.predict()))
-        });
-        if let Some(v) = vectors.as_deref_mut() {
-            v.tracks = self
-                .tracks
-                .iter()
-                .map(|t| TrackVector {
-                    id: t.id,
-                    state: t.filter.raw_state().unwrap_or_default(),
-                    missed: t.missed,
-                })
-                .collect();
-        }
+    }
+}
+
+impl<B: Backend> Locator for Fpga<B> {
+    fn kind(&self) -> MethodKind {
+        B::KIND
+    }
+
+    /// Single-frame detection and fit in one pass (no tracks are touched).
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        self.run(frame, trace, None, false)
+    }
+}
+
+impl<B: Backend> SequenceLocator for Fpga<B> {
+    fn kind(&self) -> MethodKind {
+        B::KIND
+    }
+
+    /// The sequence API: full-frame detection, ROI fits at each track's
+    /// prediction, α-β update, birth and death of tracks.
+    fn process_frame(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        self.run(frame, trace, None, true)
+    }
+
+    /// Forgets the tracks and the previous frame's background (the audit is kept).
+    fn reset(&mut self) {
+        self.tracks.clear();
+        self.next_id = 0;
+        self.prev_bg = None;
+    }
+
+    /// The live tracks: the filtered position and velocity; the radius of the
+    /// spot measured in the last frame (NaN for a track that coasted through it).
+    fn tracks(&self) -> Vec<TrackState> {
+        self.tracks
+            .iter()
+            .map(|t| TrackState {
+                id: t.id,
+                position: t.filter.position(),
+                velocity: t.filter.velocity(),
+                radius: t.radius,
+                missed: t.missed,
+                age: t.age,
+            })
+            .collect()
     }
 }
 

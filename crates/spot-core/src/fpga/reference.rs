@@ -1,23 +1,19 @@
 //! The f64 reference of the FPGA path: the shared integer stages with the
 //! surface fit and the α-β filter in floating point.
 
-use crate::error::Error;
-use crate::fpga::FpgaParams;
+use crate::fpga::backend::{Backend, FitCtx, Measured};
 use crate::fpga::datapath::audit::Audit;
 use crate::fpga::fixed::fit::FitRecord;
 use crate::fpga::kalman::AlphaBeta;
-use crate::fpga::pipeline::FrameStats;
-use crate::fpga::pipeline::{Backend, FitCtx, Measured, Pipeline};
+use crate::fpga::params::FpgaParams;
+use crate::fpga::pipeline::Fpga;
 use crate::fpga::surface_fit::{FitInput, SurfaceFitParams, fit};
 use crate::geom::Point;
-use crate::image::FrameView;
-use crate::locator::Locator;
-use crate::spot::Detections;
 use crate::spot::MethodKind;
-use crate::trace::Trace;
 
+/// The f64 arithmetic: [`crate::fpga::surface_fit::fit`] and [`AlphaBeta`].
 #[derive(Debug)]
-pub(crate) struct F64Backend {
+pub struct F64Backend {
     fit: SurfaceFitParams,
 }
 
@@ -76,75 +72,4 @@ impl Backend for F64Backend {
 /// assert_eq!(found.len(), 1);
 /// assert!((found.spots[0].x - 30.3).abs() < 0.02 && (found.spots[0].y - 20.6).abs() < 0.02);
 /// ```
-#[derive(Debug)]
-pub struct FpgaReference {
-    inner: Pipeline<F64Backend>,
-}
-
-impl FpgaReference {
-    /// A pipeline; the parameters are validated here, once.
-    pub fn new(params: FpgaParams) -> Result<Self, Error> {
-        Ok(FpgaReference {
-            inner: Pipeline::new(params)?,
-        })
-    }
-
-    /// The parameters.
-    pub fn params(&self) -> &FpgaParams {
-        &self.inner.params
-    }
-
-    /// The sequence API: full-frame detection every frame, ROI fits at each
-    /// track's prediction, α-β update, birth and death of tracks. `Spot::id` is
-    /// the stable track id, `Spot::predicted` the prediction the ROI was placed
-    /// at, `Spot::filtered` the filtered position; `x`, `y` are always the fit's
-    /// (or its flagged fallback's) centre.
-    pub fn process_frame(
-        &mut self,
-        frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error> {
-        self.inner.run(frame, trace, None, true)
-    }
-
-    /// Forgets every track (a new sequence).
-    pub fn reset(&mut self) {
-        self.inner.reset();
-    }
-
-    /// Counters of the last frame.
-    pub fn stats(&self) -> FrameStats {
-        self.inner.stats
-    }
-
-    /// The live tracks for [`crate::track::Tracker`]: `(id, filtered position,
-    /// velocity per frame, missed, age)`.
-    pub(crate) fn track_states(&self) -> Vec<(u32, Point, Point, u32, u32)> {
-        self.inner.track_states()
-    }
-
-    /// The predictions for the next frame, one per live track: `(id, position)`.
-    pub fn predictions(&self) -> Vec<(u32, Point)> {
-        use crate::fpga::kalman::Filter2;
-        self.inner
-            .tracks
-            .iter()
-            .map(|t| (t.id, t.filter.predict()))
-            .collect()
-    }
-}
-
-impl Locator for FpgaReference {
-    fn kind(&self) -> MethodKind {
-        MethodKind::Fpga
-    }
-
-    /// Single-frame detection and fit in one pass (no tracks are touched).
-    fn locate(
-        &mut self,
-        frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error> {
-        self.inner.run(frame, trace, None, false)
-    }
-}
+pub type FpgaReference = Fpga<F64Backend>;

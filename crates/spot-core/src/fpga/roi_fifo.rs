@@ -25,7 +25,8 @@
 use crate::error::{Error, check};
 use crate::fpga::local_background::RoiBackground;
 use crate::fpga::nms::SEED_FRAC_BITS;
-use crate::fpga::stream::{GroupBeat, StreamScale};
+use crate::fpga::scale::StreamScale;
+use crate::fpga::stream::GroupBeat;
 use crate::geom::Rect;
 use crate::image::{ImageView, Pixel};
 
@@ -43,7 +44,7 @@ pub enum RoiPlacement {
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default))]
-pub struct RoiParams {
+pub struct FitRoiParams {
     /// Side of the square ROI in pixels (paper §2.3: 6). 5..=7 (the LUT and the
     /// datapath widths are declared for at most 7×7 = 49 pixels).
     pub size: usize,
@@ -62,9 +63,9 @@ pub struct RoiParams {
     pub ring_width: usize,
 }
 
-impl Default for RoiParams {
+impl Default for FitRoiParams {
     fn default() -> Self {
-        RoiParams {
+        FitRoiParams {
             size: 6,
             placement: RoiPlacement::Centred,
             background: RoiBackground::RingPlane,
@@ -74,11 +75,11 @@ impl Default for RoiParams {
     }
 }
 
-impl RoiParams {
+impl FitRoiParams {
     /// The printed ROI: 6×6 around the integer seed; the frame background (the
     /// printed intensity fit needs none; its flux and fallback use the frame's).
     pub fn paper_exact() -> Self {
-        RoiParams {
+        FitRoiParams {
             size: 6,
             placement: RoiPlacement::PaperSeed,
             background: RoiBackground::Frame,
@@ -128,7 +129,7 @@ impl RoiWindow {
 pub fn place(
     seed_x_q: i64,
     seed_y_q: i64,
-    params: &RoiParams,
+    params: &FitRoiParams,
     width: usize,
     height: usize,
 ) -> Option<RoiWindow> {
@@ -338,21 +339,21 @@ mod tests {
     #[test]
     fn placement_rules() {
         let q = |v: f64| (v * 256.0).round() as i64;
-        let p = RoiParams::default();
+        let p = FitRoiParams::default();
         // Seed 10.3 → columns 8..=13, origin 10.5.
         let w = place(q(10.3), q(7.9), &p, 100, 100).unwrap();
         assert_eq!(w.rect, Rect::new(8, 5, 6, 6));
         assert_eq!(w.origin(), crate::geom::Point::new(10.5, 7.5));
         assert!(!w.clamped);
         // Paper: seed rounds to 10 → columns 8..=13, origin 10 (off-centre).
-        let w = place(q(10.3), q(7.9), &RoiParams::paper_exact(), 100, 100).unwrap();
+        let w = place(q(10.3), q(7.9), &FitRoiParams::paper_exact(), 100, 100).unwrap();
         assert_eq!(w.rect, Rect::new(8, 6, 6, 6));
         assert_eq!(w.origin(), crate::geom::Point::new(10.0, 8.0));
         // Odd window on the nearest pixel.
         let w = place(
             q(10.6),
             q(3.2),
-            &RoiParams {
+            &FitRoiParams {
                 size: 7,
                 ..p.clone()
             },

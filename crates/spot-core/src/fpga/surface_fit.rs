@@ -575,7 +575,7 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
 #[cfg(test)]
 pub(crate) mod tests {
     use super::*;
-    use crate::fpga::roi_fifo::{RoiParams, place};
+    use crate::fpga::roi_fifo::{FitRoiParams, place};
     use crate::math::gauss_pixel_fraction;
 
     /// A tiny deterministic RNG for the test scenes (SplitMix64 + Box–Muller,
@@ -631,7 +631,7 @@ pub(crate) mod tests {
         a: f64,
         b: f64,
         s: f64,
-        params: &RoiParams,
+        params: &FitRoiParams,
         seed: Point,
     ) -> (Vec<u32>, RoiWindow) {
         let q = |v: f64| (v * 256.0).round() as i64;
@@ -669,7 +669,7 @@ pub(crate) mod tests {
     #[test]
     fn exact_quadratic_is_recovered() {
         // I = 200 − 3(u − 0.3)² − 2(v + 0.2)² + 0.5(u−0.3)(v+0.2): centre (0.3, −0.2).
-        let w = place(10 << 8, 10 << 8, &RoiParams::default(), 64, 64).unwrap();
+        let w = place(10 << 8, 10 << 8, &FitRoiParams::default(), 64, 64).unwrap();
         let lut = CoordLut::for_window(&w);
         let px: Vec<u32> = (0..36)
             .map(|k| {
@@ -708,7 +708,7 @@ pub(crate) mod tests {
             let x = 20.0 + k as f64 / 20.0;
             let y = 21.3;
             let seed = Point::new(x + 0.2, y - 0.1);
-            let (px, w) = roi_of(x, y, a, b, s, &RoiParams::default(), seed);
+            let (px, w) = roi_of(x, y, a, b, s, &FitRoiParams::default(), seed);
             let mk = |model| SurfaceFitParams {
                 model,
                 ..SurfaceFitParams::default()
@@ -749,7 +749,7 @@ pub(crate) mod tests {
 
     #[test]
     fn flat_and_saturated_rois_fall_back() {
-        let w = place(10 << 8, 10 << 8, &RoiParams::default(), 64, 64).unwrap();
+        let w = place(10 << 8, 10 << 8, &FitRoiParams::default(), 64, 64).unwrap();
         let flat = vec![255u32; 36];
         let ten = [10i32; 36];
         let mut input = FitInput {

@@ -16,7 +16,7 @@ use crate::fpga::surface_fit::tests::{TestRng, gauss_value};
 use crate::geom::Point;
 use crate::geom::Rect;
 use crate::image::Image;
-use crate::locator::Locator;
+use crate::locator::{Locator, SequenceLocator};
 use crate::spot::{Detections, Flags};
 use crate::trace::Trace;
 
@@ -1073,7 +1073,7 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
     // 8- and 16-bit streams, both models, any background, any previous κ.
     let tables = Tables::default();
     let window =
-        roi_fifo::place(10 << 8, 10 << 8, &roi_fifo::RoiParams::default(), 64, 64).unwrap();
+        roi_fifo::place(10 << 8, 10 << 8, &roi_fifo::FitRoiParams::default(), 64, 64).unwrap();
     let fits = [
         surface_fit::SurfaceFitParams::default(),
         surface_fit::SurfaceFitParams::paper_exact(),
@@ -1293,7 +1293,7 @@ fn fit_variants_ablation_chooses_the_default() {
             sigma_source: SigmaSource::Fixed,
             ..surface_fit::SurfaceFitParams::paper_exact()
         },
-        roi: roi_fifo::RoiParams::paper_exact(),
+        roi: roi_fifo::FitRoiParams::paper_exact(),
         ..FpgaParams::default()
     };
     let cases = [

@@ -36,112 +36,19 @@
 //! written as nothing between its tag and the next tag.
 
 use crate::error::Error;
-use crate::fpga::FpgaParams;
-use crate::fpga::candidate::{BackgroundEstimate, Candidate, CandidateTest};
+use crate::fpga::candidate::{BackgroundEstimate, CandidateTest, WindowHit};
 use crate::fpga::fixed::FpgaFixed;
 use crate::fpga::fixed::fit::{FitRecord, PassRecord};
+use crate::fpga::frame_vectors::{FitKind, FitVector, FrameVectors, TrackVector};
 use crate::fpga::local_background::RingSums;
 use crate::fpga::nms::Survivor;
+use crate::fpga::params::FpgaParams;
 use crate::fpga::roi_fifo::RoiWindow;
 use crate::fpga::stream::{GroupBeat, clocked_candidates};
 use crate::geom::Rect;
 use crate::image::{Frame, FrameView, Image};
 use crate::spot::Flags;
 use std::fmt::Write as _;
-
-/// Why a fit ran.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FitKind {
-    /// At an NMS survivor (single frame, or a newborn track).
-    Detect,
-    /// At a track's prediction.
-    Predict,
-    /// At the survivor matched to a track whose ROI missed.
-    Reacquire,
-}
-
-impl FitKind {
-    fn name(self) -> &'static str {
-        match self {
-            FitKind::Detect => "detect",
-            FitKind::Predict => "predict",
-            FitKind::Reacquire => "reacquire",
-        }
-    }
-    fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "detect" => FitKind::Detect,
-            "predict" => FitKind::Predict,
-            "reacquire" => FitKind::Reacquire,
-            _ => return None,
-        })
-    }
-}
-
-/// One fit's vectors.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FitVector {
-    /// Why it ran.
-    pub kind: FitKind,
-    /// The track it measured (or is born as).
-    pub track: Option<u32>,
-    /// The ROI.
-    pub window: RoiWindow,
-    /// The seed, raw seed format.
-    pub seed_q: (i64, i64),
-    /// The ROI FIFO contents.
-    pub pixels: Vec<u32>,
-    /// The background ring's accumulators (`None`: the frame level was used).
-    pub ring: Option<RingSums>,
-    /// The per-pixel background `bg_pix` the fit used.
-    pub background: Vec<i32>,
-    /// Samples, accumulators and solver outputs.
-    pub record: FitRecord,
-    /// Output position, raw `pos`.
-    pub out_q: (i64, i64),
-    /// Output flags.
-    pub flags: Flags,
-}
-
-/// One track's state after a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TrackVector {
-    /// Track id.
-    pub id: u32,
-    /// Raw `[p_x, p_y, v_x, v_y]`.
-    pub state: [i64; 4],
-    /// Consecutive misses.
-    pub missed: u32,
-}
-
-/// Everything one frame produced.
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct FrameVectors {
-    /// Frame index in the set.
-    pub index: usize,
-    /// Width.
-    pub width: usize,
-    /// Height.
-    pub height: usize,
-    /// Sequence mode (tracks) or single frame.
-    pub sequence: bool,
-    /// Input clocks: (row, group, lanes).
-    pub beats: Vec<(usize, usize, Vec<u32>)>,
-    /// Background used.
-    pub background: BackgroundEstimate,
-    /// Threshold used.
-    pub threshold: u32,
-    /// Candidates.
-    pub candidates: Vec<Candidate>,
-    /// Survivors.
-    pub survivors: Vec<Survivor>,
-    /// Fits, in the order they ran.
-    pub fits: Vec<FitVector>,
-    /// Tracks after the frame.
-    pub tracks: Vec<TrackVector>,
-    /// Reported spots: (id, x_q, y_q, flags).
-    pub spots: Vec<(u32, i64, i64, u32)>,
-}
 
 /// A set of frames and the preset that produced them.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -527,7 +434,7 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                         missed: f.num()?,
                     }),
                     "spot" => fr.spots.push((f.num()?, f.num()?, f.num()?, f.num()?)),
-                    "cand" => fr.candidates.push(Candidate {
+                    "cand" => fr.candidates.push(WindowHit {
                         x: f.num()?,
                         y: f.num()?,
                         weight: f.num()?,

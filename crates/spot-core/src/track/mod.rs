@@ -36,12 +36,12 @@
 //! box misses is lost; a frame without spots resets the box, so the next
 //! frame is a full-frame search (the paper leaves that case open).
 //!
-//! For [`MethodConfig::Fpga`] and [`MethodConfig::FpgaFixed`],
-//! [`Tracker::from_config`] uses paper 2's own streaming α-β tracker
-//! ([`FpgaReference::process_frame`]): full-frame detection every frame (the
-//! stream sees every pixel anyway), ROI fits at each track's prediction;
-//! `Spot::filtered` then holds the filtered position. Every front end drives
-//! one type.
+//! A method that tracks by itself, a [`SequenceLocator`] — paper 2's streaming
+//! α-β tracker, full-frame detection every frame (the stream sees every pixel
+//! anyway) and ROI fits at each track's prediction — is driven through
+//! [`Tracker::with_sequence`]; `Spot::filtered` then holds the filtered position.
+//! [`crate::registry::build_tracker`] picks the engine for a method
+//! configuration, so every front end drives one type.
 //!
 //! `Spot::id` is the stable track id; `Spot::predicted` the track's own
 //! prediction (before the common motion was applied). Spots keep the
@@ -58,9 +58,9 @@
 //!
 //! ```
 //! use spot_core::image::Image;
-//! use spot_core::registry::MethodConfig;
+//! use spot_core::registry::{self, MethodConfig};
 //! use spot_core::MethodKind;
-//! use spot_core::track::{Tracker, TrackerParams};
+//! use spot_core::track::TrackerParams;
 //! use spot_core::FrameView;
 //!
 //! // Two over-exposed discs moving right by 3 px per frame, then jumping 141 px.
@@ -74,7 +74,7 @@
 //!     })
 //! };
 //! let config = MethodConfig::default_for(MethodKind::Adaptive);
-//! let mut tracker = Tracker::from_config(&config, TrackerParams::default()).unwrap();
+//! let mut tracker = registry::build_tracker(&config, TrackerParams::default()).unwrap();
 //! let first = tracker.update(FrameView::from(frame(0.0).view()), None).unwrap();
 //! assert_eq!(first.born.len(), 2);
 //! assert_eq!(first.roi, None); // full frame
@@ -96,14 +96,10 @@ pub mod assoc;
 pub mod roi;
 
 use crate::error::{Error, check};
-use crate::fpga::fixed::FpgaFixed;
-use crate::fpga::reference::FpgaReference;
 use crate::geom::Point;
 use crate::geom::Rect;
 use crate::image::FrameView;
-use crate::locator::Locator;
-use crate::registry;
-use crate::registry::MethodConfig;
+use crate::locator::{Locator, SequenceLocator, TrackState};
 use crate::spot::{Detections, Flags};
 use crate::trace::Trace;
 use crate::track::roi::{RoiParams, RoiPredictor};
@@ -201,32 +197,6 @@ impl TrackerParams {
     }
 }
 
-/// One tracked spot.
-#[derive(Clone, Debug, PartialEq)]
-#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
-pub struct Track {
-    /// Stable id, never reused within a sequence (until [`Tracker::reset`]).
-    pub id: u32,
-    /// Last measured position (while missed: the position carried by the
-    /// common motion), frame px.
-    pub position: Point,
-    /// Displacement per frame, px.
-    pub velocity: Point,
-    /// Last measured radius, px (NaN if the method gave none).
-    pub radius: f64,
-    /// Consecutive frames without a measurement.
-    pub missed: u32,
-    /// Frames since the track was born.
-    pub age: u32,
-}
-
-impl Track {
-    /// Where the track expects its spot in the next frame: `position + velocity`.
-    pub fn predict(&self) -> Point {
-        self.position + self.velocity
-    }
-}
-
 /// What [`Tracker::update`] reports for one frame.
 #[derive(Clone, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -248,9 +218,10 @@ pub struct TrackedFrame {
 }
 
 enum Engine {
+    /// A locator run in the predicted ROI by the tracker's own association.
     Roi(Box<dyn Locator>),
-    Fpga(Box<FpgaReference>),
-    FpgaFixed(Box<FpgaFixed>),
+    /// A method with its own tracks.
+    Sequence(Box<dyn SequenceLocator>),
 }
 
 /// The tracker (see the [module docs](self)). `Send`; owns its scratch buffers.
@@ -263,7 +234,7 @@ pub struct Tracker {
 struct State {
     params: TrackerParams,
     predictor: RoiPredictor,
-    tracks: Vec<Track>,
+    tracks: Vec<TrackState>,
     next_id: u32,
     frame_size: Option<(usize, usize)>,
     next_roi: Option<Rect>,
@@ -275,15 +246,15 @@ struct State {
     first_pass: Vec<bool>,
     centres: Vec<Point>,
     keep: Vec<bool>,
-    fpga_ids: Vec<u32>,
+    /// Ids of a [`SequenceLocator`]'s tracks after the previous frame.
+    sequence_ids: Vec<u32>,
 }
 
 impl std::fmt::Debug for Tracker {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let engine = match &self.engine {
-            Engine::Roi(l) => l.kind().name(),
-            Engine::Fpga(_) => "fpga (streaming α-β)",
-            Engine::FpgaFixed(_) => "fpga-fixed (streaming α-β)",
+            Engine::Roi(l) => l.kind().name().to_string(),
+            Engine::Sequence(s) => format!("{} (own tracks)", s.kind().name()),
         };
         f.debug_struct("Tracker")
             .field("engine", &engine)
@@ -349,18 +320,14 @@ impl Tracker {
         Self::with_engine(Engine::Roi(locator), params)
     }
 
-    /// A tracker for a method configuration. For [`MethodConfig::Fpga`] and
-    /// [`MethodConfig::FpgaFixed`] this uses the FPGA path's own streaming α-β
-    /// tracker (`FpgaReference::process_frame`), so every front end has one
-    /// type; the ROI parameters then do not apply.
-    pub fn from_config(method: &MethodConfig, params: TrackerParams) -> Result<Self, Error> {
-        method.validate()?;
-        let engine = match method {
-            MethodConfig::Fpga(p) => Engine::Fpga(Box::new(FpgaReference::new(p.clone())?)),
-            MethodConfig::FpgaFixed(p) => Engine::FpgaFixed(Box::new(FpgaFixed::new(p.clone())?)),
-            other => Engine::Roi(registry::build(other)?),
-        };
-        Self::with_engine(engine, params)
+    /// A tracker reporting the tracks of a method that tracks by itself (every
+    /// frame goes to [`SequenceLocator::process_frame`]); the ROI parameters
+    /// then do not apply.
+    pub fn with_sequence(
+        method: Box<dyn SequenceLocator>,
+        params: TrackerParams,
+    ) -> Result<Self, Error> {
+        Self::with_engine(Engine::Sequence(method), params)
     }
 
     fn with_engine(engine: Engine, params: TrackerParams) -> Result<Self, Error> {
@@ -382,7 +349,7 @@ impl Tracker {
                 first_pass: Vec::new(),
                 centres: Vec::new(),
                 keep: Vec::new(),
-                fpga_ids: Vec::new(),
+                sequence_ids: Vec::new(),
             },
         })
     }
@@ -398,17 +365,15 @@ impl Tracker {
     }
 
     /// The live tracks after the last update.
-    pub fn tracks(&self) -> &[Track] {
+    pub fn tracks(&self) -> &[TrackState] {
         &self.state.tracks
     }
 
     /// Forgets every track and the ROI state (a new sequence); ids restart at 0.
     pub fn reset(&mut self) {
         self.state.reset();
-        match &mut self.engine {
-            Engine::Roi(_) => {}
-            Engine::Fpga(f) => f.reset(),
-            Engine::FpgaFixed(f) => f.reset(),
+        if let Engine::Sequence(s) = &mut self.engine {
+            s.reset();
         }
     }
 
@@ -430,13 +395,9 @@ impl Tracker {
         let st = &mut self.state;
         let mut out = match &mut self.engine {
             Engine::Roi(l) => st.update_roi(l.as_mut(), frame, trace.as_deref_mut())?,
-            Engine::Fpga(f) => {
-                let det = f.process_frame(frame, trace.as_deref_mut())?;
-                st.update_fpga(det, f.track_states())
-            }
-            Engine::FpgaFixed(f) => {
-                let det = f.process_frame(frame, trace.as_deref_mut())?;
-                st.update_fpga(det, f.track_states())
+            Engine::Sequence(s) => {
+                let det = s.process_frame(frame, trace.as_deref_mut())?;
+                st.update_sequence(det, s.tracks())
             }
         };
         out.detections.roi = out.roi;
@@ -477,7 +438,7 @@ impl State {
         self.frame_size = None;
         self.next_roi = None;
         self.since_full = 0;
-        self.fpga_ids.clear();
+        self.sequence_ids.clear();
     }
 
     fn update_roi(
@@ -489,7 +450,8 @@ impl State {
         let (w, h) = (frame.width(), frame.height());
         let p = &self.params;
         self.preds.clear();
-        self.preds.extend(self.tracks.iter().map(Track::predict));
+        self.preds
+            .extend(self.tracks.iter().map(TrackState::predict));
         let periodic = p.full_frame_every > 0 && self.since_full + 1 >= p.full_frame_every;
         let roi = if self.tracks.is_empty() || periodic {
             None
@@ -641,7 +603,7 @@ impl State {
             {
                 s.flags.insert(Flags::REACQUIRED);
             }
-            self.tracks.push(Track {
+            self.tracks.push(TrackState {
                 id,
                 position: s.center(),
                 velocity: Point::default(),
@@ -654,42 +616,24 @@ impl State {
         self.keep = claimed;
     }
 
-    /// Bookkeeping for the FPGA engines, whose pipeline tracks by itself.
-    fn update_fpga(
-        &mut self,
-        det: Detections,
-        states: Vec<(u32, Point, Point, u32, u32)>,
-    ) -> TrackedFrame {
+    /// Bookkeeping for a [`SequenceLocator`], which tracks by itself: its tracks
+    /// become the tracker's, births and losses are the changes of its ids.
+    fn update_sequence(&mut self, det: Detections, states: Vec<TrackState>) -> TrackedFrame {
         let mut out = TrackedFrame::default();
         // Born: ids not live before; lost: live before, not now.
-        for &(id, ..) in &states {
-            if !self.fpga_ids.contains(&id) {
-                out.born.push(id);
+        for s in &states {
+            if !self.sequence_ids.contains(&s.id) {
+                out.born.push(s.id);
             }
         }
-        for &id in &self.fpga_ids {
-            if !states.iter().any(|s| s.0 == id) {
+        for &id in &self.sequence_ids {
+            if !states.iter().any(|s| s.id == id) {
                 out.lost.push(id);
             }
         }
-        self.fpga_ids.clear();
-        self.fpga_ids.extend(states.iter().map(|s| s.0));
-        self.tracks.clear();
-        for &(id, position, velocity, missed, age) in &states {
-            let radius = det
-                .spots
-                .iter()
-                .find(|s| s.id == id)
-                .map_or(f64::NAN, |s| s.radius);
-            self.tracks.push(Track {
-                id,
-                position,
-                velocity,
-                radius,
-                missed,
-                age,
-            });
-        }
+        self.sequence_ids.clear();
+        self.sequence_ids.extend(states.iter().map(|s| s.id));
+        self.tracks = states;
         self.next_roi = None;
         out.detections = det;
         out

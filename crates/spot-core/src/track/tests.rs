@@ -1,6 +1,9 @@
 use super::*;
+use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
+use crate::baselines::locators::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
+use crate::fpga::params::FpgaParams;
+use crate::fpga::reference::FpgaReference;
 use crate::image::Image;
-use crate::spot::MethodKind;
 use proptest::prelude::*;
 
 /// An 8-bit frame with over-exposed discs (radius 5, tanh edge) on background 10.
@@ -27,7 +30,12 @@ fn target(x: f64, y: f64) -> Vec<(f64, f64)> {
 }
 
 fn adaptive(params: TrackerParams) -> Tracker {
-    Tracker::from_config(&MethodConfig::default_for(MethodKind::Adaptive), params).unwrap()
+    let locator = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
+    Tracker::new(Box::new(locator), params).unwrap()
+}
+
+fn gauss() -> Box<dyn Locator> {
+    Box::new(GaussLocator::new(GaussParams::default()).unwrap())
 }
 
 fn ids_by_x(f: &TrackedFrame) -> Vec<(u32, f64, f64)> {
@@ -215,43 +223,6 @@ fn a_vanished_spot_is_searched_for_then_dropped() {
 }
 
 #[test]
-fn fpga_config_uses_the_streaming_tracker() {
-    // Gaussian spots σ = 1.5 (paper 2's regime), moving 1 px per frame.
-    let img = |dx: f64| {
-        Image::<u8>::from_fn(128, 96, |x, y| {
-            let g = |cx: f64, cy: f64| {
-                200.0 * (-((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)) / 4.5).exp()
-            };
-            (20.0 + g(30.2 + dx, 40.7) + g(80.6 + dx, 50.3)).round() as u8
-        })
-    };
-    for config in [
-        MethodConfig::default_for(MethodKind::Fpga),
-        MethodConfig::default_for(MethodKind::FpgaFixed),
-    ] {
-        let mut t = Tracker::from_config(&config, TrackerParams::default()).unwrap();
-        let f0 = t.update(FrameView::from(img(0.0).view()), None).unwrap();
-        assert_eq!(f0.born.len(), 2, "{:?}", config.kind());
-        for k in 1..5 {
-            let f = t
-                .update(FrameView::from(img(k as f64).view()), None)
-                .unwrap();
-            assert!(f.born.is_empty() && f.lost.is_empty() && f.roi.is_none());
-            let mut ids: Vec<u32> = f.detections.spots.iter().map(|s| s.id).collect();
-            ids.sort();
-            assert_eq!(ids, f0.born);
-            assert!(f.detections.spots.iter().all(|s| s.filtered.is_some()));
-        }
-        assert_eq!(t.tracks().len(), 2);
-        assert!(
-            t.tracks().iter().all(|tr| tr.velocity.x > 0.1),
-            "{:?}",
-            t.tracks()
-        );
-    }
-}
-
-#[test]
 fn params_validate_and_round_trip() {
     assert!(TrackerParams::default().validate().is_ok());
     let bad = TrackerParams {
@@ -259,13 +230,7 @@ fn params_validate_and_round_trip() {
         ..TrackerParams::default()
     };
     assert!(bad.validate().is_err());
-    assert!(
-        Tracker::new(
-            crate::registry::build(&MethodConfig::default_for(MethodKind::Gauss)).unwrap(),
-            bad
-        )
-        .is_err()
-    );
+    assert!(Tracker::new(gauss(), bad).is_err());
     #[cfg(feature = "serde")]
     {
         let p = TrackerParams::paper_exact();
@@ -296,9 +261,13 @@ proptest! {
         method in 0usize..4,
         reacquire in any::<bool>(),
     ) {
-        let kind = [MethodKind::Adaptive, MethodKind::Gauss, MethodKind::Centroid, MethodKind::Fpga][method];
         let params = TrackerParams { reacquire, ..TrackerParams::default() };
-        let mut t = Tracker::from_config(&MethodConfig::default_for(kind), params).unwrap();
+        let mut t = match method {
+            0 => adaptive(params),
+            1 => Tracker::new(gauss(), params).unwrap(),
+            2 => Tracker::new(Box::new(CentroidLocator::new(CentroidParams::default()).unwrap()), params).unwrap(),
+            _ => Tracker::with_sequence(Box::new(FpgaReference::new(FpgaParams::default()).unwrap()), params).unwrap(),
+        };
         for (w, h, pts, fill) in seq {
             let img = match fill {
                 0 => frame(w, h, &pts),

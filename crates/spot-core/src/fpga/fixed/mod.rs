@@ -1,40 +1,38 @@
 //! The bit-accurate fixed-point model of the FPGA datapath.
 //!
-//! Every signal has a declared format ([`signals`], mirrored one-to-one by the
-//! table in `docs/fpga-datapath.md`), every value is produced by an explicit
-//! narrowing ([`q::Fx::narrow`]: truncate, round half up, truncate toward zero, or
-//! exact), and every value is recorded by the [`audit::Audit`] so that the widths
-//! are shown sufficient over a scenario. A value that does not fit saturates, is
-//! counted, and flags its spot [`crate::spot::Flags::FIXED_POINT_CLIPPED`] (and, in the
-//! solver, sends the spot to the fallback); with
-//! [`crate::fpga::FpgaParams::strict_overflow`] the frame returns
+//! Every signal has a declared format ([`crate::fpga::datapath::signals`],
+//! mirrored one-to-one by the table in `docs/fpga-datapath.md`), every value is
+//! produced by an explicit narrowing ([`crate::fpga::datapath::q::Fx::narrow`]:
+//! truncate, round half up, truncate toward zero, or exact), and every value is
+//! recorded by the [`Audit`] so that the widths are shown sufficient over a
+//! scenario. A value that does not fit saturates, is counted, and flags its spot
+//! [`crate::spot::Flags::FIXED_POINT_CLIPPED`] (and, in the solver, sends the spot
+//! to the fallback); with [`FpgaParams::strict_overflow`] the frame returns
 //! [`crate::error::Error::Overflow`] instead.
 //!
 //! The integer stages (stream, candidates, NMS, ROI capture, association) are the
 //! very code of the f64 reference; the fit ([`fit`]) and the α-β filter
-//! ([`crate::fpga::kalman::AlphaBetaFixed`]) are the fixed-point parts.
+//! ([`AlphaBetaFixed`]) are the fixed-point parts.
 
 pub mod fit;
 
 use crate::error::Error;
-use crate::fpga::FpgaParams;
+use crate::fpga::backend::{Backend, FitCtx, Measured};
 use crate::fpga::datapath::audit::{Audit, AuditReport};
-use crate::fpga::kalman::{AlphaBetaFixed, Filter2};
+use crate::fpga::frame_vectors::FrameVectors;
+use crate::fpga::kalman::AlphaBetaFixed;
 use crate::fpga::lut::Tables;
-use crate::fpga::pipeline::FrameStats;
-use crate::fpga::pipeline::{Backend, FitCtx, Measured, Pipeline};
+use crate::fpga::params::FpgaParams;
+use crate::fpga::pipeline::Fpga;
 use crate::fpga::surface_fit::FitModel;
-use crate::fpga::vectors::FrameVectors;
-use crate::geom::Point;
 use crate::image::FrameView;
-use crate::locator::Locator;
 use crate::spot::Detections;
 use crate::spot::MethodKind;
-use crate::trace::Trace;
 use fit::{FitRecord, FixedFitConfig, FixedFitInput, POS_FRAC, SOLVE_FRAC, fit_fixed};
 
+/// The fixed-point arithmetic: [`fit_fixed`] and [`AlphaBetaFixed`].
 #[derive(Debug)]
-pub(crate) struct FixedBackend {
+pub struct FixedBackend {
     cfg: FixedFitConfig,
     tables: Tables,
 }
@@ -94,109 +92,46 @@ impl Backend for FixedBackend {
 
 /// Paper 2's streaming path as a bit-accurate fixed-point model
 /// ([`MethodKind::FpgaFixed`]): positions are multiples of 2⁻¹⁰ px.
-#[derive(Debug)]
-pub struct FpgaFixed {
-    inner: Pipeline<FixedBackend>,
-}
+pub type FpgaFixed = Fpga<FixedBackend>;
 
-impl FpgaFixed {
-    /// A pipeline; the parameters are validated here, once.
-    pub fn new(params: FpgaParams) -> Result<Self, Error> {
-        Ok(FpgaFixed {
-            inner: Pipeline::new(params)?,
-        })
-    }
+impl Fpga<FixedBackend> {
+    /// Fraction bits of the reported positions.
+    pub const POSITION_FRAC_BITS: u32 = POS_FRAC;
 
-    /// The parameters.
-    pub fn params(&self) -> &FpgaParams {
-        &self.inner.params
-    }
-
-    /// The sequence API (see [`crate::fpga::reference::FpgaReference::process_frame`]).
-    pub fn process_frame(
-        &mut self,
-        frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error> {
-        self.inner.run(frame, trace, None, true)
-    }
-
-    /// [`FpgaFixed::process_frame`] that also records the frame's golden vectors
-    /// (candidates, survivors, ROIs, accumulators, solver outputs, tracks) into
-    /// `vectors` (its stream beats are recorded by [`crate::fpga::vectors`]).
+    /// [`crate::locator::SequenceLocator::process_frame`] that also records the
+    /// frame's golden vectors (candidates, survivors, ROIs, accumulators, solver
+    /// outputs, tracks) into `vectors` (its stream beats are recorded by
+    /// [`crate::fpga::vectors`]).
     pub fn process_frame_recorded(
         &mut self,
         frame: FrameView<'_>,
         vectors: &mut FrameVectors,
     ) -> Result<Detections, Error> {
-        self.inner.run(frame, None, Some(vectors), true)
+        self.run(frame, None, Some(vectors), true)
     }
 
-    /// Single-frame [`Locator::locate`] that records golden vectors.
+    /// Single-frame [`crate::locator::Locator::locate`] that records golden vectors.
     pub fn locate_recorded(
         &mut self,
         frame: FrameView<'_>,
         vectors: &mut FrameVectors,
     ) -> Result<Detections, Error> {
-        self.inner.run(frame, None, Some(vectors), false)
-    }
-
-    /// Forgets every track (a new sequence). The audit is kept.
-    pub fn reset(&mut self) {
-        self.inner.reset();
-    }
-
-    /// Counters of the last frame.
-    pub fn stats(&self) -> FrameStats {
-        self.inner.stats
+        self.run(frame, None, Some(vectors), false)
     }
 
     /// The running bit-width audit (every frame since construction or
     /// [`FpgaFixed::clear_audit`]).
     pub fn audit(&self) -> &Audit {
-        &self.inner.audit
+        &self.audit
     }
 
     /// The audit as a table.
     pub fn audit_report(&self) -> AuditReport {
-        self.inner.audit.report()
+        self.audit.report()
     }
 
     /// Starts a new audit.
     pub fn clear_audit(&mut self) {
-        self.inner.audit.clear();
-    }
-
-    /// The live tracks for [`crate::track::Tracker`]: `(id, filtered position,
-    /// velocity per frame, missed, age)`.
-    pub(crate) fn track_states(&self) -> Vec<(u32, Point, Point, u32, u32)> {
-        self.inner.track_states()
-    }
-
-    /// The predictions for the next frame, one per live track.
-    pub fn predictions(&self) -> Vec<(u32, Point)> {
-        self.inner
-            .tracks
-            .iter()
-            .map(|t| (t.id, t.filter.predict()))
-            .collect()
-    }
-
-    /// Fraction bits of the reported positions.
-    pub const POSITION_FRAC_BITS: u32 = POS_FRAC;
-}
-
-impl Locator for FpgaFixed {
-    fn kind(&self) -> MethodKind {
-        MethodKind::FpgaFixed
-    }
-
-    /// Single-frame detection and fit in one pass (no tracks are touched).
-    fn locate(
-        &mut self,
-        frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
-    ) -> Result<Detections, Error> {
-        self.inner.run(frame, trace, None, false)
+        self.audit.clear();
     }
 }

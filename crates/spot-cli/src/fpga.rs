@@ -49,27 +49,9 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
     let passes = u64::from(method.fit.passes);
     let r = report(&params, a.width, a.height, a.spots, n, passes);
     if a.json {
-        let v = serde_json::json!({
-            "width": r.width,
-            "height": r.height,
-            "clock_mhz": a.clock_mhz,
-            "lanes": a.lanes,
-            "stream_bound_ms": r.stream_bound_s * 1e3,
-            "stream_bound_fps": r.stream_bound_fps,
-            "clocks_per_frame": r.clocks_per_frame,
-            "frame_time_ms": r.frame_time_s * 1e3,
-            "detector_latency_clocks": r.detector_latency_clocks,
-            "fit_clocks": r.fit.total,
-            "fit_us": r.fit_time_s * 1e6,
-            "roi_to_result_us": r.roi_to_result_s * 1e6,
-            "fit_capacity_spots_per_frame": r.fits_per_frame,
-            "spots": r.spots,
-            "fps": r.fps,
-            "fit_limited": r.fit_limited,
-        });
         println!(
             "{}",
-            serde_json::to_string_pretty(&v).map_err(|e| e.to_string())?
+            serde_json::to_string_pretty(&r).map_err(|e| e.to_string())?
         );
         return Ok(Status::Ok);
     }
@@ -81,7 +63,7 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
         "eq. (20) stream bound".to_string(),
         format!(
             "{:.2} ms / {:.0} fps",
-            r.stream_bound_s * 1e3,
+            r.stream_bound_ms,
             r.stream_bound_fps.floor()
         ),
         format!(
@@ -95,9 +77,7 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
         r.clocks_per_frame.to_string(),
         format!(
             "(⌈W/N⌉ + {}) · (H + {}) = {:.3} ms",
-            a.h_blank,
-            a.v_blank,
-            r.frame_time_s * 1e3
+            a.h_blank, a.v_blank, r.frame_time_ms
         ),
     ]);
     t.row([
@@ -110,19 +90,19 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
     ]);
     t.row([
         "fit, one ROI".to_string(),
-        format!("{} clocks", r.fit.total),
+        format!("{} clocks", r.fit.total_clocks),
         format!(
             "{} samples + {} sigma + {} x {} per pass = {:.1} us",
-            r.fit.samples,
-            r.fit.sigma,
+            r.fit.samples_clocks,
+            r.fit.sigma_clocks,
             r.fit.passes,
-            r.fit.per_pass,
-            r.fit_time_s * 1e6
+            r.fit.per_pass_clocks,
+            r.fit_time_us
         ),
     ]);
     t.row([
         "ROI -> result".to_string(),
-        format!("{:.1} us", r.roi_to_result_s * 1e6),
+        format!("{:.1} us", r.roi_to_result_us),
         "clock-domain crossing + one fit".to_string(),
     ]);
     t.row([

@@ -442,6 +442,42 @@ fn fpga_report_options_and_json() {
     );
     assert_eq!(v["clocks_per_frame"].as_u64(), Some(256 * 1000));
     assert_eq!(v["fit_limited"].as_bool(), Some(false));
+    // The JSON is the core's CycleReport, keys with their units.
+    assert_eq!(v["clock_hz"].as_f64(), Some(200e6));
+    assert_eq!(v["lanes"].as_u64(), Some(4));
+    let fit = &v["fit"];
+    assert_eq!(
+        fit["total_clocks"].as_u64(),
+        Some(
+            fit["samples_clocks"].as_u64().unwrap()
+                + fit["sigma_clocks"].as_u64().unwrap()
+                + fit["passes"].as_u64().unwrap() * fit["per_pass_clocks"].as_u64().unwrap()
+        )
+    );
+    let mut keys: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+    keys.sort_unstable();
+    let mut schema = [
+        "width",
+        "height",
+        "clock_hz",
+        "lanes",
+        "fit_clock_hz",
+        "fit_engines",
+        "stream_bound_ms",
+        "stream_bound_fps",
+        "clocks_per_frame",
+        "frame_time_ms",
+        "detector_latency_clocks",
+        "fit",
+        "fit_time_us",
+        "roi_to_result_us",
+        "fits_per_frame",
+        "spots",
+        "fps",
+        "fit_limited",
+    ];
+    schema.sort_unstable();
+    assert_eq!(keys, schema);
     // Enough spots make the fit the bottleneck.
     let out = spot(&["fpga", "report", "--spots", "100000", "--json"]);
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");

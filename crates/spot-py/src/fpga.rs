@@ -275,27 +275,8 @@ fn cycle_report_py<'py>(
     guard(py, || {
         let o = values::overrides(overrides)?;
         let r = cycle_report(&o, width, height, spots, roi, passes).py_err(py)?;
-        let d = PyDict::new(py);
-        d.set_item("width", r.width)?;
-        d.set_item("height", r.height)?;
-        d.set_item("stream_bound_s", r.stream_bound_s)?;
-        d.set_item("stream_bound_fps", r.stream_bound_fps)?;
-        d.set_item("clocks_per_frame", r.clocks_per_frame)?;
-        d.set_item("frame_time_s", r.frame_time_s)?;
-        d.set_item("detector_latency_clocks", r.detector_latency_clocks)?;
-        let fit = PyDict::new(py);
-        fit.set_item("samples", r.fit.samples)?;
-        fit.set_item("sigma", r.fit.sigma)?;
-        fit.set_item("per_pass", r.fit.per_pass)?;
-        fit.set_item("passes", r.fit.passes)?;
-        fit.set_item("total", r.fit.total)?;
-        d.set_item("fit", fit)?;
-        d.set_item("fit_time_s", r.fit_time_s)?;
-        d.set_item("roi_to_result_s", r.roi_to_result_s)?;
-        d.set_item("fits_per_frame", r.fits_per_frame)?;
-        d.set_item("spots", r.spots)?;
-        d.set_item("fps", r.fps)?;
-        d.set_item("fit_limited", r.fit_limited)?;
+        // The report's own serde form: the keys of `spot fpga report --json`.
+        let d = values::to_py_ordered(py, &r)?.cast_into::<PyDict>()?;
         Ok((d, r.to_string()))
     })
 }

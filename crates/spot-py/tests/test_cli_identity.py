@@ -157,3 +157,24 @@ def test_evaluate_matches_spot_eval(run, cli, tmp_path):
         for k in ("bias", "std", "rmse"):
             assert same(getattr(getattr(e, axis), k), c[axis][k]), (axis, k)
     assert same(ev.recall, cli_eval["recall"]) and same(ev.repeatability_eq34, cli_eval["repeatability_eq34"])
+
+
+def test_cycle_report_has_the_cli_json_schema(run, cli):
+    """`spot fpga report --json` and `spot.fpga.cycle_report` are one struct
+    (spot_core::fpga::cycles::CycleReport): the same keys, units and values."""
+    import dataclasses
+    import json
+
+    from spot import fpga
+
+    out = run(cli, "fpga", "report", "--width", "1024", "--height", "1000", "--clock-mhz", "200", "--lanes", "4", "--json").stdout
+    cli_report = json.loads(out)
+    py_report = dataclasses.asdict(fpga.cycle_report(1024, 1000, clock_hz=200e6, lanes=4))
+    py_report.pop("text")
+    assert list(py_report) == list(cli_report)
+    assert py_report["fit"] == cli_report["fit"]
+    for k, v in cli_report.items():
+        if isinstance(v, float):
+            assert same(py_report[k], v), k
+        else:
+            assert py_report[k] == v, k

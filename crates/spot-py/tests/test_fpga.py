@@ -118,14 +118,16 @@ def test_strict_overflow_is_a_parameter():
 def test_cycle_report_reproduces_paper2_eq20():
     r = fpga.cycle_report(2432, 2048)
     # eq. (20): 2432·2048 / (100 MHz · 8) = 6.23 ms (spot_core::fpga::cycles docs)
-    assert abs(r.stream_bound_s - 2432 * 2048 / (100e6 * 8)) < 1e-12
-    assert round(r.stream_bound_s * 1e3, 2) == 6.23 and int(r.stream_bound_fps) == 160
+    assert abs(r.stream_bound_ms - 2432 * 2048 / (100e6 * 8) * 1e3) < 1e-9
+    assert round(r.stream_bound_ms, 2) == 6.23 and int(r.stream_bound_fps) == 160
+    assert r.clock_hz == 100e6 and r.lanes == 8
+    assert r.fit["total_clocks"] == r.fit["samples_clocks"] + r.fit["sigma_clocks"] + r.fit["passes"] * r.fit["per_pass_clocks"]
     assert not r.fit_limited and r.fps <= r.stream_bound_fps + 1e-9
     assert "eq. (20)" in str(r)
     slow = fpga.cycle_report(2432, 2048, spots=100000)
     assert slow.fit_limited and slow.fps < r.fps
     faster = fpga.cycle_report(2432, 2048, clock_hz=200e6)
-    assert abs(faster.stream_bound_s - r.stream_bound_s / 2) < 1e-15
+    assert abs(faster.stream_bound_ms - r.stream_bound_ms / 2) < 1e-12
     assert fpga.CYCLE_DEFAULTS["lanes"] == 8
     with pytest.raises(spot.UnknownParameterError):
         fpga.cycle_report(100, 100, clock=1)

@@ -88,19 +88,20 @@ impl CycleParams {
     }
 }
 
-/// The fit's clock budget for one ROI.
+/// The fit's clock budget for one ROI, fit clocks.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct FitCycles {
     /// Reading the ROI from the FIFO through the ln LUT, plus eq. (19) / second-moment sums.
-    pub samples: u64,
+    pub samples_clocks: u64,
     /// The initial σ (one division).
-    pub sigma: u64,
+    pub sigma_clocks: u64,
     /// One pass: weights, accumulation, solve, centre.
-    pub per_pass: u64,
+    pub per_pass_clocks: u64,
     /// Passes.
     pub passes: u64,
     /// Total per fit.
-    pub total: u64,
+    pub total_clocks: u64,
 }
 
 /// Clocks of one fit of an `n × n` ROI with `passes` passes.
@@ -114,42 +115,54 @@ pub fn fit_cycles(params: &CycleParams, n: u64, passes: u64) -> FitCycles {
     let centre = params.divider_latency + 1;
     let per_pass = weights + accumulate + solve + centre;
     FitCycles {
-        samples,
-        sigma,
-        per_pass,
+        samples_clocks: samples,
+        sigma_clocks: sigma,
+        per_pass_clocks: per_pass,
         passes,
-        total: samples + sigma + passes * per_pass,
+        total_clocks: samples + sigma + passes * per_pass,
     }
 }
 
-/// The report for one frame geometry and fit load.
+/// The report for one frame geometry and fit load: the one schema of the cycle
+/// report (`spot fpga report --json` and Python's `spot.fpga.cycle_report` are
+/// this struct serialised). Every quantity's name carries its unit.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 pub struct CycleReport {
-    /// Frame width.
+    /// Frame width, pixels.
     pub width: usize,
-    /// Frame height.
+    /// Frame height, pixels.
     pub height: usize,
-    /// Eq. (20): `W·H / (f·N)`, seconds.
-    pub stream_bound_s: f64,
-    /// `1 / stream_bound_s`.
+    /// Pixel-domain clock, Hz ([`CycleParams::clock_hz`]).
+    pub clock_hz: f64,
+    /// Pixels per clock N ([`CycleParams::lanes`]).
+    pub lanes: usize,
+    /// Fit-domain clock, Hz ([`CycleParams::fit_clock_hz`]).
+    pub fit_clock_hz: f64,
+    /// Parallel fit engines ([`CycleParams::fit_engines`]).
+    pub fit_engines: u64,
+    /// Eq. (20): `W·H / (f·N)`, milliseconds.
+    pub stream_bound_ms: f64,
+    /// The frame rate of the eq. (20) bound, frames per second.
     pub stream_bound_fps: f64,
     /// Clocks per frame including blanking: `(⌈W/N⌉ + h_blank)·(H + v_blank)`.
     pub clocks_per_frame: u64,
-    /// `clocks_per_frame / f`, seconds.
-    pub frame_time_s: f64,
-    /// Detector latency: pixel in → candidate decision, clocks.
+    /// `clocks_per_frame / f`, milliseconds.
+    pub frame_time_ms: f64,
+    /// Detector latency: pixel in → candidate decision, pixel clocks.
     pub detector_latency_clocks: u64,
-    /// The fit's budget.
+    /// The fit's budget, fit clocks.
     pub fit: FitCycles,
-    /// One fit, seconds.
-    pub fit_time_s: f64,
-    /// Last ROI pixel → fit result, seconds (CDC + one fit).
-    pub roi_to_result_s: f64,
+    /// One fit, microseconds.
+    pub fit_time_us: f64,
+    /// Last ROI pixel → fit result (CDC + one fit), microseconds.
+    pub roi_to_result_us: f64,
     /// Fits the engines complete in one frame time.
     pub fits_per_frame: u64,
     /// Spots to fit per frame (the load the report was asked for).
     pub spots: u64,
-    /// Frame rate with that load: the stream or the fit, whichever is slower.
+    /// Frame rate with that load (the stream or the fit, whichever is slower),
+    /// frames per second.
     pub fps: f64,
     /// Whether the fit, not the stream, limits the frame rate.
     pub fit_limited: bool,
@@ -171,22 +184,27 @@ pub fn report(
     let clocks_per_frame = (w.div_ceil(lanes) + params.h_blank) * (h + params.v_blank);
     let frame_time_s = clocks_per_frame as f64 / params.clock_hz;
     let fit = fit_cycles(params, n, passes);
-    let fit_time_s = fit.total as f64 / params.fit_clock_hz;
-    let fits_per_frame =
-        ((frame_time_s * params.fit_clock_hz) as u64 / fit.total.max(1)) * params.fit_engines;
+    let fit_time_s = fit.total_clocks as f64 / params.fit_clock_hz;
+    let fits_per_frame = ((frame_time_s * params.fit_clock_hz) as u64 / fit.total_clocks.max(1))
+        * params.fit_engines;
     let fit_frame_s = spots.div_ceil(params.fit_engines) as f64 * fit_time_s;
     let fit_limited = fit_frame_s > frame_time_s;
+    let roi_to_result_s = (params.cdc_latency + fit.total_clocks) as f64 / params.fit_clock_hz;
     CycleReport {
         width,
         height,
-        stream_bound_s,
+        clock_hz: params.clock_hz,
+        lanes: params.lanes,
+        fit_clock_hz: params.fit_clock_hz,
+        fit_engines: params.fit_engines,
+        stream_bound_ms: stream_bound_s * 1e3,
         stream_bound_fps: 1.0 / stream_bound_s,
         clocks_per_frame,
-        frame_time_s,
+        frame_time_ms: frame_time_s * 1e3,
         detector_latency_clocks: w.div_ceil(lanes) + params.h_blank + 2 + params.compare_stages,
         fit,
-        fit_time_s,
-        roi_to_result_s: (params.cdc_latency + fit.total) as f64 / params.fit_clock_hz,
+        fit_time_us: fit_time_s * 1e6,
+        roi_to_result_us: roi_to_result_s * 1e6,
         fits_per_frame,
         spots,
         fps: 1.0 / frame_time_s.max(fit_frame_s),
@@ -200,15 +218,14 @@ impl std::fmt::Display for CycleReport {
         writeln!(
             f,
             "  eq. (20) stream bound: {:.2} ms = {:.1} fps ({} complete frames/s)",
-            self.stream_bound_s * 1e3,
+            self.stream_bound_ms,
             self.stream_bound_fps,
             self.stream_bound_fps.floor()
         )?;
         writeln!(
             f,
             "  with blanking: {} clocks/frame = {:.3} ms",
-            self.clocks_per_frame,
-            self.frame_time_s * 1e3
+            self.clocks_per_frame, self.frame_time_ms
         )?;
         writeln!(
             f,
@@ -218,13 +235,13 @@ impl std::fmt::Display for CycleReport {
         writeln!(
             f,
             "  fit: {} clocks ({} samples + {} sigma + {} passes x {}) = {:.1} us; ROI -> result {:.1} us",
-            self.fit.total,
-            self.fit.samples,
-            self.fit.sigma,
+            self.fit.total_clocks,
+            self.fit.samples_clocks,
+            self.fit.sigma_clocks,
             self.fit.passes,
-            self.fit.per_pass,
-            self.fit_time_s * 1e6,
-            self.roi_to_result_s * 1e6
+            self.fit.per_pass_clocks,
+            self.fit_time_us,
+            self.roi_to_result_us
         )?;
         writeln!(
             f,
@@ -249,9 +266,9 @@ mod tests {
     fn eq20_paper_numbers() {
         let r = report(&CycleParams::default(), 2432, 2048, 12, 6, 3);
         assert!(
-            (r.stream_bound_s * 1e3 - 6.23).abs() < 0.005,
+            (r.stream_bound_ms - 6.23).abs() < 0.005,
             "{}",
-            r.stream_bound_s
+            r.stream_bound_ms
         );
         assert_eq!(r.stream_bound_fps.floor(), 160.0);
         assert_eq!(r.clocks_per_frame, 304 * 2048);
@@ -269,10 +286,13 @@ mod tests {
         let r = report(&p, 2432, 2048, 12, 6, 3);
         assert_eq!(r.clocks_per_frame, (304 + 16) * 2068);
         let f = fit_cycles(&p, 6, 3);
-        assert_eq!(f.total, f.samples + f.sigma + 3 * f.per_pass);
+        assert_eq!(
+            f.total_clocks,
+            f.samples_clocks + f.sigma_clocks + 3 * f.per_pass_clocks
+        );
         // Enough spots make the fit the bottleneck.
         let heavy = report(&p, 2432, 2048, 10 * r.fits_per_frame, 6, 3);
-        assert!(heavy.fit_limited && heavy.fps < 1.0 / heavy.frame_time_s);
+        assert!(heavy.fit_limited && heavy.fps < 1e3 / heavy.frame_time_ms);
         // Partial last group: ⌈W/N⌉.
         assert_eq!(
             report(&CycleParams::default(), 21, 3, 0, 6, 1).clocks_per_frame,

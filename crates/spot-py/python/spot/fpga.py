@@ -8,7 +8,7 @@ the bit-width audit, the cycle / frame-rate report and golden vectors.
 >>> report = model.audit()                 # per-signal range seen so far
 >>> report.overflows
 0
->>> spot.fpga.cycle_report(2432, 2048).stream_bound_s < 6.3e-3   # paper 2 eq. (20): 6.2 ms
+>>> spot.fpga.cycle_report(2432, 2048).stream_bound_ms < 6.3   # paper 2 eq. (20): 6.2 ms
 True
 """
 
@@ -167,23 +167,34 @@ def audit(frames: Any, params: Union[Params, Mapping, None] = None, *, sequence:
 
 @dataclass(frozen=True)
 class CycleReport:
-    """The cycle model's report (``spot_core::fpga::cycles::CycleReport``)."""
+    """The cycle model's report (``spot_core::fpga::cycles::CycleReport``): the
+    same keys, in the same units, as ``spot fpga report --json``; every
+    quantity's name carries its unit."""
 
     width: int
     height: int
-    #: Paper 2 eq. (20): ``W·H / (f·N)``, s — the pixel-stream bound.
-    stream_bound_s: float
+    #: Pixel-domain clock, Hz.
+    clock_hz: float
+    #: Pixels per clock N.
+    lanes: int
+    #: Fit-domain clock, Hz.
+    fit_clock_hz: float
+    #: Parallel fit engines.
+    fit_engines: int
+    #: Paper 2 eq. (20): ``W·H / (f·N)``, ms — the pixel-stream bound.
+    stream_bound_ms: float
     stream_bound_fps: float
     #: Clocks per frame including blanking.
     clocks_per_frame: int
-    frame_time_s: float
+    frame_time_ms: float
     #: Pixel in → candidate decision, clocks.
     detector_latency_clocks: int
-    #: The fit's clock budget: ``samples, sigma, per_pass, passes, total``.
+    #: The fit's clock budget: ``samples_clocks, sigma_clocks, per_pass_clocks,
+    #: passes, total_clocks``.
     fit: Dict[str, int]
-    fit_time_s: float
-    #: Last ROI pixel → fit result, s.
-    roi_to_result_s: float
+    fit_time_us: float
+    #: Last ROI pixel → fit result, µs.
+    roi_to_result_us: float
     fits_per_frame: int
     spots: int
     #: Frame rate with that load (stream or fit, whichever is slower).

@@ -367,62 +367,65 @@ pub fn grey_std(pixels: &[u32]) -> f64 {
     (s2 / n - (s / n) * (s / n)).max(0.0).sqrt()
 }
 
-/// Runs the fit in f64.
-pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
-    let w = input.window;
-    let n = w.rect.width;
-    let lut = CoordLut::for_window(&w);
-    let origin = w.origin();
-    let bg = input.background;
-    let sat = input.saturation;
-    let pixels = input.pixels;
-    let mut flags = Flags::NONE;
-    flags.set_if(Flags::BORDER, w.clamped);
-    flags.set_if(Flags::SATURATED, pixels.iter().any(|&p| p >= sat));
-    let flux: f64 = pixels
-        .iter()
-        .zip(bg)
-        .map(|(&p, &b)| above(p, b) as f64)
-        .sum();
-    let gstd = grey_std(pixels);
+/// Step 1's products: the fit samples (`I`, or `ln(I − b)` for the log model)
+/// and which pixels the fit uses.
+struct Samples {
+    y: [f64; 49],
+    usable: [bool; 49],
+    count: usize,
+}
 
-    // Step 1: samples.
-    let mut y = [0.0f64; 49];
-    let mut usable = [false; 49];
-    let mut count = 0;
-    for (k, &p) in pixels.iter().enumerate() {
-        let sat_ok = !params.exclude_saturated || p < sat;
+/// Step 1: samples.
+fn sample(input: &FitInput<'_>, params: &SurfaceFitParams) -> Samples {
+    let mut s = Samples {
+        y: [0.0; 49],
+        usable: [false; 49],
+        count: 0,
+    };
+    for (k, &p) in input.pixels.iter().enumerate() {
+        let sat_ok = !params.exclude_saturated || p < input.saturation;
         let (ok, v) = match params.model {
             FitModel::Intensity => (sat_ok, p as f64),
             FitModel::LogIntensity => {
-                let d = i64::from(p) - i64::from(bg[k]);
+                let d = i64::from(p) - i64::from(input.background[k]);
                 let ok = sat_ok && d >= i64::from(params.log_floor);
                 (ok, if ok { (d as f64).ln() } else { 0.0 })
             }
         };
-        usable[k] = ok;
-        y[k] = v;
-        count += usize::from(ok);
+        s.usable[k] = ok;
+        s.y[k] = v;
+        s.count += usize::from(ok);
     }
+    s
+}
 
-    let mut c = (input.seed.x - origin.x, input.seed.y - origin.y);
-    let c0 = c;
-    let clamp_k = |k: f64| {
-        k.clamp(
-            1.0 / (params.sigma_max * params.sigma_max),
-            1.0 / (params.sigma_min * params.sigma_min),
-        )
-    };
-    let k0 = match params.sigma_source {
+/// κ = 1/σ² clamped to `[1/σ_max², 1/σ_min²]`.
+fn clamp_kappa(params: &SurfaceFitParams, k: f64) -> f64 {
+    k.clamp(
+        1.0 / (params.sigma_max * params.sigma_max),
+        1.0 / (params.sigma_min * params.sigma_min),
+    )
+}
+
+/// κ of the first pass (before the clamp), from the configured σ source; `c`
+/// is the weight centre relative to the LUT origin.
+fn initial_kappa(
+    input: &FitInput<'_>,
+    params: &SurfaceFitParams,
+    lut: &CoordLut,
+    c: (f64, f64),
+) -> f64 {
+    match params.sigma_source {
         SigmaSource::Fixed => 1.0 / (params.sigma_init * params.sigma_init),
         SigmaSource::GreyStd => {
             let s = input.prev_grey_std.unwrap_or(params.sigma_init);
             1.0 / (s * s)
         }
         SigmaSource::SecondMoment => {
+            let n = input.window.rect.width;
             let (mut m0, mut m2) = (0.0, 0.0);
-            for (k, &p) in pixels.iter().enumerate() {
-                let d = above(p, bg[k]) as f64;
+            for (k, &p) in input.pixels.iter().enumerate() {
+                let d = above(p, input.background[k]) as f64;
                 let du = lut.u(k % n) - c.0;
                 let dv = lut.v(k / n) - c.1;
                 m0 += d;
@@ -434,16 +437,28 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
                 1.0 / (params.sigma_init * params.sigma_init)
             }
         }
-    };
-    let mut kappa = (clamp_k(k0), clamp_k(k0));
+    }
+}
 
-    // A ROI saturated on every pixel carries no position: the fallback is the seed.
-    let all_saturated = pixels.iter().all(|&p| p >= sat);
-    let fallback = |reason: FallbackReason, coeffs: [f64; 6], kappa: (f64, f64)| {
+/// What every outcome of a fit reports: flags, flux and eq. (19)'s grey std.
+struct RoiSummary<'a> {
+    input: &'a FitInput<'a>,
+    flags: Flags,
+    flux: f64,
+    gstd: f64,
+}
+
+impl RoiSummary<'_> {
+    /// The fallback: the centroid of `(I − b)₊`; a ROI saturated on every pixel
+    /// carries no position, so its fallback is the seed.
+    fn fallback(&self, reason: FallbackReason, coeffs: [f64; 6], kappa: (f64, f64)) -> FitOutput {
+        let input = self.input;
+        let (pixels, bg) = (input.pixels, input.background);
+        let all_saturated = pixels.iter().all(|&p| p >= input.saturation);
         let p = if all_saturated {
             input.seed
         } else {
-            roi_centroid(pixels, &w, bg, input.seed)
+            roi_centroid(pixels, &input.window, bg, input.seed)
         };
         FitOutput {
             x: p.x,
@@ -458,85 +473,86 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
                 .map(|(&p, &b)| above(p, b))
                 .max()
                 .unwrap_or(0) as f64,
-            flux,
-            flags: flags | Flags::FALLBACK,
-            grey_std: gstd,
+            flux: self.flux,
+            flags: self.flags | Flags::FALLBACK,
+            grey_std: self.gstd,
             coeffs,
             fallback_reason: Some(reason),
         }
-    };
-    if count < 6 {
-        return fallback(FallbackReason::FewPixels, [f64::NAN; 6], kappa);
     }
+}
 
-    let mut result = (0.0, 0.0);
-    let mut coeffs = [f64::NAN; 6];
-    // The last pass's weights and normal matrix (for the uncertainty).
-    let mut wx = [0.0f64; 7];
-    let mut wy = [0.0f64; 7];
-    let mut m = [[0.0f64; 6]; 6];
-    for pass in 0..params.passes {
-        // Step 2: separable weights W = w².
-        for i in 0..n {
-            wx[i] = (-(lut.u(i) - c.0).powi(2) * kappa.0).exp();
-            wy[i] = (-(lut.v(i) - c.1).powi(2) * kappa.1).exp();
+/// One pass's separable weights `W = w(u)·w(v)` and normal equations `M a = r`
+/// (the lower triangle of `M`).
+struct NormalEquations {
+    wx: [f64; 7],
+    wy: [f64; 7],
+    m: [[f64; 6]; 6],
+    r: [f64; 6],
+}
+
+impl NormalEquations {
+    fn zero() -> Self {
+        NormalEquations {
+            wx: [0.0; 7],
+            wy: [0.0; 7],
+            m: [[0.0; 6]; 6],
+            r: [0.0; 6],
         }
-        // Step 3: normal equations.
-        m = [[0.0f64; 6]; 6];
-        let mut r = [0.0f64; 6];
-        for k in 0..n * n {
-            if !usable[k] {
-                continue;
-            }
-            let wk = wx[k % n] * wy[k / n];
-            let u = lut.u(k % n);
-            let v = lut.v(k / n);
-            let phi = [1.0, u, v, u * u, u * v, v * v];
-            for a in 0..6 {
-                let wa = wk * phi[a];
-                r[a] += wa * y[k];
-                for bb in 0..=a {
-                    m[a][bb] += wa * phi[bb];
-                }
-            }
+    }
+}
+
+/// Steps 2–3 of one pass: the weights at centre `c` with widths `kappa`, and
+/// the weighted normal equations of the quadratic.
+fn normal_equations(
+    lut: &CoordLut,
+    n: usize,
+    s: &Samples,
+    c: (f64, f64),
+    kappa: (f64, f64),
+) -> NormalEquations {
+    let mut q = NormalEquations::zero();
+    for i in 0..n {
+        q.wx[i] = (-(lut.u(i) - c.0).powi(2) * kappa.0).exp();
+        q.wy[i] = (-(lut.v(i) - c.1).powi(2) * kappa.1).exp();
+    }
+    for k in 0..n * n {
+        if !s.usable[k] {
+            continue;
         }
-        let Some(a) = ldlt_solve(&m, &r) else {
-            return fallback(FallbackReason::Singular, coeffs, kappa);
-        };
-        coeffs = a;
-        // Step 4: centre.
-        let (u, v, det) = quadratic_centre(&a);
-        // Eq. (15) needs Δ ≠ 0; a Δ at rounding level (a flat ROI) is no answer either.
-        if det.abs() <= DEGENERATE * a[0].abs().max(1.0).powi(2) || !u.is_finite() || !v.is_finite()
-        {
-            return fallback(FallbackReason::NotAMaximum, coeffs, kappa);
-        }
-        // Step 5: validity.
-        if params.validity_checks {
-            if !(det > 0.0 && a[3] < 0.0) {
-                return fallback(FallbackReason::NotAMaximum, coeffs, kappa);
-            }
-            if (u - c0.0).abs() > params.max_offset || (v - c0.1).abs() > params.max_offset {
-                return fallback(FallbackReason::OutOfRange, coeffs, kappa);
-            }
-        }
-        result = (u, v);
-        // Step 6: next pass.
-        if pass + 1 < params.passes {
-            if params.recenter {
-                c = (u, v);
-            }
-            if params.model == FitModel::LogIntensity
-                && params.sigma_from_fit
-                && a[3] < 0.0
-                && a[5] < 0.0
-            {
-                kappa = (clamp_k(-2.0 * a[3]), clamp_k(-2.0 * a[5]));
+        let wk = q.wx[k % n] * q.wy[k / n];
+        let u = lut.u(k % n);
+        let v = lut.v(k / n);
+        let phi = [1.0, u, v, u * u, u * v, v * v];
+        for a in 0..6 {
+            let wa = wk * phi[a];
+            q.r[a] += wa * s.y[k];
+            for bb in 0..=a {
+                q.m[a][bb] += wa * phi[bb];
             }
         }
     }
-    let (u, v) = result;
-    let a = coeffs;
+    q
+}
+
+/// Step 7: the reported spot from the last pass's coefficients `a` and centre
+/// `(u, v)`: amplitude, σ, and the uncertainty from the weighted residuals.
+fn finish(
+    summary: &RoiSummary<'_>,
+    params: &SurfaceFitParams,
+    lut: &CoordLut,
+    s: &Samples,
+    last: &NormalEquations,
+    a: [f64; 6],
+    (u, v): (f64, f64),
+    kappa: (f64, f64),
+) -> FitOutput {
+    let input = summary.input;
+    let (n, origin, bg) = (
+        input.window.rect.width,
+        input.window.origin(),
+        input.background,
+    );
     let quad =
         |u: f64, v: f64| a[0] + a[1] * u + a[2] * v + a[3] * u * u + a[4] * u * v + a[5] * v * v;
     let poly = quad(u, v);
@@ -547,15 +563,14 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
             (poly - b_mean, 1.0 / kappa.0.sqrt(), 1.0 / kappa.1.sqrt())
         }
     };
-    // Step 7: the uncertainty from the last pass's weighted residuals.
     let mut chi2 = 0.0;
     for k in 0..n * n {
-        if usable[k] {
-            let r = y[k] - quad(lut.u(k % n), lut.v(k / n));
-            chi2 += wx[k % n] * wy[k / n] * r * r;
+        if s.usable[k] {
+            let r = s.y[k] - quad(lut.u(k % n), lut.v(k / n));
+            chi2 += last.wx[k % n] * last.wy[k / n] * r * r;
         }
     }
-    let std = centre_std(&m, &a, u, v, chi2, count.saturating_sub(6));
+    let std = centre_std(&last.m, &a, u, v, chi2, s.count.saturating_sub(6));
     FitOutput {
         x: origin.x + u,
         y: origin.y + v,
@@ -564,12 +579,91 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
         std_x: std.map(|s| s.0),
         std_y: std.map(|s| s.1),
         peak,
-        flux,
-        flags,
-        grey_std: gstd,
-        coeffs,
+        flux: summary.flux,
+        flags: summary.flags,
+        grey_std: summary.gstd,
+        coeffs: a,
         fallback_reason: None,
     }
+}
+
+/// Runs the fit in f64.
+pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
+    let w = input.window;
+    let n = w.rect.width;
+    let lut = CoordLut::for_window(&w);
+    let origin = w.origin();
+    let pixels = input.pixels;
+    let mut flags = Flags::NONE;
+    flags.set_if(Flags::BORDER, w.clamped);
+    flags.set_if(
+        Flags::SATURATED,
+        pixels.iter().any(|&p| p >= input.saturation),
+    );
+    let summary = RoiSummary {
+        input,
+        flags,
+        flux: pixels
+            .iter()
+            .zip(input.background)
+            .map(|(&p, &b)| above(p, b) as f64)
+            .sum(),
+        gstd: grey_std(pixels),
+    };
+    let s = sample(input, params);
+    let mut c = (input.seed.x - origin.x, input.seed.y - origin.y);
+    let c0 = c;
+    let k0 = initial_kappa(input, params, &lut, c);
+    let mut kappa = (clamp_kappa(params, k0), clamp_kappa(params, k0));
+    if s.count < 6 {
+        return summary.fallback(FallbackReason::FewPixels, [f64::NAN; 6], kappa);
+    }
+
+    let mut result = (0.0, 0.0);
+    let mut coeffs = [f64::NAN; 6];
+    let mut last = NormalEquations::zero();
+    for pass in 0..params.passes {
+        let q = normal_equations(&lut, n, &s, c, kappa);
+        let Some(a) = ldlt_solve(&q.m, &q.r) else {
+            return summary.fallback(FallbackReason::Singular, coeffs, kappa);
+        };
+        coeffs = a;
+        // Step 4: centre.
+        let (u, v, det) = quadratic_centre(&a);
+        // Eq. (15) needs Δ ≠ 0; a Δ at rounding level (a flat ROI) is no answer either.
+        if det.abs() <= DEGENERATE * a[0].abs().max(1.0).powi(2) || !u.is_finite() || !v.is_finite()
+        {
+            return summary.fallback(FallbackReason::NotAMaximum, coeffs, kappa);
+        }
+        // Step 5: validity.
+        if params.validity_checks {
+            if !(det > 0.0 && a[3] < 0.0) {
+                return summary.fallback(FallbackReason::NotAMaximum, coeffs, kappa);
+            }
+            if (u - c0.0).abs() > params.max_offset || (v - c0.1).abs() > params.max_offset {
+                return summary.fallback(FallbackReason::OutOfRange, coeffs, kappa);
+            }
+        }
+        result = (u, v);
+        last = q;
+        // Step 6: next pass.
+        if pass + 1 < params.passes {
+            if params.recenter {
+                c = (u, v);
+            }
+            if params.model == FitModel::LogIntensity
+                && params.sigma_from_fit
+                && a[3] < 0.0
+                && a[5] < 0.0
+            {
+                kappa = (
+                    clamp_kappa(params, -2.0 * a[3]),
+                    clamp_kappa(params, -2.0 * a[5]),
+                );
+            }
+        }
+    }
+    finish(&summary, params, &lut, &s, &last, coeffs, result, kappa)
 }
 
 #[cfg(test)]

@@ -357,20 +357,185 @@ impl<'a> Fields<'a> {
     }
 }
 
+/// A `roi` line: a new fit, its window and seed (the rest of its lines follow).
+fn parse_roi(f: &mut Fields<'_>) -> Result<FitVector, Error> {
+    let _k: usize = f.num()?;
+    let kw = f.word()?;
+    let kind = FitKind::parse(kw).ok_or_else(|| f.err(format!("unknown fit kind `{kw}`")))?;
+    let tw = f.word()?;
+    let track = if tw == "-" {
+        None
+    } else {
+        Some(tw.parse().map_err(|_| f.err("bad track id"))?)
+    };
+    let (x0, y0, n, rx, ry, cl) = (
+        f.num()?,
+        f.num()?,
+        f.num()?,
+        f.num()?,
+        f.num()?,
+        f.num::<u8>()?,
+    );
+    let seed_q = (f.num()?, f.num()?);
+    Ok(FitVector {
+        kind,
+        track,
+        window: RoiWindow {
+            rect: Rect::new(x0, y0, n, n),
+            ref2_x: rx,
+            ref2_y: ry,
+            clamped: cl != 0,
+        },
+        seed_q,
+        pixels: Vec::new(),
+        ring: None,
+        background: Vec::new(),
+        record: FitRecord::default(),
+        out_q: (0, 0),
+        flags: Flags::NONE,
+    })
+}
+
+/// A `ring` line's body: `-` (the frame level was used) or the ring square and
+/// its accumulators.
+fn parse_ring(f: &mut Fields<'_>) -> Result<Option<RingSums>, Error> {
+    let first = f.word()?;
+    if first == "-" {
+        return Ok(None);
+    }
+    let x0 = first
+        .parse()
+        .map_err(|_| f.err(format!("`{first}` is not a number")))?;
+    let (y0, side) = (f.num()?, f.num()?);
+    Ok(Some(RingSums {
+        rect: Rect::new(x0, y0, side, side),
+        s0: f.num()?,
+        su: f.num()?,
+        sv: f.num()?,
+    }))
+}
+
+/// An `acc` or `solve` line: one pass's accumulators or solver outputs.
+fn parse_pass_line(tag: &str, f: &mut Fields<'_>, fit: &mut FitVector) -> Result<(), Error> {
+    let p: usize = f.num()?;
+    let pass = fit
+        .record
+        .passes
+        .get_mut(p)
+        .ok_or_else(|| f.err(format!("pass {p} has no `pass` line")))?;
+    if tag == "acc" {
+        f.expect("m")?;
+        let m = f.list_until(Some("r"))?;
+        let r = f.list_until(None)?;
+        pass.moments = m.try_into().map_err(|_| f.err("need 15 moments"))?;
+        pass.rhs = r.try_into().map_err(|_| f.err("need 6 rhs values"))?;
+    } else {
+        f.expect("d")?;
+        pass.pivots = f.list_until(Some("a"))?;
+        pass.coeffs = f.list_until(Some("uv"))?;
+        pass.centre_uv = f.list_until(None)?;
+    }
+    Ok(())
+}
+
+/// A line that belongs to fit `k` (its first field), after its `roi` line.
+fn parse_fit_line(tag: &str, f: &mut Fields<'_>, fr: &mut FrameVectors) -> Result<(), Error> {
+    let k: usize = f.num()?;
+    let fit = fr
+        .fits
+        .get_mut(k)
+        .ok_or_else(|| f.err(format!("fit {k} has no `roi` line")))?;
+    match tag {
+        "roipix" => fit.pixels = f.list_until(None)?.into_iter().map(|v| v as u32).collect(),
+        "ring" => fit.ring = parse_ring(f)?,
+        "bgpix" => fit.background = f.list_until(None)?.into_iter().map(|v| v as i32).collect(),
+        "samp" => {
+            let mask = f.word()?.to_string();
+            let ys = f.list_until(None)?;
+            let mask = if mask == "-" { String::new() } else { mask };
+            if mask.len() != ys.len() {
+                return Err(f.err("mask and samples differ in length"));
+            }
+            fit.record.samples = mask.chars().map(|c| c == '1').zip(ys).collect();
+        }
+        "pass" => {
+            let _p: usize = f.num()?;
+            fit.record.passes.push(PassRecord {
+                kappa: [f.num()?, f.num()?],
+                centre: [f.num()?, f.num()?],
+                ..PassRecord::default()
+            });
+        }
+        "acc" | "solve" => parse_pass_line(tag, f, fit)?,
+        "out" => {
+            fit.out_q = (f.num()?, f.num()?);
+            fit.flags = Flags(f.num()?);
+        }
+        _ => return Err(f.err(format!("unknown tag `{tag}`"))),
+    }
+    Ok(())
+}
+
+/// A line inside a frame (between `frame` and `end`).
+fn parse_frame_line(tag: &str, f: &mut Fields<'_>, fr: &mut FrameVectors) -> Result<(), Error> {
+    match tag {
+        "pix" => {
+            let (r, g) = (f.num()?, f.num()?);
+            let lanes = f.list_until(None)?.into_iter().map(|v| v as u32).collect();
+            fr.beats.push((r, g, lanes));
+        }
+        "bg" => {
+            fr.background = BackgroundEstimate {
+                level: f.num()?,
+                mad: f.num()?,
+                samples: f.num()?,
+            }
+        }
+        "thr" => fr.threshold = f.num()?,
+        "track" => fr.tracks.push(TrackVector {
+            id: f.num()?,
+            state: [f.num()?, f.num()?, f.num()?, f.num()?],
+            missed: f.num()?,
+        }),
+        "spot" => fr.spots.push((f.num()?, f.num()?, f.num()?, f.num()?)),
+        "cand" => fr.candidates.push(WindowHit {
+            x: f.num()?,
+            y: f.num()?,
+            weight: f.num()?,
+        }),
+        "nms" => {
+            let (x_q, y_q, weight, wx, wy, members) =
+                (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
+            // The bbox is not part of the vectors; the replay compares without it.
+            fr.survivors.push(Survivor {
+                x_q,
+                y_q,
+                weight,
+                wx,
+                wy,
+                members,
+                bbox: Rect::default(),
+            });
+        }
+        "roi" => fr.fits.push(parse_roi(f)?),
+        _ => parse_fit_line(tag, f, fr)?,
+    }
+    Ok(())
+}
+
 /// Parses the text format.
 pub fn parse(text: &str) -> Result<VectorSet, Error> {
     let mut set = VectorSet::default();
     let mut cur: Option<FrameVectors> = None;
     let mut header = false;
     for (ln, line) in text.lines().enumerate() {
-        let line_no = ln + 1;
         let t = line.trim();
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
         let mut f = Fields {
             it: t.split_whitespace(),
-            line: line_no,
+            line: ln + 1,
         };
         let tag = f.word()?;
         if !header {
@@ -380,13 +545,6 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
             header = true;
             continue;
         }
-        let need = |cur: &mut Option<FrameVectors>, f: &Fields<'_>| -> Result<(), Error> {
-            if cur.is_none() {
-                Err(f.err(format!("`{tag}` outside a frame")))
-            } else {
-                Ok(())
-            }
-        };
         match tag {
             "preset" => {
                 set.preset = f.word()?.to_string();
@@ -407,168 +565,14 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                     ..FrameVectors::default()
                 });
             }
-            "end" => {
-                need(&mut cur, &f)?;
-                set.frames.extend(cur.take());
-            }
             _ => {
-                need(&mut cur, &f)?;
-                let fr = cur.as_mut().expect("checked above");
-                match tag {
-                    "pix" => {
-                        let (r, g) = (f.num()?, f.num()?);
-                        let lanes = f.list_until(None)?.into_iter().map(|v| v as u32).collect();
-                        fr.beats.push((r, g, lanes));
-                    }
-                    "bg" => {
-                        fr.background = BackgroundEstimate {
-                            level: f.num()?,
-                            mad: f.num()?,
-                            samples: f.num()?,
-                        }
-                    }
-                    "thr" => fr.threshold = f.num()?,
-                    "track" => fr.tracks.push(TrackVector {
-                        id: f.num()?,
-                        state: [f.num()?, f.num()?, f.num()?, f.num()?],
-                        missed: f.num()?,
-                    }),
-                    "spot" => fr.spots.push((f.num()?, f.num()?, f.num()?, f.num()?)),
-                    "cand" => fr.candidates.push(WindowHit {
-                        x: f.num()?,
-                        y: f.num()?,
-                        weight: f.num()?,
-                    }),
-                    "nms" => {
-                        let (x_q, y_q, weight, wx, wy, members) =
-                            (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
-                        // The bbox is not part of the vectors; the replay compares without it.
-                        fr.survivors.push(Survivor {
-                            x_q,
-                            y_q,
-                            weight,
-                            wx,
-                            wy,
-                            members,
-                            bbox: Rect::default(),
-                        });
-                    }
-                    "roi" => {
-                        let _k: usize = f.num()?;
-                        let kw = f.word()?;
-                        let kind = FitKind::parse(kw)
-                            .ok_or_else(|| f.err(format!("unknown fit kind `{kw}`")))?;
-                        let tw = f.word()?;
-                        let track = if tw == "-" {
-                            None
-                        } else {
-                            Some(tw.parse().map_err(|_| f.err("bad track id"))?)
-                        };
-                        let (x0, y0, n, rx, ry, cl) = (
-                            f.num()?,
-                            f.num()?,
-                            f.num()?,
-                            f.num()?,
-                            f.num()?,
-                            f.num::<u8>()?,
-                        );
-                        let seed_q = (f.num()?, f.num()?);
-                        fr.fits.push(FitVector {
-                            kind,
-                            track,
-                            window: RoiWindow {
-                                rect: Rect::new(x0, y0, n, n),
-                                ref2_x: rx,
-                                ref2_y: ry,
-                                clamped: cl != 0,
-                            },
-                            seed_q,
-                            pixels: Vec::new(),
-                            ring: None,
-                            background: Vec::new(),
-                            record: FitRecord::default(),
-                            out_q: (0, 0),
-                            flags: Flags::NONE,
-                        });
-                    }
-                    _ => {
-                        let k: usize = f.num()?;
-                        let fit = fr
-                            .fits
-                            .get_mut(k)
-                            .ok_or_else(|| f.err(format!("fit {k} has no `roi` line")))?;
-                        match tag {
-                            "roipix" => {
-                                fit.pixels =
-                                    f.list_until(None)?.into_iter().map(|v| v as u32).collect()
-                            }
-                            "ring" => {
-                                let first = f.word()?;
-                                fit.ring = if first == "-" {
-                                    None
-                                } else {
-                                    let x0 = first
-                                        .parse()
-                                        .map_err(|_| f.err(format!("`{first}` is not a number")))?;
-                                    let (y0, side) = (f.num()?, f.num()?);
-                                    Some(RingSums {
-                                        rect: Rect::new(x0, y0, side, side),
-                                        s0: f.num()?,
-                                        su: f.num()?,
-                                        sv: f.num()?,
-                                    })
-                                }
-                            }
-                            "bgpix" => {
-                                fit.background =
-                                    f.list_until(None)?.into_iter().map(|v| v as i32).collect()
-                            }
-                            "samp" => {
-                                let mask = f.word()?.to_string();
-                                let ys = f.list_until(None)?;
-                                let mask = if mask == "-" { String::new() } else { mask };
-                                if mask.len() != ys.len() {
-                                    return Err(f.err("mask and samples differ in length"));
-                                }
-                                fit.record.samples =
-                                    mask.chars().map(|c| c == '1').zip(ys).collect();
-                            }
-                            "pass" => {
-                                let _p: usize = f.num()?;
-                                fit.record.passes.push(PassRecord {
-                                    kappa: [f.num()?, f.num()?],
-                                    centre: [f.num()?, f.num()?],
-                                    ..PassRecord::default()
-                                });
-                            }
-                            "acc" | "solve" => {
-                                let p: usize = f.num()?;
-                                let pass =
-                                    fit.record.passes.get_mut(p).ok_or_else(|| {
-                                        f.err(format!("pass {p} has no `pass` line"))
-                                    })?;
-                                if tag == "acc" {
-                                    f.expect("m")?;
-                                    let m = f.list_until(Some("r"))?;
-                                    let r = f.list_until(None)?;
-                                    pass.moments =
-                                        m.try_into().map_err(|_| f.err("need 15 moments"))?;
-                                    pass.rhs =
-                                        r.try_into().map_err(|_| f.err("need 6 rhs values"))?;
-                                } else {
-                                    f.expect("d")?;
-                                    pass.pivots = f.list_until(Some("a"))?;
-                                    pass.coeffs = f.list_until(Some("uv"))?;
-                                    pass.centre_uv = f.list_until(None)?;
-                                }
-                            }
-                            "out" => {
-                                fit.out_q = (f.num()?, f.num()?);
-                                fit.flags = Flags(f.num()?);
-                            }
-                            _ => return Err(f.err(format!("unknown tag `{tag}`"))),
-                        }
-                    }
+                let Some(fr) = cur.as_mut() else {
+                    return Err(f.err(format!("`{tag}` outside a frame")));
+                };
+                if tag == "end" {
+                    set.frames.extend(cur.take());
+                } else {
+                    parse_frame_line(tag, &mut f, fr)?;
                 }
             }
         }

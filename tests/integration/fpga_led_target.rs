@@ -27,8 +27,9 @@ struct Case {
     height: usize,
 }
 
-/// A matched LED per frame: `(truth id, spot id, error)`.
-struct Track {
+/// What one case's sequence gave: the position error of every matched LED and
+/// the counters of the run.
+struct CaseOutcome {
     frames: usize,
     errors: Vec<f64>,
     worst: f64,
@@ -39,7 +40,7 @@ struct Track {
     spots: usize,
 }
 
-fn run_case(c: &Case, fixed: bool) -> Track {
+fn run_case(c: &Case, fixed: bool) -> CaseOutcome {
     let scenario = Scenario::by_name(
         "led-target",
         ScenarioParams {
@@ -55,7 +56,7 @@ fn run_case(c: &Case, fixed: bool) -> Track {
     .expect("led-target");
     let mut reference = FpgaReference::new(FpgaParams::default()).expect("defaults");
     let mut fixed_model = FpgaFixed::new(FpgaParams::default()).expect("defaults");
-    let mut out = Track {
+    let mut out = CaseOutcome {
         frames: scenario.len(),
         errors: Vec::new(),
         worst: 0.0,

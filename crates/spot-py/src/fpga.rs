@@ -31,7 +31,7 @@ use crate::values;
 /// What a Python model drives: either FPGA pipeline (`Fpga<B>` for any
 /// arithmetic backend), through the core's two traits and the methods the
 /// generic pipeline has.
-trait Engine: Locator + SequenceLocator + std::fmt::Debug {
+trait FpgaEngine: Locator + SequenceLocator + std::fmt::Debug {
     /// Counters of the last frame.
     fn stats(&self) -> PipelineStats;
     /// Where each live track is predicted next frame.
@@ -40,7 +40,7 @@ trait Engine: Locator + SequenceLocator + std::fmt::Debug {
     fn fixed(&mut self) -> Option<&mut FpgaFixed>;
 }
 
-impl<B: Backend + 'static> Engine for Fpga<B> {
+impl<B: Backend + 'static> FpgaEngine for Fpga<B> {
     fn stats(&self) -> PipelineStats {
         Fpga::stats(self)
     }
@@ -53,7 +53,7 @@ impl<B: Backend + 'static> Engine for Fpga<B> {
 }
 
 /// The pipeline a configuration of method `fpga` or `fpga-fixed` describes.
-fn engine(config: &MethodConfig) -> Result<Box<dyn Engine>, Error> {
+fn engine(config: &MethodConfig) -> Result<Box<dyn FpgaEngine>, Error> {
     match config {
         MethodConfig::Fpga(p) => Ok(Box::new(FpgaReference::new(p.clone())?)),
         MethodConfig::FpgaFixed(p) => Ok(Box::new(FpgaFixed::new(p.clone())?)),
@@ -70,12 +70,12 @@ fn engine(config: &MethodConfig) -> Result<Box<dyn Engine>, Error> {
 #[pyclass(name = "FpgaModel", module = "spot._native", frozen)]
 #[derive(Debug)]
 pub struct FpgaModel {
-    engine: Mutex<Box<dyn Engine>>,
+    engine: Mutex<Box<dyn FpgaEngine>>,
     method: &'static str,
 }
 
 impl FpgaModel {
-    fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut dyn Engine) -> T + Send) -> T {
+    fn with<T: Send>(&self, py: Python<'_>, f: impl FnOnce(&mut dyn FpgaEngine) -> T + Send) -> T {
         py.detach(|| {
             let mut g = self.engine.lock().unwrap_or_else(|p| p.into_inner());
             f(g.as_mut())

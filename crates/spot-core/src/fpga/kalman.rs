@@ -299,14 +299,14 @@ pub fn associate(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::fpga::surface_fit::tests::TestRng;
+    use crate::fpga::surface_fit::tests::SplitMixRng;
 
     fn run_static<F: Filter2>(
         gains: &KalmanParams,
         frames: usize,
         noise: f64,
     ) -> (f64, f64, f64, f64) {
-        let mut rng = TestRng::new(99);
+        let mut rng = SplitMixRng::new(99);
         let mut audit = Audit::new();
         let truth = Point::new(100.37, 50.81);
         let z0 = Point::new(

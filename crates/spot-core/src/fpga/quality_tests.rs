@@ -5,8 +5,8 @@
 
 use super::*;
 use crate::fpga::local_background::RoiBackground;
-use crate::fpga::surface_fit::tests::TestRng;
-use crate::fpga::tests::{Scene, crlb_window, stats};
+use crate::fpga::surface_fit::tests::SplitMixRng;
+use crate::fpga::tests::{GaussScene, crlb_window, stats};
 use crate::geom::Point;
 use crate::image::Image;
 use crate::locator::Locator;
@@ -50,7 +50,7 @@ impl Errors {
 /// `grid²` σ = 2 spots of amplitude `a` at pitch `pitch` px (uniform sub-pixel
 /// positions), on `bg(x, y)`, additive noise for `snr` dB, 8-bit.
 fn frame(
-    rng: &mut TestRng,
+    rng: &mut SplitMixRng,
     grid: usize,
     pitch: usize,
     snr: f64,
@@ -65,7 +65,7 @@ fn frame(
         })
         .collect();
     let side = grid * pitch;
-    let scene = Scene {
+    let scene = GaussScene {
         width: side,
         height: side,
         spots: spots.clone(),
@@ -106,7 +106,7 @@ fn ring_background_survives_gradients_and_crowding() {
             let mut results = Vec::new();
             for (label, params) in [("ring plane (default)", &ring), ("frame median", &median)] {
                 let mut m = FpgaReference::new(params.clone()).unwrap();
-                let mut rng = TestRng::new(31 + pitch as u64);
+                let mut rng = SplitMixRng::new(31 + pitch as u64);
                 let mut e = Errors::default();
                 for f in 0..frames {
                     let (img, truths, noise) = frame(&mut rng, 4, pitch, snr, bg);
@@ -179,7 +179,7 @@ fn spot_uncertainty_matches_the_measured_scatter() {
         ),
     ] {
         for (k, snr) in [15.0, 17.5, 20.0, 22.5, 25.0, 35.0].into_iter().enumerate() {
-            let mut rng = TestRng::new(70 + k as u64);
+            let mut rng = SplitMixRng::new(70 + k as u64);
             let (mut err, mut pred, mut pulls) = (Vec::new(), Vec::new(), Vec::new());
             let mut without = 0;
             for _ in 0..200 {

@@ -218,9 +218,11 @@ pub struct FitOutput {
 pub enum FallbackReason {
     /// Fewer than six usable pixels.
     FewPixels,
-    /// The normal matrix was singular (a pivot ≤ 0).
+    /// The normal matrix was singular: a pivot at or below [`DEGENERATE`] times
+    /// the largest diagonal entry.
     Singular,
-    /// Δ = 4a₃a₅ − a₄² ≤ 0 or a₃ ≥ 0: not a maximum.
+    /// Not a maximum: Δ = 4a₃a₅ − a₄² at rounding level (no isolated extremum),
+    /// or, with validity checks, Δ ≤ 0 or a₃ ≥ 0.
     NotAMaximum,
     /// |u*| or |v*| > max_offset.
     OutOfRange,
@@ -369,15 +371,15 @@ pub fn grey_std(pixels: &[u32]) -> f64 {
 
 /// Step 1's products: the fit samples (`I`, or `ln(I − b)` for the log model)
 /// and which pixels the fit uses.
-struct Samples {
+struct FitSamples {
     y: [f64; 49],
     usable: [bool; 49],
     count: usize,
 }
 
 /// Step 1: samples.
-fn sample(input: &FitInput<'_>, params: &SurfaceFitParams) -> Samples {
-    let mut s = Samples {
+fn sample(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitSamples {
+    let mut s = FitSamples {
         y: [0.0; 49],
         usable: [false; 49],
         count: 0,
@@ -507,7 +509,7 @@ impl NormalEquations {
 fn normal_equations(
     lut: &CoordLut,
     n: usize,
-    s: &Samples,
+    s: &FitSamples,
     c: (f64, f64),
     kappa: (f64, f64),
 ) -> NormalEquations {
@@ -541,7 +543,7 @@ fn finish(
     summary: &RoiSummary<'_>,
     params: &SurfaceFitParams,
     lut: &CoordLut,
-    s: &Samples,
+    s: &FitSamples,
     last: &NormalEquations,
     a: [f64; 6],
     (u, v): (f64, f64),
@@ -675,13 +677,13 @@ pub(crate) mod tests {
     /// A tiny deterministic RNG for the test scenes (SplitMix64 + Box–Muller,
     /// both normals of a pair used).
     #[derive(Clone, Debug)]
-    pub struct TestRng {
+    pub struct SplitMixRng {
         state: u64,
         spare: Option<f64>,
     }
-    impl TestRng {
+    impl SplitMixRng {
         pub fn new(seed: u64) -> Self {
-            TestRng {
+            SplitMixRng {
                 state: seed,
                 spare: None,
             }

@@ -3,8 +3,8 @@
 //! measured by the criterion bench `benches/paper2.rs`, never asserted here.)
 //!
 //! Scenes are rendered here (pixel-integrated Gaussians via
-//! [`crate::math::gauss_pixel_fraction`], seeded noise from a tiny test RNG);
-//! the simulator lives in another branch. Accuracy is always bias, std and RMSE
+//! [`crate::math::gauss_pixel_fraction`], seeded noise from a tiny test RNG),
+//! so these tests do not depend on the simulator (`crate::sim`). Accuracy is always bias, std and RMSE
 //! over uniformly random sub-pixel positions, x and y errors pooled, and RMSE
 //! against the CRLB of the 6×6 window (amplitude, background and σ free).
 
@@ -12,7 +12,7 @@ use super::*;
 use crate::fpga::datapath::audit::Audit;
 use crate::fpga::fixed::fit::{FixedFitConfig, FixedFitInput, fit_fixed};
 use crate::fpga::lut::Tables;
-use crate::fpga::surface_fit::tests::{TestRng, gauss_value};
+use crate::fpga::surface_fit::tests::{SplitMixRng, gauss_value};
 use crate::geom::Point;
 use crate::geom::Rect;
 use crate::image::Image;
@@ -21,7 +21,7 @@ use crate::spot::{Detections, Flags};
 use crate::trace::Trace;
 
 /// A frame of Gaussian spots on a flat background with additive Gaussian noise.
-pub(crate) struct Scene {
+pub(crate) struct GaussScene {
     pub width: usize,
     pub height: usize,
     /// x, y, peak amplitude above the background.
@@ -31,8 +31,8 @@ pub(crate) struct Scene {
     pub noise: f64,
 }
 
-impl Scene {
-    fn values(&self, rng: &mut TestRng) -> Vec<f64> {
+impl GaussScene {
+    fn values(&self, rng: &mut SplitMixRng) -> Vec<f64> {
         let (w, h) = (self.width, self.height);
         let mut v = vec![self.background; w * h];
         if self.noise > 0.0 {
@@ -54,12 +54,12 @@ impl Scene {
     }
 
     /// The noisy values before rounding and clipping, row-major.
-    pub fn render_f64(&self, rng: &mut TestRng) -> Vec<f64> {
+    pub fn render_f64(&self, rng: &mut SplitMixRng) -> Vec<f64> {
         self.values(rng)
     }
 
     /// Rounded and clipped to 8 bits.
-    pub fn render_u8(&self, rng: &mut TestRng) -> Image<u8> {
+    pub fn render_u8(&self, rng: &mut SplitMixRng) -> Image<u8> {
         let v = self.values(rng);
         Image::from_vec(
             self.width,
@@ -72,7 +72,7 @@ impl Scene {
     }
 
     /// Rounded and clipped to `[0, max]` in 16-bit storage.
-    pub fn render_u16(&self, rng: &mut TestRng, max: f64) -> Image<u16> {
+    pub fn render_u16(&self, rng: &mut SplitMixRng, max: f64) -> Image<u16> {
         let v = self.values(rng);
         Image::from_vec(
             self.width,
@@ -210,7 +210,11 @@ impl Tally {
 
 /// The paper-2 SNR scene: `grid²` σ = 2 spots of peak 100 on 80 (8-bit), one per
 /// 32×32 cell (sparse, as paper 2 assumes: the frame median is the background) at uniformly random sub-pixel positions; SNR = 20·log10(A/s).
-fn snr_frame(rng: &mut TestRng, snr: f64, grid: usize) -> (Image<u8>, Vec<(f64, f64, f64)>, f64) {
+fn snr_frame(
+    rng: &mut SplitMixRng,
+    snr: f64,
+    grid: usize,
+) -> (Image<u8>, Vec<(f64, f64, f64)>, f64) {
     let (a, b) = (100.0, 80.0);
     let noise = a / 10f64.powf(snr / 20.0);
     let spots: Vec<(f64, f64, f64)> = (0..grid * grid)
@@ -222,7 +226,7 @@ fn snr_frame(rng: &mut TestRng, snr: f64, grid: usize) -> (Image<u8>, Vec<(f64, 
             )
         })
         .collect();
-    let scene = Scene {
+    let scene = GaussScene {
         width: grid * 32,
         height: grid * 32,
         spots: spots.clone(),
@@ -237,7 +241,7 @@ const SNRS: [f64; 5] = [15.0, 17.5, 20.0, 22.5, 25.0];
 
 /// Runs several locators over the same frames of the SNR scene.
 fn snr_sweep(locs: &mut [&mut dyn Locator], snr: f64, frames: usize, seed: u64) -> Vec<Tally> {
-    let mut rng = TestRng::new(seed);
+    let mut rng = SplitMixRng::new(seed);
     let mut tallies = vec![Tally::default(); locs.len()];
     for _ in 0..frames {
         let (img, truths, noise) = snr_frame(&mut rng, snr, 4);
@@ -322,10 +326,10 @@ fn paper_exact_lands_above_the_bound() {
             ("default", FpgaParams::default()),
         ] {
             let mut m = FpgaReference::new(params).unwrap();
-            let mut rng = TestRng::new(7);
+            let mut rng = SplitMixRng::new(7);
             let mut xs = Vec::new();
             for _ in 0..200 {
-                let img = Scene {
+                let img = GaussScene {
                     width: 80,
                     height: 80,
                     spots: vec![(x, y, a)],
@@ -402,7 +406,7 @@ fn fixed_agrees_with_reference_on_every_spot() {
     let mut f = FpgaFixed::new(FpgaParams::default()).unwrap();
     let mut worst: f64 = 0.0;
     let mut n = 0;
-    let mut rng = TestRng::new(31);
+    let mut rng = SplitMixRng::new(31);
     // Single frames of the SNR scene.
     for k in 0..100 {
         let (img, _, _) = snr_frame(&mut rng, SNRS[k % 5], 4);
@@ -429,7 +433,7 @@ fn fixed_agrees_with_reference_on_every_spot() {
             })
             .collect();
         let sigma = 1.0 + 0.25 * (k % 4) as f64;
-        let img = Scene {
+        let img = GaussScene {
             width: 72,
             height: 72,
             spots,
@@ -465,7 +469,7 @@ fn fixed_agrees_with_reference_on_every_spot() {
             (20.0 + 0.7 * t, 30.0 + 0.3 * t, 100.0),
             (60.0 - 0.4 * t, 70.0 + 0.02 * t * t, 100.0),
         ];
-        let img = Scene {
+        let img = GaussScene {
             width: 96,
             height: 96,
             spots,
@@ -500,7 +504,7 @@ fn paper_preset_fixed_vs_f64_distribution() {
     // fit (Δ → 0) amplifies every rounding; report the distribution.
     let mut r = FpgaReference::new(FpgaParams::paper_exact()).unwrap();
     let mut f = FpgaFixed::new(FpgaParams::paper_exact()).unwrap();
-    let mut rng = TestRng::new(41);
+    let mut rng = SplitMixRng::new(41);
     let mut d = Vec::new();
     for k in 0..100 {
         let (img, _, _) = snr_frame(&mut rng, SNRS[k % 5], 4);
@@ -534,7 +538,7 @@ fn paper_preset_fixed_vs_f64_distribution() {
 /// The flicker scene (paper 2 Fig. 9 / Table 3): centre grey value uniform in
 /// 180..230 per spot on a background of 60, σ = 2; noise set from the mean
 /// amplitude (145) and the SNR.
-fn flicker_frame(rng: &mut TestRng, snr: f64) -> (Image<u8>, Vec<(f64, f64, f64)>) {
+fn flicker_frame(rng: &mut SplitMixRng, snr: f64) -> (Image<u8>, Vec<(f64, f64, f64)>) {
     let b = 60.0;
     let noise = 145.0 / 10f64.powf(snr / 20.0);
     let spots: Vec<(f64, f64, f64)> = (0..16)
@@ -550,7 +554,7 @@ fn flicker_frame(rng: &mut TestRng, snr: f64) -> (Image<u8>, Vec<(f64, f64, f64)
             )
         })
         .collect();
-    let img = Scene {
+    let img = GaussScene {
         width: 128,
         height: 128,
         spots: spots.clone(),
@@ -567,7 +571,7 @@ fn flicker_scene_centre_grey_180_to_230() {
     let mut r = FpgaReference::new(FpgaParams::default()).unwrap();
     let mut paper = FpgaReference::new(FpgaParams::paper_exact()).unwrap();
     for (k, &snr) in SNRS.iter().enumerate() {
-        let mut rng = TestRng::new(300 + k as u64);
+        let mut rng = SplitMixRng::new(300 + k as u64);
         let (mut td, mut tp) = (Tally::default(), Tally::default());
         let noise = 145.0 / 10f64.powf(snr / 20.0);
         for _ in 0..400 {
@@ -611,7 +615,7 @@ fn small_spot_tally(bits: u32, sigma: f64, seed: u64) -> Tally {
     } else {
         (2900.0, 240.0, 30.0, 4095.0)
     };
-    let mut rng = TestRng::new(seed);
+    let mut rng = SplitMixRng::new(seed);
     let mut t = Tally::default();
     for _ in 0..60 {
         let spots: Vec<(f64, f64, f64)> = (0..16)
@@ -623,7 +627,7 @@ fn small_spot_tally(bits: u32, sigma: f64, seed: u64) -> Tally {
                 )
             })
             .collect();
-        let scene = Scene {
+        let scene = GaussScene {
             width: 96,
             height: 96,
             spots: spots.clone(),
@@ -707,10 +711,10 @@ fn static_spot_200_frames_kalman_jitter() {
         params.kalman.kv_shift = kv;
         let theory = params.kalman.noise_gain().sqrt();
         let mut m = FpgaFixed::new(params).unwrap();
-        let mut rng = TestRng::new(77);
+        let mut rng = SplitMixRng::new(77);
         let (mut raw, mut filt) = (Vec::new(), Vec::new());
         for _ in 0..200 {
-            let img = Scene {
+            let img = GaussScene {
                 width: 100,
                 height: 80,
                 spots: vec![(x, y, a)],
@@ -764,7 +768,7 @@ fn static_spot_200_frames_kalman_jitter() {
 fn moving_target_keeps_its_track_and_is_never_lost() {
     // Three spots accelerating across the frame, 25 dB, 80 frames.
     let mut m = FpgaReference::new(FpgaParams::default()).unwrap();
-    let mut rng = TestRng::new(88);
+    let mut rng = SplitMixRng::new(88);
     let mut errs = Vec::new();
     let mut pred_err: f64 = 0.0;
     for k in 0..80 {
@@ -774,7 +778,7 @@ fn moving_target_keeps_its_track_and_is_never_lost() {
             (150.0 - 0.8 * t, 40.0 + 0.9 * t, 100.0),
             (90.0 + 3.0 * (t / 10.0).sin(), 120.0 - 0.6 * t, 100.0),
         ];
-        let img = Scene {
+        let img = GaussScene {
             width: 200,
             height: 160,
             spots: truths.clone(),
@@ -821,9 +825,9 @@ fn moving_target_keeps_its_track_and_is_never_lost() {
 #[test]
 fn jumps_are_reacquired_and_tracks_die() {
     let mut m = FpgaFixed::new(FpgaParams::default()).unwrap();
-    let mut rng = TestRng::new(5);
-    let frame = |rng: &mut TestRng, spots: Vec<(f64, f64, f64)>| {
-        Scene {
+    let mut rng = SplitMixRng::new(5);
+    let frame = |rng: &mut SplitMixRng, spots: Vec<(f64, f64, f64)>| {
+        GaussScene {
             width: 120,
             height: 100,
             spots,
@@ -874,14 +878,14 @@ fn a_full_track_table_never_drops_a_spot() {
     let mut p = FpgaParams::default();
     p.kalman.max_tracks = 2;
     let mut m = FpgaReference::new(p).unwrap();
-    let mut rng = TestRng::new(12);
+    let mut rng = SplitMixRng::new(12);
     let spots = vec![
         (20.3, 20.6, 120.0),
         (60.1, 20.2, 120.0),
         (40.7, 50.4, 120.0),
     ];
     for k in 0..3 {
-        let img = Scene {
+        let img = GaussScene {
             width: 80,
             height: 70,
             spots: spots.clone(),
@@ -904,8 +908,8 @@ fn a_full_track_table_never_drops_a_spot() {
 #[test]
 fn one_dead_pixel_defeats_the_printed_test_not_the_relaxed_one() {
     // A small spot (σ = 1) whose centre pixel is dead (0).
-    let mut rng = TestRng::new(1);
-    let mut img = Scene {
+    let mut rng = SplitMixRng::new(1);
+    let mut img = GaussScene {
         width: 40,
         height: 40,
         spots: vec![(20.0, 20.0, 200.0)],
@@ -936,8 +940,8 @@ fn one_dead_pixel_defeats_the_printed_test_not_the_relaxed_one() {
 fn frames_without_spots_give_empty_results() {
     let mut r = FpgaReference::new(FpgaParams::default()).unwrap();
     let mut f = FpgaFixed::new(FpgaParams::default()).unwrap();
-    let mut rng = TestRng::new(2);
-    let noise = Scene {
+    let mut rng = SplitMixRng::new(2);
+    let noise = GaussScene {
         width: 256,
         height: 256,
         spots: vec![],
@@ -979,8 +983,8 @@ fn frames_without_spots_give_empty_results() {
 
 #[test]
 fn border_spots_are_flagged_not_lost() {
-    let mut rng = TestRng::new(4);
-    let img = Scene {
+    let mut rng = SplitMixRng::new(4);
+    let img = GaussScene {
         width: 48,
         height: 40,
         spots: vec![(1.6, 20.3, 150.0), (30.2, 38.4, 150.0)],
@@ -1005,8 +1009,8 @@ fn border_spots_are_flagged_not_lost() {
 #[test]
 fn trace_records_every_fpga_overlay() {
     let mut m = FpgaReference::new(FpgaParams::default()).unwrap();
-    let mut rng = TestRng::new(6);
-    let scene = Scene {
+    let mut rng = SplitMixRng::new(6);
+    let scene = GaussScene {
         width: 64,
         height: 64,
         spots: vec![(30.3, 30.6, 120.0)],
@@ -1038,7 +1042,7 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
     // Paper-2 SNR scenes, single frames and sequences, both presets.
     for params in [FpgaParams::default(), FpgaParams::paper_exact()] {
         let mut f = FpgaFixed::new(params).unwrap();
-        let mut rng = TestRng::new(9);
+        let mut rng = SplitMixRng::new(9);
         for k in 0..60 {
             let (img, _, _) = snr_frame(&mut rng, SNRS[k % 5], 4);
             f.locate(img.view().into(), None).unwrap();
@@ -1052,10 +1056,10 @@ fn audit_no_overflow_on_paper2_scenes_and_worst_cases() {
         let mut p = FpgaParams::default();
         p.stream.stream_bits = stream_bits;
         let mut f = FpgaFixed::new(p).unwrap();
-        let mut rng = TestRng::new(10);
+        let mut rng = SplitMixRng::new(10);
         for _ in 0..10 {
             let spots = vec![(20.3, 20.8, 60000.0), (50.5, 40.1, 20000.0)];
-            let img = Scene {
+            let img = GaussScene {
                 width: 80,
                 height: 64,
                 spots,
@@ -1320,7 +1324,7 @@ fn fit_variants_ablation_chooses_the_default() {
         let mut lock: f64 = 0.0;
         for k in 0..=20 {
             let x = 30.0 + k as f64 / 20.0;
-            let img = Scene {
+            let img = GaussScene {
                 width: 64,
                 height: 64,
                 spots: vec![(x, 30.3, 100.0)],
@@ -1328,7 +1332,7 @@ fn fit_variants_ablation_chooses_the_default() {
                 background: 80.0,
                 noise: 0.0,
             }
-            .render_u8(&mut TestRng::new(1));
+            .render_u8(&mut SplitMixRng::new(1));
             let d = m.locate(img.view().into(), None).unwrap();
             lock = lock.max((d.spots[0].x - x).abs());
         }

@@ -217,7 +217,7 @@ pub struct TrackedFrame {
     pub born: Vec<u32>,
 }
 
-enum Engine {
+enum TrackerEngine {
     /// A locator run in the predicted ROI by the tracker's own association.
     Roi(Box<dyn Locator>),
     /// A method with its own tracks.
@@ -226,7 +226,7 @@ enum Engine {
 
 /// The tracker (see the [module docs](self)). `Send`; owns its scratch buffers.
 pub struct Tracker {
-    engine: Engine,
+    engine: TrackerEngine,
     state: State,
 }
 
@@ -253,8 +253,8 @@ struct State {
 impl std::fmt::Debug for Tracker {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let engine = match &self.engine {
-            Engine::Roi(l) => l.kind().name().to_string(),
-            Engine::Sequence(s) => format!("{} (own tracks)", s.kind().name()),
+            TrackerEngine::Roi(l) => l.kind().name().to_string(),
+            TrackerEngine::Sequence(s) => format!("{} (own tracks)", s.kind().name()),
         };
         f.debug_struct("Tracker")
             .field("engine", &engine)
@@ -317,7 +317,7 @@ impl Tracker {
     /// A tracker driving `locator` (any method; ROIs through
     /// [`Locator::locate_in`]).
     pub fn new(locator: Box<dyn Locator>, params: TrackerParams) -> Result<Self, Error> {
-        Self::with_engine(Engine::Roi(locator), params)
+        Self::with_engine(TrackerEngine::Roi(locator), params)
     }
 
     /// A tracker reporting the tracks of a method that tracks by itself (every
@@ -327,10 +327,10 @@ impl Tracker {
         method: Box<dyn SequenceLocator>,
         params: TrackerParams,
     ) -> Result<Self, Error> {
-        Self::with_engine(Engine::Sequence(method), params)
+        Self::with_engine(TrackerEngine::Sequence(method), params)
     }
 
-    fn with_engine(engine: Engine, params: TrackerParams) -> Result<Self, Error> {
+    fn with_engine(engine: TrackerEngine, params: TrackerParams) -> Result<Self, Error> {
         params.validate()?;
         Ok(Tracker {
             engine,
@@ -372,7 +372,7 @@ impl Tracker {
     /// Forgets every track and the ROI state (a new sequence); ids restart at 0.
     pub fn reset(&mut self) {
         self.state.reset();
-        if let Engine::Sequence(s) = &mut self.engine {
+        if let TrackerEngine::Sequence(s) = &mut self.engine {
             s.reset();
         }
     }
@@ -394,8 +394,8 @@ impl Tracker {
             .map(|t| (t.rois_predicted.len(), t.rois_measured.len()));
         let st = &mut self.state;
         let mut out = match &mut self.engine {
-            Engine::Roi(l) => st.update_roi(l.as_mut(), frame, trace.as_deref_mut())?,
-            Engine::Sequence(s) => {
+            TrackerEngine::Roi(l) => st.update_roi(l.as_mut(), frame, trace.as_deref_mut())?,
+            TrackerEngine::Sequence(s) => {
                 let det = s.process_frame(frame, trace.as_deref_mut())?;
                 st.update_sequence(det, s.tracks())
             }

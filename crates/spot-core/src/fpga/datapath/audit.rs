@@ -1,7 +1,7 @@
 //! The bit-width audit: per signal, how many values were produced, the largest
 //! magnitude reached, and how many did not fit the declared format.
 
-use crate::fpga::datapath::formats::Format;
+use crate::fpga::datapath::formats::QFormat;
 use crate::fpga::datapath::signals::{SIGNAL_COUNT, SIGNALS};
 
 /// Running record of every signal's values (see [`super::q::Fx::narrow`]).
@@ -51,7 +51,7 @@ impl Audit {
     }
 
     /// The first signal that overflowed, with its worst value, if any.
-    pub fn first_overflow(&self) -> Option<(&'static str, i128, Format)> {
+    pub fn first_overflow(&self) -> Option<(&'static str, i128, QFormat)> {
         (0..SIGNAL_COUNT).find(|&i| self.overflows[i] > 0).map(|i| {
             let f = SIGNALS[i].format;
             let v = if self.max[i] > f.max_raw() {
@@ -118,7 +118,7 @@ pub struct AuditRow {
     /// Signal name.
     pub signal: &'static str,
     /// Declared format.
-    pub format: Format,
+    pub format: QFormat,
     /// Values produced.
     pub events: u64,
     /// Smallest raw value (before saturation).

@@ -34,7 +34,7 @@ impl Round {
 
 /// The declared format of a signal.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
-pub struct Format {
+pub struct QFormat {
     /// Two's complement when true.
     pub signed: bool,
     /// Total bits (including the sign bit).
@@ -43,7 +43,7 @@ pub struct Format {
     pub frac: u32,
 }
 
-impl Format {
+impl QFormat {
     /// Largest raw value.
     pub const fn max_raw(&self) -> i128 {
         if self.signed {
@@ -73,7 +73,7 @@ impl Format {
     }
 }
 
-impl std::fmt::Display for Format {
+impl std::fmt::Display for QFormat {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         write!(
             f,
@@ -92,7 +92,7 @@ pub struct SignalSpec {
     /// Name (as in the docs table and in error messages).
     pub name: &'static str,
     /// Format.
-    pub format: Format,
+    pub format: QFormat,
     /// How the signal is narrowed from its wider source.
     pub round: Round,
     /// Pipeline stage it belongs to.
@@ -156,7 +156,7 @@ mod tests {
 
     #[test]
     fn formats() {
-        let f = Format {
+        let f = QFormat {
             signed: true,
             width: 18,
             frac: 7,
@@ -166,7 +166,7 @@ mod tests {
             (-131072, 131071, 10)
         );
         assert_eq!(f.to_string(), "s(18,7)");
-        let u = Format {
+        let u = QFormat {
             signed: false,
             width: 17,
             frac: 16,

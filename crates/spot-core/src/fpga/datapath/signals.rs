@@ -3,7 +3,7 @@
 //! This list is the table of `docs/fpga-datapath.md`, row for row (a test holds
 //! the two equal). Each signal is a marker type; values are [`Fx<Signal>`](super::q::Fx).
 
-use crate::fpga::datapath::formats::{Format, Round, Signal, SignalSpec};
+use crate::fpga::datapath::formats::{QFormat, Round, Signal, SignalSpec};
 
 macro_rules! signals {
     ($( $ty:ident = $name:literal : $sgn:ident ($w:literal, $f:literal), $round:ident, $stage:literal, $doc:literal; )*) => {
@@ -17,7 +17,7 @@ macro_rules! signals {
             impl Signal for $ty {
                 const SPEC: SignalSpec = SignalSpec {
                     name: $name,
-                    format: Format { signed: signals!(@signed $sgn), width: $w, frac: $f },
+                    format: QFormat { signed: signals!(@signed $sgn), width: $w, frac: $f },
                     round: Round::$round,
                     stage: $stage,
                     doc: $doc,

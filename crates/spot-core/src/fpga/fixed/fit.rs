@@ -226,7 +226,7 @@ impl RoiGeometry {
 }
 
 /// Step 1's products: the fit samples and the sums over the ROI.
-struct Samples {
+struct FixedSamples {
     /// Fit samples, raw `y`.
     y: [i128; 49],
     /// Which pixels the fit uses.
@@ -253,10 +253,10 @@ fn sample(
     cfg: &FixedFitConfig,
     tables: &Tables,
     audit: &mut Audit,
-) -> Samples {
+) -> FixedSamples {
     let params = &cfg.params;
     let sat = input.saturation;
-    let mut s = Samples {
+    let mut s = FixedSamples {
         y: [0; 49],
         usable: [false; 49],
         dpos: [0; 49],
@@ -298,7 +298,7 @@ fn sample(
 
 /// κ for the next frame's eq. (19) path: `n² / (n·ΣI² − (ΣI)²)`, one divider
 /// (truncating), clamped.
-fn grey_kappa(s: &Samples, np: usize, cfg: &FixedFitConfig, audit: &mut Audit) -> i64 {
+fn grey_kappa(s: &FixedSamples, np: usize, cfg: &FixedFitConfig, audit: &mut Audit) -> i64 {
     let npix = np as i128;
     let var_n2 = Fx::<GreyVarN2>::exact((npix * s.s2 - s.s1 * s.s1).max(0), audit).wide();
     let kappa_next = if var_n2 == 0 {
@@ -325,7 +325,7 @@ fn initial_kappa(
     input: &FixedFitInput<'_>,
     cfg: &FixedFitConfig,
     geom: &RoiGeometry,
-    s: &Samples,
+    s: &FixedSamples,
     c: (Fx<Wc>, Fx<Wc>),
     audit: &mut Audit,
 ) -> i128 {
@@ -366,7 +366,7 @@ fn initial_kappa(
 struct Prepared<'a> {
     input: FixedFitInput<'a>,
     geom: RoiGeometry,
-    s: Samples,
+    s: FixedSamples,
     kappa_next: i64,
 }
 

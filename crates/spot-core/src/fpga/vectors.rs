@@ -36,112 +36,19 @@
 //! written as nothing between its tag and the next tag.
 
 use crate::error::Error;
-use crate::fpga::FpgaParams;
-use crate::fpga::candidate::{BackgroundEstimate, Candidate, CandidateTest};
+use crate::fpga::candidate::{BackgroundEstimate, CandidateTest, WindowHit};
 use crate::fpga::fixed::FpgaFixed;
 use crate::fpga::fixed::fit::{FitRecord, PassRecord};
+use crate::fpga::frame_vectors::{FitKind, FitVector, FrameVectors, TrackVector};
 use crate::fpga::local_background::RingSums;
 use crate::fpga::nms::Survivor;
+use crate::fpga::params::FpgaParams;
 use crate::fpga::roi_fifo::RoiWindow;
 use crate::fpga::stream::{GroupBeat, clocked_candidates};
 use crate::geom::Rect;
 use crate::image::{Frame, FrameView, Image};
 use crate::spot::Flags;
 use std::fmt::Write as _;
-
-/// Why a fit ran.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum FitKind {
-    /// At an NMS survivor (single frame, or a newborn track).
-    Detect,
-    /// At a track's prediction.
-    Predict,
-    /// At the survivor matched to a track whose ROI missed.
-    Reacquire,
-}
-
-impl FitKind {
-    fn name(self) -> &'static str {
-        match self {
-            FitKind::Detect => "detect",
-            FitKind::Predict => "predict",
-            FitKind::Reacquire => "reacquire",
-        }
-    }
-    fn parse(s: &str) -> Option<Self> {
-        Some(match s {
-            "detect" => FitKind::Detect,
-            "predict" => FitKind::Predict,
-            "reacquire" => FitKind::Reacquire,
-            _ => return None,
-        })
-    }
-}
-
-/// One fit's vectors.
-#[derive(Clone, Debug, PartialEq)]
-pub struct FitVector {
-    /// Why it ran.
-    pub kind: FitKind,
-    /// The track it measured (or is born as).
-    pub track: Option<u32>,
-    /// The ROI.
-    pub window: RoiWindow,
-    /// The seed, raw seed format.
-    pub seed_q: (i64, i64),
-    /// The ROI FIFO contents.
-    pub pixels: Vec<u32>,
-    /// The background ring's accumulators (`None`: the frame level was used).
-    pub ring: Option<RingSums>,
-    /// The per-pixel background `bg_pix` the fit used.
-    pub background: Vec<i32>,
-    /// Samples, accumulators and solver outputs.
-    pub record: FitRecord,
-    /// Output position, raw `pos`.
-    pub out_q: (i64, i64),
-    /// Output flags.
-    pub flags: Flags,
-}
-
-/// One track's state after a frame.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct TrackVector {
-    /// Track id.
-    pub id: u32,
-    /// Raw `[p_x, p_y, v_x, v_y]`.
-    pub state: [i64; 4],
-    /// Consecutive misses.
-    pub missed: u32,
-}
-
-/// Everything one frame produced.
-#[derive(Clone, Debug, PartialEq, Default)]
-pub struct FrameVectors {
-    /// Frame index in the set.
-    pub index: usize,
-    /// Width.
-    pub width: usize,
-    /// Height.
-    pub height: usize,
-    /// Sequence mode (tracks) or single frame.
-    pub sequence: bool,
-    /// Input clocks: (row, group, lanes).
-    pub beats: Vec<(usize, usize, Vec<u32>)>,
-    /// Background used.
-    pub background: BackgroundEstimate,
-    /// Threshold used.
-    pub threshold: u32,
-    /// Candidates.
-    pub candidates: Vec<Candidate>,
-    /// Survivors.
-    pub survivors: Vec<Survivor>,
-    /// Fits, in the order they ran.
-    pub fits: Vec<FitVector>,
-    /// Tracks after the frame.
-    pub tracks: Vec<TrackVector>,
-    /// Reported spots: (id, x_q, y_q, flags).
-    pub spots: Vec<(u32, i64, i64, u32)>,
-}
 
 /// A set of frames and the preset that produced them.
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -450,20 +357,185 @@ impl<'a> Fields<'a> {
     }
 }
 
+/// A `roi` line: a new fit, its window and seed (the rest of its lines follow).
+fn parse_roi(f: &mut Fields<'_>) -> Result<FitVector, Error> {
+    let _k: usize = f.num()?;
+    let kw = f.word()?;
+    let kind = FitKind::parse(kw).ok_or_else(|| f.err(format!("unknown fit kind `{kw}`")))?;
+    let tw = f.word()?;
+    let track = if tw == "-" {
+        None
+    } else {
+        Some(tw.parse().map_err(|_| f.err("bad track id"))?)
+    };
+    let (x0, y0, n, rx, ry, cl) = (
+        f.num()?,
+        f.num()?,
+        f.num()?,
+        f.num()?,
+        f.num()?,
+        f.num::<u8>()?,
+    );
+    let seed_q = (f.num()?, f.num()?);
+    Ok(FitVector {
+        kind,
+        track,
+        window: RoiWindow {
+            rect: Rect::new(x0, y0, n, n),
+            ref2_x: rx,
+            ref2_y: ry,
+            clamped: cl != 0,
+        },
+        seed_q,
+        pixels: Vec::new(),
+        ring: None,
+        background: Vec::new(),
+        record: FitRecord::default(),
+        out_q: (0, 0),
+        flags: Flags::NONE,
+    })
+}
+
+/// A `ring` line's body: `-` (the frame level was used) or the ring square and
+/// its accumulators.
+fn parse_ring(f: &mut Fields<'_>) -> Result<Option<RingSums>, Error> {
+    let first = f.word()?;
+    if first == "-" {
+        return Ok(None);
+    }
+    let x0 = first
+        .parse()
+        .map_err(|_| f.err(format!("`{first}` is not a number")))?;
+    let (y0, side) = (f.num()?, f.num()?);
+    Ok(Some(RingSums {
+        rect: Rect::new(x0, y0, side, side),
+        s0: f.num()?,
+        su: f.num()?,
+        sv: f.num()?,
+    }))
+}
+
+/// An `acc` or `solve` line: one pass's accumulators or solver outputs.
+fn parse_pass_line(tag: &str, f: &mut Fields<'_>, fit: &mut FitVector) -> Result<(), Error> {
+    let p: usize = f.num()?;
+    let pass = fit
+        .record
+        .passes
+        .get_mut(p)
+        .ok_or_else(|| f.err(format!("pass {p} has no `pass` line")))?;
+    if tag == "acc" {
+        f.expect("m")?;
+        let m = f.list_until(Some("r"))?;
+        let r = f.list_until(None)?;
+        pass.moments = m.try_into().map_err(|_| f.err("need 15 moments"))?;
+        pass.rhs = r.try_into().map_err(|_| f.err("need 6 rhs values"))?;
+    } else {
+        f.expect("d")?;
+        pass.pivots = f.list_until(Some("a"))?;
+        pass.coeffs = f.list_until(Some("uv"))?;
+        pass.centre_uv = f.list_until(None)?;
+    }
+    Ok(())
+}
+
+/// A line that belongs to fit `k` (its first field), after its `roi` line.
+fn parse_fit_line(tag: &str, f: &mut Fields<'_>, fr: &mut FrameVectors) -> Result<(), Error> {
+    let k: usize = f.num()?;
+    let fit = fr
+        .fits
+        .get_mut(k)
+        .ok_or_else(|| f.err(format!("fit {k} has no `roi` line")))?;
+    match tag {
+        "roipix" => fit.pixels = f.list_until(None)?.into_iter().map(|v| v as u32).collect(),
+        "ring" => fit.ring = parse_ring(f)?,
+        "bgpix" => fit.background = f.list_until(None)?.into_iter().map(|v| v as i32).collect(),
+        "samp" => {
+            let mask = f.word()?.to_string();
+            let ys = f.list_until(None)?;
+            let mask = if mask == "-" { String::new() } else { mask };
+            if mask.len() != ys.len() {
+                return Err(f.err("mask and samples differ in length"));
+            }
+            fit.record.samples = mask.chars().map(|c| c == '1').zip(ys).collect();
+        }
+        "pass" => {
+            let _p: usize = f.num()?;
+            fit.record.passes.push(PassRecord {
+                kappa: [f.num()?, f.num()?],
+                centre: [f.num()?, f.num()?],
+                ..PassRecord::default()
+            });
+        }
+        "acc" | "solve" => parse_pass_line(tag, f, fit)?,
+        "out" => {
+            fit.out_q = (f.num()?, f.num()?);
+            fit.flags = Flags(f.num()?);
+        }
+        _ => return Err(f.err(format!("unknown tag `{tag}`"))),
+    }
+    Ok(())
+}
+
+/// A line inside a frame (between `frame` and `end`).
+fn parse_frame_line(tag: &str, f: &mut Fields<'_>, fr: &mut FrameVectors) -> Result<(), Error> {
+    match tag {
+        "pix" => {
+            let (r, g) = (f.num()?, f.num()?);
+            let lanes = f.list_until(None)?.into_iter().map(|v| v as u32).collect();
+            fr.beats.push((r, g, lanes));
+        }
+        "bg" => {
+            fr.background = BackgroundEstimate {
+                level: f.num()?,
+                mad: f.num()?,
+                samples: f.num()?,
+            }
+        }
+        "thr" => fr.threshold = f.num()?,
+        "track" => fr.tracks.push(TrackVector {
+            id: f.num()?,
+            state: [f.num()?, f.num()?, f.num()?, f.num()?],
+            missed: f.num()?,
+        }),
+        "spot" => fr.spots.push((f.num()?, f.num()?, f.num()?, f.num()?)),
+        "cand" => fr.candidates.push(WindowHit {
+            x: f.num()?,
+            y: f.num()?,
+            weight: f.num()?,
+        }),
+        "nms" => {
+            let (x_q, y_q, weight, wx, wy, members) =
+                (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
+            // The bbox is not part of the vectors; the replay compares without it.
+            fr.survivors.push(Survivor {
+                x_q,
+                y_q,
+                weight,
+                wx,
+                wy,
+                members,
+                bbox: Rect::default(),
+            });
+        }
+        "roi" => fr.fits.push(parse_roi(f)?),
+        _ => parse_fit_line(tag, f, fr)?,
+    }
+    Ok(())
+}
+
 /// Parses the text format.
 pub fn parse(text: &str) -> Result<VectorSet, Error> {
     let mut set = VectorSet::default();
     let mut cur: Option<FrameVectors> = None;
     let mut header = false;
     for (ln, line) in text.lines().enumerate() {
-        let line_no = ln + 1;
         let t = line.trim();
         if t.is_empty() || t.starts_with('#') {
             continue;
         }
         let mut f = Fields {
             it: t.split_whitespace(),
-            line: line_no,
+            line: ln + 1,
         };
         let tag = f.word()?;
         if !header {
@@ -473,13 +545,6 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
             header = true;
             continue;
         }
-        let need = |cur: &mut Option<FrameVectors>, f: &Fields<'_>| -> Result<(), Error> {
-            if cur.is_none() {
-                Err(f.err(format!("`{tag}` outside a frame")))
-            } else {
-                Ok(())
-            }
-        };
         match tag {
             "preset" => {
                 set.preset = f.word()?.to_string();
@@ -500,168 +565,14 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
                     ..FrameVectors::default()
                 });
             }
-            "end" => {
-                need(&mut cur, &f)?;
-                set.frames.extend(cur.take());
-            }
             _ => {
-                need(&mut cur, &f)?;
-                let fr = cur.as_mut().expect("checked above");
-                match tag {
-                    "pix" => {
-                        let (r, g) = (f.num()?, f.num()?);
-                        let lanes = f.list_until(None)?.into_iter().map(|v| v as u32).collect();
-                        fr.beats.push((r, g, lanes));
-                    }
-                    "bg" => {
-                        fr.background = BackgroundEstimate {
-                            level: f.num()?,
-                            mad: f.num()?,
-                            samples: f.num()?,
-                        }
-                    }
-                    "thr" => fr.threshold = f.num()?,
-                    "track" => fr.tracks.push(TrackVector {
-                        id: f.num()?,
-                        state: [f.num()?, f.num()?, f.num()?, f.num()?],
-                        missed: f.num()?,
-                    }),
-                    "spot" => fr.spots.push((f.num()?, f.num()?, f.num()?, f.num()?)),
-                    "cand" => fr.candidates.push(Candidate {
-                        x: f.num()?,
-                        y: f.num()?,
-                        weight: f.num()?,
-                    }),
-                    "nms" => {
-                        let (x_q, y_q, weight, wx, wy, members) =
-                            (f.num()?, f.num()?, f.num()?, f.num()?, f.num()?, f.num()?);
-                        // The bbox is not part of the vectors; the replay compares without it.
-                        fr.survivors.push(Survivor {
-                            x_q,
-                            y_q,
-                            weight,
-                            wx,
-                            wy,
-                            members,
-                            bbox: Rect::default(),
-                        });
-                    }
-                    "roi" => {
-                        let _k: usize = f.num()?;
-                        let kw = f.word()?;
-                        let kind = FitKind::parse(kw)
-                            .ok_or_else(|| f.err(format!("unknown fit kind `{kw}`")))?;
-                        let tw = f.word()?;
-                        let track = if tw == "-" {
-                            None
-                        } else {
-                            Some(tw.parse().map_err(|_| f.err("bad track id"))?)
-                        };
-                        let (x0, y0, n, rx, ry, cl) = (
-                            f.num()?,
-                            f.num()?,
-                            f.num()?,
-                            f.num()?,
-                            f.num()?,
-                            f.num::<u8>()?,
-                        );
-                        let seed_q = (f.num()?, f.num()?);
-                        fr.fits.push(FitVector {
-                            kind,
-                            track,
-                            window: RoiWindow {
-                                rect: Rect::new(x0, y0, n, n),
-                                ref2_x: rx,
-                                ref2_y: ry,
-                                clamped: cl != 0,
-                            },
-                            seed_q,
-                            pixels: Vec::new(),
-                            ring: None,
-                            background: Vec::new(),
-                            record: FitRecord::default(),
-                            out_q: (0, 0),
-                            flags: Flags::NONE,
-                        });
-                    }
-                    _ => {
-                        let k: usize = f.num()?;
-                        let fit = fr
-                            .fits
-                            .get_mut(k)
-                            .ok_or_else(|| f.err(format!("fit {k} has no `roi` line")))?;
-                        match tag {
-                            "roipix" => {
-                                fit.pixels =
-                                    f.list_until(None)?.into_iter().map(|v| v as u32).collect()
-                            }
-                            "ring" => {
-                                let first = f.word()?;
-                                fit.ring = if first == "-" {
-                                    None
-                                } else {
-                                    let x0 = first
-                                        .parse()
-                                        .map_err(|_| f.err(format!("`{first}` is not a number")))?;
-                                    let (y0, side) = (f.num()?, f.num()?);
-                                    Some(RingSums {
-                                        rect: Rect::new(x0, y0, side, side),
-                                        s0: f.num()?,
-                                        su: f.num()?,
-                                        sv: f.num()?,
-                                    })
-                                }
-                            }
-                            "bgpix" => {
-                                fit.background =
-                                    f.list_until(None)?.into_iter().map(|v| v as i32).collect()
-                            }
-                            "samp" => {
-                                let mask = f.word()?.to_string();
-                                let ys = f.list_until(None)?;
-                                let mask = if mask == "-" { String::new() } else { mask };
-                                if mask.len() != ys.len() {
-                                    return Err(f.err("mask and samples differ in length"));
-                                }
-                                fit.record.samples =
-                                    mask.chars().map(|c| c == '1').zip(ys).collect();
-                            }
-                            "pass" => {
-                                let _p: usize = f.num()?;
-                                fit.record.passes.push(PassRecord {
-                                    kappa: [f.num()?, f.num()?],
-                                    centre: [f.num()?, f.num()?],
-                                    ..PassRecord::default()
-                                });
-                            }
-                            "acc" | "solve" => {
-                                let p: usize = f.num()?;
-                                let pass =
-                                    fit.record.passes.get_mut(p).ok_or_else(|| {
-                                        f.err(format!("pass {p} has no `pass` line"))
-                                    })?;
-                                if tag == "acc" {
-                                    f.expect("m")?;
-                                    let m = f.list_until(Some("r"))?;
-                                    let r = f.list_until(None)?;
-                                    pass.moments =
-                                        m.try_into().map_err(|_| f.err("need 15 moments"))?;
-                                    pass.rhs =
-                                        r.try_into().map_err(|_| f.err("need 6 rhs values"))?;
-                                } else {
-                                    f.expect("d")?;
-                                    pass.pivots = f.list_until(Some("a"))?;
-                                    pass.coeffs = f.list_until(Some("uv"))?;
-                                    pass.centre_uv = f.list_until(None)?;
-                                }
-                            }
-                            "out" => {
-                                fit.out_q = (f.num()?, f.num()?);
-                                fit.flags = Flags(f.num()?);
-                            }
-                            _ => return Err(f.err(format!("unknown tag `{tag}`"))),
-                        }
-                    }
+                let Some(fr) = cur.as_mut() else {
+                    return Err(f.err(format!("`{tag}` outside a frame")));
+                };
+                if tag == "end" {
+                    set.frames.extend(cur.take());
+                } else {
+                    parse_frame_line(tag, &mut f, fr)?;
                 }
             }
         }

@@ -665,6 +665,83 @@ fn no_import_loop_in_any_crate() {
     );
 }
 
+/// The layers of `docs/architecture.md`, lowest first, by path below
+/// `crates/spot-core/src` (the longest matching prefix decides). A file may import
+/// its own layer and the layers below; only test files (`tests.rs`, `*_tests.rs`),
+/// which drive the stages end to end, may reach up.
+const CORE_LAYERS: &[(&str, u8)] = &[
+    ("geom.rs", 0),
+    ("math/", 0),
+    ("error.rs", 0),
+    ("image.rs", 0),
+    ("spot.rs", 0),
+    ("trace.rs", 0),
+    ("config.rs", 0),
+    ("io.rs", 0),
+    ("testutil.rs", 0),
+    ("locator.rs", 1),
+    ("detect/", 2),
+    ("baselines/", 3),
+    // Paper 1's ROI model (eqs. 16–19): the tracker runs it, and the adaptive
+    // pipeline reads its Δ to record the measured ROI in its trace.
+    ("track/roi.rs", 3),
+    ("adaptive/", 4),
+    ("fpga/", 4),
+    ("track/", 5),
+    ("sim/", 6),
+    ("eval/", 7),
+    ("registry.rs", 8),
+    ("lib.rs", 9),
+];
+
+fn core_layer(rel_path: &str) -> Option<u8> {
+    CORE_LAYERS
+        .iter()
+        .filter(|(prefix, _)| rel_path.starts_with(prefix))
+        .max_by_key(|(prefix, _)| prefix.len())
+        .map(|&(_, layer)| layer)
+}
+
+#[test]
+fn spot_core_layers_run_one_way() {
+    let src = workspace().join("crates/spot-core/src");
+    let graph = load_crate(&src);
+    let adj = edges(&graph);
+    let name = |f: usize| {
+        graph.files[f]
+            .strip_prefix(&src)
+            .unwrap()
+            .display()
+            .to_string()
+    };
+    let mut wrong = Vec::new();
+    for (a, targets) in adj.iter().enumerate() {
+        let from = name(a);
+        let is_test = from.ends_with("/tests.rs") || from.ends_with("_tests.rs");
+        let la = core_layer(&from).unwrap_or_else(|| panic!("{from}: no layer in CORE_LAYERS"));
+        for (&b, line) in targets {
+            let to = name(b);
+            let lb = core_layer(&to).unwrap_or_else(|| panic!("{to}: no layer in CORE_LAYERS"));
+            if lb > la && !is_test {
+                wrong.push(format!(
+                    "  {from}:{line} (layer {la}) imports {to} (layer {lb})"
+                ));
+            }
+        }
+    }
+    println!(
+        "crates/spot-core/src: {} files in {} layers; {} upward imports",
+        graph.files.len(),
+        10,
+        wrong.len()
+    );
+    assert!(
+        wrong.is_empty(),
+        "imports against the layers of docs/architecture.md:\n{}",
+        wrong.join("\n")
+    );
+}
+
 /// The checker itself finds a loop it is shown, and none where there is none.
 #[test]
 fn checker_finds_a_planted_loop() {

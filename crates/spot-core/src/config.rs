@@ -287,8 +287,8 @@ mod tests {
         let ok: Outer =
             apply_patch(&base, &serde_json::json!({"smoothing": {"taps": 9}}), "t").unwrap();
         assert_eq!(ok.smoothing.taps, 9);
-        let e = apply_patch(&base, &serde_json::json!({"smoothing": {"tapps": 9}}), "t")
-            .unwrap_err();
+        let e =
+            apply_patch(&base, &serde_json::json!({"smoothing": {"tapps": 9}}), "t").unwrap_err();
         assert!(
             matches!(&e, Error::UnknownParameter { name, .. } if name == "smoothing.tapps"),
             "{e}"

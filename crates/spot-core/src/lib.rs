@@ -48,6 +48,8 @@ pub mod math;
 pub mod registry;
 pub mod sim;
 pub mod spot;
+#[cfg(test)]
+pub(crate) mod testutil;
 pub mod trace;
 pub mod track;
 

@@ -72,10 +72,7 @@ pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
 }
 
 /// Errors in what the caller passed: image sizes, rectangles, parameters, names.
-fn argument_error(
-    py: Python<'_>,
-    e: &Error,
-) -> Option<PyErrorSpec> {
+fn argument_error(py: Python<'_>, e: &Error) -> Option<PyErrorSpec> {
     Some(match e {
         Error::EmptyImage { width, height } => (
             "EmptyImageError",

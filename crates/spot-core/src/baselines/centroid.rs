@@ -203,8 +203,8 @@ pub fn centroid<P: Pixel>(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::baselines::testutil::*;
     use crate::image::Image;
+    use crate::testutil::*;
 
     #[test]
     fn symmetric_blob_is_exact() {

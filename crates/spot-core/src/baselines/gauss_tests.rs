@@ -1,7 +1,7 @@
 use super::*;
 use crate::baselines::centroid::{WeightedCentroidParams, centroid};
-use crate::baselines::testutil::*;
 use crate::image::Image;
+use crate::testutil::*;
 
 fn exact(w: usize, h: usize, b: f64, spot: GaussSpot) -> Vec<f64> {
     render_f64(w, h, b, &[spot], 0.0, &mut TestRng::new(0))

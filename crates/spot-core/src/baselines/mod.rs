@@ -21,6 +21,3 @@ pub mod context;
 pub mod gauss;
 pub mod locators;
 pub mod radial_symmetry;
-
-#[cfg(test)]
-pub(crate) mod testutil;

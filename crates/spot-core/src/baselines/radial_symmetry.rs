@@ -171,8 +171,8 @@ fn box3(v: &[f64], w: usize, h: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::baselines::testutil::*;
     use crate::image::Image;
+    use crate::testutil::*;
 
     #[test]
     fn symmetric_spots_are_exact() {

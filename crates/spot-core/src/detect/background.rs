@@ -386,7 +386,7 @@ fn hist_quantile(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::baselines::testutil::TestRng;
+    use crate::testutil::TestRng;
 
     #[test]
     fn histogram_cell_stats_match_the_exact_reference() {

@@ -1,7 +1,7 @@
 use super::*;
-use crate::baselines::testutil::*;
 use crate::detect::threshold::border_noise_gain;
 use crate::image::Image;
+use crate::testutil::*;
 
 /// Adds an over-exposed disc (top hat of diameter `d`, edge blur `sb`, plateau `hgt`).
 pub(crate) fn add_disc(
@@ -407,8 +407,9 @@ fn invalid_params_are_errors() {
 
 /// Speed of the detector on a 2432×2048 frame (printed, not asserted), and
 /// the false-alarm count against k measured on the same kind of frame.
-#[test]
-fn detector_speed_and_threshold_choice() {
+/// The full-size frames of the speed test: the same grid of σ = 1.5 px spots as an
+/// 8-bit and a brighter 16-bit frame, with the generator for further frames.
+pub(crate) fn full_size_grid() -> (Image<u8>, Image<u16>, Vec<GaussSpot>, TestRng) {
     let (w, h) = (2432usize, 2048usize);
     let mut rng = TestRng::new(11);
     let truths = spot_grid(w, h, 64, 40.0, 1.5, &mut rng);
@@ -426,6 +427,13 @@ fn detector_speed_and_threshold_choice() {
         &render_f64(w, h, 3000.0, &bright, 300.0, &mut rng),
         65535,
     );
+    (img8, img16, truths, rng)
+}
+
+#[test]
+fn detector_speed_and_threshold_choice() {
+    let (img8, img16, truths, mut rng) = full_size_grid();
+    let (w, h) = (img8.width(), img8.height());
     let mut det = Detector::new(DetectorParams::default()).unwrap();
     let reps = 10;
     let frames = [
@@ -449,31 +457,6 @@ fn detector_speed_and_threshold_choice() {
             best * 1e3
         );
         assert_eq!(n, truths.len());
-        for (lname, mut loc) in [
-            (
-                "gauss",
-                Box::new(crate::baselines::locators::GaussLocator::new(Default::default()).unwrap())
-                    as Box<dyn crate::locator::Locator>,
-            ),
-            (
-                "centroid",
-                Box::new(
-                    crate::baselines::locators::CentroidLocator::new(Default::default()).unwrap(),
-                ),
-            ),
-        ] {
-            let mut best = f64::INFINITY;
-            for _ in 0..3 {
-                let t0 = std::time::Instant::now();
-                let d = loc.locate(frame, None).unwrap();
-                best = best.min(t0.elapsed().as_secs_f64());
-                assert_eq!(d.len(), truths.len());
-            }
-            println!(
-                "  {lname} locator, whole frame: best of 3: {:.2} ms (wall clock, best of N: other jobs share the 2 cores)",
-                best * 1e3
-            );
-        }
     }
     // False alarms vs k on noise-only frames (the default is 6).
     let noise = quantize::<u8>(w, h, &render_f64(w, h, 50.0, &[], 4.0, &mut rng), 255);

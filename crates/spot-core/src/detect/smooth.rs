@@ -367,8 +367,8 @@ impl Smoother {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::baselines::testutil::TestRng;
     use crate::image::Image;
+    use crate::testutil::TestRng;
 
     #[test]
     fn every_path_equals_the_reference() {

@@ -1,7 +1,7 @@
 use super::*;
-use crate::baselines::testutil::*;
 use crate::detect::detector::tests::{add_disc, spot_grid};
 use crate::image::{Frame, Image};
+use crate::testutil::*;
 use proptest::prelude::*;
 
 fn gauss_locator() -> GaussLocator {
@@ -679,4 +679,43 @@ fn parallel_fits_equal_serial_fits() {
         .install(|| gauss_locator().locate(frame, None).unwrap());
     assert_eq!(serial.len(), truths.len());
     assert_eq!(serial, parallel);
+}
+
+/// Both baseline locators find every spot of the detector's full-size grid, 8- and
+/// 16-bit (best-of-3 time printed, not asserted: other jobs share the cores).
+#[test]
+fn locators_find_the_full_size_grid() {
+    let (img8, img16, truths, _) = crate::detect::detector::tests::full_size_grid();
+    let frames = [
+        ("8-bit", crate::image::FrameView::U8(img8.view())),
+        ("16-bit", crate::image::FrameView::U16(img16.view())),
+    ];
+    for (name, frame) in frames {
+        println!("{name}:");
+        for (lname, mut loc) in [
+            (
+                "gauss",
+                Box::new(crate::baselines::locators::GaussLocator::new(Default::default()).unwrap())
+                    as Box<dyn crate::locator::Locator>,
+            ),
+            (
+                "centroid",
+                Box::new(
+                    crate::baselines::locators::CentroidLocator::new(Default::default()).unwrap(),
+                ),
+            ),
+        ] {
+            let mut best = f64::INFINITY;
+            for _ in 0..3 {
+                let t0 = std::time::Instant::now();
+                let d = loc.locate(frame, None).unwrap();
+                best = best.min(t0.elapsed().as_secs_f64());
+                assert_eq!(d.len(), truths.len());
+            }
+            println!(
+                "  {lname} locator, whole frame: best of 3: {:.2} ms (wall clock, best of N: other jobs share the 2 cores)",
+                best * 1e3
+            );
+        }
+    }
 }

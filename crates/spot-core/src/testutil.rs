@@ -1,7 +1,7 @@
-//! Test helpers shared by the tests of the estimators (`baselines`) and of the
-//! detector (`detect`): a tiny seeded RNG, pixel-integrated Gaussian rendering
-//! and the numerical Cramér–Rao bound. (The simulator proper lives in `sim`;
-//! these tests must not depend on it.)
+//! Test helpers shared by the tests of the detector (`detect`) and of the
+//! estimators (`baselines`), a leaf so that both can use it: a tiny seeded RNG,
+//! pixel-integrated Gaussian rendering and the numerical Cramér–Rao bound. (The
+//! simulator proper lives in `sim`; these tests must not depend on it.)
 
 use crate::image::{Image, Pixel};
 use crate::math::gauss_pixel_fraction;

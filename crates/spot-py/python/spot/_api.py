@@ -372,7 +372,7 @@ def evaluate(truth: Any, results: Any, gate: float = 2.0) -> Evaluation:
 
 @dataclass(frozen=True)
 class Crlb:
-    """A Cramér–Rao lower bound of one spot (the core's ``eval::crlb::Crlb``)."""
+    """A Cramér–Rao lower bound of one spot (the core's ``sim::crlb::Crlb``)."""
 
     #: Bound on the std of an unbiased x estimate, px (∞ if not identifiable).
     sigma_x: float

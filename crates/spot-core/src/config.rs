@@ -145,23 +145,30 @@ fn check_kept(
         return Ok(());
     };
     for (k, v) in g {
-        let key = if path.is_empty() {
-            k.clone()
-        } else {
-            format!("{path}.{k}")
-        };
+        let key = dotted(path, k);
         match kept.get(k) {
             Some(slot) => check_kept(v, slot, &key, valid, context)?,
-            None => {
-                return Err(Error::UnknownParameter {
-                    name: key,
-                    context: context.to_string(),
-                    valid: valid(),
-                });
-            }
+            None => return Err(unknown(key, context, valid)),
         }
     }
     Ok(())
+}
+
+/// `path.key`, or `key` at the root.
+fn dotted(path: &str, key: &str) -> String {
+    if path.is_empty() {
+        key.to_string()
+    } else {
+        format!("{path}.{key}")
+    }
+}
+
+fn unknown(name: String, context: &str, valid: &dyn Fn() -> Vec<String>) -> Error {
+    Error::UnknownParameter {
+        name,
+        context: context.to_string(),
+        valid: valid(),
+    }
 }
 
 fn merge(
@@ -180,20 +187,10 @@ fn merge(
                 return Ok(());
             }
             for (k, v) in p {
-                let key = if path.is_empty() {
-                    k.clone()
-                } else {
-                    format!("{path}.{k}")
-                };
+                let key = dotted(path, k);
                 match b.get_mut(k) {
                     Some(slot) => merge(slot, v, &key, valid, context)?,
-                    None => {
-                        return Err(Error::UnknownParameter {
-                            name: key,
-                            context: context.to_string(),
-                            valid: valid(),
-                        });
-                    }
+                    None => return Err(unknown(key, context, valid)),
                 }
             }
             Ok(())

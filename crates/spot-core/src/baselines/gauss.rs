@@ -54,8 +54,7 @@ use crate::baselines::context::{SpotContext, background_or_ring};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
 use crate::math::lsq::{
-    Acceptance, Damping, Evaluation, Iteration, LambdaFloor, LeastSquares, NormalEquations,
-    Schedule, Solution, Step, minimize,
+    Evaluation, LeastSquares, NormalEquations, Schedule, Solution, Step, minimize,
 };
 use crate::math::{norm_interval, norm_pdf};
 use crate::spot::Flags;
@@ -369,20 +368,7 @@ type V7 = SVector<f64, 7>;
 /// * Trial points are projected onto the width bounds
 ///   ([`GaussFitParams::min_sigma`] … [`GaussFitParams::max_sigma`]) rather than
 ///   rejected, so a spot at the bound still converges.
-const SCHEDULE: Schedule = Schedule {
-    initial_lambda: 1e-3,
-    increase: 10.0,
-    decrease: 0.1,
-    floor: LambdaFloor::Clamp(1e-12),
-    damping: Damping::AdditiveRelative {
-        floor: 1e-12,
-        tiny: 1e-300,
-    },
-    iteration: Iteration::EachTrial,
-    max_lambda: Some(1e16),
-    accept: Acceptance::NOT_HIGHER,
-    small_rejected_step: Some(1e-2),
-};
+const SCHEDULE: Schedule = Schedule::MARQUARDT;
 
 /// Runs the solver on one model; the start outside the model's domain is
 /// [`FitFailure::Singular`] (no normal equations to start from).

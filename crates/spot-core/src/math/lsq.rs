@@ -240,6 +240,27 @@ pub struct Schedule {
 }
 
 impl Schedule {
+    /// Marquardt's scaling (damp each parameter relative to its own curvature,
+    /// floored at `1e-12` of the largest so a parameter without curvature cannot
+    /// make the damped matrix singular), λ from `1e-3` down ×0.1 to `1e-12` and up
+    /// ×10 to a cap of `1e16`, every trial an iteration, and a rejected step below
+    /// the model's tolerance at `λ ≤ 1e-2` taken as the minimum. The textbook
+    /// schedule; the Gaussian fits use it.
+    pub const MARQUARDT: Schedule = Schedule {
+        initial_lambda: 1e-3,
+        increase: 10.0,
+        decrease: 0.1,
+        floor: LambdaFloor::Clamp(1e-12),
+        damping: Damping::AdditiveRelative {
+            floor: 1e-12,
+            tiny: 1e-300,
+        },
+        iteration: Iteration::EachTrial,
+        max_lambda: Some(1e16),
+        accept: Acceptance::NOT_HIGHER,
+        small_rejected_step: Some(1e-2),
+    };
+
     fn raised(&self, lambda: f64) -> f64 {
         match self.floor {
             LambdaFloor::ZeroBelow { restart, .. } if lambda == 0.0 => restart,
@@ -428,21 +449,7 @@ mod tests {
         small_rejected_step: None,
     };
 
-    /// Marquardt's scaling, each trial an iteration, a λ cap.
-    const MARQUARDT: Schedule = Schedule {
-        initial_lambda: 1e-3,
-        increase: 10.0,
-        decrease: 0.1,
-        floor: LambdaFloor::Clamp(1e-12),
-        damping: Damping::AdditiveRelative {
-            floor: 1e-12,
-            tiny: 1e-300,
-        },
-        iteration: Iteration::EachTrial,
-        max_lambda: Some(1e16),
-        accept: Acceptance::NOT_HIGHER,
-        small_rejected_step: Some(1e-2),
-    };
+    const MARQUARDT: Schedule = Schedule::MARQUARDT;
 
     /// Least squares of `y_i ≈ f(x_i, p)` with the analytic gradient `∂f/∂p`.
     struct Curve<F: Fn(f64, &Vector<3>) -> (f64, Vector<3>)> {

@@ -222,7 +222,7 @@ mod tests {
 
     #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone)]
     #[serde(rename_all = "snake_case")]
-    enum Threshold {
+    enum TestThreshold {
         RelativeToMax(f64),
         PaperGrey(f64),
         Fixed,
@@ -230,7 +230,7 @@ mod tests {
 
     #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone)]
     struct Stage {
-        threshold: Threshold,
+        threshold: TestThreshold,
         size: u32,
         scale: f64,
     }
@@ -238,7 +238,7 @@ mod tests {
     #[test]
     fn patch_merges_switches_enum_variants_and_rejects_unknown_keys() {
         let base = Stage {
-            threshold: Threshold::RelativeToMax(0.5),
+            threshold: TestThreshold::RelativeToMax(0.5),
             size: 3,
             scale: 1.0,
         };
@@ -251,13 +251,13 @@ mod tests {
         assert_eq!(
             p,
             Stage {
-                threshold: Threshold::PaperGrey(0.25),
+                threshold: TestThreshold::PaperGrey(0.25),
                 size: 3,
                 scale: 2.0
             }
         );
         let p: Stage = apply_patch(&base, &serde_json::json!({"threshold": "fixed"}), "t").unwrap();
-        assert_eq!(p.threshold, Threshold::Fixed);
+        assert_eq!(p.threshold, TestThreshold::Fixed);
         let e = apply_patch(&base, &serde_json::json!({"sise": 4}), "t").unwrap_err();
         assert!(
             matches!(e, Error::UnknownParameter { .. }) && e.to_string().contains("size"),
@@ -295,7 +295,7 @@ mod tests {
     #[test]
     fn overrides_accept_numbers_as_text_and_whole_subtrees() {
         let base = Stage {
-            threshold: Threshold::RelativeToMax(0.5),
+            threshold: TestThreshold::RelativeToMax(0.5),
             size: 3,
             scale: 1.0,
         };
@@ -310,7 +310,7 @@ mod tests {
         assert_eq!(
             p,
             Stage {
-                threshold: Threshold::PaperGrey(0.1),
+                threshold: TestThreshold::PaperGrey(0.1),
                 size: 3,
                 scale: 2.5
             }

@@ -30,7 +30,7 @@
 use crate::error::{Error, check};
 use crate::geom::{Circle, Ellipse, Point};
 use crate::math::lsq::{
-    Acceptance, Damping, Evaluation, Iteration, LambdaFloor, LeastSquares, NormalEquations,
+    Acceptance, Damping, Evaluated, Iteration, LambdaFloor, LeastSquares, NormalEquations,
     Schedule, Step, minimize,
 };
 use nalgebra::{Matrix3, Vector3, Vector5};
@@ -312,10 +312,10 @@ fn circle_of(p: &Vector3<f64>) -> Circle {
 }
 
 impl LeastSquares<3> for Geometric<'_> {
-    fn evaluate(&mut self, p: &Vector3<f64>) -> Option<Evaluation<3>> {
+    fn evaluate(&mut self, p: &Vector3<f64>) -> Option<Evaluated<3>> {
         let (cost, jtj, jte) = normal_equations(self.points, &circle_of(p));
         // `normal_equations` linearises the residual `model − data`.
-        Some(Evaluation {
+        Some(Evaluated {
             cost,
             normals: Some(NormalEquations { jtj, jtr: -jte }),
         })
@@ -620,14 +620,14 @@ fn array5(q: &Vector5<f64>) -> [f64; 5] {
 }
 
 impl LeastSquares<5> for SampsonModel<'_> {
-    fn evaluate(&mut self, q: &Vector5<f64>) -> Option<Evaluation<5>> {
+    fn evaluate(&mut self, q: &Vector5<f64>) -> Option<Evaluated<5>> {
         let q = array5(q);
         let cost = self
             .points
             .iter()
             .map(|p| sampson(p, &q).powi(2))
             .sum::<f64>();
-        Some(Evaluation {
+        Some(Evaluated {
             cost,
             normals: None,
         })

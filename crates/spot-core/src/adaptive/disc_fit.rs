@@ -40,7 +40,7 @@ use crate::geom::Rect;
 use crate::geom::{Circle, Point};
 use crate::image::{ImageView, Pixel};
 use crate::math::lsq::{
-    Acceptance, Damping, Evaluation, Iteration, LambdaFloor, LeastSquares, NormalEquations,
+    Acceptance, Damping, Evaluated, Iteration, LambdaFloor, LeastSquares, NormalEquations,
     Schedule, Step, minimize,
 };
 use nalgebra::{SMatrix, SVector};
@@ -351,9 +351,9 @@ struct DiscModel<'a> {
 }
 
 impl LeastSquares<6> for DiscModel<'_> {
-    fn evaluate(&mut self, q: &Vec6) -> Option<Evaluation<6>> {
+    fn evaluate(&mut self, q: &Vec6) -> Option<Evaluated<6>> {
         let (cost, jtj, jtr) = self.fitter.normal(q, self.sat);
-        Some(Evaluation {
+        Some(Evaluated {
             cost,
             normals: Some(NormalEquations { jtj, jtr }),
         })
@@ -371,7 +371,7 @@ impl LeastSquares<6> for DiscModel<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::adaptive::testutil::{Disc, Rng, render};
+    use crate::adaptive::testutil::{Disc, DiscRng, render};
     use crate::image::Image;
 
     #[test]
@@ -388,7 +388,7 @@ mod tests {
                 edge_sigma: 0.7,
                 plateau: 470.0 * 256.0,
             };
-            let mut rng = Rng::new(3);
+            let mut rng = DiscRng::new(3);
             let img: Image<u16> = render(40, 40, &[disc], 5120.0, 0.0, 65280, &mut rng);
             let mut f = DiscFitter::new();
             let init = Circle {

@@ -538,7 +538,7 @@ impl Samples<'_> {
 }
 
 /// The Gaussian alternative of one spot, frame coordinates.
-struct GaussSpot {
+struct GaussAlternative {
     center: Point,
     sigma: f64,
     std: (Option<f64>, Option<f64>),
@@ -548,7 +548,7 @@ struct GaussSpot {
 
 /// `spot` with the Gaussian's centre, σ as radius, uncertainties and flags
 /// (plus `FALLBACK`: the paper's edge model did not produce it).
-fn apply_gaussian(mut spot: Spot, g: &GaussSpot) -> Spot {
+fn apply_gaussian(mut spot: Spot, g: &GaussAlternative) -> Spot {
     spot.x = g.center.x;
     spot.y = g.center.y;
     spot.radius = g.sigma;
@@ -1398,7 +1398,7 @@ impl SpotStages {
         view: &ImageView<'_, P>,
         region: &Region,
         area: &Area<'_>,
-    ) -> Option<GaussSpot> {
+    ) -> Option<GaussAlternative> {
         let sub = view.sub_view(region.rect).ok()?;
         let ctx = SpotContext {
             background: f64::NAN,
@@ -1415,7 +1415,7 @@ impl SpotStages {
             .bbox
             .expand_clamped(1, usize::MAX >> 2, usize::MAX >> 2)
             .contains_point(c.x, c.y);
-        (c.is_finite() && inside).then(|| GaussSpot {
+        (c.is_finite() && inside).then(|| GaussAlternative {
             center: c,
             sigma: fit.sigma,
             std: (fit.std_x, fit.std_y),

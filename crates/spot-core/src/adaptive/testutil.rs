@@ -7,15 +7,15 @@ use crate::math::norm_cdf;
 
 /// xorshift64* with Box–Muller normals.
 #[derive(Clone, Debug)]
-pub struct Rng(u64, Option<f64>);
+pub struct DiscRng(u64, Option<f64>);
 
-impl Rng {
+impl DiscRng {
     pub fn new(seed: u64) -> Self {
         // SplitMix64 scrambles small seeds.
         let mut z = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
         z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        Rng((z ^ (z >> 31)) | 1, None)
+        DiscRng((z ^ (z >> 31)) | 1, None)
     }
     pub fn next_u64(&mut self) -> u64 {
         let mut x = self.0;
@@ -99,7 +99,7 @@ pub fn render<P: Pixel>(
     background: f64,
     noise: f64,
     saturation: u32,
-    rng: &mut Rng,
+    rng: &mut DiscRng,
 ) -> Image<P> {
     let m = mean_image(w, h, discs, background);
     let data: Vec<P> = m

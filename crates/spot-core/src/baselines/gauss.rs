@@ -54,7 +54,7 @@ use crate::baselines::context::{SpotContext, background_or_ring};
 use crate::error::{Error, check};
 use crate::image::{ImageView, Pixel};
 use crate::math::lsq::{
-    Evaluation, LeastSquares, NormalEquations, Schedule, Solution, Step, minimize,
+    Evaluated, LeastSquares, NormalEquations, Schedule, Solution, Step, minimize,
 };
 use crate::math::{norm_interval, norm_pdf};
 use crate::spot::Flags;
@@ -394,7 +394,7 @@ struct Circular<'a> {
 }
 
 impl LeastSquares<5> for Circular<'_> {
-    fn evaluate(&mut self, p: &V5) -> Option<Evaluation<5>> {
+    fn evaluate(&mut self, p: &V5) -> Option<Evaluated<5>> {
         let (x, y, a, b, s) = (p[0], p[1], p[2], p[3], p[4]);
         if !(s > 0.0 && p.iter().all(|v| v.is_finite())) {
             return None;
@@ -480,7 +480,7 @@ impl Elliptical<'_> {
 }
 
 impl LeastSquares<7> for Elliptical<'_> {
-    fn evaluate(&mut self, p: &V7) -> Option<Evaluation<7>> {
+    fn evaluate(&mut self, p: &V7) -> Option<Evaluated<7>> {
         let (x, y, amp, bg, a, b, c) = (p[0], p[1], p[2], p[3], p[4], p[5], p[6]);
         if !p.iter().all(|v| v.is_finite()) {
             return None;
@@ -559,8 +559,8 @@ fn evaluation<const N: usize>(
     jtj: SMatrix<f64, N, N>,
     jtr: SVector<f64, N>,
     chi2: f64,
-) -> Evaluation<N> {
-    Evaluation {
+) -> Evaluated<N> {
+    Evaluated {
         cost: chi2,
         normals: Some(NormalEquations { jtj, jtr }),
     }

@@ -486,16 +486,16 @@ impl RoiSummary<'_> {
 
 /// One pass's separable weights `W = w(u)·w(v)` and normal equations `M a = r`
 /// (the lower triangle of `M`).
-struct NormalEquations {
+struct WeightedNormals {
     wx: [f64; 7],
     wy: [f64; 7],
     m: [[f64; 6]; 6],
     r: [f64; 6],
 }
 
-impl NormalEquations {
+impl WeightedNormals {
     fn zero() -> Self {
-        NormalEquations {
+        WeightedNormals {
             wx: [0.0; 7],
             wy: [0.0; 7],
             m: [[0.0; 6]; 6],
@@ -512,8 +512,8 @@ fn normal_equations(
     s: &FitSamples,
     c: (f64, f64),
     kappa: (f64, f64),
-) -> NormalEquations {
-    let mut q = NormalEquations::zero();
+) -> WeightedNormals {
+    let mut q = WeightedNormals::zero();
     for i in 0..n {
         q.wx[i] = (-(lut.u(i) - c.0).powi(2) * kappa.0).exp();
         q.wy[i] = (-(lut.v(i) - c.1).powi(2) * kappa.1).exp();
@@ -544,7 +544,7 @@ fn finish(
     params: &SurfaceFitParams,
     lut: &CoordLut,
     s: &FitSamples,
-    last: &NormalEquations,
+    last: &WeightedNormals,
     a: [f64; 6],
     (u, v): (f64, f64),
     kappa: (f64, f64),
@@ -623,7 +623,7 @@ pub fn fit(input: &FitInput<'_>, params: &SurfaceFitParams) -> FitOutput {
 
     let mut result = (0.0, 0.0);
     let mut coeffs = [f64::NAN; 6];
-    let mut last = NormalEquations::zero();
+    let mut last = WeightedNormals::zero();
     for pass in 0..params.passes {
         let q = normal_equations(&lut, n, &s, c, kappa);
         let Some(a) = ldlt_solve(&q.m, &q.r) else {

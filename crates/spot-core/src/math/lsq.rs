@@ -54,7 +54,7 @@ pub struct NormalEquations<const N: usize> {
 
 /// A model evaluated at one point.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Evaluation<const N: usize> {
+pub struct Evaluated<const N: usize> {
     /// The cost `Σ w·r²`.
     pub cost: f64,
     /// The normal equations at the same point, when the model builds them in
@@ -78,9 +78,9 @@ pub struct Step<'a, const N: usize> {
 /// What the solver needs of a model.
 pub trait LeastSquares<const N: usize> {
     /// The cost at `p` (and the normal equations when they come from the same
-    /// pass, see [`Evaluation::normals`]); `None` when `p` is outside the
+    /// pass, see [`Evaluated::normals`]); `None` when `p` is outside the
     /// model's domain (a trial there is rejected; at the start, the fit fails).
-    fn evaluate(&mut self, p: &Vector<N>) -> Option<Evaluation<N>>;
+    fn evaluate(&mut self, p: &Vector<N>) -> Option<Evaluated<N>>;
 
     /// The normal equations at `p`, asked when [`LeastSquares::evaluate`] gave
     /// none. The default evaluates again.
@@ -499,9 +499,9 @@ mod tests {
     }
 
     impl<F: Fn(f64, &Vector<3>) -> (f64, Vector<3>)> LeastSquares<3> for Curve<F> {
-        fn evaluate(&mut self, p: &Vector<3>) -> Option<Evaluation<3>> {
+        fn evaluate(&mut self, p: &Vector<3>) -> Option<Evaluated<3>> {
             let (cost, ne) = self.pass(p);
-            Some(Evaluation {
+            Some(Evaluated {
                 cost,
                 normals: (!self.lazy).then_some(ne),
             })
@@ -599,7 +599,7 @@ mod tests {
     fn start_outside_the_domain_fails() {
         struct Nowhere;
         impl LeastSquares<3> for Nowhere {
-            fn evaluate(&mut self, _: &Vector<3>) -> Option<Evaluation<3>> {
+            fn evaluate(&mut self, _: &Vector<3>) -> Option<Evaluated<3>> {
                 None
             }
             fn converged(&self, _: &Step<'_, 3>) -> bool {
@@ -656,8 +656,8 @@ mod tests {
         small: bool,
     }
     impl LeastSquares<3> for Uphill {
-        fn evaluate(&mut self, p: &Vector<3>) -> Option<Evaluation<3>> {
-            Some(Evaluation {
+        fn evaluate(&mut self, p: &Vector<3>) -> Option<Evaluated<3>> {
+            Some(Evaluated {
                 cost: if p == &Vector::<3>::zeros() { 1.0 } else { 2.0 },
                 normals: Some(NormalEquations {
                     jtj: Matrix::<3>::identity(),

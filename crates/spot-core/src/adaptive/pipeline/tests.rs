@@ -1,5 +1,5 @@
 use super::*;
-use crate::adaptive::testutil::{Disc, Rng, render};
+use crate::adaptive::testutil::{Disc, DiscRng, render};
 use crate::image::Image;
 
 fn disc(x: f64, y: f64, d: f64) -> Disc {
@@ -14,7 +14,7 @@ fn disc(x: f64, y: f64, d: f64) -> Disc {
 
 #[test]
 fn single_disc_is_found() {
-    let mut rng = Rng::new(1);
+    let mut rng = DiscRng::new(1);
     let img: Image<u8> = render(64, 64, &[disc(30.3, 33.8, 10.0)], 20.0, 2.0, 255, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
     let mut t = Trace::new();
@@ -43,7 +43,7 @@ fn study(
     frames: usize,
     seed: u64,
 ) -> (Vec<(Stats, usize, f64)>, f64) {
-    let mut rng = Rng::new(seed);
+    let mut rng = DiscRng::new(seed);
     let mut errs = vec![Vec::new(); locators.len()];
     let mut sig = vec![Vec::new(); locators.len()];
     let mut missed = vec![0; locators.len()];
@@ -210,7 +210,7 @@ fn accuracy_against_crlb_and_baseline() {
 /// deterministic, position-dependent error of a configuration.
 fn floor(params: AdaptiveParams, d: f64, frames: usize, seed: u64) -> Stats {
     let mut p = AdaptivePipeline::new(params).unwrap();
-    let mut rng = Rng::new(seed);
+    let mut rng = DiscRng::new(seed);
     let mut errs = Vec::new();
     for _ in 0..frames {
         let discs: Vec<Disc> = (0..9)
@@ -330,7 +330,7 @@ fn noise_free_floor_of_the_edge_stages() {
 
 /// A 2432×2048 8-bit frame with 12 discs (D 8–15) at random sub-pixel positions.
 fn big_frame(seed: u64) -> (Image<u8>, Vec<Disc>) {
-    let mut rng = Rng::new(seed);
+    let mut rng = DiscRng::new(seed);
     let discs: Vec<Disc> = (0..12)
         .map(|i| Disc {
             x: 300.0 + 160.0 * (i % 4) as f64 + rng.uniform(),
@@ -411,7 +411,7 @@ fn sixteen_and_twelve_bit() {
             ..*d
         })
         .collect();
-    let mut rng = Rng::new(5);
+    let mut rng = DiscRng::new(5);
     let img: Image<u16> = render(128, 96, &scaled, 20.0 * 256.0, 3.0 * 256.0, 65535, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
     let d = p.process(img.view(), None, None).unwrap();
@@ -460,7 +460,7 @@ fn gradient_background_and_hot_pixels() {
         disc(400.2, 250.9, 14.0),
         disc(520.6, 60.1, 8.0),
     ];
-    let mut rng = Rng::new(9);
+    let mut rng = DiscRng::new(9);
     let mut img: Image<u8> = render(640, 320, &discs, 0.0, 2.0, 255, &mut rng);
     // A background gradient of 60 DN across the frame, and 40 hot pixels.
     for y in 0..320 {
@@ -491,7 +491,7 @@ fn gradient_background_and_hot_pixels() {
 #[test]
 fn spots_at_the_border_are_flagged() {
     let discs = [disc(2.5, 30.2, 12.0), disc(60.3, 62.0, 10.0)];
-    let mut rng = Rng::new(11);
+    let mut rng = DiscRng::new(11);
     let img: Image<u8> = render(96, 64, &discs, 20.0, 2.0, 255, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
     let d = p.process(img.view(), None, None).unwrap();
@@ -506,7 +506,7 @@ fn spots_at_the_border_are_flagged() {
 #[test]
 fn close_and_overlapping_spots() {
     // Gap of 3 px between two D = 10 discs: both found, accurate.
-    let mut rng = Rng::new(12);
+    let mut rng = DiscRng::new(12);
     let discs = [disc(30.2, 30.4, 10.0), disc(43.4, 30.7, 10.0)];
     let img: Image<u8> = render(80, 60, &discs, 20.0, 2.0, 255, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
@@ -543,7 +543,7 @@ fn degenerate_frames_give_empty_results() {
     let one = Image::filled(1, 1, 7u16);
     assert!(p.process(one.view(), None, None).unwrap().spots.is_empty());
     // Pure noise: no spot.
-    let mut rng = Rng::new(13);
+    let mut rng = DiscRng::new(13);
     let img: Image<u8> = render(256, 256, &[], 60.0, 6.0, 255, &mut rng);
     assert!(p.process(img.view(), None, None).unwrap().spots.is_empty());
     // An ROI past the border is clipped, one outside is an error.
@@ -564,7 +564,7 @@ fn degenerate_frames_give_empty_results() {
 #[test]
 fn roi_and_full_frame_agree_and_trace_is_filled() {
     let discs = [disc(100.4, 80.7, 10.0), disc(300.2, 150.9, 14.0)];
-    let mut rng = Rng::new(21);
+    let mut rng = DiscRng::new(21);
     let img: Image<u8> = render(400, 240, &discs, 20.0, 3.0, 255, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
     let full = p.process(img.view(), None, None).unwrap();
@@ -604,7 +604,7 @@ fn roi_and_full_frame_agree_and_trace_is_filled() {
 #[test]
 fn paper_exact_and_ellipse_variants_run() {
     let discs = [disc(40.3, 30.6, 12.0)];
-    let mut rng = Rng::new(31);
+    let mut rng = DiscRng::new(31);
     let img: Image<u8> = render(96, 64, &discs, 20.0, 2.0, 255, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::paper_exact()).unwrap();
     let d = p.process(img.view(), None, None).unwrap();
@@ -642,7 +642,7 @@ mod no_panic {
             paper in any::<bool>(),
             wide in any::<bool>(),
         ) {
-            let mut rng = crate::adaptive::testutil::Rng::new(seed);
+            let mut rng = crate::adaptive::testutil::DiscRng::new(seed);
             let img8 = Image::from_fn(w, h, |_, _| {
                 let u = rng.uniform();
                 if bright && u > 0.7 { 255 } else { (u * 80.0) as u8 }
@@ -808,7 +808,7 @@ fn bright_background() {
             plateau: 200.0,
         })
         .collect();
-    let mut rng = Rng::new(41);
+    let mut rng = DiscRng::new(41);
     let img: Image<u8> = render(320, 80, &discs, 150.0, 4.0, 255, &mut rng);
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
     let d = p.process(img.view(), None, None).unwrap();

@@ -280,22 +280,12 @@ fn normal_equations(points: &[Point], c: &Circle) -> (f64, Matrix3<f64>, Vector3
 ///   fit (noise-free points, a cost at the rounding level) a step is not
 ///   rejected for rounding alone.
 const GEOMETRIC: Schedule = Schedule {
-    initial_lambda: 0.0,
-    increase: 10.0,
-    decrease: 0.1,
-    floor: LambdaFloor::ZeroBelow {
-        threshold: 1e-12,
-        restart: 1e-6,
-    },
-    damping: Damping::Multiplicative,
-    iteration: Iteration::UntilAccepted { max_trials: 30 },
-    max_lambda: None,
     accept: Acceptance {
         finite_only: true,
         relative: 1e-15,
         absolute: 1e-300,
     },
-    small_rejected_step: None,
+    ..Schedule::GAUSS_NEWTON
 };
 
 /// The geometric circle model `p = [cx, cy, r]` over a set of points.

@@ -261,6 +261,25 @@ impl Schedule {
         small_rejected_step: Some(1e-2),
     };
 
+    /// Gauss–Newton first (λ = 0), damped only after a failed trial — from 1e-6,
+    /// then ×10 — and back ×0.1 to 0 below 1e-12; multiplicative damping
+    /// `A_kk·(1 + λ)`; an iteration is one accepted step within at most 30
+    /// trials. For a start that is already close (the geometric circle fit).
+    pub const GAUSS_NEWTON: Schedule = Schedule {
+        initial_lambda: 0.0,
+        increase: 10.0,
+        decrease: 0.1,
+        floor: LambdaFloor::ZeroBelow {
+            threshold: 1e-12,
+            restart: 1e-6,
+        },
+        damping: Damping::Multiplicative,
+        iteration: Iteration::UntilAccepted { max_trials: 30 },
+        max_lambda: None,
+        accept: Acceptance::NOT_HIGHER,
+        small_rejected_step: None,
+    };
+
     fn raised(&self, lambda: f64) -> f64 {
         match self.floor {
             LambdaFloor::ZeroBelow { restart, .. } if lambda == 0.0 => restart,
@@ -433,21 +452,7 @@ pub fn minimize<const N: usize, M: LeastSquares<N>>(
 mod tests {
     use super::*;
 
-    /// Gauss–Newton from λ = 0, damped only after a failed trial.
-    const GAUSS_NEWTON: Schedule = Schedule {
-        initial_lambda: 0.0,
-        increase: 10.0,
-        decrease: 0.1,
-        floor: LambdaFloor::ZeroBelow {
-            threshold: 1e-12,
-            restart: 1e-6,
-        },
-        damping: Damping::Multiplicative,
-        iteration: Iteration::UntilAccepted { max_trials: 30 },
-        max_lambda: None,
-        accept: Acceptance::NOT_HIGHER,
-        small_rejected_step: None,
-    };
+    const GAUSS_NEWTON: Schedule = Schedule::GAUSS_NEWTON;
 
     const MARQUARDT: Schedule = Schedule::MARQUARDT;
 

@@ -687,11 +687,13 @@ const CORE_LAYERS: &[(&str, u8)] = &[
     ("track/roi.rs", 3),
     ("adaptive/", 4),
     ("fpga/", 4),
-    ("track/", 5),
-    ("sim/", 6),
-    ("eval/", 7),
-    ("registry.rs", 8),
-    ("lib.rs", 9),
+    // `auto` chooses per spot between paper 1's disc model and its own fits.
+    ("auto/", 5),
+    ("track/", 6),
+    ("sim/", 7),
+    ("eval/", 8),
+    ("registry.rs", 9),
+    ("lib.rs", 10),
 ];
 
 fn core_layer(rel_path: &str) -> Option<u8> {

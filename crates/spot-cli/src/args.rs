@@ -34,8 +34,8 @@ pub enum Command {
 /// Options shared by everything that builds a method.
 #[derive(Args, Debug, Clone)]
 pub struct MethodArgs {
-    /// The method: adaptive, zernike, gauss, centroid, fpga, fpga-fixed.
-    #[arg(short, long, default_value = "gauss")]
+    /// The method: auto (default: per spot the model the data support), adaptive, zernike, gauss, centroid, fpga, fpga-fixed.
+    #[arg(short, long, default_value = "auto")]
     pub method: String,
     /// Parameters from a JSON file (as printed by `spot params METHOD`); keys left out keep their defaults.
     #[arg(long, value_name = "FILE")]

@@ -32,6 +32,7 @@
 #![warn(missing_docs)]
 
 pub mod adaptive;
+pub mod auto;
 pub mod baselines;
 #[cfg(feature = "serde")]
 pub mod config;
@@ -57,5 +58,5 @@ pub use error::Error;
 pub use geom::{Circle, Ellipse, Point, Rect, Transform};
 pub use image::{Frame, FrameView, Image, ImageView, Pixel};
 pub use locator::Locator;
-pub use spot::{Detections, Flags, MethodKind, Spot};
+pub use spot::{Detections, Flags, MethodKind, Spot, SpotModel};
 pub use trace::Trace;

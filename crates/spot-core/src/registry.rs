@@ -31,6 +31,7 @@
 
 use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
 use crate::adaptive::traditional::{TraditionalParams, TraditionalZernike};
+use crate::auto::pipeline::{AutoLocator, AutoParams};
 use crate::baselines::locators::{CentroidLocator, CentroidParams, GaussLocator, GaussParams};
 use crate::error::Error;
 use crate::fpga::fixed::FpgaFixed;
@@ -52,6 +53,8 @@ use crate::track::{Tracker, TrackerParams};
 )]
 #[non_exhaustive]
 pub enum MethodConfig {
+    /// [`MethodKind::Auto`], the default.
+    Auto(AutoParams),
     /// [`MethodKind::Centroid`].
     Centroid(CentroidParams),
     /// [`MethodKind::Gauss`].
@@ -70,6 +73,7 @@ pub enum MethodConfig {
 macro_rules! with_params {
     ($config:expr, |$p:ident| $body:expr) => {
         match $config {
+            MethodConfig::Auto($p) => $body,
             MethodConfig::Centroid($p) => $body,
             MethodConfig::Gauss($p) => $body,
             MethodConfig::Adaptive($p) => $body,
@@ -84,6 +88,7 @@ impl MethodConfig {
     /// The corrected defaults of a method.
     pub fn default_for(kind: MethodKind) -> MethodConfig {
         match kind {
+            MethodKind::Auto => MethodConfig::Auto(AutoParams::default()),
             MethodKind::Centroid => MethodConfig::Centroid(CentroidParams::default()),
             MethodKind::Gauss => MethodConfig::Gauss(GaussParams::default()),
             MethodKind::Adaptive => MethodConfig::Adaptive(AdaptiveParams::default()),
@@ -101,13 +106,16 @@ impl MethodConfig {
             MethodKind::Zernike => MethodConfig::Zernike(TraditionalParams::paper_exact()),
             MethodKind::Fpga => MethodConfig::Fpga(FpgaParams::paper_exact()),
             MethodKind::FpgaFixed => MethodConfig::FpgaFixed(FpgaParams::paper_exact()),
-            MethodKind::Centroid | MethodKind::Gauss => MethodConfig::default_for(kind),
+            MethodKind::Auto | MethodKind::Centroid | MethodKind::Gauss => {
+                MethodConfig::default_for(kind)
+            }
         }
     }
 
     /// Which method this configures.
     pub fn kind(&self) -> MethodKind {
         match self {
+            MethodConfig::Auto(_) => MethodKind::Auto,
             MethodConfig::Centroid(_) => MethodKind::Centroid,
             MethodConfig::Gauss(_) => MethodKind::Gauss,
             MethodConfig::Adaptive(_) => MethodKind::Adaptive,
@@ -120,6 +128,7 @@ impl MethodConfig {
     /// The saturation level in grey values (`None` = the storage maximum).
     pub fn saturation(&self) -> Option<u32> {
         match self {
+            MethodConfig::Auto(p) => p.saturation,
             MethodConfig::Centroid(p) => p.saturation,
             MethodConfig::Gauss(p) => p.saturation,
             MethodConfig::Adaptive(p) => p.saturation,
@@ -131,6 +140,7 @@ impl MethodConfig {
     /// Sets the saturation level, wherever the method keeps it.
     pub fn set_saturation(&mut self, saturation: Option<u32>) {
         match self {
+            MethodConfig::Auto(p) => p.saturation = saturation,
             MethodConfig::Centroid(p) => p.saturation = saturation,
             MethodConfig::Gauss(p) => p.saturation = saturation,
             MethodConfig::Adaptive(p) => p.saturation = saturation,
@@ -154,6 +164,7 @@ impl MethodConfig {
         use crate::config::apply_overrides;
         let context = format!("method `{}`", self.kind());
         Ok(match self {
+            MethodConfig::Auto(p) => MethodConfig::Auto(apply_overrides(p, overrides, &context)?),
             MethodConfig::Centroid(p) => {
                 MethodConfig::Centroid(apply_overrides(p, overrides, &context)?)
             }
@@ -197,6 +208,7 @@ impl MethodConfig {
         };
         let context = format!("method `{}`", self.kind());
         Ok(match self {
+            MethodConfig::Auto(p) => MethodConfig::Auto(apply_patch(p, patch, &context)?),
             MethodConfig::Centroid(p) => MethodConfig::Centroid(apply_patch(p, patch, &context)?),
             MethodConfig::Gauss(p) => MethodConfig::Gauss(apply_patch(p, patch, &context)?),
             MethodConfig::Adaptive(p) => MethodConfig::Adaptive(apply_patch(p, patch, &context)?),
@@ -217,6 +229,7 @@ impl MethodConfig {
 pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
     config.validate()?;
     Ok(match config {
+        MethodConfig::Auto(p) => Box::new(AutoLocator::new(p.clone())?),
         MethodConfig::Centroid(p) => Box::new(CentroidLocator::new(p.clone())?),
         MethodConfig::Gauss(p) => Box::new(GaussLocator::new(p.clone())?),
         MethodConfig::Adaptive(p) => Box::new(AdaptivePipeline::new(p.clone())?),

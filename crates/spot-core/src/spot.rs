@@ -141,8 +141,12 @@ pub struct Spot {
     pub radius: f64,
     /// Highest grey value of the spot's pixels above the local background.
     pub peak: f64,
-    /// Sum of the spot's grey values above the local background.
+    /// Sum of the spot's grey values above the local background (a fitted
+    /// model's total flux where the method fits one).
     pub flux: f64,
+    /// Estimated 1σ uncertainty of `flux`, DN, where the method can estimate it.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub flux_err: Option<f64>,
     /// Estimated 1σ uncertainty of `x` in pixels, where the method can estimate it.
     pub sigma_x: Option<f64>,
     /// Estimated 1σ uncertainty of `y` in pixels.
@@ -151,6 +155,9 @@ pub struct Spot {
     pub flags: Flags,
     /// The method that produced the spot.
     pub method: MethodKind,
+    /// The model its position comes from (a method may use several).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub model: SpotModel,
     /// Where a tracker predicted the spot before measuring it (not the measurement).
     pub predicted: Option<Point>,
     /// A tracker's filtered (smoothed) position, reported beside, never instead of,
@@ -168,10 +175,12 @@ impl Spot {
             radius: f64::NAN,
             peak: f64::NAN,
             flux: f64::NAN,
+            flux_err: None,
             sigma_x: None,
             sigma_y: None,
             flags: Flags::NONE,
             method,
+            model: SpotModel::default_for(method),
             predicted: None,
             filtered: None,
         }
@@ -180,6 +189,85 @@ impl Spot {
     /// The centre as a point.
     pub fn center(&self) -> Point {
         Point::new(self.x, self.y)
+    }
+}
+
+/// The model a spot's position was estimated with: the `model` column.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[non_exhaustive]
+pub enum SpotModel {
+    /// A pixel-integrated Gaussian fitted alone.
+    #[default]
+    Gaussian,
+    /// One component of a joint fit of several Gaussians sharing pixels (a blend).
+    GaussianGroup,
+    /// The clipped (saturated) disc profile of an over-exposed marker.
+    ClippedDisc,
+    /// A circle fitted to sub-pixel edge points.
+    Circle,
+    /// The intensity-weighted centroid.
+    Centroid,
+    /// Paper 2's distance-weighted quadratic surface.
+    Quadratic,
+}
+
+impl SpotModel {
+    /// The model a method reports unless it says otherwise.
+    pub const fn default_for(method: MethodKind) -> Self {
+        match method {
+            MethodKind::Auto | MethodKind::Gauss => SpotModel::Gaussian,
+            MethodKind::Centroid => SpotModel::Centroid,
+            MethodKind::Adaptive => SpotModel::ClippedDisc,
+            MethodKind::Zernike => SpotModel::Circle,
+            MethodKind::Fpga | MethodKind::FpgaFixed => SpotModel::Quadratic,
+        }
+    }
+
+    /// The name in CSV and JSON output.
+    pub const fn name(self) -> &'static str {
+        match self {
+            SpotModel::Gaussian => "gaussian",
+            SpotModel::GaussianGroup => "gaussian-group",
+            SpotModel::ClippedDisc => "clipped-disc",
+            SpotModel::Circle => "circle",
+            SpotModel::Centroid => "centroid",
+            SpotModel::Quadratic => "quadratic",
+        }
+    }
+
+    /// Every model.
+    pub const ALL: [SpotModel; 6] = [
+        SpotModel::Gaussian,
+        SpotModel::GaussianGroup,
+        SpotModel::ClippedDisc,
+        SpotModel::Circle,
+        SpotModel::Centroid,
+        SpotModel::Quadratic,
+    ];
+}
+
+impl std::fmt::Display for SpotModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for SpotModel {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self, Error> {
+        SpotModel::ALL
+            .into_iter()
+            .find(|m| m.name() == s.trim())
+            .ok_or_else(|| Error::Parse {
+                what: "model".into(),
+                line: 0,
+                message: format!(
+                    "unknown model `{s}`; valid models: {}",
+                    SpotModel::ALL.map(|m| m.name()).join(", ")
+                ),
+            })
     }
 }
 
@@ -243,6 +331,9 @@ impl Detections {
 #[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
 #[non_exhaustive]
 pub enum MethodKind {
+    /// The default: per spot, the model the data support (clipped disc,
+    /// pixel-integrated Gaussian, joint fit of a blend), see [`crate::auto`].
+    Auto,
     /// Intensity-weighted centroid with local background subtraction.
     Centroid,
     /// Pixel-integrated 2-D Gaussian least-squares fit (Levenberg–Marquardt).
@@ -259,7 +350,8 @@ pub enum MethodKind {
 
 impl MethodKind {
     /// Every method, in the order the CLI lists them.
-    pub const ALL: [MethodKind; 6] = [
+    pub const ALL: [MethodKind; 7] = [
+        MethodKind::Auto,
         MethodKind::Adaptive,
         MethodKind::Zernike,
         MethodKind::Gauss,
@@ -271,6 +363,7 @@ impl MethodKind {
     /// The name used on the command line, in CSV files and in Python.
     pub const fn name(self) -> &'static str {
         match self {
+            MethodKind::Auto => "auto",
             MethodKind::Centroid => "centroid",
             MethodKind::Gauss => "gauss",
             MethodKind::Adaptive => "adaptive",
@@ -283,6 +376,9 @@ impl MethodKind {
     /// One line saying what the method is.
     pub const fn description(self) -> &'static str {
         match self {
+            MethodKind::Auto => {
+                "default: per spot the model the data support (clipped disc, Gaussian, joint fit of a blend)"
+            }
             MethodKind::Centroid => {
                 "intensity-weighted centroid after local background subtraction (baseline)"
             }
@@ -363,7 +459,7 @@ pub mod csv {
     use std::fmt::{self, Write};
 
     /// The columns, in order.
-    pub const COLUMNS: [&str; 16] = [
+    pub const COLUMNS: [&str; 18] = [
         "frame",
         "file",
         "id",
@@ -372,10 +468,12 @@ pub mod csv {
         "radius",
         "peak",
         "flux",
+        "flux_err",
         "sigma_x",
         "sigma_y",
         "flags",
         "method",
+        "model",
         "predicted_x",
         "predicted_y",
         "filtered_x",
@@ -405,11 +503,11 @@ pub mod csv {
             out.write_char(',')?;
             write_num(out, Some(v))?;
         }
-        for v in [s.sigma_x, s.sigma_y] {
+        for v in [s.flux_err, s.sigma_x, s.sigma_y] {
             out.write_char(',')?;
             write_num(out, v)?;
         }
-        write!(out, ",{},{}", s.flags, s.method)?;
+        write!(out, ",{},{},{}", s.flags, s.method, s.model)?;
         let (p, f) = (s.predicted, s.filtered);
         for v in [
             p.map(|p| p.x),

@@ -83,6 +83,10 @@ pub fn spot_columns<'py>(
     cols.set_item("peak", PyArray1::from_vec(py, f64s(&|s| s.peak)))?;
     cols.set_item("flux", PyArray1::from_vec(py, f64s(&|s| s.flux)))?;
     cols.set_item(
+        "flux_err",
+        PyArray1::from_vec(py, f64s(&|s| s.flux_err.unwrap_or(nan))),
+    )?;
+    cols.set_item(
         "sigma_x",
         PyArray1::from_vec(py, f64s(&|s| s.sigma_x.unwrap_or(nan))),
     )?;
@@ -97,6 +101,10 @@ pub fn spot_columns<'py>(
     cols.set_item(
         "method",
         PyList::new(py, d.spots.iter().map(|s| s.method.name()))?,
+    )?;
+    cols.set_item(
+        "model",
+        PyList::new(py, d.spots.iter().map(|s| s.model.name()))?,
     )?;
     cols.set_item(
         "predicted_x",

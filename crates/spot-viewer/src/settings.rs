@@ -109,7 +109,7 @@ pub struct Settings {
 impl Default for Settings {
     fn default() -> Self {
         Settings {
-            method: MethodKind::Adaptive.name().to_string(),
+            method: MethodKind::Auto.name().to_string(),
             params: BTreeMap::new(),
             overlays: BTreeMap::new(),
             display: Display::default(),
@@ -124,9 +124,9 @@ impl Default for Settings {
 }
 
 impl Settings {
-    /// The chosen method (adaptive when the stored name is unknown).
+    /// The chosen method (auto when the stored name is unknown).
     pub fn method_kind(&self) -> MethodKind {
-        self.method.parse().unwrap_or(MethodKind::Adaptive)
+        self.method.parse().unwrap_or(MethodKind::Auto)
     }
 
     /// The parameter tree of `kind`: the stored one, else the defaults.

@@ -99,7 +99,7 @@ use crate::geom::{Circle, Point, Transform};
 use crate::image::{FrameView, ImageView, Pixel};
 use crate::locator::Locator;
 use crate::spot::MethodKind;
-use crate::spot::{Detections, Flags, Spot};
+use crate::spot::{Detections, Flags, Spot, SpotModel};
 use crate::trace::{Mask, Trace, record};
 use crate::track::roi::RoiParams;
 
@@ -499,6 +499,7 @@ impl Blob {
 
 /// `spot` at centroid `c`, with the radius of a disc of the blob's area.
 fn at_centroid(mut spot: Spot, c: Point, region: &Region) -> Spot {
+    spot.model = SpotModel::Centroid;
     spot.x = c.x;
     spot.y = c.y;
     spot.radius = (region.area as f64 / std::f64::consts::PI).sqrt();
@@ -549,6 +550,7 @@ struct GaussAlternative {
 /// `spot` with the Gaussian's centre, σ as radius, uncertainties and flags
 /// (plus `FALLBACK`: the paper's edge model did not produce it).
 fn apply_gaussian(mut spot: Spot, g: &GaussAlternative) -> Spot {
+    spot.model = SpotModel::Gaussian;
     spot.x = g.center.x;
     spot.y = g.center.y;
     spot.radius = g.sigma;
@@ -1269,6 +1271,7 @@ impl SpotStages {
         p: &AdaptiveParams,
         trace: &mut Option<&mut Trace>,
     ) -> EdgeSpot {
+        spot.model = SpotModel::Circle;
         if p.shape != ShapeFit::Circle {
             return edge;
         }
@@ -1304,6 +1307,7 @@ impl SpotStages {
                         disc_rms: Some(df.rms),
                     };
                     spot.flags.set_if(Flags::NOT_CONVERGED, !df.converged);
+                    spot.model = SpotModel::ClippedDisc;
                 }
                 None => {
                     spot.flags.insert(Flags::FALLBACK);

@@ -236,7 +236,51 @@ pub(crate) fn is_hot<P: Pixel>(
     ratio: f64,
     noise: f64,
 ) -> bool {
-    let (px, py) = (c.peak_x as i64, c.peak_y as i64);
+    pixel_is_hot(view, c.peak_x, c.peak_y, bg, ratio, noise)
+}
+
+/// A spot in a component whose peak is a hot pixel (a hot pixel on a spot's
+/// wing or next to it): the brightest pixel of the component's box that is
+/// not itself hot, stands more than 4 noise σ above `bg` and has at least two
+/// 4-neighbours above 1σ (a spot is wider than a pixel; lone noise is not).
+/// Returns its `(value, x, y)`; `None` when the component is the hot pixel alone.
+pub(crate) fn spot_beside_hot_peak<P: Pixel>(
+    view: ImageView<'_, P>,
+    c: &Component,
+    bg: impl Fn(usize, usize) -> f64,
+    ratio: f64,
+    noise: f64,
+) -> Option<(u32, usize, usize)> {
+    let mut best: Option<(u32, usize, usize)> = None;
+    for y in c.y0..=c.y1 {
+        for x in c.x0..=c.x1 {
+            let v = view.get(x, y).to_u32();
+            let b = bg(x, y);
+            if (v as f64 - b) <= 4.0 * noise || best.is_some_and(|(bv, _, _)| v <= bv) {
+                continue;
+            }
+            let lit = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
+                .iter()
+                .filter_map(|&(dx, dy)| view.get_checked(x as i64 + dx, y as i64 + dy))
+                .filter(|&n| n.to_f64() - b > noise)
+                .count();
+            if lit >= 2 && !pixel_is_hot(view, x, y, b, ratio, noise) {
+                best = Some((v, x, y));
+            }
+        }
+    }
+    best
+}
+
+fn pixel_is_hot<P: Pixel>(
+    view: ImageView<'_, P>,
+    x: usize,
+    y: usize,
+    bg: f64,
+    ratio: f64,
+    noise: f64,
+) -> bool {
+    let (px, py) = (x as i64, y as i64);
     let mut nmax = f64::NEG_INFINITY;
     for dy in -1..=1 {
         for dx in -1..=1 {
@@ -251,7 +295,7 @@ pub(crate) fn is_hot<P: Pixel>(
     if !nmax.is_finite() {
         return false; // a 1×1 frame: nothing to compare with
     }
-    let peak = c.peak as f64 - bg;
+    let peak = view.get(x, y).to_f64() - bg;
     // The neighbour's excess is floored at one noise σ so that a faint
     // spot whose neighbours sit in the noise is not called hot by chance.
     let neigh = (nmax - bg).max(noise).max(0.0);

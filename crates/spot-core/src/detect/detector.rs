@@ -24,7 +24,9 @@
 
 use crate::detect::background::{BackgroundMesh, BackgroundMeshParams};
 use crate::detect::blend::{BlendParams, BlendTest};
-use crate::detect::components::{Component, ComponentLabels, ComponentParams, is_hot};
+use crate::detect::components::{
+    Component, ComponentLabels, ComponentParams, is_hot, spot_beside_hot_peak,
+};
 use crate::detect::cutout::{Candidate, CutoutParams, background_plane, flag_overlaps};
 use crate::detect::noise::NoiseSampler;
 use crate::detect::smooth::{Smoother, SmoothingParams};
@@ -212,8 +214,8 @@ impl Detector {
     /// Rejection, flags and cut-outs of the labelled components.
     fn finish<P: Pixel>(&mut self, view: ImageView<'_, P>, mut trace: Option<&mut Trace>) {
         for ci in 0..self.labels.components().len() {
-            let c = self.labels.components()[ci];
-            if self.rejected(view, &c, trace.as_deref_mut()) {
+            let mut c = self.labels.components()[ci];
+            if self.rejected(view, &mut c, trace.as_deref_mut()) {
                 continue;
             }
             let cand = self.candidate(view, &c);
@@ -228,11 +230,13 @@ impl Detector {
     }
 
     /// Whether component `c` is dropped for its area or as a hot pixel
-    /// (counted in the stats, noted in the trace).
+    /// (counted in the stats, noted in the trace). A component whose peak is
+    /// a hot pixel but which holds a spot beside it is kept, its peak moved to
+    /// the spot.
     fn rejected<P: Pixel>(
         &mut self,
         view: ImageView<'_, P>,
-        c: &Component,
+        c: &mut Component,
         trace: Option<&mut Trace>,
     ) -> bool {
         let p = &self.params.components;
@@ -251,6 +255,14 @@ impl Detector {
         let bg_peak = self.mesh.at(c.peak_x as f64, c.peak_y as f64);
         if p.hot_pixel_ratio > 0.0 && is_hot(view, c, bg_peak, p.hot_pixel_ratio, self.stats.noise)
         {
+            let mesh = &self.mesh;
+            let bg = |x: usize, y: usize| mesh.at(x as f64, y as f64);
+            if let Some((v, x, y)) =
+                spot_beside_hot_peak(view, c, bg, p.hot_pixel_ratio, self.stats.noise)
+            {
+                (c.peak, c.peak_x, c.peak_y) = (v, x, y);
+                return false;
+            }
             self.stats.hot_pixels += 1;
             if let Some(t) = trace {
                 t.notes.push(format!(

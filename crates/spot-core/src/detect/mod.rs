@@ -14,5 +14,6 @@ pub mod components;
 pub mod cutout;
 pub mod detector;
 pub mod noise;
+pub mod outliers;
 pub mod smooth;
 pub mod threshold;

@@ -13,7 +13,7 @@ Main entry points
 :func:`detect`
     spots of one frame (2-D ``uint8``/``uint16`` array) or a list of frames
     (in parallel), as a numpy structured array.
-:class:`AdaptiveParams`, :class:`ZernikeParams`, :class:`GaussParams`, :class:`CentroidParams`, :class:`FpgaParams`, :class:`FpgaFixedParams`
+:class:`AutoParams`, :class:`AdaptiveParams`, :class:`ZernikeParams`, :class:`GaussParams`, :class:`CentroidParams`, :class:`FpgaParams`, :class:`FpgaFixedParams`
     the parameters of each method, defaults read from the core.
 :class:`Tracker`, :func:`track`
     multi-frame tracking with stable ids, paper 1's predicted ROI and
@@ -74,6 +74,7 @@ from . import errors, fpga
 
 __version__: str = _native.__version__
 
+AutoParams = PARAMS["auto"]
 AdaptiveParams = PARAMS["adaptive"]
 ZernikeParams = PARAMS["zernike"]
 GaussParams = PARAMS["gauss"]
@@ -92,6 +93,7 @@ __all__ = [
     "Params",
     "ParamGroup",
     "params_class",
+    "AutoParams",
     "AdaptiveParams",
     "ZernikeParams",
     "GaussParams",

@@ -73,10 +73,11 @@ def detect(
         or misaligned data) is copied once into a packed buffer; the result is
         the same either way.
     method
+        ``"auto"`` (the default: per spot the model the data support),
         ``"adaptive"`` (paper 1), ``"zernike"``, ``"gauss"``, ``"centroid"``,
         ``"fpga"`` (paper 2, f64 reference) or ``"fpga-fixed"`` (bit-accurate
         fixed-point model); see :data:`spot.METHODS`. Default: the method of
-        ``params`` if given, else ``"adaptive"``.
+        ``params`` if given, else ``"auto"``.
     params
         A parameter object (:class:`spot.AdaptiveParams`, ...), a dict of
         parameters (partial; the rest keep their defaults), or ``None`` for the

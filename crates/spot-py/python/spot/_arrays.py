@@ -16,8 +16,10 @@ __all__ = ["SPOT_DTYPE", "TRUTH_DTYPE", "Flags", "as_image"]
 #: The fields of a spot table, as returned by :func:`spot.detect`. ``frame`` is
 #: the index of the frame in its list (0 for a single image), ``id`` the index
 #: in the frame after sorting (or a stable track id from a tracker);
-#: ``sigma_x``/``sigma_y`` and the ``predicted_*``/``filtered_*`` positions are
-#: NaN where the method has none. The same columns as ``spot detect``'s CSV
+#: ``flux_err``, ``sigma_x``/``sigma_y`` and the ``predicted_*``/``filtered_*``
+#: positions are NaN where the method has none; ``model`` names the model the
+#: position comes from (``gaussian``, ``gaussian-group``, ``clipped-disc``,
+#: ``circle``, ``centroid``, ``quadratic``). The same columns as ``spot detect``'s CSV
 #: (without ``file``).
 SPOT_DTYPE = np.dtype(
     [
@@ -28,10 +30,12 @@ SPOT_DTYPE = np.dtype(
         ("radius", "<f8"),
         ("peak", "<f8"),
         ("flux", "<f8"),
+        ("flux_err", "<f8"),
         ("sigma_x", "<f8"),
         ("sigma_y", "<f8"),
         ("flags", "<u4"),
         ("method", "<U10"),
+        ("model", "<U14"),
         ("predicted_x", "<f8"),
         ("predicted_y", "<f8"),
         ("filtered_x", "<f8"),

@@ -379,7 +379,7 @@ def resolve(method: Optional[str], params: Any, overrides: Mapping) -> "_native.
     """The native configuration for ``detect``-style arguments."""
     name = _native.method_name(method) if method is not None else None
     if params is None:
-        config = _default_config(name or "adaptive")
+        config = _default_config(name or "auto")
     elif isinstance(params, Params):
         if name is None or name == params.method:
             config = params._config
@@ -395,7 +395,7 @@ def resolve(method: Optional[str], params: Any, overrides: Mapping) -> "_native.
         if "method" in params and "params" in params and set(params) == {"method", "params"}:
             cls = params_class(name or str(params["method"]))
         else:
-            cls = params_class(name or "adaptive")
+            cls = params_class(name or "auto")
         config = cls.from_dict(params)._config
     elif isinstance(params, _native.Config):
         config = params

@@ -1,0 +1,248 @@
+//! How many spots a window holds: the seeds of a joint fit, and the test that
+//! adds a component where the data support one more.
+//!
+//! 1. **Seeds**: local maxima of the 3×3-binomial-smoothed window above the
+//!    background, higher than [`DeblendParams::seed_sigma`] times the smoothed
+//!    noise, merged when closer than [`DeblendParams::merge_distance`].
+//! 2. **Split test**: after a fit with `K` components, the largest peak of the
+//!    smoothed residual inside the candidate is a new component's start. The
+//!    `K + 1` fit replaces the `K` fit when the likelihood says so — the cost
+//!    (−2 ln L up to a constant) falls by more than the Bayesian information
+//!    criterion's `3·ln n` for three more parameters times
+//!    [`DeblendParams::penalty`] — and the new component is a spot, not a
+//!    patch on a model that does not fit: it carries at least
+//!    [`DeblendParams::min_flux_fraction`] of the group's flux, lies at least
+//!    [`DeblendParams::min_separation`] widths from every other component, and
+//!    the fall explains at least [`DeblendParams::min_explained`] of the `K`
+//!    fit's excess cost over its degrees of freedom. No fixed distance decides:
+//!    two equal spots 1 FWHM apart are split when the photons show two.
+
+use crate::auto::psf_fit::{GroupFit, MAX_COMPONENTS, Window};
+use crate::error::{Error, check};
+use crate::geom::Rect;
+
+/// Parameters of seeding and splitting (key `deblend`).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct DeblendParams {
+    /// Most components in one joint fit, 1..=4. Default 4.
+    pub max_components: usize,
+    /// A seed rises this many σ of the smoothed noise above the background. Default 5.
+    pub seed_sigma: f64,
+    /// Seeds closer than this merge, px. Default 1.5.
+    pub merge_distance: f64,
+    /// Run the split test. Default true.
+    pub split: bool,
+    /// Factor on the information criterion's `3·ln n`. Default 1.
+    pub penalty: f64,
+    /// Smallest share of the group's flux in a new component. Default 0.03.
+    pub min_flux_fraction: f64,
+    /// Smallest distance of a new component from the others, in Gaussian widths. Default 0.8.
+    pub min_separation: f64,
+    /// Smallest share of the excess cost (cost − degrees of freedom) the new
+    /// component explains. Default 0.3.
+    pub min_explained: f64,
+}
+
+impl Default for DeblendParams {
+    fn default() -> Self {
+        DeblendParams {
+            max_components: MAX_COMPONENTS,
+            seed_sigma: 5.0,
+            merge_distance: 1.5,
+            split: true,
+            penalty: 1.0,
+            min_flux_fraction: 0.03,
+            min_separation: 0.8,
+            min_explained: 0.3,
+        }
+    }
+}
+
+impl DeblendParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check::int_in_range(
+            "deblend.max_components",
+            self.max_components,
+            1,
+            MAX_COMPONENTS,
+        )?;
+        check::in_range("deblend.seed_sigma", self.seed_sigma, 0.0, 1e6)?;
+        check::in_range("deblend.merge_distance", self.merge_distance, 0.0, 1e3)?;
+        check::in_range("deblend.penalty", self.penalty, 0.0, 1e6)?;
+        check::in_range(
+            "deblend.min_flux_fraction",
+            self.min_flux_fraction,
+            0.0,
+            1.0,
+        )?;
+        check::in_range("deblend.min_separation", self.min_separation, 0.0, 100.0)?;
+        check::in_range("deblend.min_explained", self.min_explained, 0.0, 1.0)
+    }
+
+    /// Whether the `K + 1` fit `split` replaces the `K` fit `base`.
+    pub(crate) fn accepts(&self, base: &GroupFit, split: &GroupFit) -> bool {
+        let n = base.pixels.max(2) as f64;
+        let fall = base.cost - split.cost;
+        let excess = base.cost - (base.pixels.saturating_sub(base.parameters())) as f64;
+        if !(fall > self.penalty * 3.0 * n.ln()) || fall < self.min_explained * excess {
+            return false;
+        }
+        let total: f64 = split.components.iter().map(|c| c.flux).sum();
+        let min_d = self.min_separation * split.sigma;
+        split.components.iter().enumerate().all(|(a, ca)| {
+            ca.flux >= self.min_flux_fraction * total
+                && split.components[a + 1..]
+                    .iter()
+                    .all(|cb| (ca.x - cb.x).hypot(ca.y - cb.y) >= min_d)
+        })
+    }
+}
+
+/// A seed: a local maximum of the smoothed window, window coordinates, its
+/// height above the background (smoothed, DN).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Seed {
+    pub x: f64,
+    pub y: f64,
+    pub height: f64,
+}
+
+/// The 3×3-binomial smoothing of `values − background` over the window (edge
+/// pixels use the available neighbours, renormalised).
+pub(crate) fn smoothed_excess(
+    win: &Window,
+    values: &[f64],
+    background: impl Fn(usize, usize) -> f64,
+    out: &mut Vec<f64>,
+) {
+    let (w, h) = (win.width, win.height);
+    out.clear();
+    out.resize(w * h, 0.0);
+    for j in 0..h {
+        for i in 0..w {
+            let (mut sum, mut weight) = (0.0, 0.0);
+            for dj in -1i64..=1 {
+                for di in -1i64..=1 {
+                    let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                    if ni < 0 || nj < 0 || ni >= w as i64 || nj >= h as i64 {
+                        continue;
+                    }
+                    let idx = nj as usize * w + ni as usize;
+                    if !win.used[idx] {
+                        continue;
+                    }
+                    let k = [1.0, 2.0, 1.0][(di + 1) as usize] * [1.0, 2.0, 1.0][(dj + 1) as usize];
+                    sum += k * (values[idx] - background(ni as usize, nj as usize));
+                    weight += k;
+                }
+            }
+            out[j * w + i] = if weight > 0.0 { sum / weight } else { 0.0 };
+        }
+    }
+}
+
+/// Local maxima of `smoothed` above `level` inside `inside` (window
+/// coordinates), highest first, merged closer than `merge`; a lower maximum
+/// is kept only when the straight path to every higher one dips below it by
+/// more than `level` (a separate spot, not a bump on a wing).
+pub(crate) fn seeds(
+    smoothed: &[f64],
+    w: usize,
+    h: usize,
+    inside: Rect,
+    level: f64,
+    merge: f64,
+) -> Vec<Seed> {
+    let mut found = Vec::new();
+    for j in inside.y..inside.bottom().min(h) {
+        for i in inside.x..inside.right().min(w) {
+            let v = smoothed[j * w + i];
+            if !(v > level) {
+                continue;
+            }
+            let mut is_max = true;
+            for dj in -1i64..=1 {
+                for di in -1i64..=1 {
+                    let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                    if (di, dj) == (0, 0) || ni < 0 || nj < 0 || ni >= w as i64 || nj >= h as i64 {
+                        continue;
+                    }
+                    let n = smoothed[nj as usize * w + ni as usize];
+                    // Ties go to the first pixel in reading order.
+                    let before = (dj, di) < (0, 0);
+                    if n > v || (n == v && before) {
+                        is_max = false;
+                    }
+                }
+            }
+            if is_max {
+                found.push(Seed {
+                    x: i as f64,
+                    y: j as f64,
+                    height: v,
+                });
+            }
+        }
+    }
+    found.sort_by(|a, b| b.height.total_cmp(&a.height));
+    let mut kept: Vec<Seed> = Vec::with_capacity(found.len());
+    for s in found {
+        let separate = |k: &Seed| {
+            (k.x - s.x).hypot(k.y - s.y) >= merge && path_min(smoothed, w, k, &s) < s.height - level
+        };
+        if kept.iter().all(separate) {
+            kept.push(s);
+        }
+    }
+    kept
+}
+
+/// The lowest value of `smoothed` on the straight path between two seeds
+/// (nearest pixels at half-pixel steps).
+fn path_min(smoothed: &[f64], w: usize, a: &Seed, b: &Seed) -> f64 {
+    let steps = (2.0 * (a.x - b.x).abs().max((a.y - b.y).abs()))
+        .ceil()
+        .max(1.0) as usize;
+    (0..=steps)
+        .map(|t| {
+            let f = t as f64 / steps as f64;
+            let (x, y) = (a.x + f * (b.x - a.x), a.y + f * (b.y - a.y));
+            smoothed[y.round() as usize * w + x.round() as usize]
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seeds_are_maxima_highest_first_and_merged() {
+        let (w, h) = (9, 5);
+        let mut s = vec![0.0; w * h];
+        s[2 * w + 2] = 10.0;
+        s[2 * w + 3] = 9.0; // next to the first: not a maximum
+        s[2 * w + 7] = 20.0;
+        s[0] = 3.0; // below the level
+        let bump = {
+            // A lower maximum on a ridge that never dips: not a seed.
+            let mut r = vec![0.0; w * h];
+            for (i, v) in [12.0, 11.0, 10.0, 9.5, 9.6, 9.0].into_iter().enumerate() {
+                r[2 * w + 1 + i] = v;
+            }
+            r
+        };
+        assert_eq!(seeds(&bump, w, h, Rect::new(0, 0, w, h), 5.0, 1.5).len(), 1);
+        let found = seeds(&s, w, h, Rect::new(0, 0, w, h), 5.0, 1.5);
+        assert_eq!(found.len(), 2);
+        assert_eq!((found[0].x, found[0].y, found[0].height), (7.0, 2.0, 20.0));
+        assert_eq!((found[1].x, found[1].y), (2.0, 2.0));
+        let merged = seeds(&s, w, h, Rect::new(0, 0, w, h), 5.0, 6.0);
+        assert_eq!(merged.len(), 1);
+        let inside = seeds(&s, w, h, Rect::new(0, 0, 4, h), 5.0, 1.5);
+        assert_eq!(inside.len(), 1);
+    }
+}

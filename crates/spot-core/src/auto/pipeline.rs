@@ -1,0 +1,755 @@
+//! `--method auto`: [`AutoLocator`], the default of every front end.
+//!
+//! ```text
+//! frame
+//!  └ detector (background mesh, noise, matched filter, k·σ, components)   detect/
+//!     └ per candidate:
+//!        ├ ≥ disc.min_saturated saturated pixels → clipped-disc model     adaptive/ (paper 1)
+//!        └ otherwise → window: hot/dead pixels masked                      detect::outliers
+//!                      seeds → joint Gaussian fit on a plane              psf_fit, deblend
+//!  └ shot-noise term κ pooled over the frame's fits, every group refitted
+//!    with it, then the split/prune tests                                   deblend
+//! ```
+//!
+//! Every spot says which model gave its position (`model`: `clipped-disc`,
+//! `gaussian`, `gaussian-group`, `centroid` for a failed fit) and carries its
+//! uncertainty (`sigma_x`, `sigma_y`, `flux_err`) from that model's Fisher
+//! information.
+//!
+//! # Example
+//!
+//! ```
+//! use spot_core::auto::{AutoLocator, AutoParams};
+//! use spot_core::image::{FrameView, Image};
+//! use spot_core::locator::Locator;
+//! use spot_core::math::gauss_pixel_fraction;
+//! use spot_core::SpotModel;
+//!
+//! // Two σ = 1.2 px spots 4 px apart on a sloping background.
+//! let img = Image::<u16>::from_fn(40, 32, |x, y| {
+//!     let g = |cx: f64, cy: f64| {
+//!         30000.0 * gauss_pixel_fraction(x as f64, cx, 1.2) * gauss_pixel_fraction(y as f64, cy, 1.2)
+//!     };
+//!     (200.0 + 0.2 * x as f64 + g(17.3, 15.6) + g(21.2, 16.4)).round() as u16
+//! });
+//! let mut auto = AutoLocator::new(AutoParams::default()).unwrap();
+//! let found = auto.locate(FrameView::from(img.view()), None).unwrap();
+//! assert_eq!(found.spots.len(), 2);
+//! assert!(found.spots.iter().all(|s| s.model == SpotModel::GaussianGroup));
+//! assert!((found.spots[0].x - 17.3).abs() < 0.05 && (found.spots[1].x - 21.2).abs() < 0.05);
+//! ```
+
+use crate::adaptive::pipeline::{AdaptiveParams, AdaptivePipeline};
+use crate::auto::deblend::{DeblendParams, Seed, seeds, smoothed_excess};
+use crate::auto::psf_fit::{self, FitLimits, GroupFit, NoiseModel, Start, Window};
+use crate::detect::cutout::Candidate;
+use crate::detect::detector::{Detector, DetectorParams};
+use crate::detect::outliers::{OutlierParams, mark_outliers};
+use crate::error::{Error, check};
+use crate::geom::Rect;
+use crate::image::{FrameView, Image, ImageView, Pixel};
+use crate::locator::Locator;
+use crate::math::gauss_pixel_fraction;
+use crate::spot::{Detections, Flags, MethodKind, Spot, SpotModel};
+use crate::trace::Trace;
+
+/// The joint Gaussian fit's limits (key `fit`).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct PsfFitParams {
+    /// Solver iterations per pass. Default 60.
+    pub max_iterations: usize,
+    /// Convergence tolerance on centres and width, px. Default 1e-4.
+    pub tolerance: f64,
+    /// Narrowest Gaussian, px: a spot is wider than one pixel. Default 0.4.
+    pub min_sigma: f64,
+    /// Widest Gaussian, px. Default 12.
+    pub max_sigma: f64,
+    /// The window reaches this many start widths beyond the candidate's box. Default 3.5.
+    pub margin: f64,
+}
+
+impl Default for PsfFitParams {
+    fn default() -> Self {
+        PsfFitParams {
+            max_iterations: 60,
+            tolerance: 1e-4,
+            min_sigma: 0.4,
+            max_sigma: 12.0,
+            margin: 3.5,
+        }
+    }
+}
+
+impl PsfFitParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check::int_in_range("fit.max_iterations", self.max_iterations, 1, 10_000)?;
+        check::in_range("fit.tolerance", self.tolerance, 1e-12, 1.0)?;
+        check::in_range("fit.min_sigma", self.min_sigma, 0.05, 100.0)?;
+        check::in_range("fit.max_sigma", self.max_sigma, self.min_sigma, 1000.0)?;
+        check::in_range("fit.margin", self.margin, 0.0, 100.0)
+    }
+
+    fn limits(&self) -> FitLimits {
+        FitLimits {
+            max_iterations: self.max_iterations,
+            tolerance: self.tolerance,
+            min_sigma: self.min_sigma,
+            max_sigma: self.max_sigma,
+        }
+    }
+}
+
+/// When a spot is an over-exposed disc, and how it is then located (key `disc`).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct DiscParams {
+    /// A candidate with at least this many saturated pixels is a clipped disc
+    /// (a saturated core of radius ≥ 2.5 px; smaller clipped cores are
+    /// Gaussians fitted with the censored likelihood). 0 = never. Default 20.
+    pub min_saturated: usize,
+    /// Paper 1's pipeline for the disc (its saturation is set from `auto`'s).
+    pub adaptive: AdaptiveParams,
+}
+
+impl Default for DiscParams {
+    fn default() -> Self {
+        DiscParams {
+            min_saturated: 20,
+            adaptive: AdaptiveParams::default(),
+        }
+    }
+}
+
+/// Parameters of `--method auto`, one block per stage.
+#[derive(Clone, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct AutoParams {
+    /// Saturation level, DN; `None` = the storage maximum.
+    pub saturation: Option<u32>,
+    /// Camera gain, e⁻/DN, when known; `None` = the shot-noise term is
+    /// measured from each frame's fit residuals.
+    pub gain: Option<f64>,
+    /// The candidate detector.
+    pub detector: DetectorParams,
+    /// Hot and dead pixels masked in each fit window.
+    pub outliers: OutlierParams,
+    /// The joint Gaussian fit.
+    pub fit: PsfFitParams,
+    /// Seeds, split and prune tests.
+    pub deblend: DeblendParams,
+    /// Saturated discs.
+    pub disc: DiscParams,
+}
+
+impl AutoParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        if let Some(s) = self.saturation {
+            check::int_in_range("saturation", s as usize, 1, u16::MAX as usize)?;
+        }
+        if let Some(g) = self.gain {
+            check::in_range("gain", g, 1e-6, 1e9)?;
+        }
+        self.detector.validate()?;
+        self.outliers.validate()?;
+        self.fit.validate()?;
+        self.deblend.validate()?;
+        self.disc.adaptive.validate()
+    }
+}
+
+/// One candidate's fit window and its joint fit.
+struct Job {
+    window: Window,
+    /// Where the window lies in the frame.
+    rect: Rect,
+    /// The candidate's box, window coordinates: its own components start here.
+    own_box: Rect,
+    /// Components `0..own` are the candidate's, the rest its neighbours'.
+    own: usize,
+    start: Start,
+    fit: Option<GroupFit>,
+    candidate: Candidate,
+}
+
+/// `--method auto`.
+#[derive(Debug)]
+pub struct AutoLocator {
+    params: AutoParams,
+    detector: Detector,
+    adaptive: AdaptivePipeline,
+    smoothed: Vec<f64>,
+}
+
+impl AutoLocator {
+    /// Validates the parameters and builds the locator.
+    pub fn new(params: AutoParams) -> Result<Self, Error> {
+        params.validate()?;
+        let mut disc = params.disc.adaptive.clone();
+        disc.saturation = params.saturation;
+        Ok(AutoLocator {
+            detector: Detector::new(params.detector.clone())?,
+            adaptive: AdaptivePipeline::new(disc)?,
+            params,
+            smoothed: Vec::new(),
+        })
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &AutoParams {
+        &self.params
+    }
+
+    fn run<P: Pixel>(
+        &mut self,
+        view: ImageView<'_, P>,
+        mut trace: Option<&mut Trace>,
+    ) -> Detections {
+        let sat = self
+            .params
+            .saturation
+            .unwrap_or(P::MAX_VALUE)
+            .min(P::MAX_VALUE);
+        let candidates = self
+            .detector
+            .detect(view, sat, trace.as_deref_mut())
+            .to_vec();
+        let stats = self.detector.stats();
+        let mut out = Detections::empty(view.width(), view.height());
+        out.background = Some(stats.background);
+        out.noise = Some(stats.noise);
+        let sd = if stats.noise.is_finite() && stats.noise > 0.0 {
+            stats.noise
+        } else {
+            1.0
+        };
+        let mut noise = NoiseModel {
+            background_var: sd * sd,
+            kappa: self.params.gain.map_or(0.0, |g| 1.0 / g),
+        };
+        let mut jobs = Vec::new();
+        for cand in &candidates {
+            let disc = self.params.disc.min_saturated > 0
+                && cand.saturated >= self.params.disc.min_saturated;
+            if disc {
+                let found = self.disc_spots(view, cand, sat, sd);
+                if !found.is_empty() {
+                    out.spots.extend(found);
+                    continue;
+                }
+            }
+            if let Some(job) = self.job(view, cand, &candidates, sat, sd) {
+                jobs.push(job);
+            }
+        }
+        let limits = self.params.fit.limits();
+        for job in &mut jobs {
+            job.fit = psf_fit::fit(&job.window, &job.start, noise, &limits);
+        }
+        if self.params.gain.is_none() {
+            noise.kappa = pooled_kappa(&jobs, noise.background_var);
+        }
+        for job in &mut jobs {
+            self.settle(job, noise, sd);
+            out.spots.extend(job_spots(job));
+        }
+        if let Some(t) = trace {
+            t.notes.push(format!(
+                "auto: shot-noise term κ = {:.4} DN/DN, background σ = {sd:.3} DN",
+                noise.kappa
+            ));
+        }
+        dedupe(&mut out.spots);
+        out.sort();
+        out
+    }
+
+    /// The clipped-disc model of paper 1 on a copy of the candidate's
+    /// surroundings with hot and dead pixels patched.
+    fn disc_spots<P: Pixel>(
+        &mut self,
+        view: ImageView<'_, P>,
+        cand: &Candidate,
+        sat: u32,
+        sd: f64,
+    ) -> Vec<Spot> {
+        let pad = (cand.bbox.width.max(cand.bbox.height) / 2).max(8);
+        let rect = cand.bbox.expand_clamped(pad, view.width(), view.height());
+        let Ok(sub) = view.sub_view(rect) else {
+            return Vec::new();
+        };
+        let (values, used) = self.masked(sub, cand, rect, sd);
+        let patched = Image::<P>::from_fn(rect.width, rect.height, |i, j| {
+            let idx = j * rect.width + i;
+            if used[idx] {
+                sub.get(i, j)
+            } else {
+                P::from_f64_clamped(neighbour_median(
+                    &values,
+                    &used,
+                    rect.width,
+                    rect.height,
+                    i,
+                    j,
+                ))
+            }
+        });
+        let Ok(found) = self.adaptive.process(patched.view(), None, None) else {
+            return Vec::new();
+        };
+        let own = cand.bbox.expand_clamped(1, view.width(), view.height());
+        found
+            .spots
+            .into_iter()
+            .map(|mut s| {
+                s.x += rect.x as f64;
+                s.y += rect.y as f64;
+                s.method = MethodKind::Auto;
+                s.flags
+                    .set_if(Flags::BORDER, cand.flags.contains(Flags::BORDER));
+                s.flags.set_if(
+                    Flags::SATURATED,
+                    cand.saturated > 0 || s.flags.contains(Flags::SATURATED),
+                );
+                let _ = sat;
+                s
+            })
+            .filter(|s| own.contains_point(s.x, s.y))
+            .collect()
+    }
+
+    /// The candidate's pixels as `f64` and the mask of its outliers.
+    fn masked<P: Pixel>(
+        &self,
+        sub: ImageView<'_, P>,
+        cand: &Candidate,
+        rect: Rect,
+        sd: f64,
+    ) -> (Vec<f64>, Vec<bool>) {
+        let (w, h) = (rect.width, rect.height);
+        let values: Vec<f64> = (0..h)
+            .flat_map(|j| (0..w).map(move |i| (i, j)))
+            .map(|(i, j)| sub.get(i, j).to_f64())
+            .collect();
+        let mut used = vec![true; w * h];
+        let plane = plane_in(cand, rect);
+        mark_outliers(
+            &values,
+            w,
+            h,
+            |i, j| plane.at(i, j),
+            sd,
+            &self.params.outliers,
+            &mut used,
+        );
+        (values, used)
+    }
+
+    /// The fit window of a candidate, its seeds and the start of its joint fit.
+    /// The neighbours are the other candidates whose peak lies in the window.
+    fn job<P: Pixel>(
+        &mut self,
+        view: ImageView<'_, P>,
+        cand: &Candidate,
+        all: &[Candidate],
+        sat: u32,
+        sd: f64,
+    ) -> Option<Job> {
+        let p = &self.params;
+        let sigma0 = start_sigma(cand).clamp(p.fit.min_sigma, p.fit.max_sigma);
+        let margin = ((p.fit.margin * sigma0).ceil() as usize).max(3);
+        let rect = cand
+            .bbox
+            .expand_clamped(margin, view.width(), view.height());
+        let sub = view.sub_view(rect).ok()?;
+        let (values, used) = self.masked(sub, cand, rect, sd);
+        let mut window = Window {
+            width: rect.width,
+            height: rect.height,
+            values,
+            used,
+            saturation: sat as f64,
+        };
+        let plane = plane_in(cand, rect);
+        let own_box = Rect::new(
+            cand.bbox.x - rect.x,
+            cand.bbox.y - rect.y,
+            cand.bbox.width,
+            cand.bbox.height,
+        );
+        let values = std::mem::take(&mut window.values);
+        smoothed_excess(&window, &values, |i, j| plane.at(i, j), &mut self.smoothed);
+        window.values = values;
+        let level = p.deblend.seed_sigma * sd * SMOOTHED_NOISE_3X3;
+        let mut own = seeds(
+            &self.smoothed,
+            rect.width,
+            rect.height,
+            own_box,
+            level,
+            p.deblend.merge_distance,
+        );
+        let mut others: Vec<Seed> = all
+            .iter()
+            .filter(|o| {
+                o.bbox != cand.bbox && rect.contains_point(o.peak_x as f64, o.peak_y as f64)
+            })
+            .map(|o| {
+                let (x, y) = (o.peak_x - rect.x, o.peak_y - rect.y);
+                Seed {
+                    x: x as f64,
+                    y: y as f64,
+                    height: self.smoothed[y * rect.width + x],
+                }
+            })
+            .collect();
+        others.sort_by(|a, b| b.height.total_cmp(&a.height));
+        if own.is_empty() {
+            let peak = Seed {
+                x: (cand.peak_x - rect.x) as f64,
+                y: (cand.peak_y - rect.y) as f64,
+                height: cand.peak as f64 - plane.at(cand.peak_x - rect.x, cand.peak_y - rect.y),
+            };
+            own.push(peak);
+        }
+        let cap = p.deblend.max_components;
+        own.truncate(cap);
+        let n_own = own.len();
+        let room = cap - n_own;
+        own.extend(others.into_iter().take(room));
+        let flux =
+            |s: &Seed| (s.height * 2.0 * std::f64::consts::PI * (sigma0 * sigma0 + 0.5)).max(1.0);
+        let start = Start {
+            plane: (plane.b0, plane.gx, plane.gy),
+            sigma: sigma0,
+            components: own.iter().map(|s| (s.x, s.y, flux(s))).collect(),
+        };
+        Some(Job {
+            window,
+            rect,
+            own_box,
+            own: n_own,
+            start,
+            fit: None,
+            candidate: *cand,
+        })
+    }
+
+    /// Refits a job under the frame's noise model, then lets the split and
+    /// prune tests change its number of components.
+    fn settle(&mut self, job: &mut Job, noise: NoiseModel, sd: f64) {
+        let limits = self.params.fit.limits();
+        let Some(first) = job.fit.take() else {
+            return;
+        };
+        let mut current = refit(job, &first, noise, &limits).unwrap_or(first);
+        let d = self.params.deblend.clone();
+        // Prune: an own component the data do not need goes.
+        while job.own > 1 {
+            let weakest = (0..job.own)
+                .min_by(|&a, &b| {
+                    current.components[a]
+                        .flux
+                        .total_cmp(&current.components[b].flux)
+                })
+                .unwrap_or(0);
+            let mut start = start_from(&current, &job.window);
+            start.components.remove(weakest);
+            match psf_fit::fit(&job.window, &start, noise, &limits) {
+                Some(fewer) if !d.accepts(&fewer, &current) => {
+                    current = fewer;
+                    job.own -= 1;
+                }
+                _ => break,
+            }
+        }
+        // Split: one more component where the residual asks for it.
+        while d.split && current.components.len() < d.max_components {
+            let Some(seed) = self.residual_peak(job, &current, sd) else {
+                break;
+            };
+            let mut start = start_from(&current, &job.window);
+            let f =
+                seed.height * 2.0 * std::f64::consts::PI * (current.sigma * current.sigma + 0.5);
+            start
+                .components
+                .insert(job.own, (seed.x, seed.y, f.max(1.0)));
+            match psf_fit::fit(&job.window, &start, noise, &limits) {
+                Some(more) if d.accepts(&current, &more) => {
+                    current = more;
+                    job.own += 1;
+                }
+                _ => break,
+            }
+        }
+        job.fit = Some(current);
+    }
+
+    /// The highest peak of the smoothed residual inside the candidate's box,
+    /// when it rises above the seed level.
+    fn residual_peak(&mut self, job: &Job, fit: &GroupFit, sd: f64) -> Option<Seed> {
+        let win = &job.window;
+        let resid: Vec<f64> = (0..win.height)
+            .flat_map(|j| (0..win.width).map(move |i| (i, j)))
+            .map(|(i, j)| {
+                let idx = j * win.width + i;
+                if win.values[idx] >= win.saturation {
+                    0.0
+                } else {
+                    win.values[idx] - fit.model_at(win, i, j)
+                }
+            })
+            .collect();
+        smoothed_excess(win, &resid, |_, _| 0.0, &mut self.smoothed);
+        let level = self.params.deblend.seed_sigma * sd * SMOOTHED_NOISE_3X3;
+        seeds(
+            &self.smoothed,
+            win.width,
+            win.height,
+            job.own_box,
+            level,
+            0.0,
+        )
+        .into_iter()
+        .next()
+    }
+}
+
+/// The noise σ of a 3×3-binomial mean relative to one pixel's: `√Σk²/Σk = 6/16`.
+const SMOOTHED_NOISE_3X3: f64 = 0.375;
+
+/// The detector's background plane, moved to the centre of `rect` (window coordinates).
+#[derive(Clone, Copy)]
+struct Plane {
+    b0: f64,
+    gx: f64,
+    gy: f64,
+    cx: f64,
+    cy: f64,
+}
+
+impl Plane {
+    fn at(&self, i: usize, j: usize) -> f64 {
+        self.b0 + self.gx * (i as f64 - self.cx) + self.gy * (j as f64 - self.cy)
+    }
+}
+
+fn plane_in(cand: &Candidate, rect: Rect) -> Plane {
+    let finite = |v: f64| if v.is_finite() { v } else { 0.0 };
+    let (gx, gy) = (finite(cand.gradient_x), finite(cand.gradient_y));
+    let centre = |r: Rect| {
+        (
+            r.x as f64 + 0.5 * (r.width as f64 - 1.0),
+            r.y as f64 + 0.5 * (r.height as f64 - 1.0),
+        )
+    };
+    let (ox, oy) = centre(cand.cutout);
+    let (nx, ny) = centre(rect);
+    Plane {
+        b0: finite(cand.background) + gx * (nx - ox) + gy * (ny - oy),
+        gx,
+        gy,
+        cx: 0.5 * (rect.width as f64 - 1.0),
+        cy: 0.5 * (rect.height as f64 - 1.0),
+    }
+}
+
+/// A start width from the candidate's foreground area (a Gaussian's area
+/// above `k·σ` grows with its width; the box is a coarse but safe guide).
+fn start_sigma(cand: &Candidate) -> f64 {
+    let r = (cand.area as f64 / std::f64::consts::PI).sqrt();
+    (0.5 * r).max(0.8)
+}
+
+fn neighbour_median(values: &[f64], used: &[bool], w: usize, h: usize, i: usize, j: usize) -> f64 {
+    let mut n: Vec<f64> = Vec::with_capacity(8);
+    for dj in -1i64..=1 {
+        for di in -1i64..=1 {
+            let (ni, nj) = (i as i64 + di, j as i64 + dj);
+            if (di, dj) == (0, 0) || ni < 0 || nj < 0 || ni >= w as i64 || nj >= h as i64 {
+                continue;
+            }
+            let idx = nj as usize * w + ni as usize;
+            if used[idx] {
+                n.push(values[idx]);
+            }
+        }
+    }
+    crate::math::median_in_place(&mut n).unwrap_or(values[j * w + i])
+}
+
+fn start_from(fit: &GroupFit, _window: &Window) -> Start {
+    Start {
+        plane: (fit.p[0], fit.p[1], fit.p[2]),
+        sigma: fit.sigma,
+        components: fit.components.iter().map(|c| (c.x, c.y, c.flux)).collect(),
+    }
+}
+
+fn refit(job: &Job, fit: &GroupFit, noise: NoiseModel, limits: &FitLimits) -> Option<GroupFit> {
+    psf_fit::fit(&job.window, &start_from(fit, &job.window), noise, limits)
+}
+
+/// `κ = Σ (r²/(1 − h) − v₀) / Σ s` over every fit of the frame, at least 0;
+/// 0 when the frame's spots carry too little signal to tell.
+fn pooled_kappa(jobs: &[Job], background_var: f64) -> f64 {
+    let (mut excess, mut signal) = (0.0, 0.0);
+    for f in jobs.iter().filter_map(|j| j.fit.as_ref()) {
+        excess += f.excess.0;
+        signal += f.excess.1;
+    }
+    if signal > 100.0 * background_var.sqrt() {
+        (excess / signal).max(0.0)
+    } else {
+        0.0
+    }
+}
+
+/// The candidate's own components of a settled job, as spots.
+fn job_spots(job: &Job) -> Vec<Spot> {
+    let Some(fit) = &job.fit else {
+        return centroid_fallback(job).into_iter().collect();
+    };
+    let k = fit.components.len();
+    let mut spots = Vec::with_capacity(job.own);
+    for (a, c) in fit.components.iter().enumerate().take(job.own) {
+        let mut s = Spot::new(
+            c.x + job.rect.x as f64,
+            c.y + job.rect.y as f64,
+            MethodKind::Auto,
+        );
+        s.model = if k > 1 {
+            SpotModel::GaussianGroup
+        } else {
+            SpotModel::Gaussian
+        };
+        s.radius = fit.sigma;
+        let (pi, pj) = (c.x.round(), c.y.round());
+        s.peak = c.flux
+            * gauss_pixel_fraction(pi, c.x, fit.sigma)
+            * gauss_pixel_fraction(pj, c.y, fit.sigma);
+        s.flux = c.flux;
+        s.flux_err = Some(c.std_flux);
+        s.sigma_x = Some(c.std_x);
+        s.sigma_y = Some(c.std_y);
+        let cand_flags = job.candidate.flags;
+        s.flags
+            .set_if(Flags::BORDER, cand_flags.contains(Flags::BORDER));
+        s.flags
+            .set_if(Flags::SATURATED, saturated_near(&job.window, c, fit.sigma));
+        s.flags.set_if(Flags::NOT_CONVERGED, !fit.converged);
+        let crowded = fit
+            .components
+            .iter()
+            .enumerate()
+            .any(|(b, o)| b != a && contamination(c, o, fit.sigma) >= CROWDED_SHARE);
+        s.flags.set_if(Flags::CROWDED, crowded);
+        spots.push(s);
+    }
+    spots
+}
+
+/// Whether a used pixel within 3σ of component `c` reached the saturation level.
+fn saturated_near(win: &Window, c: &psf_fit::Component, sigma: f64) -> bool {
+    let r = 3.0 * sigma;
+    let (x0, x1) = (
+        (c.x - r).floor().max(0.0) as usize,
+        ((c.x + r).ceil() as usize).min(win.width - 1),
+    );
+    let (y0, y1) = (
+        (c.y - r).floor().max(0.0) as usize,
+        ((c.y + r).ceil() as usize).min(win.height - 1),
+    );
+    (y0..=y1).any(|j| {
+        (x0..=x1)
+            .any(|i| win.used[j * win.width + i] && win.values[j * win.width + i] >= win.saturation)
+    })
+}
+
+/// `CROWDED`: a neighbour's profile reaches this share of a spot's own peak
+/// somewhere inside the spot's core (radius 2σ) — the two share pixels. For
+/// equal spots, closer than about 5σ.
+const CROWDED_SHARE: f64 = 0.01;
+
+fn contamination(c: &psf_fit::Component, o: &psf_fit::Component, sigma: f64) -> f64 {
+    let gap = ((c.x - o.x).hypot(c.y - o.y) - 2.0 * sigma).max(0.0);
+    o.flux / c.flux.max(f64::MIN_POSITIVE) * (-0.5 * gap * gap / (sigma * sigma)).exp()
+}
+
+/// The intensity-weighted centroid of the candidate's box, for a fit that failed.
+fn centroid_fallback(job: &Job) -> Option<Spot> {
+    let win = &job.window;
+    let plane = job.start.plane;
+    let (cx, cy) = (
+        0.5 * (win.width as f64 - 1.0),
+        0.5 * (win.height as f64 - 1.0),
+    );
+    let (mut sx, mut sy, mut sw) = (0.0, 0.0, 0.0);
+    for j in job.own_box.y..job.own_box.bottom() {
+        for i in job.own_box.x..job.own_box.right() {
+            let idx = j * win.width + i;
+            let bg = plane.0 + plane.1 * (i as f64 - cx) + plane.2 * (j as f64 - cy);
+            let v = (win.values[idx] - bg).max(0.0);
+            if win.used[idx] {
+                (sx, sy, sw) = (sx + v * i as f64, sy + v * j as f64, sw + v);
+            }
+        }
+    }
+    (sw > 0.0).then(|| {
+        let mut s = Spot::new(
+            sx / sw + job.rect.x as f64,
+            sy / sw + job.rect.y as f64,
+            MethodKind::Auto,
+        );
+        s.model = SpotModel::Centroid;
+        s.flux = sw;
+        s.flags = job.candidate.flags | Flags::FALLBACK;
+        s
+    })
+}
+
+/// Drops the fainter of two spots closer than half a pixel (two candidates'
+/// fits that converged on one spot).
+fn dedupe(spots: &mut Vec<Spot>) {
+    spots.sort_by(|a, b| a.y.total_cmp(&b.y));
+    let mut keep = vec![true; spots.len()];
+    for a in 0..spots.len() {
+        for b in a + 1..spots.len() {
+            if spots[b].y - spots[a].y > 0.5 {
+                break;
+            }
+            if keep[a] && keep[b] && (spots[a].x - spots[b].x).hypot(spots[a].y - spots[b].y) < 0.5
+            {
+                let weaker = if spots[a].flux >= spots[b].flux { b } else { a };
+                keep[weaker] = false;
+            }
+        }
+    }
+    let mut it = keep.iter();
+    spots.retain(|_| *it.next().unwrap_or(&true));
+}
+
+impl Locator for AutoLocator {
+    fn kind(&self) -> MethodKind {
+        MethodKind::Auto
+    }
+
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        Ok(match frame {
+            FrameView::U8(v) => self.run(v, trace),
+            FrameView::U16(v) => self.run(v, trace),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

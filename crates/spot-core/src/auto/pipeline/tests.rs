@@ -1,0 +1,155 @@
+//! The choices `auto` makes, each on the scene it is for.
+
+use super::*;
+use crate::testutil::TestRng;
+
+/// Renders Gaussian spots `(x, y, flux, σ)` on `bg + gx·x`, with shot noise
+/// (`gain` e⁻/DN) and read noise, clipped at `full`.
+fn frame_u16(
+    w: usize,
+    h: usize,
+    spots: &[(f64, f64, f64, f64)],
+    bg: f64,
+    gx: f64,
+    gain: f64,
+    read: f64,
+    full: u32,
+    rng: &mut TestRng,
+) -> Image<u16> {
+    let data: Vec<u16> = (0..w * h)
+        .map(|k| {
+            let (i, j) = ((k % w) as f64, (k / w) as f64);
+            let signal: f64 = spots
+                .iter()
+                .map(|&(x, y, f, s)| {
+                    f * gauss_pixel_fraction(i, x, s) * gauss_pixel_fraction(j, y, s)
+                })
+                .sum();
+            let mean = bg + gx * i + signal;
+            let electrons = rng.poisson((mean * gain).max(0.0));
+            let v = electrons / gain + read * rng.normal();
+            v.round().clamp(0.0, full as f64) as u16
+        })
+        .collect();
+    Image::from_vec(w, h, data).unwrap()
+}
+
+fn locate(img: &Image<u16>, params: AutoParams) -> Detections {
+    let mut auto = AutoLocator::new(params).unwrap();
+    auto.locate(FrameView::from(img.view()), None).unwrap()
+}
+
+#[test]
+fn hot_pixels_next_to_a_spot_neither_count_nor_pull() {
+    let mut rng = TestRng::new(3);
+    let mut img = frame_u16(
+        48,
+        40,
+        &[(20.4, 18.7, 20000.0, 1.3)],
+        100.0,
+        0.0,
+        1.0,
+        3.0,
+        4095,
+        &mut rng,
+    );
+    // Full-scale hot pixels 3 px from the spot, and a lone one far away.
+    for (x, y) in [(23, 18), (20, 15), (40, 30)] {
+        img.row_mut(y)[x] = 4095;
+    }
+    let found = locate(
+        &img,
+        AutoParams {
+            saturation: Some(4095),
+            ..AutoParams::default()
+        },
+    );
+    assert_eq!(found.spots.len(), 1, "{:?}", found.spots);
+    let s = &found.spots[0];
+    assert!(
+        (s.x - 20.4).abs() < 0.05 && (s.y - 18.7).abs() < 0.05,
+        "{s:?}"
+    );
+}
+
+#[test]
+fn close_pair_is_split_and_an_isolated_spot_is_not() {
+    let mut rng = TestRng::new(11);
+    // σ = 1.2 px (FWHM 2.83 px): a pair 1.5 FWHM apart and a lone spot.
+    let spots = [
+        (20.0, 20.3, 15000.0, 1.2),
+        (24.2, 20.5, 10000.0, 1.2),
+        (50.6, 30.2, 15000.0, 1.2),
+    ];
+    let img = frame_u16(72, 48, &spots, 80.0, 0.0, 2.0, 2.0, 65535, &mut rng);
+    let found = locate(&img, AutoParams::default());
+    assert_eq!(found.spots.len(), 3, "{:?}", found.spots);
+    for t in spots {
+        let s = found
+            .spots
+            .iter()
+            .min_by(|a, b| {
+                (a.x - t.0)
+                    .hypot(a.y - t.1)
+                    .total_cmp(&(b.x - t.0).hypot(b.y - t.1))
+            })
+            .unwrap();
+        assert!((s.x - t.0).hypot(s.y - t.1) < 0.15, "{s:?} vs {t:?}");
+    }
+    let lone = found.spots.iter().find(|s| s.x > 40.0).unwrap();
+    assert_eq!(lone.model, SpotModel::Gaussian);
+    assert!(!lone.flags.contains(Flags::CROWDED));
+    assert!(
+        found
+            .spots
+            .iter()
+            .filter(|s| s.x < 40.0)
+            .all(|s| s.model == SpotModel::GaussianGroup && s.flags.contains(Flags::CROWDED))
+    );
+}
+
+#[test]
+fn a_gradient_does_not_pull_and_flux_error_is_reported() {
+    let mut rng = TestRng::new(5);
+    let img = frame_u16(
+        40,
+        40,
+        &[(19.3, 20.6, 3000.0, 1.5)],
+        50.0,
+        0.2,
+        4.0,
+        2.0,
+        65535,
+        &mut rng,
+    );
+    let found = locate(&img, AutoParams::default());
+    assert_eq!(found.spots.len(), 1);
+    let s = &found.spots[0];
+    assert!(
+        (s.x - 19.3).abs() < 0.1 && (s.y - 20.6).abs() < 0.1,
+        "{s:?}"
+    );
+    let fe = s.flux_err.unwrap();
+    assert!(fe > 0.0 && (s.flux - 3000.0).abs() < 5.0 * fe, "{s:?}");
+}
+
+#[test]
+fn a_saturated_disc_gets_the_disc_model() {
+    let img = Image::<u8>::from_fn(64, 48, |x, y| {
+        let r = ((x as f64 - 30.4).powi(2) + (y as f64 - 21.7).powi(2)).sqrt();
+        let v = 10.0 + 400.0 * 0.5 * (1.0 + ((5.0 - r) / 0.8).tanh());
+        v.min(255.0) as u8
+    });
+    let mut auto = AutoLocator::new(AutoParams::default()).unwrap();
+    let found = auto.locate(FrameView::from(img.view()), None).unwrap();
+    assert_eq!(found.spots.len(), 1);
+    let s = &found.spots[0];
+    assert_eq!(
+        (s.model, s.method),
+        (SpotModel::ClippedDisc, MethodKind::Auto)
+    );
+    assert!(
+        (s.x - 30.4).abs() < 0.05 && (s.y - 21.7).abs() < 0.05,
+        "{s:?}"
+    );
+}

@@ -1,0 +1,158 @@
+//! Single-pixel outliers inside a fit window: hot and dead pixels, one-pixel
+//! cosmic-ray hits. They are not spots (the detector's components already drop
+//! a lone hot pixel) but, sitting in a spot's window, they pull its fit; this
+//! stage marks them so estimators leave them out (or patch them).
+//!
+//! The test is the one a point-spread function cannot pass: a spot is wider
+//! than one pixel at its detection scale. Even a spot of σ = 0.6 px centred on
+//! a pixel puts 33 % of its peak pixel's excess into each 4-neighbour (more
+//! when it is not centred), so its peak rises above the mean of its four
+//! neighbours by at most 2× their excess over the background. A pixel that
+//! rises more than [`OutlierParams::laplacian_ratio`] (default 2.5) times
+//! above them — on the background or on a spot's wing — is hot. A dead pixel
+//! is the mirror image: far below every 4-neighbour, by more than half their
+//! height above the background.
+
+use crate::error::{Error, check};
+
+/// Parameters of the outlier test (key `outliers`).
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(default))]
+pub struct OutlierParams {
+    /// Run the test (default true).
+    pub enabled: bool,
+    /// A pixel is tested only when it deviates from the background (hot) or
+    /// from its neighbours (dead) by more than this many noise σ. Default 5.
+    pub sigma: f64,
+    /// A hot pixel rises above the mean of its 4-neighbours by more than this
+    /// many times their excess over the background (floored at one noise σ).
+    /// A Gaussian spot of σ ≥ 0.6 px stays below 2. Default 2.5.
+    pub laplacian_ratio: f64,
+}
+
+impl Default for OutlierParams {
+    fn default() -> Self {
+        OutlierParams {
+            enabled: true,
+            sigma: 5.0,
+            laplacian_ratio: 2.5,
+        }
+    }
+}
+
+impl OutlierParams {
+    /// Checks every field.
+    pub fn validate(&self) -> Result<(), Error> {
+        check::in_range("outliers.sigma", self.sigma, 0.0, 1e6)?;
+        check::in_range("outliers.laplacian_ratio", self.laplacian_ratio, 1.0, 1e6)
+    }
+}
+
+/// Marks the outliers of a `w × h` window of `values` (row-major, DN) by
+/// clearing their entry of `used`; `background(i, j)` is the background at
+/// window pixel `(i, j)`, `noise` the per-pixel noise σ. Pixels already unused
+/// are not tested but still serve as neighbours. Returns how many were marked.
+pub fn mark_outliers(
+    values: &[f64],
+    w: usize,
+    h: usize,
+    background: impl Fn(usize, usize) -> f64,
+    noise: f64,
+    params: &OutlierParams,
+    used: &mut [bool],
+) -> usize {
+    if !params.enabled || w < 2 || h < 2 {
+        return 0;
+    }
+    let level = params.sigma * noise.max(f64::MIN_POSITIVE);
+    let mut marked = 0;
+    for j in 0..h {
+        for i in 0..w {
+            let idx = j * w + i;
+            if !used[idx] {
+                continue;
+            }
+            let bg = background(i, j);
+            let excess = values[idx] - bg;
+            let (mut sum, mut count) = (0.0f64, 0.0f64);
+            let mut lo = f64::INFINITY;
+            let mut lo_excess = f64::INFINITY;
+            for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                if ni < 0 || nj < 0 || ni >= w as i64 || nj >= h as i64 {
+                    continue;
+                }
+                let n = values[nj as usize * w + ni as usize];
+                (sum, count) = (sum + n, count + 1.0);
+                lo = lo.min(n);
+                lo_excess = lo_excess.min(n - bg);
+            }
+            let mean = sum / count.max(1.0);
+            let rise = values[idx] - mean;
+            let hot = rise > level && rise > params.laplacian_ratio * (mean - bg).max(noise);
+            let dip = lo - values[idx];
+            let dead = dip > level
+                && dip > 0.5 * lo_excess.max(0.0) + 0.5 * excess.max(0.0)
+                && excess < 0.5 * lo_excess;
+            if hot || dead {
+                used[idx] = false;
+                marked += 1;
+            }
+        }
+    }
+    marked
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::math::gauss_pixel_fraction;
+
+    fn spot(w: usize, h: usize, x: f64, y: f64, s: f64, flux: f64, bg: f64) -> Vec<f64> {
+        (0..w * h)
+            .map(|k| {
+                let (i, j) = ((k % w) as f64, (k / w) as f64);
+                bg + flux * gauss_pixel_fraction(i, x, s) * gauss_pixel_fraction(j, y, s)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn hot_and_dead_pixels_are_marked_narrow_spots_are_not() {
+        let (w, h) = (24, 16);
+        let mut v = spot(w, h, 6.0, 8.0, 0.6, 2000.0, 10.0);
+        let narrow = spot(w, h, 16.3, 7.6, 0.6, 2000.0, 0.0);
+        for (a, b) in v.iter_mut().zip(&narrow) {
+            *a += b;
+        }
+        v[3 * w + 20] = 255.0; // hot, on the background
+        v[8 * w + 7] = 0.0; // dead, in the first spot's wing
+        v[6 * w + 16] = 255.0; // hot, on the second spot's wing
+        let mut used = vec![true; w * h];
+        let n = mark_outliers(
+            &v,
+            w,
+            h,
+            |_, _| 10.0,
+            1.0,
+            &OutlierParams::default(),
+            &mut used,
+        );
+        assert!(!used[3 * w + 20] && !used[8 * w + 7] && !used[6 * w + 16]);
+        assert_eq!(n, 3, "only the three planted outliers: {n}");
+    }
+
+    #[test]
+    fn disabled_marks_nothing() {
+        let mut v = vec![10.0; 64];
+        v[27] = 255.0;
+        let mut used = vec![true; 64];
+        let p = OutlierParams {
+            enabled: false,
+            ..OutlierParams::default()
+        };
+        assert_eq!(mark_outliers(&v, 8, 8, |_, _| 10.0, 1.0, &p, &mut used), 0);
+        assert!(used.iter().all(|&u| u));
+    }
+}

@@ -62,7 +62,8 @@ pub struct PsfFitParams {
     pub max_iterations: usize,
     /// Convergence tolerance on centres and width, px. Default 1e-4.
     pub tolerance: f64,
-    /// Narrowest Gaussian, px: a spot is wider than one pixel. Default 0.4.
+    /// Narrowest Gaussian, px: a spot is wider than one pixel; a fit that ends
+    /// at this bound is dropped as a hot pixel or track. Default 0.4.
     pub min_sigma: f64,
     /// Widest Gaussian, px. Default 12.
     pub max_sigma: f64,
@@ -175,6 +176,8 @@ struct Job {
     start: Start,
     fit: Option<GroupFit>,
     candidate: Candidate,
+    /// The narrowest width the fit may take, px.
+    min_sigma: f64,
 }
 
 /// `--method auto`.
@@ -559,6 +562,49 @@ fn plane_in(cand: &Candidate, rect: Rect) -> Plane {
     }
 }
 
+/// Whether the unsaturated candidate in `own` (window coordinates) has an edge
+/// no optical spot has: somewhere its profile falls by more than `max_step` of
+/// its peak excess between two 4-adjacent pixels. A Gaussian of σ ≥ 0.6 px
+/// falls by at most 0.67 of its peak from one pixel to the next; a cosmic-ray
+/// track, a block of hot pixels or a dead column falls by all of it.
+fn sharp_edged(win: &Window, own: Rect, plane: &Plane, max_step: f64) -> bool {
+    let w = win.width;
+    let at = |i: usize, j: usize| win.values[j * w + i] - plane.at(i, j);
+    let peak = (own.y..own.bottom())
+        .flat_map(|j| (own.x..own.right()).map(move |i| (i, j)))
+        .filter(|&(i, j)| win.used[j * w + i])
+        .map(|(i, j)| at(i, j))
+        .fold(0.0f64, f64::max);
+    if !(peak > 0.0) {
+        return false;
+    }
+    for j in own.y..own.bottom() {
+        for i in own.x..own.right() {
+            if !win.used[j * w + i] {
+                continue;
+            }
+            let v = at(i, j);
+            let step = |ni: usize, nj: usize| {
+                if win.used[nj * w + ni] {
+                    (v - at(ni, nj)).abs()
+                } else {
+                    0.0
+                }
+            };
+            let right = if i + 1 < w { step(i + 1, j) } else { 0.0 };
+            let down = if j + 1 < win.height {
+                step(i, j + 1)
+            } else {
+                0.0
+            };
+            if right.max(down) > max_step * peak {
+                return true;
+            }
+        }
+    }
+    false
+}
+
 /// A start width from the candidate's foreground area (a Gaussian's area
 /// above `k·σ` grows with its width; the box is a coarse but safe guide).
 fn start_sigma(cand: &Candidate) -> f64 {
@@ -616,6 +662,10 @@ fn job_spots(job: &Job) -> Vec<Spot> {
         return centroid_fallback(job).into_iter().collect();
     };
     let k = fit.components.len();
+    if fit.sigma <= NARROWEST * job.min_sigma {
+        // Pressed against the narrowest width: one pixel or a sharp track, not a spot.
+        return Vec::new();
+    }
     let mut spots = Vec::with_capacity(job.own);
     for (a, c) in fit.components.iter().enumerate().take(job.own) {
         let mut s = Spot::new(
@@ -670,6 +720,10 @@ fn saturated_near(win: &Window, c: &psf_fit::Component, sigma: f64) -> bool {
             .any(|i| win.used[j * win.width + i] && win.values[j * win.width + i] >= win.saturation)
     })
 }
+
+/// A group whose fitted width ends within this factor of `fit.min_sigma` is
+/// no optical spot (a spot is wider than one pixel at its detection scale).
+const NARROWEST: f64 = 1.05;
 
 /// `CROWDED`: a neighbour's profile reaches this share of a spot's own peak
 /// somewhere inside the spot's core (radius 2σ) — the two share pixels. For

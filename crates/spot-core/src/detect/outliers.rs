@@ -29,6 +29,11 @@ pub struct OutlierParams {
     /// many times their excess over the background (floored at one noise σ).
     /// A Gaussian spot of σ ≥ 0.6 px stays below 2. Default 2.5.
     pub laplacian_ratio: f64,
+    /// An unsaturated candidate whose profile falls by more than this share of
+    /// its peak between two adjacent pixels is not an optical spot (a cosmic-ray
+    /// track, a block of hot pixels) and is dropped; a Gaussian of σ ≥ 0.6 px
+    /// falls by at most 0.67. 0..=1, 1 = never. Default 0.8.
+    pub max_step: f64,
 }
 
 impl Default for OutlierParams {
@@ -37,6 +42,7 @@ impl Default for OutlierParams {
             enabled: true,
             sigma: 5.0,
             laplacian_ratio: 2.5,
+            max_step: 0.8,
         }
     }
 }
@@ -45,7 +51,8 @@ impl OutlierParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
         check::in_range("outliers.sigma", self.sigma, 0.0, 1e6)?;
-        check::in_range("outliers.laplacian_ratio", self.laplacian_ratio, 1.0, 1e6)
+        check::in_range("outliers.laplacian_ratio", self.laplacian_ratio, 1.0, 1e6)?;
+        check::in_range("outliers.max_step", self.max_step, 0.0, 1.0)
     }
 }
 

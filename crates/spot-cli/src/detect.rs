@@ -1,6 +1,6 @@
 //! `spot detect`, `spot methods`, `spot params`.
 
-use std::io::Write;
+use std::io::ErrorKind;
 
 use spot_core::io::ColourPolicy;
 use spot_core::registry;
@@ -10,7 +10,8 @@ use spot_core::track::TrackerParams;
 
 use crate::args::{DetectArgs, MethodArgs, ParamsArgs, parse_sets};
 use crate::output::{Format, Sink};
-use crate::run::{Batch, FrameProcessor, run_parallel, run_sequential};
+use crate::run::{Batch, Ended, FrameProcessor, Outcome, run_parallel, run_sequential};
+use crate::signals::Interrupt;
 use crate::status::Status;
 
 /// The validated method configuration the arguments describe.
@@ -48,28 +49,21 @@ pub fn method_config(a: &MethodArgs) -> Result<MethodConfig, String> {
 }
 
 pub fn run(a: DetectArgs) -> Result<Status, String> {
+    // First, so that a Ctrl-C at any point closes the output properly.
+    let interrupt = Interrupt::install().map_err(|e| format!("cannot handle signals: {e}"))?;
     let config = method_config(&a.method)?;
     let colour: ColourPolicy = a
         .colour
         .parse()
         .map_err(|e: spot_core::Error| e.to_string())?;
-    let paths = crate::inputs::expand(&a.inputs).map_err(|e| e.to_string())?;
-    let (out, format): (Box<dyn Write + Send>, Format) = match &a.out {
-        None => (Box::new(std::io::stdout()), Format::Csv),
-        Some(p) if p.as_os_str() == "-" => (Box::new(std::io::stdout()), Format::Csv),
-        Some(p) => {
-            let format = Format::for_path(p)?;
-            let file = std::fs::File::create(p)
-                .map_err(|e| format!("cannot create {}: {e}", p.display()))?;
-            (Box::new(std::io::BufWriter::new(file)), format)
-        }
-    };
-    let mut sink = Sink::new(out, format).map_err(|e| format!("cannot write results: {e}"))?;
-    let batch = Batch {
-        paths,
-        colour,
-        progress: !a.no_progress,
-    };
+    let inputs = crate::inputs::expand(&a.inputs).map_err(|e| e.to_string())?;
+    for (dropped, kept) in &inputs.duplicates {
+        eprintln!(
+            "spot: {} given more than once (the same file as {}): read once",
+            dropped.display(),
+            kept.display()
+        );
+    }
     let threads = a.threads.unwrap_or_else(|| {
         std::thread::available_parallelism()
             .map(|n| n.get())
@@ -78,24 +72,82 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
     if threads == 0 {
         return Err("--threads must be at least 1".into());
     }
-    let outcome = if a.track {
-        // A tracker needs the frames in order: one worker, decoding ahead.
-        let params = spot_core::config::apply_overrides(
-            &TrackerParams::default(),
-            &parse_sets(&a.track_set)?,
-            "tracker",
+    let tracker_params = if a.track {
+        Some(
+            spot_core::config::apply_overrides(
+                &TrackerParams::default(),
+                &parse_sets(&a.track_set)?,
+                "tracker",
+            )
+            .map_err(|e| e.to_string())?,
         )
-        .map_err(|e| e.to_string())?;
+    } else {
+        None
+    };
+    let sink = match &a.out {
+        None => Sink::to_stdout(Format::Csv),
+        Some(p) if p.as_os_str() == "-" => Sink::to_stdout(Format::Csv),
+        Some(p) => {
+            let format = Format::for_path(p)?;
+            let file = std::fs::File::create(p)
+                .map_err(|e| format!("cannot create {}: {e}", p.display()))?;
+            Sink::to_file(file, format)
+        }
+    };
+    let mut sink = match sink {
+        Ok(sink) => sink,
+        // `spot detect … | head -c0`: the reader left before the header.
+        Err(e) if e.kind() == ErrorKind::BrokenPipe => return Ok(Status::Ok),
+        Err(e) => return Err(format!("cannot write results: {e}")),
+    };
+    let batch = Batch {
+        paths: inputs.paths,
+        colour,
+        progress: !a.no_progress,
+    };
+    let outcome = if let Some(params) = tracker_params {
+        // A tracker needs the frames in order: one worker, decoding ahead.
         let mut tracker = registry::build_tracker(&config, params).map_err(|e| e.to_string())?;
-        run_sequential(&batch, &mut tracker, &mut sink)?
+        run_sequential(&batch, &mut tracker, &mut sink, &interrupt)?
     } else {
         let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> {
             Ok(Box::new(registry::build(&config)?))
         };
-        run_parallel(&batch, threads, &make, &mut sink)?
+        run_parallel(&batch, threads, &make, &mut sink, &interrupt)?
     };
-    sink.finish()
-        .map_err(|e| format!("cannot write results: {e}"))?;
+    conclude(outcome, sink, batch.paths.len())
+}
+
+/// Closes the output as the run's ending requires, prints the summary and
+/// picks the exit status.
+fn conclude(outcome: Outcome, sink: Sink, total: usize) -> Result<Status, String> {
+    let written = sink.frames_written();
+    let closed = match outcome.ended {
+        // The reader left: say nothing, as `grep`, `rg` … do under `| head`.
+        Ended::BrokenPipe => return Ok(Status::Ok),
+        Ended::WriteFailed(e) => {
+            sink.finish_after_error();
+            return Err(format!(
+                "cannot write results: {e}; stopped after {written} of {total} frame(s), \
+                 the results written before the error are whole"
+            ));
+        }
+        Ended::Complete | Ended::Interrupted => sink.finish(),
+    };
+    match closed {
+        Err(e) if e.kind() == ErrorKind::BrokenPipe => return Ok(Status::Ok),
+        Err(e) => return Err(format!("cannot write results: {e}")),
+        Ok(()) => {}
+    }
+    if matches!(outcome.ended, Ended::Interrupted) {
+        eprintln!(
+            "spot: interrupted: the first {} of {total} frame(s) done and written ({} spot(s), {} frame(s) failed); output closed",
+            outcome.frames_ok + outcome.frames_failed,
+            outcome.spots,
+            outcome.frames_failed
+        );
+        return Ok(Status::Interrupted);
+    }
     eprintln!(
         "spot: {} frame(s) processed, {} spot(s) found, {} frame(s) failed",
         outcome.frames_ok, outcome.spots, outcome.frames_failed

@@ -15,18 +15,34 @@ impl std::fmt::Display for InputError {
     }
 }
 
+/// The frames of a batch, and the arguments that named a frame already taken.
+#[derive(Debug, Default)]
+pub struct Expanded {
+    /// Frame paths in natural order, each file once.
+    pub paths: Vec<PathBuf>,
+    /// `(dropped, kept)`: a path dropped because it is the same file as one
+    /// kept (`./a.png` and `a.png`, a directory and a file inside it).
+    pub duplicates: Vec<(PathBuf, PathBuf)>,
+}
+
 /// Expands the arguments into frame paths in **natural order** (digit runs
-/// compare as numbers, so `f2.png` < `f10.png`), without duplicates.
+/// compare as numbers, so `f2.png` < `f10.png`), each file once.
 ///
-/// * an existing file is taken as is (whatever its extension: the decoder
-///   decides, and reports a clear error per frame if it cannot read it);
+/// * an existing regular file is taken as is (whatever its extension: the
+///   decoder decides, and reports a clear error per frame if it cannot read it);
 /// * a directory contributes the image files directly inside it (by extension:
 ///   png, tif, tiff, pgm, pnm, bmp);
+/// * something that exists but is neither (`/dev/null`, a FIFO, a socket) is
+///   refused: frames are read from regular files only;
 /// * anything else is treated as a glob pattern (`frames/*.png`).
+///
+/// Two paths are the same frame when they resolve to the same file
+/// (`std::fs::canonicalize`: `./a.png` and `a.png`, symbolic links); the later
+/// one in natural order is dropped and listed in [`Expanded::duplicates`].
 ///
 /// An argument that matches nothing is an error (a typo should not silently
 /// shrink a batch).
-pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, InputError> {
+pub fn expand(args: &[String]) -> Result<Expanded, InputError> {
     let mut out = Vec::new();
     for arg in args {
         let p = Path::new(arg);
@@ -47,6 +63,12 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, InputError> {
                     "directory {arg} holds no image files (.png, .tif, .tiff, .pgm, .bmp)"
                 )));
             }
+        } else if let Ok(meta) = std::fs::metadata(p) {
+            return Err(InputError(format!(
+                "{arg} is not a regular file ({}): frames are read from image files \
+                 (PNG, TIFF, BMP, PGM), directories of them, or globs",
+                file_kind(&meta)
+            )));
         } else {
             let paths = glob::glob(arg).map_err(|e| {
                 InputError(format!(
@@ -67,8 +89,52 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, InputError> {
         }
     }
     out.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
-    out.dedup();
-    Ok(out)
+    Ok(drop_duplicates(out))
+}
+
+/// Keeps the first path of each file (by canonical path).
+fn drop_duplicates(sorted: Vec<PathBuf>) -> Expanded {
+    let mut kept_as = std::collections::HashMap::new();
+    let mut expanded = Expanded::default();
+    for path in sorted {
+        // A path that cannot be resolved (removed meanwhile) stands for
+        // itself; reading it will report the error.
+        let key = std::fs::canonicalize(&path).unwrap_or_else(|_| path.clone());
+        match kept_as.entry(key) {
+            std::collections::hash_map::Entry::Occupied(first) => {
+                let kept: &PathBuf = first.get();
+                expanded.duplicates.push((path, kept.clone()));
+            }
+            std::collections::hash_map::Entry::Vacant(slot) => {
+                slot.insert(path.clone());
+                expanded.paths.push(path);
+            }
+        }
+    }
+    expanded
+}
+
+/// What kind of file system object `meta` is, in words.
+fn file_kind(meta: &std::fs::Metadata) -> &'static str {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        let t = meta.file_type();
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_fifo() {
+            return "a named pipe";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    let _ = meta;
+    "not a file or directory"
 }
 
 /// Compares strings with digit runs compared numerically.
@@ -116,6 +182,24 @@ fn trim_zeros(d: &[u8]) -> &[u8] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_same_file_under_two_names_is_kept_once() {
+        let dir = std::env::temp_dir().join(format!("spot-inputs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let a = dir.join("a.pgm");
+        std::fs::write(&a, b"P5 1 1 255 x").unwrap();
+        let dotted = dir.join(".").join("a.pgm");
+        let e = expand(&[
+            a.to_string_lossy().into_owned(),
+            dotted.to_string_lossy().into_owned(),
+            dir.to_string_lossy().into_owned(),
+        ])
+        .unwrap();
+        assert_eq!(e.paths.len(), 1, "{e:?}");
+        assert_eq!(e.duplicates.len(), 2, "{e:?}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     #[test]
     fn natural_order() {

@@ -6,7 +6,10 @@
 //! command line, turns files into frames, calls the library and writes what it
 //! returns. Exit codes: 0 success, 1 some frames failed (reported, skipped) or
 //! a check failed (`spot fpga audit`: a signal overflowed),
-//! 2 usage or fatal error.
+//! 2 usage or fatal error (including a write error: the rows written before it
+//! are whole), 130 `spot detect` stopped by SIGINT/SIGTERM (output closed).
+//! A reader that closes the pipe early (`spot detect … | head`) ends the run
+//! quietly with 0.
 
 mod args;
 mod detect;
@@ -15,6 +18,7 @@ mod fpga;
 mod inputs;
 mod output;
 mod run;
+mod signals;
 mod simulate;
 mod status;
 

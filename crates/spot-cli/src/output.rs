@@ -1,7 +1,8 @@
 //! Streaming result writers: rows go to disk as each frame finishes, in frame
 //! order, and are flushed, so a run that stops loses nothing already computed.
 
-use std::io::{self, Write};
+use std::fs::File;
+use std::io::{self, Seek, SeekFrom, Write};
 use std::path::Path;
 
 use spot_core::Detections;
@@ -38,70 +39,160 @@ impl Format {
     }
 }
 
-/// Writes frames' detections in order.
+/// Writes frames' detections in order, one whole record per frame.
+///
+/// Each frame's rows (CSV) or object (JSON) are formatted in memory and handed
+/// to the OS in one `write_all`, unbuffered, so a record is never split across
+/// two flushes. If a write fails part-way (a full disk, a file-size limit) and
+/// the output is a regular file, the file is cut back to the end of the last
+/// whole record: what is on disk is always whole rows (for `.json`, a prefix
+/// of the array that ends on a whole frame object).
 pub struct Sink {
     out: Box<dyn Write + Send>,
+    /// The same open file as `out` when it is a regular file we write from its
+    /// start: used to cut a partly written record back off.
+    file: Option<File>,
+    /// Bytes of whole records written (header and JSON opening included).
+    committed: u64,
     format: Format,
     frames_written: usize,
 }
 
+impl std::fmt::Debug for Sink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Sink")
+            .field("format", &self.format)
+            .field("committed", &self.committed)
+            .field("frames_written", &self.frames_written)
+            .finish_non_exhaustive()
+    }
+}
+
 impl Sink {
+    /// A sink writing `format` into a newly created (empty) file.
+    pub fn to_file(file: File, format: Format) -> io::Result<Sink> {
+        let clone = file.try_clone()?;
+        Sink::new(Box::new(file), Some(clone), format)
+    }
+
+    /// A sink writing `format` to standard output. On Unix the output is the
+    /// raw descriptor (no line buffering: one write per record); when it is a
+    /// regular file written from its start (`> file`), a torn record is cut
+    /// back as for [`Sink::to_file`].
+    pub fn to_stdout(format: Format) -> io::Result<Sink> {
+        #[cfg(unix)]
+        {
+            use std::os::fd::AsFd;
+            let fd = io::stdout().as_fd().try_clone_to_owned()?;
+            let mut file = File::from(fd);
+            let from_start = file.metadata().is_ok_and(|m| m.is_file() && m.len() == 0)
+                && file.stream_position().is_ok_and(|p| p == 0);
+            let clone = if from_start {
+                Some(file.try_clone()?)
+            } else {
+                None
+            };
+            Sink::new(Box::new(file), clone, format)
+        }
+        #[cfg(not(unix))]
+        Sink::new(Box::new(io::stdout()), None, format)
+    }
+
+    /// A sink writing `format` to any writer (no cutting back of torn records).
+    #[cfg(test)]
+    pub fn to_writer(out: Box<dyn Write + Send>, format: Format) -> io::Result<Sink> {
+        Sink::new(out, None, format)
+    }
+
     /// A sink writing `format` to `out`; writes the CSV header / JSON opening now.
-    pub fn new(out: Box<dyn Write + Send>, format: Format) -> io::Result<Sink> {
+    fn new(out: Box<dyn Write + Send>, file: Option<File>, format: Format) -> io::Result<Sink> {
         let mut sink = Sink {
             out,
+            file,
+            committed: 0,
             format,
             frames_written: 0,
         };
+        let mut opening = String::new();
         match format {
-            Format::Csv => {
-                let mut header = String::new();
-                csv::write_header(&mut header).expect("writing to a String");
-                sink.out.write_all(header.as_bytes())?;
-            }
-            Format::Json => writeln!(sink.out, "[")?,
+            Format::Csv => csv::write_header(&mut opening).expect("writing to a String"),
+            Format::Json => opening.push_str("[\n"),
             Format::JsonLines => {}
         }
-        sink.out.flush()?;
+        sink.write_record(opening.as_bytes())?;
         Ok(sink)
     }
 
-    /// Writes one frame's results and flushes them to the OS.
+    /// Writes one frame's results (one record, one write) and flushes them.
     pub fn frame(&mut self, index: usize, file: &str, d: &Detections) -> io::Result<()> {
+        let mut record = String::new();
         match self.format {
             Format::Csv => {
-                // One buffer per frame, one write: rows are formatted once, in memory.
-                let mut rows = String::new();
                 for s in &d.spots {
-                    csv::write_row(&mut rows, index, file, s).expect("writing to a String");
+                    csv::write_row(&mut record, index, file, s).expect("writing to a String");
                 }
-                self.out.write_all(rows.as_bytes())?;
             }
             Format::Json | Format::JsonLines => {
-                let record = FrameRecord {
+                let object = FrameRecord {
                     frame: index,
                     file,
                     detections: d,
                 };
-                let text = serde_json::to_string(&record).map_err(io::Error::other)?;
+                let text = serde_json::to_string(&object).map_err(io::Error::other)?;
                 if self.format == Format::Json {
-                    let sep = if self.frames_written == 0 { "" } else { ",\n" };
-                    write!(self.out, "{sep}{text}")?;
+                    record.push_str(if self.frames_written == 0 { "" } else { ",\n" });
+                    record.push_str(&text);
                 } else {
-                    writeln!(self.out, "{text}")?;
+                    record.push_str(&text);
+                    record.push('\n');
                 }
             }
         }
+        self.write_record(record.as_bytes())?;
         self.frames_written += 1;
-        self.out.flush()
+        Ok(())
+    }
+
+    /// Frames written so far.
+    pub fn frames_written(&self) -> usize {
+        self.frames_written
     }
 
     /// Closes the JSON array (if any) and flushes.
     pub fn finish(mut self) -> io::Result<()> {
         if self.format == Format::Json {
-            writeln!(self.out, "\n]")?;
+            self.write_record(b"\n]\n")?;
         }
-        self.out.flush()
+        Ok(())
+    }
+
+    /// After a write error: tries to close the JSON array all the same (a full
+    /// disk may have room for three bytes after a failed record), else leaves
+    /// the whole records written so far. Errors are ignored: the first one is
+    /// what gets reported.
+    pub fn finish_after_error(self) {
+        let _ = self.finish();
+    }
+
+    /// Writes `bytes` whole, or cuts a regular file back to where it was.
+    fn write_record(&mut self, bytes: &[u8]) -> io::Result<()> {
+        let written = self.out.write_all(bytes).and_then(|()| self.out.flush());
+        match written {
+            Ok(()) => {
+                self.committed += bytes.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                if let Some(f) = &mut self.file {
+                    // Best effort: if even this fails the error reported is
+                    // still the write's.
+                    let _ = f
+                        .set_len(self.committed)
+                        .and_then(|()| f.seek(SeekFrom::Start(self.committed)));
+                }
+                Err(e)
+            }
+        }
     }
 }
 

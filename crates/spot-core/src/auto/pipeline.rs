@@ -440,6 +440,7 @@ impl AutoLocator {
             start,
             fit: None,
             candidate: *cand,
+            min_sigma: p.fit.min_sigma,
         })
     }
 

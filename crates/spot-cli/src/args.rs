@@ -256,6 +256,9 @@ pub struct EvalArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
     pub json: bool,
+    /// Print one Markdown table row per method (the columns of docs/accuracy.md).
+    #[arg(long, conflicts_with = "json")]
+    pub markdown: bool,
 }
 
 /// `spot params`.

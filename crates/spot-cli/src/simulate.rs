@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 
 use spot_core::config::apply_overrides;
+use spot_core::image::{Frame, Image};
 use spot_core::io::save_frame;
 use spot_core::sim::scenarios::{NAMES, Scenario, ScenarioParams};
 use spot_core::sim::truth;
@@ -37,6 +38,37 @@ pub fn scenario_params(o: &ScenarioOptions) -> Result<ScenarioParams, String> {
         params = apply_overrides(&params, &sets, "the scenario").map_err(|e| e.to_string())?;
     }
     Ok(params)
+}
+
+/// Writes a 16-bit greyscale PNG with an `sBIT` chunk declaring `bits`
+/// significant bits (what a 12-bit camera's driver writes; the `image` crate's
+/// encoder has no way to add it).
+pub fn save_png_with_sbit(
+    img: &Image<u16>,
+    bits: u8,
+    path: &std::path::Path,
+) -> Result<(), String> {
+    let what = |e: &dyn std::fmt::Display| format!("cannot write {}: {e}", path.display());
+    let file = std::fs::File::create(path).map_err(|e| what(&e))?;
+    let mut enc = png::Encoder::new(
+        std::io::BufWriter::new(file),
+        img.width() as u32,
+        img.height() as u32,
+    );
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(png::BitDepth::Sixteen);
+    let mut writer = enc.write_header().map_err(|e| what(&e))?;
+    // sBIT must come before the image data (PNG spec §11.3.3.4).
+    writer
+        .write_chunk(png::chunk::sBIT, &[bits])
+        .map_err(|e| what(&e))?;
+    let data: Vec<u8> = img
+        .as_slice()
+        .iter()
+        .flat_map(|v| v.to_be_bytes())
+        .collect();
+    writer.write_image_data(&data).map_err(|e| what(&e))?;
+    writer.finish().map_err(|e| what(&e))
 }
 
 pub fn run(a: SimulateArgs) -> Result<Status, String> {
@@ -98,7 +130,12 @@ pub fn run(a: SimulateArgs) -> Result<Status, String> {
                         let result = scenario.frame(i).map_err(|e| e.to_string()).and_then(
                             |(frame, rows)| {
                                 let path = dir.join(format!("frame_{i:0digits$}.{ext}"));
-                                save_frame(&frame, &path).map_err(|e| e.to_string())?;
+                                match (scenario.significant_bits(), &frame, ext) {
+                                    (Some(bits), Frame::U16(img), "png") => {
+                                        save_png_with_sbit(img, bits, &path)?
+                                    }
+                                    _ => save_frame(&frame, &path).map_err(|e| e.to_string())?,
+                                }
                                 Ok(rows)
                             },
                         );

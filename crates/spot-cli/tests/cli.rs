@@ -623,3 +623,126 @@ fn fpga_audit_of_a_scenario() {
         "lists the valid scenarios"
     );
 }
+
+#[test]
+fn eval_reports_pulls_flags_and_markdown() {
+    let dir = scratch("eval-pulls");
+    let truth = dir.join("truth.csv");
+    let mut t = String::from(
+        "frame,id,x,y,amplitude,profile,sigma,diameter,edge_sigma,flux,saturated,crlb_x,crlb_y\n",
+    );
+    for f in 0..4 {
+        t.push_str(&format!(
+            "{f},0,10,10,100,gaussian,1.5,,,1413.7,false,0.05,0.05\n"
+        ));
+    }
+    std::fs::write(&truth, t).unwrap();
+    // Errors ±0.1 px in x, 0 in y; claimed σ 0.05 px: x pulls ±2. One row flagged
+    // crowded, one fallback; a fifth detection is spurious and reports no σ.
+    let results = dir.join("r.csv");
+    std::fs::write(
+        &results,
+        "frame,file,id,x,y,radius,peak,flux,sigma_x,sigma_y,flags,method\n\
+         0,a.png,0,10.1,10,1,1,1,0.05,0.05,crowded,m\n\
+         1,b.png,0,9.9,10,1,1,1,0.05,0.05,,m\n\
+         2,c.png,0,10.1,10,1,1,1,0.05,0.05,fallback|border,m\n\
+         3,d.png,0,9.9,10,1,1,1,0.05,0.05,,m\n\
+         3,d.png,1,50,50,1,1,1,,,,m\n",
+    )
+    .unwrap();
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&truth),
+        "--results",
+        s(&results),
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let e = &v[0]["evaluation"];
+    assert_eq!(e["n_matched"], 4);
+    assert_eq!(e["pulls"]["n"], 4);
+    assert!(
+        (e["pulls"]["std_x"].as_f64().unwrap() - 2.0).abs() < 1e-9,
+        "{e}"
+    );
+    assert!(e["pulls"]["std_y"].as_f64().unwrap().abs() < 1e-9, "{e}");
+    assert_eq!(e["flags"]["crowded"].as_f64().unwrap(), 0.2);
+    assert_eq!(e["flags"]["fallback"].as_f64().unwrap(), 0.2);
+    // RMSE/CRLB = 0.1 / 0.05 = 2 on x.
+    let out = spot(&[
+        "eval",
+        "--truth",
+        s(&truth),
+        "--results",
+        s(&results),
+        "--markdown",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let md = text(&out.stdout);
+    let row = md.lines().find(|l| l.starts_with("| m |")).expect(&md);
+    assert!(
+        row.contains("| 5 / 4 | 100.0% | 80.0% |") && row.contains("| 2.00, 0.00 |"),
+        "{row}"
+    );
+    // A bad flag is a clear error, not a panic.
+    std::fs::write(
+        &results,
+        "frame,x,y,sigma_x,sigma_y,flags\n0,10,10,0.1,0.1,wobbly\n",
+    )
+    .unwrap();
+    let out = spot(&["eval", "--truth", s(&truth), "--results", s(&results)]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    assert!(
+        text(&out.stderr).contains("unknown flag"),
+        "{}",
+        text(&out.stderr)
+    );
+}
+
+/// The `sBIT` chunk's data byte of a PNG file, if it has one.
+fn png_sbit(path: &Path) -> Option<u8> {
+    let bytes = std::fs::read(path).unwrap();
+    let at = bytes.windows(4).position(|w| w == b"sBIT")?;
+    let idat = bytes.windows(4).position(|w| w == b"IDAT").unwrap();
+    assert!(at < idat, "sBIT must precede the image data");
+    Some(bytes[at + 4])
+}
+
+#[test]
+fn simulate_depth12_writes_sbit_when_asked() {
+    let dir = scratch("depth12");
+    for (name, sets, sbit) in [
+        ("plain", vec![], None),
+        ("sbit", vec!["--set", "sbit=true"], Some(12)),
+        (
+            "shift-sbit",
+            vec!["--set", "shift_bits=4", "--set", "sbit=true"],
+            Some(12),
+        ),
+    ] {
+        let sim = dir.join(name);
+        let mut args = vec!["simulate", "depth12", "--out", s(&sim), "--frames", "2"];
+        args.extend(sets);
+        let out = spot(&args);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        assert_eq!(png_sbit(&sim.join("frame_00001.png")), sbit, "{name}");
+        // The file decodes as 16-bit and a method finds the spots in it.
+        let results = dir.join(format!("{name}.csv"));
+        let out = spot(&["detect", s(&sim), "-m", "gauss", "-o", s(&results)]);
+        assert!(out.status.success(), "{}", text(&out.stderr));
+        let out = spot(&[
+            "eval",
+            "--truth",
+            s(&sim.join("truth.csv")),
+            "--results",
+            s(&results),
+            "--json",
+        ]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let found = v[0]["evaluation"]["n_matched"].as_u64().unwrap();
+        println!("depth12 {name}: gauss matched {found} of 32");
+        assert!(found > 0, "{name}: nothing found");
+    }
+}

@@ -10,9 +10,17 @@
 //! `rmse² = bias² + std²` holds exactly. The bound of a set of spots is the RMS
 //! of the per-spot bounds, `sqrt(mean(crlb²))`, so `rmse / crlb` compares mean
 //! squared error with mean minimum variance.
+//!
+//! **Calibration of the reported uncertainty.** Where a method reports a
+//! per-spot σ (`sigma_x`, `sigma_y` of `spot detect`), the *pull*
+//! `(x − x_true) / σ_x` of a well-calibrated method has std 1: [`Pulls`] gives
+//! its std per axis over the matched estimates that carry a finite σ > 0
+//! (below 1: the method over-states its error; above 1: it claims more than it
+//! achieves — e.g. σ below the Cramér–Rao bound).
 
 use crate::eval::matching::match_points;
 use crate::geom::Point;
+use crate::spot::Flags;
 
 /// Bias, standard deviation and RMSE of one coordinate's errors.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
@@ -218,6 +226,78 @@ pub struct FoundPoint {
     pub position: Point,
 }
 
+/// One detection with what the method says about it, for [`evaluate_estimates`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Estimate {
+    /// Frame index.
+    pub frame: usize,
+    /// Estimated centre.
+    pub position: Point,
+    /// The method's own 1σ uncertainty `(σ_x, σ_y)`, px, if it reports one.
+    pub sigma: Option<(f64, f64)>,
+    /// The method's flags.
+    pub flags: Flags,
+}
+
+impl From<FoundPoint> for Estimate {
+    fn from(f: FoundPoint) -> Self {
+        Estimate {
+            frame: f.frame,
+            position: f.position,
+            sigma: None,
+            flags: Flags::NONE,
+        }
+    }
+}
+
+/// Calibration of the reported uncertainty: the pulls `(x − x_true)/σ_x` and
+/// `(y − y_true)/σ_y` of the matched estimates that report a finite σ > 0.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct Pulls {
+    /// Number of matched estimates with a reported σ.
+    pub n: usize,
+    /// Mean pull on x (0 for an unbiased method).
+    pub mean_x: f64,
+    /// Mean pull on y.
+    pub mean_y: f64,
+    /// Population std of the x pulls (1 = calibrated; NaN when `n = 0`).
+    pub std_x: f64,
+    /// Population std of the y pulls.
+    pub std_y: f64,
+}
+
+/// How often a method raised each flag, as fractions of its detections.
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct FlagStats {
+    /// Flagged `crowded`.
+    pub crowded: f64,
+    /// Flagged `fallback`.
+    pub fallback: f64,
+    /// Flagged `not_converged`.
+    pub not_converged: f64,
+    /// Flagged `saturated`.
+    pub saturated: f64,
+    /// Flagged `border`.
+    pub border: f64,
+}
+
+impl FlagStats {
+    /// The fractions over `found` (NaN when empty).
+    pub fn of(found: &[Estimate]) -> FlagStats {
+        let n = found.len() as f64;
+        let frac = |f: Flags| found.iter().filter(|e| e.flags.contains(f)).count() as f64 / n;
+        FlagStats {
+            crowded: frac(Flags::CROWDED),
+            fallback: frac(Flags::FALLBACK),
+            not_converged: frac(Flags::NOT_CONVERGED),
+            saturated: frac(Flags::SATURATED),
+            border: frac(Flags::BORDER),
+        }
+    }
+}
+
 /// The result of scoring detections against ground truth.
 #[derive(Clone, Debug, PartialEq, Default)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
@@ -239,11 +319,45 @@ pub struct Evaluation {
     /// averaged over axes and spots. For a static scene (the papers' set-up) this
     /// is the std of the estimates themselves. NaN when no id repeats.
     pub repeatability_eq34: f64,
+    /// Calibration of the reported σ over the matched estimates.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub pulls: Pulls,
+    /// Fractions of the detections carrying each flag.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub flags: FlagStats,
 }
 
 /// Matches detections to truth frame by frame (one-to-one, nearest first, within
-/// `gate` px) and computes recall, precision and the error statistics.
+/// `gate` px) and computes recall, precision and the error statistics (no σ,
+/// no flags: see [`evaluate_estimates`]).
 pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evaluation {
+    let estimates: Vec<Estimate> = found.iter().map(|&f| f.into()).collect();
+    evaluate_estimates(truth, &estimates, gate)
+}
+
+/// [`evaluate`] for detections that carry the method's σ and flags: adds the
+/// calibration of σ ([`Pulls`]) and the flag fractions ([`FlagStats`]).
+///
+/// ```
+/// use spot_core::eval::metrics::{evaluate_estimates, Estimate, TruthPoint};
+/// use spot_core::{geom::Point, spot::Flags};
+/// let truth: Vec<TruthPoint> = (0..4)
+///     .map(|i| TruthPoint { frame: i, id: 0, position: Point::new(10.0, 10.0), crlb: Some((0.1, 0.1)) })
+///     .collect();
+/// // Errors ±0.1 px with a claimed σ of 0.05 px: pulls ±2, std 2 (σ too small).
+/// let found: Vec<Estimate> = (0..4)
+///     .map(|i| Estimate {
+///         frame: i,
+///         position: Point::new(10.0 + if i % 2 == 0 { 0.1 } else { -0.1 }, 10.0),
+///         sigma: Some((0.05, 0.05)),
+///         flags: if i == 0 { Flags::CROWDED } else { Flags::NONE },
+///     })
+///     .collect();
+/// let e = evaluate_estimates(&truth, &found, 1.0);
+/// assert!((e.pulls.std_x - 2.0).abs() < 1e-9 && e.pulls.std_y.abs() < 1e-9);
+/// assert_eq!(e.flags.crowded, 0.25);
+/// ```
+pub fn evaluate_estimates(truth: &[TruthPoint], found: &[Estimate], gate: f64) -> Evaluation {
     let mut frames: Vec<usize> = truth
         .iter()
         .map(|t| t.frame)
@@ -254,13 +368,12 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
     let mut acc = ErrorAccumulator::default();
     let mut n_matched = 0;
     let mut per_id: std::collections::BTreeMap<u32, Vec<Point>> = std::collections::BTreeMap::new();
+    let (mut pulls_x, mut pulls_y) = (Vec::new(), Vec::new());
     for frame in frames {
         let t: Vec<&TruthPoint> = truth.iter().filter(|t| t.frame == frame).collect();
-        let f: Vec<Point> = found
-            .iter()
-            .filter(|f| f.frame == frame)
-            .map(|f| f.position)
-            .collect();
+        let here: Vec<&Estimate> = found.iter().filter(|f| f.frame == frame).collect();
+        let f: Vec<Point> = here.iter().map(|f| f.position).collect();
+        let sigmas: Vec<Option<(f64, f64)>> = here.iter().map(|f| f.sigma).collect();
         let tp: Vec<Point> = t.iter().map(|t| t.position).collect();
         let m = match_points(&tp, &f, gate);
         n_matched += m.matched();
@@ -268,6 +381,15 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
             let d = f[fi] - tp[ti];
             acc.push(d.x, d.y, t[ti].crlb);
             per_id.entry(t[ti].id).or_default().push(d);
+            if let Some((sx, sy)) = sigmas[fi]
+                && sx.is_finite()
+                && sy.is_finite()
+                && sx > 0.0
+                && sy > 0.0
+            {
+                pulls_x.push(d.x / sx);
+                pulls_y.push(d.y / sy);
+            }
         }
     }
     let repeated: Vec<Vec<Point>> = per_id.into_values().filter(|v| v.len() >= 2).collect();
@@ -283,6 +405,17 @@ pub fn evaluate(truth: &[TruthPoint], found: &[FoundPoint], gate: f64) -> Evalua
         } else {
             repeatability_eq34(&repeated)
         },
+        pulls: {
+            let (px, py) = (axis_stats(&pulls_x), axis_stats(&pulls_y));
+            Pulls {
+                n: pulls_x.len(),
+                mean_x: px.bias,
+                mean_y: py.bias,
+                std_x: px.std,
+                std_y: py.std,
+            }
+        },
+        flags: FlagStats::of(found),
     }
 }
 
@@ -363,5 +496,41 @@ mod tests {
         assert!((ev.errors.ratio_x() - 1.0).abs() < 1e-9);
         // Spot 0 has x errors +0.1 and −0.1 (std 0.1) and y errors 0, 0.
         assert!((ev.repeatability_eq34 - 0.05).abs() < 1e-12);
+        // No σ reported: no pulls; no flags.
+        assert_eq!(ev.pulls.n, 0);
+        assert!(ev.pulls.std_x.is_nan());
+        assert_eq!(ev.flags.crowded, 0.0);
+    }
+
+    #[test]
+    fn pulls_use_only_matched_estimates_with_a_sigma() {
+        let truth: Vec<TruthPoint> = (0..3)
+            .map(|i| TruthPoint {
+                frame: 0,
+                id: i,
+                position: Point::new(10.0 + 20.0 * i as f64, 10.0),
+                crlb: None,
+            })
+            .collect();
+        let est = |x: f64, sigma: Option<(f64, f64)>, flags: Flags| Estimate {
+            frame: 0,
+            position: Point::new(x, 10.3),
+            sigma,
+            flags,
+        };
+        let found = vec![
+            est(10.2, Some((0.1, 0.3)), Flags::FALLBACK),
+            est(29.8, Some((0.1, 0.3)), Flags::NONE),
+            // No σ, and a NaN σ: matched but not in the pulls.
+            est(50.0, None, Flags::CROWDED | Flags::FALLBACK),
+            // Spurious, with a σ: not in the pulls, but in the flag fractions.
+            est(90.0, Some((f64::NAN, 1.0)), Flags::CROWDED),
+        ];
+        let e = evaluate_estimates(&truth, &found, 1.0);
+        assert_eq!((e.n_matched, e.pulls.n), (3, 2));
+        // x pulls +2 and −2: mean 0, std 2; y pulls +1, +1: mean 1, std 0.
+        assert!(e.pulls.mean_x.abs() < 1e-9 && (e.pulls.std_x - 2.0).abs() < 1e-9);
+        assert!((e.pulls.mean_y - 1.0).abs() < 1e-9 && e.pulls.std_y.abs() < 1e-9);
+        assert_eq!((e.flags.crowded, e.flags.fallback), (0.5, 0.5));
     }
 }

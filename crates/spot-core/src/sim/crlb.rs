@@ -608,6 +608,125 @@ pub fn crlb_for_model(
     Ok(crlb_from_fisher(&names, fisher, n))
 }
 
+/// The joint bound of a group of spots that share pixels: θ = (x, y,
+/// amplitude, width) of **every** spot and one background offset, over the
+/// union of their supports clipped to the `frame` (with the sensor's known
+/// background, gradient and vignetting under them). Returns `(σ_x, σ_y)` per
+/// spot, in the order given; `∞` when a spot cannot be told apart from the
+/// others (e.g. two spots at the same place), `∞` for all when the group misses
+/// the frame.
+///
+/// The nuisance parameters are those of [`crlb_for_spot`] for each spot, so for
+/// spots far apart the bound of each tends to its isolated bound, and for close
+/// spots it is what any estimator that must also find the neighbour can reach.
+///
+/// ```
+/// use spot_core::sim::crlb::{crlb_for_group, crlb_for_spot_with, CrlbParams};
+/// use spot_core::sim::{model::SpotSpec, sensor::Sensor};
+/// let sensor = Sensor::bits(12);
+/// let a = SpotSpec::gaussian(30.2, 30.6, 2000.0, 1.2);
+/// let near = SpotSpec::gaussian(33.0, 30.6, 2000.0, 1.2); // 1 FWHM apart
+/// let alone = crlb_for_spot_with(&a, &sensor, &CrlbParams { frame: Some((64, 64)), ..CrlbParams::default() }).unwrap();
+/// let pair = crlb_for_group(&[a, near], &sensor, (64, 64), true).unwrap();
+/// assert!(pair[0].0 > 2.0 * alone.sigma_x);
+/// ```
+pub fn crlb_for_group(
+    specs: &[SpotSpec],
+    sensor: &Sensor,
+    frame: (usize, usize),
+    censoring: bool,
+) -> Result<Vec<(f64, f64)>, Error> {
+    sensor.validate()?;
+    let inf = vec![(f64::INFINITY, f64::INFINITY); specs.len()];
+    let mut b = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
+    for s in specs {
+        s.validate()?;
+        let (x0, y0, x1, y1) = s
+            .support_bounds()
+            .ok_or_else(|| Error::invalid("spot", format!("{s:?}"), "a finite spot"))?;
+        b = (b.0.min(x0), b.1.min(y0), b.2.max(x1), b.3.max(y1));
+    }
+    if specs.is_empty() {
+        return Ok(inf);
+    }
+    let (fw, fh) = frame;
+    let Some(r) = Rect::from_corners_clamped(b.0, b.1, b.2, b.3, fw, fh) else {
+        return Ok(inf);
+    };
+    let (x0, y0, w, h) = (r.x as i64, r.y as i64, r.width, r.height);
+    let n = w * h;
+    check_pixels(n)?;
+    let mut base: Vec<f64> = (0..n)
+        .map(|k| {
+            let (px, py) = ((x0 + (k % w) as i64) as f64, (y0 + (k / w) as i64) as f64);
+            sensor.background_at(px, py, fw, fh)
+        })
+        .collect();
+    let (mut plus, mut minus, mut signal) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    let mut jac: Vec<Vec<f64>> = Vec::with_capacity(4 * specs.len() + 1);
+    let hp = CrlbParams::default().position_step;
+    let hw_rel = CrlbParams::default().width_step;
+    for spot in specs {
+        let model = SpotModel::new(spot)?;
+        model.render_window(x0, y0, w, h, &mut signal)?;
+        for (b, s) in base.iter_mut().zip(&signal) {
+            *b += s;
+        }
+        let mut central = |mp: &SpotModel, mm: &SpotModel, h_: f64| -> Result<Vec<f64>, Error> {
+            mp.render_window(x0, y0, w, h, &mut plus)?;
+            mm.render_window(x0, y0, w, h, &mut minus)?;
+            Ok(plus
+                .iter()
+                .zip(&minus)
+                .map(|(p, m)| (p - m) * (0.5 / h_))
+                .collect())
+        };
+        let (x, y, a) = (spot.x, spot.y, spot.amplitude);
+        jac.push(central(
+            &model.with_params(x + hp, y, a),
+            &model.with_params(x - hp, y, a),
+            hp,
+        )?);
+        jac.push(central(
+            &model.with_params(x, y + hp, a),
+            &model.with_params(x, y - hp, a),
+            hp,
+        )?);
+        let scaled = |f: f64| {
+            SpotModel::new(&SpotSpec {
+                profile: spot.profile.scaled_width(f),
+                ..*spot
+            })
+        };
+        let hw = spot.profile.width() * hw_rel;
+        let (mp, mm) = (scaled(1.0 + hw_rel)?, scaled(1.0 - hw_rel)?);
+        let width_column = central(&mp, &mm, hw)?;
+        jac.push(if a > 0.0 {
+            signal.iter().map(|s| s / a).collect()
+        } else {
+            let mut unit = vec![0.0; n];
+            model
+                .with_params(x, y, 1.0)
+                .render_window(x0, y0, w, h, &mut unit)?;
+            unit
+        });
+        jac.push(width_column);
+    }
+    jac.push(vec![1.0; n]);
+    let fisher = fisher_from_jacobian(&base, &jac, sensor, censoring)?;
+    let Some(cov) = invert_fisher(&fisher) else {
+        return Ok(inf);
+    };
+    Ok((0..specs.len())
+        .map(|i| {
+            (
+                cov[(4 * i, 4 * i)].max(0.0).sqrt(),
+                cov[(4 * i + 1, 4 * i + 1)].max(0.0).sqrt(),
+            )
+        })
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -12,6 +12,7 @@
 //! | [`truth`] | [`TruthRow`] and its CSV form, with per-spot Cramér–Rao bounds |
 //! | [`scene`] | [`Scene`]: spots → noisy [`crate::image::Frame`] + [`TruthRow`]s |
 //! | [`motion`] | paper 1's rail profile, camera, 12-LED target |
+//! | [`families`] | layouts and outlier pixels of the scenes a stranger's camera gives (pairs, hot pixels, gradients, …) |
 //! | [`scenarios`] | the named scenarios (`paper1-discs`, `paper2-snr`, `led-target`, …) |
 //!
 //! The table is in import order: each module imports only those above it.
@@ -29,6 +30,7 @@
 
 pub mod crlb;
 pub mod diffraction;
+pub mod families;
 pub mod model;
 pub mod motion;
 pub mod quad;

@@ -19,6 +19,14 @@
 //! | `noise-only` | background and sensor noise, no spot | 256×256, default sensor, 10 frames |
 //! | `saturated` | every pixel at full scale | 256×256, 10 frames |
 //! | `empty` | flat background, no noise | 256×256, 10 frames |
+//! | `pairs` | [`pairs`](#the-stranger-families) of σ = 1.2 px Gaussians, `separation_fwhm` apart, flux ratio `flux_ratio` | 16 pairs in 128×128, 2 FWHM, 1:1, peak 50 % fs, 8 bit, 50 frames |
+//! | `hot-pixels` | paper-1-like discs and small Gaussians with hot, dead and cosmic-ray pixels (not in the truth) | 256×256, 16 spots, 300 hot / 100 dead / 20 tracks, noise `mid`, 20 frames |
+//! | `gradient` | small Gaussians and discs on a linear background (random direction) and/or radial vignetting | 256×256, 16 spots, B = 40 DN, 0.15 DN/px, vignetting 0, 20 frames |
+//! | `structured` | 9 spots between faint rings, a streak and the wings of a beam (not in the truth) | 256×256, 20 frames |
+//! | `depth12` | 12-bit Gaussians in 16-bit words, optionally shifted by `shift_bits`, optionally with a PNG `sBIT` | 128×128, 16 spots, unshifted, no sBIT, 20 frames |
+//! | `saturated-small` | 12-bit Gaussians of Ø 4–7 px (σ = Ø/6), peaks 1.5–4× full scale (clipped cores) | 96×72, 12 spots, 50 frames |
+//! | `borders` | spots centred 0–3 px inside the frame edges and corners | 128×96, 16 spots, 50 frames |
+//! | `star-field` | 200 σ = 1.5 px stars in groups of 2–5, neighbours 4–16 px apart, log-uniform peaks | 1024², 16 bit, 5 frames |
 //!
 //! # Noise levels of `paper1-discs`
 //!
@@ -53,6 +61,51 @@
 //! about 1 % of background pixels clip at 0 and the brightest peaks at 255 — the
 //! truth's Cramér–Rao bound accounts for that (censored pixels).
 //!
+//! # The stranger families
+//!
+//! The scenes a new user's camera gives and today's methods find hard
+//! (issue 12). Each uses the default sensor of its bit depth (shot + read noise,
+//! [`Sensor::bits`]; `hot-pixels` the `paper1-discs` noise level), draws every
+//! position uniformly over sub-pixel phases per frame, and bounds spots whose
+//! supports overlap **jointly** (every position, amplitude and width of the
+//! group and one background free, [`crate::sim::crlb::crlb_for_group`]); other
+//! spots get their isolated bound. Brightness is given at 8 bits and scales
+//! with the full scale.
+//!
+//! * `pairs`: two σ = 1.2 px Gaussians per 32 px cell (larger for wide
+//!   separations), the pair's midpoint uniform over a pixel, its orientation
+//!   uniform; the brighter peak 50 % of full scale, the other `1/flux_ratio` of
+//!   it. `separation_fwhm` (default 2; FWHM = 2.355 σ), `flux_ratio` (≥ 1,
+//!   default 1), `pairs` (default 16).
+//! * `hot-pixels`: discs (D 10–14 px, plateau 2× full scale) and Gaussians
+//!   (σ 1–1.5 px, 60 %) alternating on a jittered 4 × 4 grid; `hot_pixels`
+//!   (default 300) full-scale single pixels, a quarter of them 3–10 px from a
+//!   spot centre, `dead_pixels` (100) zeros, `cosmic_rays` (20) tracks 2–6 px
+//!   long, 1–3 px wide, adding 50–100 % of full scale. None is in the truth.
+//! * `gradient`: Gaussians (σ 1–2 px, 50 %) and discs (D 8–12 px) on a jittered
+//!   4 × 4 grid, background 40 DN at the centre with a slope of `gradient` DN/px
+//!   (default 0.15) in a direction drawn per frame, times `1 − vignetting·(r/r_c)²`
+//!   (`vignetting` default 0; the spots are dimmed by the same factor). The
+//!   bounds know the background.
+//! * `structured`: 8 Gaussians (σ 1.2–2 px, 50 %) and a central disc on a 3 × 3
+//!   grid; two rings about the disc (8 DN, 1 px wide, at a quarter and 0.42 of
+//!   the 85 px cell), a streak along a gap (σ 15 × 0.8 px, 16 DN), and the wings
+//!   of a beam (σ 25 px, 1.5× full scale) centred 30 px outside a random corner.
+//! * `depth12`: 16 Gaussians (σ 1–2 px, peaks 30–80 % of full scale), 12 bits
+//!   stored in 16-bit words; `shift_bits` = 4 multiplies every value by 16 (the
+//!   MSB-aligned container); `sbit` asks `spot simulate` to write a PNG `sBIT`
+//!   chunk of 12 ([`Scenario::significant_bits`]). Positions and bounds do not
+//!   change with the shift.
+//! * `saturated-small`: 12 bits, Gaussians of Ø 4–7 px per spot per frame with
+//!   peaks 1.5–4× full scale: the bound treats clipped pixels as censored.
+//! * `borders`: four corner spots and three along each edge, centred 0–3 px
+//!   inside the outer edge of the frame (pixel 0 spans −½ … ½); Gaussians
+//!   (σ 1.2–2 px) and discs (D 6–10 px) alternate. Bounds use the pixels inside.
+//! * `star-field`: 1024 × 1024, 16 bits, 200 stars of σ = 1.5 px in groups of
+//!   2–5 (one per cell of a 10 × 10 grid; each member 4–16 px from another,
+//!   ≥ 4 px from all), peaks log-uniform from 15× the background noise to half
+//!   full scale.
+//!
 //! ```
 //! use spot_core::sim::scenarios::{Scenario, ScenarioParams};
 //! let s = Scenario::by_name("paper2-snr", ScenarioParams { snr_db: Some(25.0), ..ScenarioParams::default() }).unwrap();
@@ -66,6 +119,7 @@
 use crate::error::{Error, check};
 use crate::image::Frame;
 use crate::sim::diffraction::Diffraction;
+use crate::sim::families::{FWHM_PER_SIGMA, Family};
 use crate::sim::model::SpotSpec;
 use crate::sim::motion::{RailMode, RailSetup};
 use crate::sim::rng::Rng;
@@ -74,8 +128,8 @@ use crate::sim::sensor::Sensor;
 use crate::sim::truth::TruthRow;
 
 /// Every scenario name, in the order the CLI lists them.
-pub const NAMES: [&str; 8] = {
-    let mut names = [""; 8];
+pub const NAMES: [&str; 16] = {
+    let mut names = [""; 16];
     let mut i = 0;
     while i < names.len() {
         names[i] = ScenarioName::ALL[i].as_str();
@@ -96,11 +150,19 @@ enum ScenarioName {
     NoiseOnly,
     Saturated,
     Empty,
+    Pairs,
+    HotPixels,
+    Gradient,
+    Structured,
+    Depth12,
+    SaturatedSmall,
+    Borders,
+    StarField,
 }
 
 impl ScenarioName {
     /// Every scenario, in the order of [`NAMES`].
-    const ALL: [ScenarioName; 8] = [
+    const ALL: [ScenarioName; 16] = [
         ScenarioName::Paper1Discs,
         ScenarioName::Paper2Snr,
         ScenarioName::Paper2Flicker,
@@ -109,6 +171,14 @@ impl ScenarioName {
         ScenarioName::NoiseOnly,
         ScenarioName::Saturated,
         ScenarioName::Empty,
+        ScenarioName::Pairs,
+        ScenarioName::HotPixels,
+        ScenarioName::Gradient,
+        ScenarioName::Structured,
+        ScenarioName::Depth12,
+        ScenarioName::SaturatedSmall,
+        ScenarioName::Borders,
+        ScenarioName::StarField,
     ];
 
     const fn as_str(self) -> &'static str {
@@ -121,6 +191,14 @@ impl ScenarioName {
             ScenarioName::NoiseOnly => "noise-only",
             ScenarioName::Saturated => "saturated",
             ScenarioName::Empty => "empty",
+            ScenarioName::Pairs => "pairs",
+            ScenarioName::HotPixels => "hot-pixels",
+            ScenarioName::Gradient => "gradient",
+            ScenarioName::Structured => "structured",
+            ScenarioName::Depth12 => "depth12",
+            ScenarioName::SaturatedSmall => "saturated-small",
+            ScenarioName::Borders => "borders",
+            ScenarioName::StarField => "star-field",
         }
     }
 
@@ -222,6 +300,26 @@ pub struct ScenarioParams {
     pub distance_m: Option<f64>,
     /// `led-target`: frame rate, frames per second. Default 200.
     pub fps: Option<f64>,
+    /// `pairs`: separation of the two spots, in FWHM (2.355 σ). Default 2.
+    pub separation_fwhm: Option<f64>,
+    /// `pairs`: flux ratio brighter : fainter, ≥ 1. Default 1.
+    pub flux_ratio: Option<f64>,
+    /// `pairs`: number of pairs per frame. Default 16.
+    pub pairs: Option<usize>,
+    /// `hot-pixels`: dead (zero) pixels per frame. Default 100.
+    pub dead_pixels: Option<usize>,
+    /// `hot-pixels`: cosmic-ray tracks per frame. Default 20.
+    pub cosmic_rays: Option<usize>,
+    /// `gradient`: background slope, DN/px at 8 bits (scaled with the full
+    /// scale), direction drawn per frame. Default 0.15.
+    pub gradient: Option<f64>,
+    /// `gradient`: relative background loss in the corners (radial fall-off
+    /// `1 − v·(r/r_c)²`). Default 0.
+    pub vignetting: Option<f64>,
+    /// `depth12`: left shift of the stored values (0 or up to 16 − bits). Default 0.
+    pub shift_bits: Option<u32>,
+    /// `depth12`: write a PNG `sBIT` chunk with the significant bits. Default false.
+    pub sbit: bool,
 }
 
 impl Default for ScenarioParams {
@@ -246,6 +344,15 @@ impl Default for ScenarioParams {
             mode: RailMode::Transverse,
             distance_m: None,
             fps: None,
+            separation_fwhm: None,
+            flux_ratio: None,
+            pairs: None,
+            dead_pixels: None,
+            cosmic_rays: None,
+            gradient: None,
+            vignetting: None,
+            shift_bits: None,
+            sbit: false,
         }
     }
 }
@@ -299,6 +406,42 @@ impl ScenarioParams {
         if let Some(f) = self.fps {
             check::in_range("fps", f, 0.1, 1e6)?;
         }
+        if let Some(d) = self.separation_fwhm {
+            check::in_range("separation_fwhm", d, 0.25, 10.0)?;
+        }
+        if let Some(r) = self.flux_ratio {
+            check::in_range("flux_ratio", r, 1.0, 100.0)?;
+        }
+        for (name, v) in [
+            ("pairs", self.pairs),
+            ("dead_pixels", self.dead_pixels),
+            ("cosmic_rays", self.cosmic_rays),
+        ] {
+            if let Some(v) = v
+                && v > 1_000_000
+            {
+                return Err(Error::invalid(name, v, "0 ..= 1 000 000"));
+            }
+        }
+        if self.pairs == Some(0) {
+            return Err(Error::invalid("pairs", 0, "1 ..= 1 000 000"));
+        }
+        if let Some(g) = self.gradient {
+            check::in_range("gradient", g, 0.0, 10.0)?;
+        }
+        if let Some(v) = self.vignetting {
+            check::in_range("vignetting", v, 0.0, 0.9)?;
+        }
+        if let Some(s) = self.shift_bits {
+            let bits = self.bits.unwrap_or(12);
+            if bits + s > 16 {
+                return Err(Error::invalid(
+                    "shift_bits",
+                    s,
+                    &format!("0 ..= {} (16 − bits)", 16u32.saturating_sub(bits)),
+                ));
+            }
+        }
         Ok(())
     }
 }
@@ -330,6 +473,11 @@ enum Generator {
         plateau: f64,
     },
     Flat,
+    /// A stranger family; `gradient`: slope magnitude, DN/px (direction per frame).
+    Family {
+        family: Family,
+        gradient: f64,
+    },
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -518,6 +666,119 @@ impl Setup {
             diffraction: None,
         }
     }
+
+    /// A stranger family of `width × height` (the parameters' size wins when
+    /// set), `frames` by default.
+    fn family(
+        p: &ScenarioParams,
+        family: Family,
+        sensor: Sensor,
+        frames: usize,
+        (width, height): (usize, usize),
+        gradient: f64,
+    ) -> Setup {
+        Setup {
+            generator: Generator::Family { family, gradient },
+            sensor,
+            frames: p.frames.unwrap_or(frames),
+            width: p.width.unwrap_or(width),
+            height: p.height.unwrap_or(height),
+            diffraction: None,
+        }
+    }
+
+    /// The stranger families (module docs, [the stranger families](self#the-stranger-families)).
+    fn stranger(name: ScenarioName, p: &ScenarioParams, base: Sensor) -> Setup {
+        let fs = base.full_scale as f64;
+        let scale = fs / 255.0;
+        match name {
+            ScenarioName::Pairs => {
+                let sigma = 1.2;
+                let separation = p.separation_fwhm.unwrap_or(2.0) * FWHM_PER_SIGMA * sigma;
+                let reach = 0.5 * separation + 5.3 * sigma;
+                let cell = ((2.0 * reach + 10.0).max(32.0) / 8.0).ceil() as usize * 8;
+                let count = p.pairs.unwrap_or(16);
+                let cols = (count as f64).sqrt().ceil() as usize;
+                let family = Family::Pairs {
+                    sigma,
+                    separation,
+                    bright: 0.5 * fs,
+                    ratio: p.flux_ratio.unwrap_or(1.0),
+                    cell,
+                    cols,
+                    count,
+                };
+                let size = (cols * cell, count.div_ceil(cols) * cell);
+                Setup::family(p, family, base, 50, size, 0.0)
+            }
+            ScenarioName::HotPixels => {
+                let (gain, read) = p.noise.gain_and_read_noise();
+                let sensor = Sensor {
+                    gain: gain * scale,
+                    read_noise: read * scale,
+                    ..base
+                };
+                let family = Family::HotPixels {
+                    full_scale: fs,
+                    cell: 64,
+                    hot: p.hot_pixels.unwrap_or(300),
+                    dead: p.dead_pixels.unwrap_or(100),
+                    cosmic: p.cosmic_rays.unwrap_or(20),
+                };
+                Setup::family(p, family, sensor, 20, (256, 256), 0.0)
+            }
+            ScenarioName::Gradient => {
+                let sensor = Sensor {
+                    background: 40.0 * scale,
+                    vignetting: p.vignetting.unwrap_or(0.0),
+                    ..base
+                };
+                let family = Family::Gradient {
+                    full_scale: fs,
+                    cell: 64,
+                    vignetting: sensor.vignetting,
+                };
+                let g = p.gradient.unwrap_or(0.15) * scale;
+                Setup::family(p, family, sensor, 20, (256, 256), g)
+            }
+            ScenarioName::Structured => {
+                let family = Family::Structured {
+                    full_scale: fs,
+                    cell: 85,
+                };
+                Setup::family(p, family, base, 20, (256, 256), 0.0)
+            }
+            ScenarioName::Depth12 => {
+                let family = Family::Depth {
+                    full_scale: fs,
+                    cell: 32,
+                    shift: p.shift_bits.unwrap_or(0),
+                };
+                Setup::family(p, family, base, 20, (128, 128), 0.0)
+            }
+            ScenarioName::SaturatedSmall => {
+                let family = Family::SaturatedSmall {
+                    full_scale: fs,
+                    cell: 24,
+                };
+                Setup::family(p, family, base, 50, (96, 72), 0.0)
+            }
+            ScenarioName::Borders => {
+                let family = Family::Borders { full_scale: fs };
+                Setup::family(p, family, base, 50, (128, 96), 0.0)
+            }
+            ScenarioName::StarField => {
+                let noise = base.variance(base.background).sqrt();
+                let family = Family::StarField {
+                    sigma: 1.5,
+                    stars: 200,
+                    peak: (15.0 * noise, 0.5 * fs),
+                };
+                Setup::family(p, family, base, 5, (1024, 1024), 0.0)
+            }
+            _ => unreachable!("not a stranger family: {name:?}"),
+        }
+    }
 }
 
 impl Scenario {
@@ -531,7 +792,12 @@ impl Scenario {
         params.validate()?;
         let name = ScenarioName::parse(name)?;
         let p = &params;
-        let base = Sensor::bits(p.bits.unwrap_or(8));
+        let default_bits = match name {
+            ScenarioName::Depth12 | ScenarioName::SaturatedSmall => 12,
+            ScenarioName::StarField => 16,
+            _ => 8,
+        };
+        let base = Sensor::bits(p.bits.unwrap_or(default_bits));
         let fs = base.full_scale as f64;
         // DN at 8 bits → DN at this bit depth.
         let scale = fs / 255.0;
@@ -569,8 +835,20 @@ impl Scenario {
                     ..base
                 },
             ),
+            ScenarioName::Pairs
+            | ScenarioName::HotPixels
+            | ScenarioName::Gradient
+            | ScenarioName::Structured
+            | ScenarioName::Depth12
+            | ScenarioName::SaturatedSmall
+            | ScenarioName::Borders
+            | ScenarioName::StarField => Setup::stranger(name, p, base),
         };
-        let sensor = apply_overrides(setup.sensor, p);
+        let mut sensor = apply_overrides(setup.sensor, p);
+        if name == ScenarioName::HotPixels {
+            // The family places its own outliers (`hot_pixels` is their count).
+            sensor.hot_pixels = 0;
+        }
         sensor.validate()?;
         let s = Scenario {
             name: name.as_str(),
@@ -626,7 +904,10 @@ impl Scenario {
     pub fn time(&self, i: usize) -> f64 {
         match &self.generator {
             Generator::Led { fps, .. } => i as f64 / fps,
-            Generator::Paper1Discs { .. } | Generator::Paper2 { .. } | Generator::Flat => 0.0,
+            Generator::Paper1Discs { .. }
+            | Generator::Paper2 { .. }
+            | Generator::Flat
+            | Generator::Family { .. } => 0.0,
         }
     }
 
@@ -715,8 +996,42 @@ impl Scenario {
                 }
             }
             Generator::Flat => {}
+            Generator::Family { family, .. } => {
+                let (spots, clutter) = family.layout(layout, self.width, self.height);
+                scene.spots = spots;
+                scene.clutter = clutter;
+                scene.joint_bounds = true;
+            }
         }
         scene
+    }
+
+    /// The sensor frame `i` is rendered with: the scenario's, with `gradient`'s
+    /// slope turned to the frame's direction.
+    pub fn sensor_for(&self, i: usize) -> Sensor {
+        match &self.generator {
+            Generator::Family { gradient, .. } if *gradient > 0.0 => {
+                let mut d = Rng::stream(self.params.seed ^ 0x6AD1_E470, i as u64);
+                let t = d.uniform_in(0.0, std::f64::consts::TAU);
+                Sensor {
+                    gradient: (gradient * t.cos(), gradient * t.sin()),
+                    ..self.sensor.clone()
+                }
+            }
+            _ => self.sensor.clone(),
+        }
+    }
+
+    /// The significant bits a file of this scenario should declare (a PNG
+    /// `sBIT` chunk): `Some(bits)` for `depth12` with `sbit` set, else `None`.
+    pub fn significant_bits(&self) -> Option<u8> {
+        match &self.generator {
+            Generator::Family {
+                family: Family::Depth { .. },
+                ..
+            } if self.params.sbit => Some(self.sensor.full_scale.trailing_ones() as u8),
+            _ => None,
+        }
     }
 
     /// Frame `i` and its truth (rows carry `frame = i`; ids are the spot indices,
@@ -730,7 +1045,11 @@ impl Scenario {
             first
         };
         let scene = self.scene_with(i, &mut Rng::new(layout_seed));
-        let (frame, mut truth) = scene.render(&self.sensor, &mut rng)?;
+        let (mut frame, mut truth) = scene.render(&self.sensor_for(i), &mut rng)?;
+        if let Generator::Family { family, .. } = &self.generator {
+            let mut outliers = Rng::stream(self.params.seed ^ 0x0071_1E25, i as u64);
+            family.post_process(&mut frame, &scene.spots, &mut outliers);
+        }
         for t in &mut truth {
             t.frame = i;
         }
@@ -783,7 +1102,7 @@ mod tests {
             }
             other => panic!("{other:?}"),
         }
-        assert_eq!(Scenario::names().len(), 8);
+        assert_eq!(Scenario::names().len(), 16);
     }
 
     #[test]
@@ -824,6 +1143,14 @@ mod tests {
                 ("noise-only", 0, (256, 256)),
                 ("saturated", 0, (256, 256)),
                 ("empty", 0, (256, 256)),
+                ("pairs", 32, (128, 128)),
+                ("hot-pixels", 16, (256, 256)),
+                ("gradient", 16, (256, 256)),
+                ("structured", 9, (256, 256)),
+                ("depth12", 16, (128, 128)),
+                ("saturated-small", 12, (96, 72)),
+                ("borders", 16, (128, 96)),
+                ("star-field", 200, (1024, 1024)),
             ]
         );
         let led = Scenario::by_name("led-target", ScenarioParams::default()).unwrap();
@@ -1210,5 +1537,337 @@ mod tests {
             println!("{name} frame {i}: {got:#018x}");
             assert_eq!(got, expected, "{name} frame {i}: {got:#018x}");
         }
+    }
+
+    fn family(name: &str, set: impl FnOnce(&mut ScenarioParams)) -> Scenario {
+        let mut p = ScenarioParams {
+            seed: 3,
+            frames: Some(4),
+            ..ScenarioParams::default()
+        };
+        set(&mut p);
+        Scenario::by_name(name, p).unwrap()
+    }
+
+    /// Every truth centre inside the frame (pixel centres 0 … w − 1, edges at ±½)
+    /// and every bound finite and positive.
+    fn check_truth(s: &Scenario, truth: &[TruthRow]) {
+        let (w, h) = (s.width() as f64, s.height() as f64);
+        for t in truth {
+            assert!(
+                t.x >= -0.5 && t.x <= w - 0.5 && t.y >= -0.5 && t.y <= h - 0.5,
+                "{t:?}"
+            );
+            assert!(t.crlb_x.is_finite() && t.crlb_x > 0.0, "{} {t:?}", s.name());
+            assert!(t.crlb_y.is_finite() && t.crlb_y > 0.0, "{} {t:?}", s.name());
+        }
+    }
+
+    fn single_bound(s: &Scenario, i: usize, t: &TruthRow) -> f64 {
+        let spec = t.spec().unwrap();
+        let params = crate::sim::crlb::CrlbParams {
+            frame: Some((s.width(), s.height())),
+            ..Default::default()
+        };
+        crate::sim::crlb::crlb_for_spot_with(&spec, &s.sensor_for(i), &params)
+            .unwrap()
+            .sigma_x
+    }
+
+    #[test]
+    fn pairs_are_bounded_jointly() {
+        let mut ratios = Vec::new();
+        for (sep, flux) in [(1.0, 1.0), (2.0, 1.0), (3.0, 1.0), (2.0, 10.0)] {
+            let s = family("pairs", |p| {
+                p.separation_fwhm = Some(sep);
+                p.flux_ratio = Some(flux);
+            });
+            let (_, truth) = s.frame(1).unwrap();
+            assert_eq!(truth.len(), 32);
+            check_truth(&s, &truth);
+            let mut worst: f64 = 0.0;
+            for pair in truth.chunks(2) {
+                let d = (pair[0].x - pair[1].x).hypot(pair[0].y - pair[1].y);
+                assert!((d - sep * 2.354_820_045 * 1.2).abs() < 1e-6, "{d}");
+                assert!((pair[0].amplitude / pair[1].amplitude - flux).abs() < 1e-9);
+                for t in pair {
+                    let alone = single_bound(&s, 1, t);
+                    // The joint bound is never below the isolated one.
+                    assert!(
+                        t.crlb_x >= alone * (1.0 - 1e-6),
+                        "{sep}: {} < {alone}",
+                        t.crlb_x
+                    );
+                    worst = worst.max(t.crlb_x / alone);
+                }
+            }
+            println!("pairs {sep} FWHM 1:{flux}: worst joint / isolated bound {worst:.3}");
+            ratios.push(worst);
+        }
+        // 1 FWHM: the pair is hard to tell apart; 3 FWHM: nearly isolated.
+        assert!(ratios[0] > 2.0, "{ratios:?}");
+        assert!(ratios[2] < 1.1, "{ratios:?}");
+        assert!(ratios[0] > ratios[1] && ratios[1] > ratios[2]);
+        // The faint member of a 1:10 pair is bounded ~10× worse than the bright one.
+        let s = family("pairs", |p| p.flux_ratio = Some(10.0));
+        let (_, t) = s.frame(0).unwrap();
+        assert!(t[1].crlb_x > 5.0 * t[0].crlb_x);
+    }
+
+    #[test]
+    fn hot_pixels_are_outliers_not_truth() {
+        let s = family("hot-pixels", |_| {});
+        let (frame, truth) = s.frame(0).unwrap();
+        assert_eq!(truth.len(), 16);
+        check_truth(&s, &truth);
+        assert_eq!(s.sensor().hot_pixels, 0, "the family places its own");
+        let Frame::U8(img) = frame else {
+            unreachable!()
+        };
+        // Full-scale pixels far from every spot are outliers: hot pixels and tracks.
+        let far = |x: usize, y: usize| {
+            truth
+                .iter()
+                .all(|t| (t.x - x as f64).hypot(t.y - y as f64) > 12.0)
+        };
+        let (mut hot, mut dead) = (0, 0);
+        for y in 0..img.height() {
+            for x in 0..img.width() {
+                match img.get(x, y) {
+                    255 if far(x, y) => hot += 1,
+                    0 => dead += 1,
+                    _ => {}
+                }
+            }
+        }
+        println!("hot-pixels: {hot} full-scale pixels away from spots, {dead} zeros");
+        // 300 hot (¾ uniform, most far from spots) + tracks; 100 dead.
+        assert!(hot > 200 && hot < 500, "{hot}");
+        assert!((80..=100).contains(&dead), "{dead}");
+        // A clean frame of the same layout has none of them.
+        let clean = family("hot-pixels", |p| {
+            p.hot_pixels = Some(0);
+            p.dead_pixels = Some(0);
+            p.cosmic_rays = Some(0);
+        });
+        let Frame::U8(c) = clean.frame(0).unwrap().0 else {
+            unreachable!()
+        };
+        assert_eq!(c.as_slice().iter().filter(|&&v| v == 0).count(), 0);
+        assert_eq!(
+            clean.frame(0).unwrap().1[5].x,
+            truth[5].x,
+            "outliers do not move spots"
+        );
+    }
+
+    #[test]
+    fn gradient_and_vignetting_shape_the_background() {
+        let s = family("gradient", |_| {});
+        let (frame, truth) = s.frame(2).unwrap();
+        assert_eq!(truth.len(), 16);
+        check_truth(&s, &truth);
+        let g = s.sensor_for(2).gradient;
+        assert!((g.0.hypot(g.1) - 0.15).abs() < 1e-12, "{g:?}");
+        assert_ne!(s.sensor_for(3).gradient, g, "direction per frame");
+        let FrameView::U8(v) = frame.view() else {
+            unreachable!()
+        };
+        // Mean of a background patch between spots follows the plane.
+        let patch = |x0: usize, y0: usize| {
+            let mut sum = 0.0;
+            for y in y0..y0 + 8 {
+                for x in x0..x0 + 8 {
+                    sum += v.get(x, y) as f64;
+                }
+            }
+            sum / 64.0
+        };
+        for (x0, y0) in [(0usize, 0usize), (124, 124), (248, 0), (0, 248)] {
+            let m = patch(x0, y0);
+            let e = s
+                .sensor_for(2)
+                .background_at(x0 as f64 + 3.5, y0 as f64 + 3.5, 256, 256);
+            assert!((m - e).abs() < 1.0, "patch ({x0},{y0}): {m} vs {e}");
+        }
+        let v = family("gradient", |p| {
+            p.gradient = Some(0.0);
+            p.vignetting = Some(0.4);
+        });
+        let sen = v.sensor_for(0);
+        assert_eq!(sen.gradient, (0.0, 0.0));
+        let (corner, centre) = (
+            sen.background_at(0.0, 0.0, 256, 256),
+            sen.background_at(127.5, 127.5, 256, 256),
+        );
+        assert!((corner / centre - 0.6).abs() < 1e-9, "{corner} {centre}");
+        // Spots are dimmed like the background.
+        let (_, t) = v.frame(0).unwrap();
+        check_truth(&v, &t);
+        let gauss: Vec<&TruthRow> = t.iter().filter(|t| t.profile == "gaussian").collect();
+        assert!(gauss.iter().all(|t| t.amplitude < 0.5 * 255.0 + 1e-9));
+        assert!(gauss.iter().any(|t| t.amplitude < 0.5 * 255.0 * 0.8));
+    }
+
+    #[test]
+    fn structured_clutter_is_light_but_not_truth() {
+        let s = family("structured", |_| {});
+        let scene = s.scene(1);
+        assert_eq!(scene.spots.len(), 9);
+        assert_eq!(scene.clutter.len(), 4);
+        let with = scene.expected_image(s.sensor()).unwrap();
+        let mut bare = scene.clone();
+        bare.clutter.clear();
+        let without = bare.expected_image(s.sensor()).unwrap();
+        let extra: Vec<f64> = with.iter().zip(&without).map(|(a, b)| a - b).collect();
+        // Rings of 8 DN, a 16 DN streak, a beam whose wings exceed 50 DN in a corner.
+        let max = extra.iter().cloned().fold(0.0, f64::max);
+        assert!(max > 50.0, "{max}");
+        let lit = extra.iter().filter(|&&e| e > 4.0).count();
+        assert!(lit > 1000, "{lit} clutter pixels above 4 DN");
+        let (_, truth) = s.frame(1).unwrap();
+        assert_eq!(truth.len(), 9);
+        check_truth(&s, &truth);
+    }
+
+    #[test]
+    fn depth12_shift_and_sbit() {
+        let plain = family("depth12", |_| {});
+        let shifted = family("depth12", |p| {
+            p.shift_bits = Some(4);
+            p.sbit = true;
+        });
+        assert_eq!(plain.significant_bits(), None);
+        assert_eq!(shifted.significant_bits(), Some(12));
+        let (a, ta) = plain.frame(0).unwrap();
+        let (b, tb) = shifted.frame(0).unwrap();
+        for (x, y) in ta.iter().zip(&tb) {
+            assert_eq!(
+                (x.x, x.y, x.crlb_x),
+                (y.x, y.y, y.crlb_x),
+                "the shift moves no spot"
+            );
+        }
+        check_truth(&plain, &ta);
+        let (Frame::U16(a), Frame::U16(b)) = (a, b) else {
+            panic!("12-bit data is stored in 16-bit words")
+        };
+        assert!(a.as_slice().iter().all(|&v| v <= 4095));
+        assert!(*a.as_slice().iter().max().unwrap() > 2000);
+        assert!(
+            a.as_slice()
+                .iter()
+                .zip(b.as_slice())
+                .all(|(&x, &y)| y == x << 4)
+        );
+        assert!(*b.as_slice().iter().max().unwrap() > 4095);
+        let bad = ScenarioParams {
+            shift_bits: Some(5),
+            ..ScenarioParams::default()
+        };
+        assert!(Scenario::by_name("depth12", bad).is_err());
+    }
+
+    #[test]
+    fn saturated_small_spots_clip_and_are_bounded_censored() {
+        let s = family("saturated-small", |_| {});
+        let (frame, truth) = s.frame(0).unwrap();
+        assert_eq!(truth.len(), 12);
+        check_truth(&s, &truth);
+        let FrameView::U16(v) = frame.view() else {
+            unreachable!()
+        };
+        for t in &truth {
+            let d = 6.0 * t.sigma;
+            assert!((4.0..7.0).contains(&d), "Ø {d}");
+            assert!((1.5 * 4095.0..4.0 * 4095.0).contains(&t.amplitude));
+            assert!(t.saturated);
+            assert_eq!(v.get(t.x.round() as usize, t.y.round() as usize), 4095);
+            // Censoring: the clipped core carries less than an ideal sensor's.
+            let ideal = crate::sim::crlb::crlb_for_spot_with(
+                &t.spec().unwrap(),
+                s.sensor(),
+                &crate::sim::crlb::CrlbParams {
+                    frame: Some((96, 72)),
+                    censoring: false,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            assert!(
+                t.crlb_x > 1.2 * ideal.sigma_x,
+                "{} vs {}",
+                t.crlb_x,
+                ideal.sigma_x
+            );
+        }
+    }
+
+    #[test]
+    fn borders_put_spots_at_the_edges_and_corners() {
+        let s = family("borders", |_| {});
+        let (_, truth) = s.frame(2).unwrap();
+        assert_eq!(truth.len(), 16);
+        check_truth(&s, &truth);
+        let (w, h) = (s.width() as f64, s.height() as f64);
+        let edge = |t: &TruthRow| {
+            let dx = (t.x + 0.5).min(w - 0.5 - t.x);
+            let dy = (t.y + 0.5).min(h - 0.5 - t.y);
+            (dx, dy)
+        };
+        let corners = truth
+            .iter()
+            .filter(|t| {
+                let (dx, dy) = edge(t);
+                dx <= 3.0 && dy <= 3.0
+            })
+            .count();
+        assert_eq!(corners, 4);
+        for t in &truth {
+            let (dx, dy) = edge(t);
+            assert!(dx.min(dy) >= 0.0 && dx.min(dy) <= 3.0, "{t:?}");
+            // Cut by the edge: worse than the same spot in the open.
+            let open = SpotSpec {
+                x: 60.0,
+                y: 50.0,
+                ..t.spec().unwrap()
+            };
+            let b = crate::sim::crlb::crlb_for_spot(&open, s.sensor(), None);
+            assert!(t.crlb_x.max(t.crlb_y) > b.sigma_x, "{t:?}");
+        }
+    }
+
+    #[test]
+    fn star_field_is_crowded_as_documented() {
+        let s = family("star-field", |p| p.frames = Some(1));
+        let (_, truth) = s.frame(0).unwrap();
+        assert_eq!(truth.len(), 200);
+        check_truth(&s, &truth);
+        let mut joint_above = 0;
+        for (i, a) in truth.iter().enumerate() {
+            let nearest = truth
+                .iter()
+                .enumerate()
+                .filter(|(j, _)| *j != i)
+                .map(|(_, b)| (a.x - b.x).hypot(a.y - b.y))
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                (4.0..=16.0 + 1e-9).contains(&nearest),
+                "star {i}: nearest {nearest}"
+            );
+            let alone = single_bound(&s, 0, a);
+            assert!(a.crlb_x >= alone * (1.0 - 1e-6));
+            if a.crlb_x > 1.05 * alone {
+                joint_above += 1;
+            }
+        }
+        println!("star-field: {joint_above} of 200 stars bounded > 5 % above their isolated bound");
+        assert!(joint_above > 20, "{joint_above}");
+        let peaks: Vec<f64> = truth.iter().map(|t| t.amplitude).collect();
+        let (lo, hi) = (
+            peaks.iter().cloned().fold(f64::MAX, f64::min),
+            peaks.iter().cloned().fold(0.0, f64::max),
+        );
+        assert!(hi / lo > 5.0 && hi <= 0.5 * 65535.0, "{lo} … {hi}");
     }
 }

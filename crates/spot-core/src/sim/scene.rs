@@ -29,7 +29,7 @@
 
 use crate::error::{Error, check};
 use crate::image::{Frame, Image};
-use crate::sim::crlb::{Crlb, CrlbParams, crlb_for_model};
+use crate::sim::crlb::{Crlb, CrlbParams, crlb_for_group, crlb_for_model};
 use crate::sim::diffraction::{Diffraction, check_fft_size};
 use crate::sim::model::{SpotModel, SpotSpec};
 use crate::sim::rng::Rng;
@@ -55,6 +55,114 @@ pub struct Scene {
     /// `max(0, 1 + flicker · N(0, 1))`, one draw per frame (the LEDs of a target
     /// share a driver).
     pub flicker: Option<f64>,
+    /// Light that is not a spot (rings, streaks, the wings of a beam): rendered
+    /// into the frame, absent from the truth, treated as known background by the
+    /// bounds.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub clutter: Vec<Clutter>,
+    /// Bound spots whose supports overlap jointly ([`crlb_for_group`]: every
+    /// position, amplitude and width of the group and one background free)
+    /// instead of each alone. Off by default (the bound of an isolated spot).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub joint_bounds: bool,
+}
+
+/// Light in a frame that is not a spot: rendered, never in the truth, so a
+/// detection on it is a false positive.
+#[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case", tag = "kind"))]
+pub enum Clutter {
+    /// Any spot model used as clutter: a streak (an elongated elliptical
+    /// Gaussian), the wings of a large beam centred outside the frame.
+    Light {
+        /// The light's model.
+        spec: SpotSpec,
+    },
+    /// A faint diffraction ring `amplitude · exp(−(r − radius)² / 2·width²)`,
+    /// sampled 4 × 4 per pixel.
+    Ring {
+        /// Centre column, px.
+        x: f64,
+        /// Centre row, px.
+        y: f64,
+        /// Ring radius, px.
+        radius: f64,
+        /// Gaussian half-width of the ring, px (> 0).
+        width: f64,
+        /// Peak, DN above background.
+        amplitude: f64,
+    },
+}
+
+impl Clutter {
+    /// The clutter's noise-free signal over the frame pixels it touches.
+    fn patch(&self, fw: usize, fh: usize) -> Result<Option<Patch>, Error> {
+        match self {
+            Clutter::Light { spec } => {
+                let model = SpotModel::new(spec)?;
+                let Some(r) = spec.bounding_rect(fw, fh) else {
+                    return Ok(None);
+                };
+                let mut data = vec![0.0; r.area()];
+                model.render_window(r.x as i64, r.y as i64, r.width, r.height, &mut data)?;
+                Ok(Some(Patch {
+                    x0: r.x as i64,
+                    y0: r.y as i64,
+                    w: r.width,
+                    h: r.height,
+                    data,
+                }))
+            }
+            &Clutter::Ring {
+                x,
+                y,
+                radius,
+                width,
+                amplitude,
+            } => {
+                check::in_range("ring radius", radius, 0.0, 4096.0)?;
+                check::in_range("ring width", width, 0.05, 100.0)?;
+                check::in_range("ring amplitude", amplitude, 0.0, 1e12)?;
+                check::in_range("ring x", x, -1e6, 1e6)?;
+                check::in_range("ring y", y, -1e6, 1e6)?;
+                let reach = radius + 6.0 * width + 1.0;
+                let Some(r) = crate::geom::Rect::from_corners_clamped(
+                    (x - reach).floor() as i64,
+                    (y - reach).floor() as i64,
+                    (x + reach).ceil() as i64,
+                    (y + reach).ceil() as i64,
+                    fw,
+                    fh,
+                ) else {
+                    return Ok(None);
+                };
+                let mut data = vec![0.0; r.area()];
+                for j in 0..r.height {
+                    for i in 0..r.width {
+                        let (px, py) = ((r.x + i) as f64, (r.y + j) as f64);
+                        let mut acc = 0.0;
+                        for sy in 0..4 {
+                            for sx in 0..4 {
+                                let dx = px - 0.375 + 0.25 * sx as f64 - x;
+                                let dy = py - 0.375 + 0.25 * sy as f64 - y;
+                                let d = (dx.hypot(dy) - radius) / width;
+                                acc += libm::exp(-0.5 * d * d);
+                            }
+                        }
+                        data[j * r.width + i] = amplitude * acc / 16.0;
+                    }
+                }
+                Ok(Some(Patch {
+                    x0: r.x as i64,
+                    y0: r.y as i64,
+                    w: r.width,
+                    h: r.height,
+                    data,
+                }))
+            }
+        }
+    }
 }
 
 /// One spot's noise-free signal on a patch of the frame (frame coordinates; may
@@ -76,6 +184,8 @@ impl Scene {
             spots: Vec::new(),
             diffraction: None,
             flicker: None,
+            clutter: Vec::new(),
+            joint_bounds: false,
         }
     }
 
@@ -134,6 +244,9 @@ impl Scene {
             .filter_map(|(_, p)| p.as_ref())
         {
             add_patch(p, w, h, |x, y, v| img[y * w + x] += v);
+        }
+        for p in self.clutter_patches()? {
+            add_patch(&p, w, h, |x, y, v| img[y * w + x] += v);
         }
         Ok(img)
     }
@@ -226,6 +339,7 @@ impl Scene {
         };
         let specs = self.scaled_specs(k);
         let patches = self.patches(&specs)?;
+        let clutter = self.clutter_patches()?;
         let mut row = vec![0.0; w];
         let cx = 0.5 * (w as f64 - 1.0);
         let quantized = Sensor {
@@ -234,7 +348,7 @@ impl Scene {
         };
         let digitize = |v: f64| quantized.digitize(v);
         // Without a gradient every background pixel has the same mean.
-        let flat = if sensor.gradient == (0.0, 0.0) && round {
+        let flat = if sensor.gradient == (0.0, 0.0) && sensor.vignetting == 0.0 && round {
             RecordedDistribution::new(&quantized, sensor.background)
         } else {
             None
@@ -242,14 +356,22 @@ impl Scene {
         let gx = sensor.gradient.0;
         for y in 0..h {
             let base = sensor.background_at(cx, y as f64, w, h);
-            if gx == 0.0 {
+            if sensor.vignetting != 0.0 {
+                for (x, v) in row.iter_mut().enumerate() {
+                    *v = sensor.background_at(x as f64, y as f64, w, h);
+                }
+            } else if gx == 0.0 {
                 row.fill(base);
             } else {
                 for (x, v) in row.iter_mut().enumerate() {
                     *v = base + gx * (x as f64 - cx);
                 }
             }
-            for p in patches.iter().filter_map(|(_, p)| p.as_ref()) {
+            for p in patches
+                .iter()
+                .filter_map(|(_, p)| p.as_ref())
+                .chain(clutter.iter())
+            {
                 let py = y as i64 - p.y0;
                 if py < 0 || py >= p.h as i64 {
                     continue;
@@ -297,6 +419,14 @@ impl Scene {
     /// clipped to the frame, or — with diffraction — the support padded by the
     /// ringing's reach, diffracted, not clipped.
     /// Each spot's prepared model and its patch (`None` when it misses the frame).
+    fn clutter_patches(&self) -> Result<Vec<Patch>, Error> {
+        let mut out = Vec::with_capacity(self.clutter.len());
+        for c in &self.clutter {
+            out.extend(c.patch(self.width, self.height)?);
+        }
+        Ok(out)
+    }
+
     fn patches(&self, specs: &[SpotSpec]) -> Result<Vec<(SpotModel, Option<Patch>)>, Error> {
         let mut out = Vec::with_capacity(specs.len());
         for spec in specs {
@@ -379,11 +509,72 @@ impl Scene {
                 &crlb,
             ));
         }
+        if self.joint_bounds && self.diffraction.is_none() {
+            self.joint_group_bounds(sensor, patches, &mut rows);
+        }
         rows
+    }
+
+    /// Replaces the bounds of spots whose supports overlap (transitively) by
+    /// their joint bound ([`crlb_for_group`]).
+    fn joint_group_bounds(
+        &self,
+        sensor: &Sensor,
+        patches: &[(SpotModel, Option<Patch>)],
+        rows: &mut [TruthRow],
+    ) {
+        let specs: Vec<&SpotSpec> = patches.iter().map(|(m, _)| m.spec()).collect();
+        for group in overlapping_groups(&specs) {
+            if group.len() < 2 {
+                continue;
+            }
+            let members: Vec<SpotSpec> = group.iter().map(|&i| *specs[i]).collect();
+            let bounds = crlb_for_group(&members, sensor, (self.width, self.height), true)
+                .unwrap_or_else(|_| vec![(f64::NAN, f64::NAN); members.len()]);
+            for (&i, (bx, by)) in group.iter().zip(bounds) {
+                rows[i].crlb_x = bx;
+                rows[i].crlb_y = by;
+            }
+        }
     }
 }
 
 /// Calls `f(x, y, value)` for every pixel of `p` inside the `w × h` frame.
+/// Groups of spot indices whose support boxes overlap, transitively
+/// (union–find over the pairs), each sorted, in order of their first member.
+pub fn overlapping_groups(specs: &[&SpotSpec]) -> Vec<Vec<usize>> {
+    let n = specs.len();
+    let boxes: Vec<Option<(i64, i64, i64, i64)>> =
+        specs.iter().map(|s| s.support_bounds()).collect();
+    let mut parent: Vec<usize> = (0..n).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    for i in 0..n {
+        for j in i + 1..n {
+            if let (Some(a), Some(b)) = (boxes[i], boxes[j])
+                && a.0 <= b.2
+                && b.0 <= a.2
+                && a.1 <= b.3
+                && b.1 <= a.3
+            {
+                let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+                parent[ri.max(rj)] = ri.min(rj);
+            }
+        }
+    }
+    let mut groups: std::collections::BTreeMap<usize, Vec<usize>> = Default::default();
+    for i in 0..n {
+        let r = root(&mut parent, i);
+        groups.entry(r).or_default().push(i);
+    }
+    groups.into_values().collect()
+}
+
 fn add_patch(p: &Patch, w: usize, h: usize, mut f: impl FnMut(usize, usize, f64)) {
     for j in 0..p.h {
         let y = p.y0 + j as i64;

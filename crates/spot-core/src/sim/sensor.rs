@@ -77,6 +77,11 @@ pub struct Sensor {
     pub background: f64,
     /// Background slope, DN per px in x and y, about the frame centre.
     pub gradient: (f64, f64),
+    /// Radial fall-off of the background (vignetting): the background at
+    /// distance `r` from the frame centre is multiplied by `1 − v·(r/r_c)²`,
+    /// `r_c` the centre-to-corner distance, so `v` is the relative loss in the
+    /// corners (0 = none; 0 ..< 1).
+    pub vignetting: f64,
     /// Number of hot pixels at random positions (value = `full_scale`).
     pub hot_pixels: usize,
     /// Round to integers (true by default); adds the 1/12 DN² term to the noise
@@ -115,6 +120,7 @@ impl Sensor {
             read_noise: (READ_NOISE_E * gain).max(DARK_NOISE_FLOOR_DN),
             background: 10.0 * full_scale as f64 / 255.0,
             gradient: (0.0, 0.0),
+            vignetting: 0.0,
             hot_pixels: 0,
             quantize: true,
         }
@@ -136,6 +142,7 @@ impl Sensor {
             read_noise: (noise * noise - 1.0 / 12.0).max(0.0).sqrt(),
             background,
             gradient: (0.0, 0.0),
+            vignetting: 0.0,
             hot_pixels: 0,
             quantize: true,
         }
@@ -159,6 +166,7 @@ impl Sensor {
         check::in_range("background", self.background, -1e7, 1e7)?;
         check::in_range("gradient.0", self.gradient.0, -1e4, 1e4)?;
         check::in_range("gradient.1", self.gradient.1, -1e4, 1e4)?;
+        check::in_range("vignetting", self.vignetting, 0.0, 0.99)?;
         Ok(())
     }
 
@@ -186,7 +194,12 @@ impl Sensor {
     pub fn background_at(&self, x: f64, y: f64, width: usize, height: usize) -> f64 {
         let cx = 0.5 * (width as f64 - 1.0);
         let cy = 0.5 * (height as f64 - 1.0);
-        self.background + self.gradient.0 * (x - cx) + self.gradient.1 * (y - cy)
+        let flat = self.background + self.gradient.0 * (x - cx) + self.gradient.1 * (y - cy);
+        if self.vignetting == 0.0 {
+            flat
+        } else {
+            flat * vignetting_factor(self.vignetting, x, y, width, height)
+        }
     }
 
     /// One noisy, unclipped, unquantised reading of a pixel of mean `mean_dn`.
@@ -215,6 +228,17 @@ impl Sensor {
             v.clamp(0.0, self.full_scale as f64)
         }
     }
+}
+
+/// The relative illumination `1 − v·(r/r_c)²` at `(x, y)` of a `width × height`
+/// frame (`r` from the frame centre, `r_c` the centre-to-corner distance): what
+/// [`Sensor::vignetting`] multiplies the background by, and what a scenario
+/// multiplies a spot's amplitude by at its centre.
+pub fn vignetting_factor(v: f64, x: f64, y: f64, width: usize, height: usize) -> f64 {
+    let cx = 0.5 * (width as f64 - 1.0);
+    let cy = 0.5 * (height as f64 - 1.0);
+    let rc2 = (cx * cx + cy * cy).max(1.0);
+    1.0 - v * ((x - cx) * (x - cx) + (y - cy) * (y - cy)) / rc2
 }
 
 /// The exact distribution of the **recorded** value of a pixel of mean `μ`:

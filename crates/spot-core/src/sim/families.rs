@@ -308,7 +308,12 @@ impl Family {
                 (k / 10) as f64 * ch + 0.5 * ch,
             );
             k += 1;
-            let size = (2 + rng.below(4) as usize).min(stars - spots.len());
+            let remaining = stars - spots.len();
+            let mut size = (2 + rng.below(4) as usize).min(remaining);
+            // Never leave a lone star for the last group.
+            if remaining - size == 1 {
+                size = if size > 2 { size - 1 } else { size + 1 };
+            }
             let start = spots.len();
             let first = (
                 cx + rng.uniform_in(-15.0, 15.0),

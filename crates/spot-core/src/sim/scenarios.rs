@@ -1644,9 +1644,10 @@ mod tests {
             }
         }
         println!("hot-pixels: {hot} full-scale pixels away from spots, {dead} zeros");
-        // 300 hot (¾ uniform, most far from spots) + tracks; 100 dead.
+        // 300 hot (¾ uniform, most far from spots) + tracks; 100 dead (some
+        // overwritten by tracks) and the odd noise zero.
         assert!(hot > 150 && hot < 500, "{hot}");
-        assert!((80..=100).contains(&dead), "{dead}");
+        assert!((80..=105).contains(&dead), "{dead}");
         // A clean frame of the same layout has none of them.
         let clean = family("hot-pixels", |p| {
             p.hot_pixels = Some(0);

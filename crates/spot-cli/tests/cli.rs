@@ -633,7 +633,7 @@ fn eval_reports_pulls_flags_and_markdown() {
     );
     for f in 0..4 {
         t.push_str(&format!(
-            "{f},0,10,10,100,gaussian,1.5,,,1413.7,false,0.05,0.05\n"
+            "{f},0,10,10,100,gaussian,1.5,NaN,NaN,1413.7,false,0.05,0.05\n"
         ));
     }
     std::fs::write(&truth, t).unwrap();

@@ -93,14 +93,22 @@ pub fn score_many(
 }
 
 /// `../shared/data/real/<name>` relative to the repository root, or `None`
-/// (with a printed message) when the data are not there.
+/// when the data are not there: the test is then skipped visibly (a
+/// `SKIPPED (reason)` line straight to stderr, past the harness's capture), and
+/// with `SPOT_REQUIRE_REAL_DATA=1` (CI, `.ci/run`) it fails instead. The same
+/// rule as spot-core's `testutil::real_data`.
 pub fn data_dir(name: &str) -> Option<std::path::PathBuf> {
     let p = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/data/real"))
         .join(name);
     if p.is_dir() {
-        Some(p)
-    } else {
-        println!("SKIPPED: real-data folder {} not found", p.display());
-        None
+        return Some(p);
     }
+    let reason = format!("real-data folder {} not found", p.display());
+    let required = std::env::var("SPOT_REQUIRE_REAL_DATA").is_ok_and(|v| !v.is_empty() && v != "0");
+    if required {
+        panic!("{reason}, and SPOT_REQUIRE_REAL_DATA=1 requires it");
+    }
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED ({reason})");
+    None
 }

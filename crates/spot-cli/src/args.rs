@@ -272,13 +272,51 @@ pub struct ParamsArgs {
 }
 
 /// Parses the `KEY=VALUE` pairs of `--set` and `--track-set`.
+///
+/// `KEY` is a dotted parameter key; `VALUE` is JSON where it parses as JSON,
+/// else text. An object value (`--set 'detector={"threshold":{"sigma":6}}'`)
+/// is merged key by key into the current parameters by the core
+/// (`config::apply_overrides`): keys it leaves out keep their values, and a
+/// misspelt key is an error naming it.
 pub fn parse_sets(sets: &[String]) -> Result<Vec<(String, serde_json::Value)>, String> {
     sets.iter()
         .map(|s| {
             let (k, v) = s
                 .split_once('=')
                 .ok_or_else(|| format!("--set expects KEY=VALUE, got `{s}`"))?;
-            Ok((k.trim().to_string(), parse_value(v.trim())))
+            let key = k.trim();
+            if key.is_empty() || key.split('.').any(str::is_empty) {
+                return Err(format!(
+                    "--set expects KEY=VALUE with a dotted parameter key (see `spot params METHOD --keys`), got `{s}`"
+                ));
+            }
+            Ok((key.to_string(), parse_value(v.trim())))
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_sets;
+
+    #[test]
+    fn sets_parse_json_or_text_and_refuse_empty_keys() {
+        let s = |v: &[&str]| parse_sets(&v.iter().map(|x| x.to_string()).collect::<Vec<_>>());
+        let ok = s(&[
+            "a.b=2.5",
+            r#"detector={"threshold":{"sigma":6}}"#,
+            "m = text",
+        ])
+        .unwrap();
+        assert_eq!(ok[0], ("a.b".into(), serde_json::json!(2.5)));
+        assert_eq!(ok[1].1, serde_json::json!({"threshold": {"sigma": 6}}));
+        assert_eq!(ok[2], ("m".into(), serde_json::json!("text")));
+        for bad in ["=3", " =3", "a..b=3", "a.=3", "novalue"] {
+            let e = s(&[bad]).unwrap_err();
+            assert!(
+                e.contains(bad.trim_start()) || e.contains(bad),
+                "{bad}: {e}"
+            );
+        }
+    }
 }

@@ -623,3 +623,53 @@ fn fpga_audit_of_a_scenario() {
         "lists the valid scenarios"
     );
 }
+
+/// `--set` with an object value merges key by key, as `--params` does: a typo
+/// inside it is an error naming the key (it was dropped, and the rest of the
+/// subtree reset to defaults), and `--paper-exact --set 'canny={}'` keeps the
+/// preset (it reset canny to the corrected defaults).
+#[test]
+fn set_with_an_object_value_merges_and_rejects_typos() {
+    let dir = scratch("set-merge");
+    let sim = dir.join("sim");
+    let ok = spot(&[
+        "simulate",
+        "paper1-discs",
+        "--out",
+        s(&sim),
+        "--frames",
+        "1",
+    ]);
+    assert!(ok.status.success(), "{}", text(&ok.stderr));
+    let out = spot(&[
+        "detect",
+        s(&sim),
+        "--no-progress",
+        "--set",
+        r#"detector={"treshold_sigma":1e6}"#,
+    ]);
+    assert_eq!(out.status.code(), Some(2), "{}", text(&out.stderr));
+    let err = text(&out.stderr);
+    assert!(
+        err.contains("`detector.treshold_sigma`") && err.contains("detector.threshold.sigma"),
+        "{err}"
+    );
+    let run = |extra: &[&str]| {
+        let mut args = vec![
+            "detect",
+            s(&sim),
+            "--no-progress",
+            "-m",
+            "adaptive",
+            "--paper-exact",
+        ];
+        args.extend_from_slice(extra);
+        let out = spot(&args);
+        assert!(out.status.success(), "{extra:?}: {}", text(&out.stderr));
+        text(&out.stdout)
+    };
+    let preset = run(&[]);
+    assert!(preset.lines().count() > 1, "{preset}");
+    assert_eq!(run(&["--set", "canny={}"]), preset);
+    assert_eq!(run(&["--set", r#"canny={"high_factor":1.5}"#]), preset);
+}

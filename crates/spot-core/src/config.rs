@@ -63,31 +63,21 @@ fn collect_keys(v: &Value, prefix: String, out: &mut Vec<String>) {
 
 /// Returns `base` with each `(dotted key, value)` applied in order.
 ///
-/// Keys may also name a whole sub-struct (`detector`) with an object value.
-/// `context` names the method or stage in error messages.
+/// A key names a leaf (`detector.threshold.sigma`) or a whole sub-struct
+/// (`detector`). An object value is merged key by key into the current value
+/// there, exactly as [`apply_patch`] merges a parameter file: keys it leaves out
+/// keep `base`'s values (so `{}` changes nothing), and a key it misspells is an
+/// [`Error::UnknownParameter`] naming the full dotted key and listing the valid
+/// ones. `context` names the method or stage in error messages.
 pub fn apply_overrides<T: Serialize + DeserializeOwned>(
     base: &T,
     overrides: &[(String, Value)],
     context: &str,
 ) -> Result<T, Error> {
-    let mut tree = serde_json::to_value(base)
-        .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
-    for (key, value) in overrides {
-        let slot = key.split('.').try_fold(&mut tree, |node, part| {
-            node.as_object_mut().and_then(|m| m.get_mut(part))
-        });
-        match slot {
-            Some(slot) => *slot = coerce(slot, value.clone()),
-            None => {
-                return Err(Error::UnknownParameter {
-                    name: key.clone(),
-                    context: context.to_string(),
-                    valid: param_keys(base),
-                });
-            }
-        }
+    if let Some((key, _)) = overrides.iter().find(|(k, _)| k.is_empty()) {
+        return Err(unknown(key.clone(), context, &|| param_keys(base)));
     }
-    serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
+    merged(base, overrides, context, |e| Error::InvalidParameter {
         name: overrides
             .iter()
             .map(|(k, _)| k.as_str())
@@ -109,27 +99,69 @@ pub fn apply_overrides<T: Serialize + DeserializeOwned>(
 /// tagging, e.g. `{"relative_to_max": 0.5}` → `{"paper_grey": 0.5}`) and
 /// replaces it whole. Unknown keys are an [`Error::UnknownParameter`].
 ///
-/// This is how `spot detect --params FILE` reads a file written by `spot params`.
+/// This is how `spot detect --params FILE` reads a file written by `spot params`;
+/// [`apply_overrides`] is the same merge at a dotted key.
 pub fn apply_patch<T: Serialize + DeserializeOwned>(
     base: &T,
     patch: &Value,
     context: &str,
 ) -> Result<T, Error> {
+    merged(base, &[(String::new(), patch.clone())], context, |e| {
+        Error::InvalidParameter {
+            name: context.to_string(),
+            value: patch.to_string(),
+            expected: format!("values of the right type: {e}"),
+        }
+    })
+}
+
+/// The one merge behind [`apply_overrides`] and [`apply_patch`]: each value is
+/// merged at its dotted key (the empty key is the root), the tree is turned back
+/// into `T` (`bad_type` wraps serde's complaint), and every key given is checked
+/// to have survived.
+fn merged<T: Serialize + DeserializeOwned>(
+    base: &T,
+    patches: &[(String, Value)],
+    context: &str,
+    bad_type: impl FnOnce(serde_json::Error) -> Error,
+) -> Result<T, Error> {
+    let valid = || param_keys(base);
     let mut tree = serde_json::to_value(base)
         .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
-    merge(&mut tree, patch, "", &|| param_keys(base), context)?;
-    let out: T = serde_json::from_value(tree).map_err(|e| Error::InvalidParameter {
-        name: context.to_string(),
-        value: patch.to_string(),
-        expected: format!("values of the right type: {e}"),
-    })?;
+    for (key, value) in patches {
+        let slot = node_mut(&mut tree, key).ok_or_else(|| unknown(key.clone(), context, &valid))?;
+        merge(slot, value, key, &valid, context)?;
+    }
+    let out: T = serde_json::from_value(tree).map_err(bad_type)?;
     // A variant switch replaces a one-key object whole, so a misspelt key inside a
     // one-field struct would pass the merge and vanish in serde: every key given
-    // must still be there after the round trip.
+    // must still be there after the round trip. (A key whose place a later patch
+    // replaced is not checked against the result.)
     let kept = serde_json::to_value(&out)
         .map_err(|e| Error::invalid(context, e, "serialisable parameters"))?;
-    check_kept(patch, &kept, "", &|| param_keys(base), context)?;
+    for (key, value) in patches {
+        if let Some(slot) = node(&kept, key) {
+            check_kept(value, slot, key, &valid, context)?;
+        }
+    }
     Ok(out)
+}
+
+/// The node at a dotted key (the root for the empty key).
+fn node<'v>(tree: &'v Value, key: &str) -> Option<&'v Value> {
+    if key.is_empty() {
+        return Some(tree);
+    }
+    key.split('.')
+        .try_fold(tree, |n, part| n.as_object()?.get(part))
+}
+
+fn node_mut<'v>(tree: &'v mut Value, key: &str) -> Option<&'v mut Value> {
+    if key.is_empty() {
+        return Some(tree);
+    }
+    key.split('.')
+        .try_fold(tree, |n, part| n.as_object_mut()?.get_mut(part))
 }
 
 /// Fails with [`Error::UnknownParameter`] on the first key of `given` that `kept`
@@ -319,5 +351,71 @@ mod tests {
             param_keys(&base),
             ["scale", "size", "threshold.relative_to_max"]
         );
+    }
+
+    #[test]
+    fn an_object_override_merges_key_by_key() {
+        let base = Stage {
+            threshold: TestThreshold::RelativeToMax(0.5),
+            size: 3,
+            scale: 1.0,
+        };
+        #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone)]
+        struct Outer {
+            stage: Stage,
+            gain: f64,
+        }
+        let outer = Outer {
+            stage: base.clone(),
+            gain: 2.0,
+        };
+        // Only `size` changes: `threshold` and `scale` keep the base's values
+        // (not serde's defaults, not an error for the keys left out).
+        let o = [("stage".to_string(), parse_value(r#"{"size": 7}"#))];
+        let p: Outer = apply_overrides(&outer, &o, "t").unwrap();
+        assert_eq!(
+            p.stage,
+            Stage {
+                size: 7,
+                ..base.clone()
+            }
+        );
+        assert_eq!(p.gain, 2.0);
+        // An empty object changes nothing.
+        let o = [("stage".to_string(), parse_value("{}"))];
+        assert_eq!(apply_overrides(&outer, &o, "t").unwrap(), outer);
+        // A misspelt key inside the object is named, with the valid keys.
+        let o = [("stage".to_string(), parse_value(r#"{"sise": 7}"#))];
+        let e = apply_overrides(&outer, &o, "t").unwrap_err();
+        assert!(
+            matches!(&e, Error::UnknownParameter { name, valid, .. }
+                if name == "stage.sise" && valid.iter().any(|k| k == "stage.size")),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_object_override_rejects_a_misspelt_key_of_a_one_field_struct() {
+        #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone, Default)]
+        #[serde(default)]
+        struct One {
+            taps: u32,
+        }
+        #[derive(serde::Serialize, serde::Deserialize, Debug, PartialEq, Clone, Default)]
+        #[serde(default)]
+        struct Outer {
+            smoothing: One,
+        }
+        let base = Outer {
+            smoothing: One { taps: 5 },
+        };
+        for (key, value) in [("smoothing", r#"{"tapps": 9}"#), ("smoothing.tapps", "9")] {
+            let o = [(key.to_string(), parse_value(value))];
+            let e = apply_overrides(&base, &o, "t").unwrap_err();
+            assert!(
+                matches!(&e, Error::UnknownParameter { name, .. } if name == "smoothing.tapps"),
+                "{key}={value}: {e}"
+            );
+        }
     }
 }

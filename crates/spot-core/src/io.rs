@@ -341,15 +341,9 @@ mod tests {
 
     #[test]
     fn real_camera_frames_load_at_their_depth() {
-        let root =
-            std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
-        if !root.is_dir() {
-            eprintln!(
-                "skipping: {} not found (real data lives beside the repository)",
-                root.display()
-            );
+        let Some(root) = crate::testutil::real_data("") else {
             return;
-        }
+        };
         let cases = [
             (
                 "tetra3-starfield/2019-07-29T204726_Alt40_Azi45_Try1.tiff",

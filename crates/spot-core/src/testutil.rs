@@ -1,7 +1,8 @@
 //! Test helpers shared by the tests of the detector (`detect`) and of the
 //! estimators (`baselines`), a leaf so that both can use it: a tiny seeded RNG,
 //! pixel-integrated Gaussian rendering and the numerical Cramér–Rao bound. (The
-//! simulator proper lives in `sim`; these tests must not depend on it.)
+//! simulator proper lives in `sim`; these tests must not depend on it.) And
+//! [`real_data`], the one way a unit test finds the real camera frames.
 
 use crate::image::{Image, Pixel};
 use crate::math::gauss_pixel_fraction;
@@ -210,4 +211,31 @@ impl ErrStats {
     pub fn bias_se(&self) -> f64 {
         self.std / (self.n.max(1) as f64).sqrt()
     }
+}
+
+/// `../shared/data/real/<name>` beside the repository, if it is there.
+///
+/// When it is not, the test is skipped visibly: a `SKIPPED (reason)` line goes
+/// straight to stderr (past the test harness's capture) and `None` is returned,
+/// so the caller returns early. With `SPOT_REQUIRE_REAL_DATA=1` (CI, `.ci/run`)
+/// a missing folder panics instead: there the data must be present and the
+/// test must run.
+pub fn real_data(name: &str) -> Option<std::path::PathBuf> {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/real");
+    let dir = root.join(name);
+    if dir.is_dir() {
+        return Some(dir);
+    }
+    let reason = format!("real-data folder {} not found", dir.display());
+    if real_data_required() {
+        panic!("{reason}, and SPOT_REQUIRE_REAL_DATA=1 requires it");
+    }
+    use std::io::Write;
+    let _ = writeln!(std::io::stderr(), "SKIPPED ({reason})");
+    None
+}
+
+/// Whether `SPOT_REQUIRE_REAL_DATA` is set to anything but empty or `0`.
+pub fn real_data_required() -> bool {
+    std::env::var("SPOT_REQUIRE_REAL_DATA").is_ok_and(|v| !v.is_empty() && v != "0")
 }

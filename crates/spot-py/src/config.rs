@@ -30,41 +30,18 @@ pub fn parse_kind(name: &str) -> Result<MethodKind, Error> {
     name.parse()
 }
 
-/// The parameters of `config` as a JSON tree.
-pub fn params_tree(config: &MethodConfig) -> Value {
-    match serde_json::to_value(config) {
-        Ok(Value::Object(mut m)) => m.remove("params").unwrap_or(Value::Null),
-        _ => Value::Null,
-    }
-}
-
-/// Builds a configuration of `kind` from a full or partial parameter tree.
-///
-/// serde fills keys left out with their defaults and would silently drop keys it
-/// does not know, so the tree is checked against the result: every key given
-/// must exist in it ([`Error::UnknownParameter`] otherwise, listing the valid
-/// keys).
+/// Builds a configuration of `kind` from a full or partial parameter tree:
+/// the tree is merged key by key into the defaults by the core's one merge
+/// ([`MethodConfig::with_patch`]), so keys left out keep the defaults and an
+/// unknown key is an [`Error::UnknownParameter`] listing the valid keys.
 pub fn from_tree(kind: MethodKind, tree: Value) -> Result<MethodConfig, Error> {
-    let wrapped = serde_json::json!({ "method": kind.name(), "params": tree.clone() });
-    let config: MethodConfig =
-        serde_json::from_value(wrapped).map_err(|e| Error::InvalidParameter {
-            name: "params".into(),
-            value: short(&tree),
-            expected: format!("a parameter tree of method `{kind}`: {e}"),
-        })?;
-    check_known(
-        &tree,
-        &params_tree(&config),
-        "",
-        &method_context(&config),
-        &|| config.keys(),
-    )?;
+    let config = MethodConfig::default_for(kind).with_patch(&tree)?;
     config.validate()?;
     Ok(config)
 }
 
-/// `config` with dotted-key overrides applied, checked for unknown keys (also
-/// inside object values) and validated.
+/// `config` with dotted-key overrides applied (object values merged key by key
+/// and checked for unknown keys by the core) and validated.
 pub fn with_overrides(
     config: &MethodConfig,
     overrides: &[(String, Value)],
@@ -74,75 +51,8 @@ pub fn with_overrides(
         return Ok(config.clone());
     }
     let out = config.with_overrides(overrides)?;
-    check_override_keys(
-        &params_tree(&out),
-        overrides,
-        &method_context(&out),
-        &|| out.keys(),
-    )?;
     out.validate()?;
     Ok(out)
-}
-
-fn method_context(config: &MethodConfig) -> String {
-    format!("method `{}`", config.kind())
-}
-
-/// Every key inside each override's value (recursively, for objects) must
-/// exist at the override's place in `tree` (the parameters after applying
-/// them): serde would drop unknown keys of an object value silently.
-/// `valid` lists the valid keys for the error.
-pub(crate) fn check_override_keys(
-    tree: &Value,
-    overrides: &[(String, Value)],
-    context: &str,
-    valid: &dyn Fn() -> Vec<String>,
-) -> Result<(), Error> {
-    for (key, value) in overrides {
-        if let Some(node) = key.split('.').try_fold(tree, |n, part| n.get(part)) {
-            check_known(value, node, key, context, valid)?;
-        }
-    }
-    Ok(())
-}
-
-/// Every key of `given` (recursively, for objects) must be a key of `actual`.
-fn check_known(
-    given: &Value,
-    actual: &Value,
-    prefix: &str,
-    context: &str,
-    valid: &dyn Fn() -> Vec<String>,
-) -> Result<(), Error> {
-    if let (Value::Object(g), Value::Object(a)) = (given, actual) {
-        for (k, v) in g {
-            let key = if prefix.is_empty() {
-                k.clone()
-            } else {
-                format!("{prefix}.{k}")
-            };
-            match a.get(k) {
-                Some(child) => check_known(v, child, &key, context, valid)?,
-                None => {
-                    return Err(Error::UnknownParameter {
-                        name: key,
-                        context: context.into(),
-                        valid: valid(),
-                    });
-                }
-            }
-        }
-    }
-    Ok(())
-}
-
-fn short(v: &Value) -> String {
-    let s = v.to_string();
-    if s.chars().count() > 80 {
-        format!("{}…", s.chars().take(80).collect::<String>())
-    } else {
-        s
-    }
 }
 
 #[pymethods]

@@ -63,6 +63,9 @@ type PyErrorSpec = (&'static str, Vec<(&'static str, Py<PyAny>)>);
 /// The Python exception for a core error: its class in the `spot.SpotError`
 /// hierarchy, with every field of the variant as an attribute.
 pub fn to_py(py: Python<'_>, e: &Error) -> PyErr {
+    if let Error::Io { path, source } = e {
+        return io_error(py, path, source);
+    }
     let (class, fields) = argument_error(py, e)
         .or_else(|| data_error(py, e))
         // `Error` is non-exhaustive: a variant added later still arrives as a
@@ -193,15 +196,34 @@ fn data_error(py: Python<'_>, e: &Error) -> Option<PyErrorSpec> {
                 ("format", obj(py, format.as_str())),
             ],
         ),
-        Error::Io { path, source } => (
-            "SpotIOError",
-            vec![
-                ("filename", obj(py, path.display().to_string())),
-                ("errno", obj(py, source.raw_os_error())),
-            ],
-        ),
         _ => return None,
     })
+}
+
+/// `spot.errors.SpotIOError(errno, strerror, filename)`, built the way Python
+/// builds an `OSError`, so that `errno`, `strerror` and `filename` are set and
+/// `str()` reads `[Errno 2] No such file or directory: '<path>'` (an error
+/// without an OS number reads `<what>: '<path>'`).
+fn io_error(py: Python<'_>, path: &std::path::Path, source: &std::io::Error) -> PyErr {
+    let errno = source.raw_os_error();
+    let text = source.to_string();
+    // Rust appends " (os error N)" to the OS's description; Python's strerror is
+    // the description alone.
+    let strerror = match errno {
+        Some(n) => text
+            .strip_suffix(&format!(" (os error {n})"))
+            .unwrap_or(&text)
+            .to_string(),
+        None => text,
+    };
+    let filename = path.display().to_string();
+    let Some(cls) = class(py, "SpotIOError") else {
+        return PyRuntimeError::new_err(format!("SpotIOError: {strerror}: {filename}"));
+    };
+    match cls.call1((errno, strerror, filename)) {
+        Ok(exc) => PyErr::from_value(exc),
+        Err(e) => e,
+    }
 }
 
 /// Converts a core result into a Python result.

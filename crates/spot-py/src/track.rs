@@ -36,9 +36,8 @@ pub struct TrackerConfig {
     pub params: TrackerParams,
 }
 
-/// `params` with dotted-key overrides applied, checked for unknown keys (also
-/// inside object values, which serde would otherwise drop silently) and
-/// validated.
+/// `params` with dotted-key overrides applied (object values merged key by key
+/// and checked for unknown keys by the core's `apply_overrides`) and validated.
 pub fn tracker_with_overrides(
     params: &TrackerParams,
     overrides: &[(String, Value)],
@@ -48,8 +47,6 @@ pub fn tracker_with_overrides(
     } else {
         apply_overrides(params, overrides, CONTEXT)?
     };
-    let tree = serde_json::to_value(&out).unwrap_or(Value::Null);
-    crate::config::check_override_keys(&tree, overrides, CONTEXT, &|| param_keys(params))?;
     out.validate()?;
     Ok(out)
 }

@@ -364,6 +364,9 @@ def test_every_core_error_variant_maps_to_its_class_with_its_fields():
     with pytest.raises(spot.SpotIOError) as e:
         _native._raise_for_test("Io")
     assert isinstance(e.value, OSError) and e.value.errno == 2 and e.value.filename == "/no/such/file"
+    # Python's own OSError text: the OS's description, not "None".
+    assert e.value.strerror == "No such file or directory"
+    assert str(e.value) == "[Errno 2] No such file or directory: '/no/such/file'"
     with pytest.raises(spot.RectOutOfBoundsError) as e:
         _native._raise_for_test("RectOutOfBounds")
     assert e.value.rect == (1, 2, 30, 40)
@@ -385,6 +388,8 @@ def test_image_files_round_trip_and_io_errors(tmp_path):
     with pytest.raises(spot.SpotIOError) as e:
         spot.load_image(tmp_path / "missing.png")
     assert isinstance(e.value, OSError) and "missing.png" in str(e.value)
+    assert e.value.errno == 2 and e.value.strerror and "None" not in str(e.value), str(e.value)
+    assert str(e.value) == f"[Errno 2] {e.value.strerror}: {str(tmp_path / 'missing.png')!r}"
     (tmp_path / "junk.png").write_bytes(b"not a png")
     with pytest.raises(spot.DecodeError):
         spot.load_image(tmp_path / "junk.png")

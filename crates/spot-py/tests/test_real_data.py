@@ -9,6 +9,7 @@ here: an 8-bit PNG and a 12-bit (16-bit container) TIFF."""
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -55,12 +56,26 @@ def simulated_file(directory: Path, scenario: str, params: dict, name: str) -> P
     return path
 
 
-SOURCES = [(p.parent.name, p) for p in IMAGES] + [(s[0], s[1:]) for s in SIMULATED]
+# Without the real data, one placeholder case is skipped visibly (or fails
+# under SPOT_REQUIRE_REAL_DATA=1, as in CI): never a silent pass.
+MISSING = "real data missing"
+REAL_CASES = [(p.parent.name, p) for p in IMAGES] or [("real-data", MISSING)]
+SOURCES = REAL_CASES + [(s[0], s[1:]) for s in SIMULATED]
+
+
+def real_data_missing() -> None:
+    """Skips the calling test, or fails it when ``SPOT_REQUIRE_REAL_DATA=1``."""
+    reason = f"real-data folder {REAL} not found (or holds no image)"
+    if os.environ.get("SPOT_REQUIRE_REAL_DATA", "") not in ("", "0"):
+        pytest.fail(f"{reason}, and SPOT_REQUIRE_REAL_DATA=1 requires it")
+    pytest.skip(reason)
 
 
 @pytest.mark.parametrize("method", ["gauss", "centroid"])
 @pytest.mark.parametrize("source", [s[1] for s in SOURCES], ids=[s[0] for s in SOURCES])
 def test_files_match_the_cli_bit_for_bit(detect_cli, tmp_path, source, method):
+    if source == MISSING:
+        real_data_missing()
     if isinstance(source, Path):
         path = source
     else:

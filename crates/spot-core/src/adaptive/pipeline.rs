@@ -97,7 +97,7 @@ use crate::error::{Error, check};
 use crate::geom::Rect;
 use crate::geom::{Circle, Point, Transform};
 use crate::image::{FrameView, ImageView, Pixel};
-use crate::locator::Locator;
+use crate::locator::{Locator, apply_border_contract, clip_roi};
 use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Mask, Trace, record};
@@ -1514,21 +1514,27 @@ impl Locator for AdaptivePipeline {
     fn locate(
         &mut self,
         frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
+        mut trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
-        self.locate_view(frame, None, trace)
+        let mut found = self.locate_view(frame, None, trace.as_deref_mut())?;
+        let full = Rect::full(frame.width(), frame.height());
+        apply_border_contract(&mut found, full, trace);
+        Ok(found)
     }
 
-    /// Searches `roi` directly (no crop and re-map): positions are in frame
-    /// coordinates, and spots whose padded sub-image is cut by the ROI are
-    /// flagged `BORDER`.
+    /// Searches `roi` (clipped to the frame) directly, with no crop and
+    /// re-map: positions are in frame coordinates, and spots whose padded
+    /// sub-image is cut by the ROI are flagged `BORDER`.
     fn locate_in(
         &mut self,
         frame: FrameView<'_>,
         roi: Rect,
-        trace: Option<&mut Trace>,
+        mut trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
-        self.locate_view(frame, Some(roi), trace)
+        let area = clip_roi(roi, frame.width(), frame.height())?;
+        let mut found = self.locate_view(frame, Some(area), trace.as_deref_mut())?;
+        apply_border_contract(&mut found, area, trace);
+        Ok(found)
     }
 }
 

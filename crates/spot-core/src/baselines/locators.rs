@@ -27,9 +27,9 @@ use crate::baselines::gauss::{GaussFitParams, GaussFitter, GaussModel, Uncertain
 use crate::detect::cutout::Candidate;
 use crate::detect::detector::{DetectionStats, Detector, DetectorParams};
 use crate::error::Error;
-use crate::geom::Transform;
+use crate::geom::{Rect, Transform};
 use crate::image::{FrameView, ImageView, Pixel};
-use crate::locator::Locator;
+use crate::locator::{Locator, apply_border_contract};
 use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::Trace;
@@ -202,12 +202,15 @@ impl Locator for CentroidLocator {
     fn locate(
         &mut self,
         frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
+        mut trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
-        Ok(match frame {
-            FrameView::U8(v) => self.run(v, trace),
-            FrameView::U16(v) => self.run(v, trace),
-        })
+        let mut found = match frame {
+            FrameView::U8(v) => self.run(v, trace.as_deref_mut()),
+            FrameView::U16(v) => self.run(v, trace.as_deref_mut()),
+        };
+        let full = Rect::full(frame.width(), frame.height());
+        apply_border_contract(&mut found, full, trace);
+        Ok(found)
     }
 }
 
@@ -393,12 +396,15 @@ impl Locator for GaussLocator {
     fn locate(
         &mut self,
         frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
+        mut trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
-        Ok(match frame {
-            FrameView::U8(v) => self.run(v, trace),
-            FrameView::U16(v) => self.run(v, trace),
-        })
+        let mut found = match frame {
+            FrameView::U8(v) => self.run(v, trace.as_deref_mut()),
+            FrameView::U16(v) => self.run(v, trace.as_deref_mut()),
+        };
+        let full = Rect::full(frame.width(), frame.height());
+        apply_border_contract(&mut found, full, trace);
+        Ok(found)
     }
 }
 

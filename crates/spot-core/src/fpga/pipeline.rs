@@ -27,7 +27,7 @@ use crate::fpga::stream::{ScanScratch, scan_candidates};
 use crate::geom::Point;
 use crate::geom::Rect;
 use crate::image::{FrameView, ImageView, Pixel};
-use crate::locator::{Locator, SequenceLocator, TrackState};
+use crate::locator::{Locator, SequenceLocator, TrackState, apply_border_contract};
 use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::{Trace, record};
@@ -813,9 +813,12 @@ impl<B: Backend> Locator for Fpga<B> {
     fn locate(
         &mut self,
         frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
+        mut trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
-        self.run(frame, trace, None, false)
+        let mut found = self.run(frame, trace.as_deref_mut(), None, false)?;
+        let full = Rect::full(frame.width(), frame.height());
+        apply_border_contract(&mut found, full, trace);
+        Ok(found)
     }
 }
 

@@ -119,7 +119,18 @@ class FixedPointOverflowError(SpotError, ArithmeticError):
 
 
 class SpotIOError(SpotError, OSError):
-    """An operating-system I/O failure. Attributes: ``filename``, ``errno``."""
+    """An operating-system I/O failure. Attributes: ``errno``, ``strerror``, ``filename``.
+
+    ``str()`` is Python's ``[Errno 2] No such file or directory: '<path>'``; an
+    I/O error without an OS error number reads ``<what>: '<path>'``.
+    """
+
+    def __str__(self) -> str:
+        if self.errno is None and self.strerror is not None:
+            if self.filename is None:
+                return str(self.strerror)
+            return f"{self.strerror}: {self.filename!r}"
+        return super().__str__()
 
 
 class InternalError(SpotError, RuntimeError):

@@ -719,14 +719,9 @@ fn read_pgm(path: &std::path::Path) -> Option<crate::image::Frame> {
 /// the documented result is the centroid fallback (`FEW_SAMPLES | FALLBACK`).
 #[test]
 fn real_laser_frames_smoke() {
-    let dir = std::path::Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/data/real/laser-tem00"
-    ));
-    if !dir.exists() {
-        println!("skipped: real data not found at {}", dir.display());
+    let Some(dir) = crate::testutil::real_data("laser-tem00") else {
         return;
-    }
+    };
     let mut p = AdaptivePipeline::new(AdaptiveParams::default()).unwrap();
     for name in [
         "TEM00_140mm.pgm",

@@ -335,17 +335,7 @@ mod real {
     type StarPair = ((f64, f64), (f64, f64));
 
     fn data_dir(name: &str) -> Option<PathBuf> {
-        let p = Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../../shared/data/real"
-        ))
-        .join(name);
-        if p.is_dir() {
-            Some(p)
-        } else {
-            println!("SKIPPED: real-data folder {} not found", p.display());
-            None
-        }
+        crate::testutil::real_data(name)
     }
 
     fn load_u16(path: &Path) -> Image<u16> {

@@ -126,10 +126,10 @@ fn random_config(kind: MethodKind, max: u32, clip: u32, rng: &mut Rng) -> Method
         } else {
             Value::from(old.as_f64().unwrap() * factor)
         };
-        if let Ok(c) = config.with_overrides(&[(key.clone(), new)]) {
-            if c.validate().is_ok() {
-                config = c;
-            }
+        if let Ok(c) = config.with_overrides(&[(key.clone(), new)])
+            && c.validate().is_ok()
+        {
+            config = c;
         }
     }
     config

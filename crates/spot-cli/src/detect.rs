@@ -1,12 +1,15 @@
 //! `spot detect`, `spot methods`, `spot params`.
 
+use std::collections::BTreeMap;
 use std::io::Write;
+use std::sync::{Arc, Mutex};
 
 use spot_core::io::ColourPolicy;
 use spot_core::registry;
 use spot_core::registry::MethodConfig;
 use spot_core::spot::MethodKind;
 use spot_core::track::TrackerParams;
+use spot_core::{Detections, FrameView};
 
 use crate::args::{DetectArgs, MethodArgs, ParamsArgs, parse_sets};
 use crate::output::{Format, Sink};
@@ -78,6 +81,7 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
     if threads == 0 {
         return Err("--threads must be at least 1".into());
     }
+    let depths = DepthTally::default();
     let outcome = if a.track {
         // A tracker needs the frames in order: one worker, decoding ahead.
         let params = spot_core::config::apply_overrides(
@@ -86,16 +90,20 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
             "tracker",
         )
         .map_err(|e| e.to_string())?;
-        let mut tracker = registry::build_tracker(&config, params).map_err(|e| e.to_string())?;
-        run_sequential(&batch, &mut tracker, &mut sink)?
+        let tracker = registry::build_tracker(&config, params).map_err(|e| e.to_string())?;
+        let mut tally = depths.counting(Box::new(tracker));
+        run_sequential(&batch, &mut tally, &mut sink)?
     } else {
         let make = || -> Result<Box<dyn FrameProcessor>, spot_core::Error> {
-            Ok(Box::new(registry::build(&config)?))
+            Ok(Box::new(
+                depths.counting(Box::new(registry::build(&config)?)),
+            ))
         };
         run_parallel(&batch, threads, &make, &mut sink)?
     };
     sink.finish()
         .map_err(|e| format!("cannot write results: {e}"))?;
+    depths.report(config.saturation());
     eprintln!(
         "spot: {} frame(s) processed, {} spot(s) found, {} frame(s) failed",
         outcome.frames_ok, outcome.spots, outcome.frames_failed
@@ -133,4 +141,68 @@ pub fn print_params(a: ParamsArgs) -> Result<Status, String> {
         println!("{text}");
     }
     Ok(Status::Ok)
+}
+
+/// The signal depths the frames of a run were processed at (each frame's
+/// [`spot_core::Detections::depth`], by its text), with the storage maximum of
+/// those frames; reported once on stderr.
+#[derive(Default)]
+struct DepthTally(Arc<Mutex<BTreeMap<String, (usize, u32)>>>);
+
+impl DepthTally {
+    /// `inner`, counting the depth of every frame it processes.
+    fn counting(&self, inner: Box<dyn FrameProcessor>) -> Counting {
+        Counting {
+            inner,
+            seen: Arc::clone(&self.0),
+        }
+    }
+
+    /// One line: the run's depth, or each depth with its frame count when the
+    /// frames disagree; a warning when `--saturation` was clamped.
+    fn report(&self, saturation: Option<u32>) {
+        let seen = self.0.lock().map(|m| m.clone()).unwrap_or_default();
+        match seen.len() {
+            0 => {}
+            1 => eprintln!("spot: signal depth {}", seen.keys().next().expect("one")),
+            _ => {
+                let parts: Vec<String> = seen
+                    .iter()
+                    .map(|(k, (n, _))| format!("{k} on {n} frame(s)"))
+                    .collect();
+                eprintln!(
+                    "spot: the frames disagree on the signal depth: {}",
+                    parts.join("; ")
+                );
+            }
+        }
+        let clamped = seen
+            .values()
+            .map(|&(_, max)| max)
+            .filter(|&m| saturation.is_some_and(|s| m < s))
+            .min();
+        if let (Some(s), Some(max)) = (saturation, clamped) {
+            eprintln!(
+                "spot: warning: --saturation {s} is above the storage maximum {max} of some frames; clamped to {max} on them"
+            );
+        }
+    }
+}
+
+/// A processor that records each frame's signal depth.
+struct Counting {
+    inner: Box<dyn FrameProcessor>,
+    seen: Arc<Mutex<BTreeMap<String, (usize, u32)>>>,
+}
+
+impl FrameProcessor for Counting {
+    fn process(&mut self, frame: FrameView<'_>) -> Result<Detections, spot_core::Error> {
+        let d = self.inner.process(frame)?;
+        if let (Some(depth), Ok(mut seen)) = (d.depth, self.seen.lock()) {
+            seen.entry(depth.to_string())
+                .or_insert((0, depth.storage_max()))
+                .0 += 1;
+        }
+        Ok(d)
+    }
 }

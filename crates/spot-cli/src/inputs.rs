@@ -22,7 +22,8 @@ impl std::fmt::Display for InputError {
 ///   decides, and reports a clear error per frame if it cannot read it);
 /// * a directory contributes the image files directly inside it (by extension:
 ///   png, tif, tiff, pgm, pnm, bmp);
-/// * anything else is treated as a glob pattern (`frames/*.png`).
+/// * anything else is treated as a glob pattern (`frames/*.png`);
+/// * a multi-page TIFF becomes one frame per page, `stack.tif#0`, `stack.tif#1`, ….
 ///
 /// An argument that matches nothing is an error (a typo should not silently
 /// shrink a batch).
@@ -68,7 +69,24 @@ pub fn expand(args: &[String]) -> Result<Vec<PathBuf>, InputError> {
     }
     out.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
     out.dedup();
-    Ok(out)
+    Ok(out.into_iter().flat_map(pages).collect())
+}
+
+/// A multi-page TIFF as one frame per page, `file#0`, `file#1`, … (what
+/// [`spot_core::io::load_frame`] reads and the `file` column shows); any other
+/// file as itself. A TIFF whose page chain cannot be read stays one path, and
+/// its decoding error is reported for that frame.
+fn pages(path: PathBuf) -> Vec<PathBuf> {
+    let tiff = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("tif") || e.eq_ignore_ascii_case("tiff"));
+    match tiff.then(|| spot_core::io::tiff_pages(&path)) {
+        Some(Ok(n)) if n > 1 => (0..n)
+            .map(|k| PathBuf::from(format!("{}#{k}", path.display())))
+            .collect(),
+        _ => vec![path],
+    }
 }
 
 /// Compares strings with digit runs compared numerically.
@@ -116,6 +134,67 @@ fn trim_zeros(d: &[u8]) -> &[u8] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A little-endian TIFF of `pages` 2×2 8-bit grey pages, page `k` filled
+    /// with `10·k` (uncompressed, one strip each), written by hand.
+    fn multi_page_tiff(pages: u8) -> Vec<u8> {
+        let mut b = b"II*\0".to_vec();
+        b.extend(8u32.to_le_bytes());
+        let entry = |b: &mut Vec<u8>, tag: u16, kind: u16, value: u32| {
+            b.extend(tag.to_le_bytes());
+            b.extend(kind.to_le_bytes());
+            b.extend(1u32.to_le_bytes());
+            b.extend(value.to_le_bytes());
+        };
+        let ifd_len = 2 + 9 * 12 + 4;
+        for k in 0..pages {
+            let start = b.len() as u32;
+            let data = start + ifd_len;
+            b.extend(9u16.to_le_bytes());
+            entry(&mut b, 256, 4, 2); // ImageWidth
+            entry(&mut b, 257, 4, 2); // ImageLength
+            entry(&mut b, 258, 3, 8); // BitsPerSample
+            entry(&mut b, 259, 3, 1); // Compression: none
+            entry(&mut b, 262, 3, 1); // Photometric: black is zero
+            entry(&mut b, 273, 4, data); // StripOffsets
+            entry(&mut b, 277, 3, 1); // SamplesPerPixel
+            entry(&mut b, 278, 4, 2); // RowsPerStrip
+            entry(&mut b, 279, 4, 4); // StripByteCounts
+            let next = if k + 1 < pages { data + 4 } else { 0 };
+            b.extend(next.to_le_bytes());
+            b.extend([10 * k; 4]);
+        }
+        b
+    }
+
+    #[test]
+    fn every_page_of_a_multi_page_tiff_is_a_frame() {
+        let dir = std::env::temp_dir().join(format!("spot-inputs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stack = dir.join("stack.tif");
+        std::fs::write(&stack, multi_page_tiff(3)).unwrap();
+        let one = dir.join("one.tif");
+        std::fs::write(&one, multi_page_tiff(1)).unwrap();
+        let args = [stack.display().to_string(), one.display().to_string()];
+        let got = expand(&args).unwrap();
+        let want: Vec<PathBuf> = [
+            one.clone(),
+            PathBuf::from(format!("{}#0", stack.display())),
+            PathBuf::from(format!("{}#1", stack.display())),
+            PathBuf::from(format!("{}#2", stack.display())),
+        ]
+        .into();
+        assert_eq!(got, want);
+        for (k, p) in got[1..].iter().enumerate() {
+            let f = spot_core::io::load_frame(p).unwrap();
+            assert_eq!(
+                f.view().get_checked(1, 1),
+                Some(10 * k as u32),
+                "{}",
+                p.display()
+            );
+        }
+    }
 
     #[test]
     fn natural_order() {

@@ -90,6 +90,9 @@ pub struct ImageView<'a, P> {
     width: usize,
     height: usize,
     stride: usize,
+    /// The signal depth declared for these pixels (by the file, the user or a
+    /// front end that resolved it on the whole frame); `None` = infer from the data.
+    depth: Option<SignalDepth>,
 }
 
 impl<'a, P: Pixel> ImageView<'a, P> {
@@ -119,6 +122,7 @@ impl<'a, P: Pixel> ImageView<'a, P> {
                 width,
                 height,
                 stride,
+                depth: None,
             }),
             _ => Err(Error::BufferSize {
                 width,
@@ -215,7 +219,37 @@ impl<'a, P: Pixel> ImageView<'a, P> {
             width: rect.width,
             height: rect.height,
             stride: self.stride,
+            depth: self.depth,
         })
+    }
+
+    /// The view with its signal depth declared (a sub-view keeps it). A depth
+    /// for another storage type than `P` is ignored.
+    pub fn with_depth(mut self, depth: SignalDepth) -> Self {
+        self.depth = (depth.storage_bits == P::BITS).then_some(depth);
+        self
+    }
+
+    /// The declared signal depth, if any (see [`ImageView::with_depth`]).
+    pub fn declared_depth(&self) -> Option<SignalDepth> {
+        self.depth
+    }
+
+    /// The signal depth of these pixels: the declared one, else inferred from
+    /// the data ([`SignalDepth::infer`], one pass over the pixels).
+    pub fn signal_depth(&self) -> SignalDepth {
+        self.depth.unwrap_or_else(|| SignalDepth::infer(self))
+    }
+
+    /// The signal depth with a method's `saturation` parameter applied: the
+    /// one saturation rule of every method ([`SignalDepth::with_user_saturation`]).
+    /// `user = None` keeps the declared or inferred level.
+    pub fn depth_with(&self, user: Option<u32>) -> SignalDepth {
+        let d = self.signal_depth();
+        match user {
+            Some(s) => d.with_user_saturation(s),
+            None => d,
+        }
     }
 
     /// Copies the view into a tightly packed owned image.
@@ -228,6 +262,7 @@ impl<'a, P: Pixel> ImageView<'a, P> {
             data,
             width: self.width,
             height: self.height,
+            depth: self.depth,
         }
     }
 
@@ -258,6 +293,8 @@ pub struct Image<P> {
     data: Vec<P>,
     width: usize,
     height: usize,
+    /// The signal depth its file declared (see [`ImageView::with_depth`]).
+    depth: Option<SignalDepth>,
 }
 
 impl<P: Pixel> Image<P> {
@@ -267,6 +304,7 @@ impl<P: Pixel> Image<P> {
             data: vec![value; width * height],
             width,
             height,
+            depth: None,
         }
     }
 
@@ -287,6 +325,7 @@ impl<P: Pixel> Image<P> {
             data,
             width,
             height,
+            depth: None,
         })
     }
 
@@ -302,6 +341,7 @@ impl<P: Pixel> Image<P> {
             data,
             width,
             height,
+            depth: None,
         }
     }
 
@@ -315,12 +355,28 @@ impl<P: Pixel> Image<P> {
         self.height
     }
 
+    /// The image with a declared signal depth, which its views carry (a depth
+    /// for another storage type than `P` is ignored).
+    pub fn with_depth(mut self, depth: SignalDepth) -> Self {
+        self.depth = (depth.storage_bits == P::BITS).then_some(depth);
+        self
+    }
+
+    /// The declared signal depth, if any.
+    pub fn declared_depth(&self) -> Option<SignalDepth> {
+        self.depth
+    }
+
     /// A borrowed view of the whole image.
     ///
     /// # Panics
     /// On an empty image (only [`Image::default`] can be empty).
     pub fn view(&self) -> ImageView<'_, P> {
-        ImageView::new(&self.data, self.width, self.height).expect("non-empty image")
+        let v = ImageView::new(&self.data, self.width, self.height).expect("non-empty image");
+        match self.depth {
+            Some(d) => v.with_depth(d),
+            None => v,
+        }
     }
 
     /// The pixels, row-major.
@@ -401,7 +457,8 @@ impl FrameView<'_> {
         }
     }
 
-    /// Largest value of the storage type (255 or 65535): the default saturation level.
+    /// Largest value of the storage type (255 or 65535). The saturation level
+    /// of a frame is [`FrameView::signal_depth`]'s, not this.
     pub fn storage_max(&self) -> u32 {
         match self {
             FrameView::U8(_) => u8::MAX_VALUE,
@@ -423,6 +480,39 @@ impl FrameView<'_> {
             FrameView::U8(v) => FrameView::U8(v.sub_view(rect)?),
             FrameView::U16(v) => FrameView::U16(v.sub_view(rect)?),
         })
+    }
+
+    /// The frame with its signal depth declared (kept by sub-views).
+    pub fn with_depth(self, depth: SignalDepth) -> Self {
+        match self {
+            FrameView::U8(v) => FrameView::U8(v.with_depth(depth)),
+            FrameView::U16(v) => FrameView::U16(v.with_depth(depth)),
+        }
+    }
+
+    /// The declared signal depth, if any.
+    pub fn declared_depth(&self) -> Option<SignalDepth> {
+        match self {
+            FrameView::U8(v) => v.declared_depth(),
+            FrameView::U16(v) => v.declared_depth(),
+        }
+    }
+
+    /// The signal depth: declared, else inferred from the data.
+    pub fn signal_depth(&self) -> SignalDepth {
+        match self {
+            FrameView::U8(v) => v.signal_depth(),
+            FrameView::U16(v) => v.signal_depth(),
+        }
+    }
+
+    /// The signal depth with a method's `saturation` parameter applied
+    /// (see [`ImageView::depth_with`]).
+    pub fn depth_with(&self, user: Option<u32>) -> SignalDepth {
+        match self {
+            FrameView::U8(v) => v.depth_with(user),
+            FrameView::U16(v) => v.depth_with(user),
+        }
     }
 
     /// Copies into an owned [`Frame`].
@@ -469,6 +559,21 @@ impl Frame {
     }
 }
 
+impl Frame {
+    /// The signal depth: the one its file declared, else inferred from the data.
+    pub fn signal_depth(&self) -> SignalDepth {
+        self.view().signal_depth()
+    }
+
+    /// The frame with a declared signal depth.
+    pub fn with_depth(self, depth: SignalDepth) -> Self {
+        match self {
+            Frame::U8(i) => Frame::U8(i.with_depth(depth)),
+            Frame::U16(i) => Frame::U16(i.with_depth(depth)),
+        }
+    }
+}
+
 impl From<Image<u8>> for Frame {
     fn from(i: Image<u8>) -> Self {
         Frame::U8(i)
@@ -478,6 +583,293 @@ impl From<Image<u8>> for Frame {
 impl From<Image<u16>> for Frame {
     fn from(i: Image<u16>) -> Self {
         Frame::U16(i)
+    }
+}
+
+/// Where a frame's [`SignalDepth`] comes from.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "kebab-case"))]
+#[non_exhaustive]
+pub enum DepthSource {
+    /// The PNG `sBIT` chunk (significant bits).
+    Sbit,
+    /// The TIFF `BitsPerSample` tag, narrower than the storage type.
+    BitsPerSample,
+    /// The TIFF `MaxSampleValue` tag (281).
+    MaxSampleValue,
+    /// The TIFF `SMaxSampleValue` tag (341).
+    SMaxSampleValue,
+    /// The PGM header's maxval.
+    Maxval,
+    /// Inferred from the pixel values ([`SignalDepth::infer`]).
+    Data,
+    /// Nothing narrower was declared or seen: the storage type's full range.
+    Storage,
+    /// A saturation level the user gave (`--saturation`, a method's `saturation`).
+    User,
+}
+
+impl DepthSource {
+    /// The kebab-case name used in JSON and on stderr (`sbit`, `max-sample-value`, …).
+    pub fn name(self) -> &'static str {
+        match self {
+            DepthSource::Sbit => "sbit",
+            DepthSource::BitsPerSample => "bits-per-sample",
+            DepthSource::MaxSampleValue => "max-sample-value",
+            DepthSource::SMaxSampleValue => "s-max-sample-value",
+            DepthSource::Maxval => "maxval",
+            DepthSource::Data => "data",
+            DepthSource::Storage => "storage",
+            DepthSource::User => "user",
+        }
+    }
+
+    /// Whether the file declared it (a header field or chunk).
+    pub fn is_file(self) -> bool {
+        matches!(
+            self,
+            DepthSource::Sbit
+                | DepthSource::BitsPerSample
+                | DepthSource::MaxSampleValue
+                | DepthSource::SMaxSampleValue
+                | DepthSource::Maxval
+        )
+    }
+}
+
+/// How many bits of a frame's storage words carry signal, where they sit, and
+/// the grey value at which a pixel counts as saturated.
+///
+/// A 12-bit camera writes its samples into 16-bit words either as they are
+/// (`0..=4095`, `shift = 0`) or shifted left by 4 (`0..=65520`, every value a
+/// multiple of 16). Every method takes its default saturation level from here,
+/// and the streaming path its input width ([`SignalDepth::input_bits`]).
+///
+/// The level only sets the `SATURATED` flag and censors pixels in the fits; no
+/// pixel value is ever changed because of it, except by the streaming path's
+/// input clamp at `2^input_bits − 1`, which the data-only rule keeps above the
+/// frame's maximum (see [`SignalDepth::infer`]).
+///
+/// ```
+/// use spot_core::image::{DepthSource, Image, SignalDepth};
+/// // 12-bit data in 16-bit words, not shifted: maximum ≤ 4095.
+/// let img = Image::<u16>::from_fn(32, 32, |x, y| (100 + 37 * x + 11 * y) as u16 % 4096);
+/// let d = SignalDepth::infer(&img.view());
+/// assert_eq!((d.bits, d.shift, d.saturation, d.source), (12, 0, 4095, DepthSource::Data));
+/// // The same samples shifted left by 4.
+/// let shifted = Image::<u16>::from_fn(32, 32, |x, y| img.get(x, y) << 4);
+/// let d = SignalDepth::infer(&shifted.view());
+/// assert_eq!((d.bits, d.shift, d.saturation), (12, 4, 65520));
+/// ```
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+pub struct SignalDepth {
+    /// Significant bits of a sample (1..=16).
+    #[cfg_attr(feature = "serde", serde(rename = "bit_depth"))]
+    pub bits: u32,
+    /// Left shift of the samples inside the storage word (`bits + shift <=
+    /// storage_bits`).
+    #[cfg_attr(feature = "serde", serde(rename = "bit_shift"))]
+    pub shift: u32,
+    /// Grey value (storage units) at or above which a pixel is saturated.
+    pub saturation: u32,
+    /// Bits of the storage type (8 or 16).
+    pub storage_bits: u32,
+    /// Where it comes from.
+    #[cfg_attr(feature = "serde", serde(rename = "depth_source"))]
+    pub source: DepthSource,
+}
+
+/// Narrower depths the data-only rule considers inside 16-bit words.
+const CANDIDATE_BITS: [u32; 4] = [8, 10, 12, 14];
+
+/// Bits needed to write `v` (0 for 0).
+fn bit_length(v: u32) -> u32 {
+    32 - v.leading_zeros()
+}
+
+impl SignalDepth {
+    /// The storage type's full range (`bits = storage_bits`, saturation 255 / 65535).
+    pub fn storage(storage_bits: u32) -> SignalDepth {
+        let storage_bits = storage_bits.clamp(1, 16);
+        SignalDepth {
+            bits: storage_bits,
+            shift: 0,
+            saturation: (1u32 << storage_bits) - 1,
+            storage_bits,
+            source: DepthSource::Storage,
+        }
+    }
+
+    /// `bits` significant bits shifted left by `shift` in `storage_bits`-bit
+    /// words, saturating at the largest such value. `None` when the widths do
+    /// not fit (`bits` 1..=16, `bits + shift <= storage_bits`).
+    pub fn new(bits: u32, shift: u32, storage_bits: u32, source: DepthSource) -> Option<Self> {
+        if !(1..=16).contains(&bits) || !matches!(storage_bits, 8 | 16) {
+            return None;
+        }
+        if bits + shift > storage_bits {
+            return None;
+        }
+        Some(SignalDepth {
+            bits,
+            shift,
+            saturation: ((1u32 << bits) - 1) << shift,
+            storage_bits,
+            source,
+        })
+    }
+
+    /// A depth from a declared largest sample value (TIFF `MaxSampleValue`, PGM
+    /// maxval): `bits = ⌈log2(max + 1)⌉`, saturation `max`. `None` for 0 or a
+    /// value above the storage maximum.
+    pub fn from_max_value(max: u32, storage_bits: u32, source: DepthSource) -> Option<Self> {
+        let mut d = SignalDepth::new(bit_length(max).max(1), 0, storage_bits, source)?;
+        if max == 0 {
+            return None;
+        }
+        d.saturation = max;
+        Some(d)
+    }
+
+    /// Largest value of the storage type.
+    pub fn storage_max(&self) -> u32 {
+        (1u32 << self.storage_bits) - 1
+    }
+
+    /// Largest value the signal can take: `(2^bits − 1) << shift`.
+    pub fn max_value(&self) -> u32 {
+        ((1u32 << self.bits) - 1) << self.shift
+    }
+
+    /// The input width of a pipeline that keeps the storage value as it is:
+    /// `bits + shift` (12 for unshifted 12-bit data, 16 for shifted).
+    pub fn input_bits(&self) -> u32 {
+        self.bits + self.shift
+    }
+
+    /// The data-only rule, for frames whose file declares nothing (and for
+    /// library users who pass a plain view):
+    ///
+    /// * `u8` pixels, or an all-black frame: the storage range.
+    /// * **shifted**: every value below the storage maximum (clipped pixels
+    ///   excepted) is a multiple of `2^(16 − b)` for `b` in 8, 10, 12, 14 —
+    ///   the smallest such `b`: `b` bits shifted left by `16 − b`, saturation
+    ///   `(2^b − 1) << (16 − b)` (65520 for 12 bits).
+    /// * **narrow**: else the smallest `b` in 8, 10, 12, 14 with maximum
+    ///   `<= 2^b − 1`: `b` bits, saturation `2^b − 1`.
+    /// * else the storage range (16 bits).
+    ///
+    /// Why this is safe on a dark true-16-bit frame: the rule never picks a
+    /// range the data exceed, so no pixel is clipped and only pixels exactly
+    /// at `2^b − 1` (a real 12-bit sensor's clipped core; a coincidence
+    /// otherwise) are flagged `SATURATED`. The price is on such a frame only:
+    /// the streaming path's contrast floor (a fraction of its full scale) is
+    /// taken from the narrower range, i.e. it is more sensitive, as it is on
+    /// a real 12-bit frame.
+    pub fn infer<P: Pixel>(view: &ImageView<'_, P>) -> SignalDepth {
+        if P::BITS != 16 {
+            return SignalDepth::storage(P::BITS);
+        }
+        let full = P::MAX_VALUE;
+        let (mut max, mut or) = (0u32, 0u32);
+        for row in view.rows() {
+            for &p in row {
+                let v = p.to_u32();
+                max = max.max(v);
+                // Clipped pixels may read the storage maximum (all ones) even
+                // when the sensor's samples are shifted.
+                or |= if v == full { 0 } else { v };
+            }
+        }
+        if max == 0 {
+            return SignalDepth::storage(16);
+        }
+        if or != 0 {
+            let zeros = or.trailing_zeros();
+            if let Some(&b) = CANDIDATE_BITS.iter().find(|&&b| zeros >= 16 - b) {
+                return SignalDepth::new(b, 16 - b, 16, DepthSource::Data).expect("b + shift = 16");
+            }
+        }
+        match CANDIDATE_BITS.iter().find(|&&b| max < (1u32 << b)) {
+            Some(&b) => SignalDepth::new(b, 0, 16, DepthSource::Data).expect("b < 16"),
+            None => SignalDepth::storage(16),
+        }
+    }
+
+    /// Whether the pixels of `view` fit this depth: none above
+    /// [`SignalDepth::max_value`] and, when shifted, every value a multiple
+    /// of `2^shift` (clipped storage-maximum pixels excepted). A file's
+    /// declaration that the data contradict is not used ([`crate::io`] falls
+    /// back to [`SignalDepth::infer`]).
+    pub fn fits<P: Pixel>(&self, view: &ImageView<'_, P>) -> bool {
+        let max = self.max_value().max(self.saturation);
+        let full = self.storage_max();
+        let low = (1u32 << self.shift) - 1;
+        view.rows().all(|row| {
+            row.iter().all(|p| {
+                let v = p.to_u32();
+                (v <= max && v & low == 0) || (self.shift > 0 && v == full)
+            })
+        })
+    }
+
+    /// The depth with a user's saturation level `s`: clamped to
+    /// `[1, storage maximum]` (a level above the storage maximum could never
+    /// be reached, so it would silently disable the `SATURATED` flag; the
+    /// front ends warn when they clamp). The significant range follows it:
+    /// `bits + shift = ⌈log2(s + 1)⌉` (so `--saturation 4095` makes the
+    /// streaming path read 12-bit input), keeping this depth's bits and shift
+    /// when they already give that width.
+    pub fn with_user_saturation(&self, s: u32) -> SignalDepth {
+        let s = s.clamp(1, self.storage_max());
+        let width = bit_length(s);
+        let (bits, shift) = if self.input_bits() == width {
+            (self.bits, self.shift)
+        } else {
+            (width, 0)
+        };
+        SignalDepth {
+            bits,
+            shift,
+            saturation: s,
+            storage_bits: self.storage_bits,
+            source: DepthSource::User,
+        }
+    }
+}
+
+impl std::fmt::Display for SignalDepth {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}-bit", self.bits)?;
+        if self.bits != self.storage_bits {
+            write!(f, " in {}-bit words", self.storage_bits)?;
+        }
+        if self.shift > 0 {
+            write!(f, " shifted left by {}", self.shift)?;
+        }
+        write!(
+            f,
+            ", saturation {} (from {})",
+            self.saturation,
+            self.source.name()
+        )
+    }
+}
+
+/// Checks a saturation parameter: `None` (the frame's own level) or an integer
+/// in `[1, 65535]`. The one check every method's `validate` runs (a level above
+/// an 8-bit frame's 255 is clamped per frame, see
+/// [`SignalDepth::with_user_saturation`]).
+pub fn check_saturation(name: &str, saturation: Option<u32>) -> Result<(), Error> {
+    match saturation {
+        Some(s) if !(1..=u16::MAX as u32).contains(&s) => Err(Error::invalid(
+            name,
+            s,
+            "an integer in [1, 65535] (grey values; 4095 for a 12-bit camera), or unset for the frame's own level",
+        )),
+        _ => Ok(()),
     }
 }
 
@@ -538,6 +930,115 @@ mod tests {
         assert_eq!(a.expand_clamped(3, 5, 5), Rect::new(0, 0, 5, 5));
         assert!(a.contains_point(-0.5, 3.49));
         assert!(!a.contains_point(3.5, 0.0));
+    }
+
+    /// A noisy 64×48 frame of values in `[lo, lo + span)` (xorshift, fixed seed).
+    fn noisy(lo: u32, span: u32) -> Image<u16> {
+        let mut st = 0x9E37_79B9_7F4A_7C15u64;
+        Image::from_fn(64, 48, |_, _| {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            (lo + (st % span as u64) as u32) as u16
+        })
+    }
+
+    #[test]
+    fn data_only_depth_12_bit_and_12_bit_shifted() {
+        let d = SignalDepth::infer(&noisy(100, 3996).view());
+        assert_eq!((d.bits, d.shift, d.saturation), (12, 0, 4095));
+        assert_eq!((d.source, d.input_bits()), (DepthSource::Data, 12));
+        let mut img = noisy(100, 3996);
+        img.as_mut_slice().iter_mut().for_each(|v| *v <<= 4);
+        // A clipped core reads 65535 even though the samples are shifted.
+        img.set(3, 4, u16::MAX);
+        let d = SignalDepth::infer(&img.view());
+        assert_eq!((d.bits, d.shift, d.saturation), (12, 4, 65520));
+        assert_eq!(d.input_bits(), 16);
+        for (span, bits) in [(200, 8), (1000, 10), (16000, 14)] {
+            assert_eq!(
+                SignalDepth::infer(&noisy(0, span).view()).bits,
+                bits,
+                "{span}"
+            );
+        }
+    }
+
+    #[test]
+    fn true_16_bit_frames_stay_16_bit() {
+        let d = SignalDepth::infer(&noisy(1000, 60000).view());
+        assert_eq!(d, SignalDepth::storage(16));
+        // One odd value above 4095 is enough: not narrow, not shifted.
+        let mut img = noisy(100, 3000);
+        img.set(0, 0, 40001);
+        assert_eq!(SignalDepth::infer(&img.view()).bits, 16);
+        // A black frame or an 8-bit one: the storage range.
+        assert_eq!(
+            SignalDepth::infer(&Image::<u16>::filled(4, 4, 0).view()),
+            SignalDepth::storage(16)
+        );
+        let d = SignalDepth::infer(&Image::<u8>::filled(4, 4, 9).view());
+        assert_eq!(
+            (d.bits, d.saturation, d.source),
+            (8, 255, DepthSource::Storage)
+        );
+        // Never a range the data exceed: nothing is clipped.
+        for (lo, span) in [(0, 5000), (0, 255), (17, 4078), (3, 16380)] {
+            let img = noisy(lo, span);
+            let d = SignalDepth::infer(&img.view());
+            assert!(d.fits(&img.view()) && d.max_value() >= img.view().max_value() as u32);
+        }
+    }
+
+    #[test]
+    fn declared_depth_rides_on_views_and_sub_views() {
+        let img = noisy(100, 3000);
+        let d = SignalDepth::new(14, 0, 16, DepthSource::Sbit).unwrap();
+        let v = img.view().with_depth(d);
+        assert_eq!(v.signal_depth(), d);
+        assert_eq!(v.sub_view(Rect::new(2, 2, 5, 5)).unwrap().signal_depth(), d);
+        // A depth for the other storage type is ignored.
+        let v8 = Image::<u8>::filled(3, 3, 1);
+        assert_eq!(v8.view().with_depth(d).declared_depth(), None);
+        let f = Frame::U16(img.clone()).with_depth(d);
+        assert_eq!(f.signal_depth(), d);
+        assert_eq!(f.view().to_frame().signal_depth(), d);
+    }
+
+    #[test]
+    fn user_saturation_overrides_clamps_and_sets_the_width() {
+        let storage = SignalDepth::storage(16);
+        let u = storage.with_user_saturation(4095);
+        assert_eq!(
+            (u.bits, u.shift, u.saturation, u.source),
+            (12, 0, 4095, DepthSource::User)
+        );
+        let shifted = SignalDepth::new(12, 4, 16, DepthSource::Data).unwrap();
+        let u = shifted.with_user_saturation(65000);
+        assert_eq!(
+            (u.bits, u.shift, u.input_bits(), u.saturation),
+            (12, 4, 16, 65000)
+        );
+        // Above an 8-bit frame's maximum: clamped, so 255 still flags SATURATED.
+        let u = SignalDepth::storage(8).with_user_saturation(4095);
+        assert_eq!((u.bits, u.saturation), (8, 255));
+        assert!(check_saturation("saturation", Some(0)).is_err());
+        assert!(check_saturation("saturation", Some(70000)).is_err());
+        assert!(check_saturation("saturation", Some(65535)).is_ok());
+        assert!(check_saturation("saturation", None).is_ok());
+        assert_eq!(
+            SignalDepth::from_max_value(4095, 16, DepthSource::Maxval)
+                .map(|d| (d.bits, d.saturation)),
+            Some((12, 4095))
+        );
+        assert_eq!(
+            SignalDepth::from_max_value(300, 8, DepthSource::Maxval),
+            None
+        );
+        assert_eq!(
+            shifted.to_string(),
+            "12-bit in 16-bit words shifted left by 4, saturation 65520 (from data)"
+        );
     }
 
     #[test]

@@ -55,7 +55,7 @@ pub mod track;
 
 pub use error::Error;
 pub use geom::{Circle, Ellipse, Point, Rect, Transform};
-pub use image::{Frame, FrameView, Image, ImageView, Pixel};
+pub use image::{DepthSource, Frame, FrameView, Image, ImageView, Pixel, SignalDepth};
 pub use locator::Locator;
 pub use spot::{Detections, Flags, MethodKind, Spot};
 pub use trace::Trace;

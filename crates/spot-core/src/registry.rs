@@ -36,8 +36,11 @@ use crate::error::Error;
 use crate::fpga::fixed::FpgaFixed;
 use crate::fpga::params::FpgaParams;
 use crate::fpga::reference::FpgaReference;
-use crate::locator::Locator;
-use crate::spot::MethodKind;
+use crate::geom::Rect;
+use crate::image::{FrameView, check_saturation};
+use crate::locator::{Locator, SequenceLocator, TrackState};
+use crate::spot::{Detections, MethodKind};
+use crate::trace::Trace;
 use crate::track::{Tracker, TrackerParams};
 
 /// A method and its parameters: what [`build`] turns into a [`Locator`].
@@ -117,7 +120,8 @@ impl MethodConfig {
         }
     }
 
-    /// The saturation level in grey values (`None` = the storage maximum).
+    /// The saturation level in grey values (`None` = the frame's own level,
+    /// [`crate::image::SignalDepth`]).
     pub fn saturation(&self) -> Option<u32> {
         match self {
             MethodConfig::Centroid(p) => p.saturation,
@@ -139,8 +143,10 @@ impl MethodConfig {
         }
     }
 
-    /// Checks every parameter.
+    /// Checks every parameter; the saturation level once for every method
+    /// ([`crate::image::check_saturation`]: 1..=65535 or unset).
     pub fn validate(&self) -> Result<(), Error> {
+        check_saturation("saturation", self.saturation())?;
         with_params!(self, |p| p.validate())
     }
 
@@ -214,7 +220,91 @@ impl MethodConfig {
 }
 
 /// Builds the locator a configuration describes (validating it first).
+///
+/// Every locator built here resolves each frame's signal depth once, on the
+/// whole frame ([`resolve_depth`]), hands the frame on with that depth
+/// declared, and reports it in [`Detections::depth`]. A method reads it with
+/// `view.depth_with(params.saturation)` ([`crate::image::ImageView::depth_with`]).
 pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
+    let inner = build_method(config)?;
+    Ok(Box::new(DepthResolved {
+        inner,
+        saturation: config.saturation(),
+    }))
+}
+
+/// The frame with its signal depth declared: the file's or the data's
+/// ([`FrameView::signal_depth`], inferred on the whole frame), with the
+/// configured `saturation` applied ([`crate::image::SignalDepth::with_user_saturation`]).
+/// What every registry-built locator and tracker does before its method runs.
+pub fn resolve_depth(frame: FrameView<'_>, saturation: Option<u32>) -> FrameView<'_> {
+    let depth = frame.depth_with(saturation);
+    frame.with_depth(depth)
+}
+
+/// A method behind [`resolve_depth`]: ROIs (`locate_in`) see the depth of the
+/// whole frame, not of the ROI's pixels.
+struct DepthResolved<L: ?Sized> {
+    inner: Box<L>,
+    saturation: Option<u32>,
+}
+
+impl Locator for DepthResolved<dyn Locator> {
+    fn kind(&self) -> MethodKind {
+        self.inner.kind()
+    }
+
+    fn locate(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        let frame = resolve_depth(frame, self.saturation);
+        let mut d = self.inner.locate(frame, trace)?;
+        d.depth = frame.declared_depth();
+        Ok(d)
+    }
+
+    fn locate_in(
+        &mut self,
+        frame: FrameView<'_>,
+        roi: Rect,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        let frame = resolve_depth(frame, self.saturation);
+        let mut d = self.inner.locate_in(frame, roi, trace)?;
+        d.depth = frame.declared_depth();
+        Ok(d)
+    }
+}
+
+impl SequenceLocator for DepthResolved<dyn SequenceLocator> {
+    fn kind(&self) -> MethodKind {
+        self.inner.kind()
+    }
+
+    fn process_frame(
+        &mut self,
+        frame: FrameView<'_>,
+        trace: Option<&mut Trace>,
+    ) -> Result<Detections, Error> {
+        let frame = resolve_depth(frame, self.saturation);
+        let mut d = self.inner.process_frame(frame, trace)?;
+        d.depth = frame.declared_depth();
+        Ok(d)
+    }
+
+    fn reset(&mut self) {
+        self.inner.reset();
+    }
+
+    fn tracks(&self) -> Vec<TrackState> {
+        self.inner.tracks()
+    }
+}
+
+/// The method's own locator, without [`resolve_depth`].
+fn build_method(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
     config.validate()?;
     Ok(match config {
         MethodConfig::Centroid(p) => Box::new(CentroidLocator::new(p.clone())?),
@@ -233,12 +323,18 @@ pub fn build(config: &MethodConfig) -> Result<Box<dyn Locator>, Error> {
 /// one type.
 pub fn build_tracker(config: &MethodConfig, params: TrackerParams) -> Result<Tracker, Error> {
     config.validate()?;
+    let seq = |inner: Box<dyn SequenceLocator>| -> Box<dyn SequenceLocator> {
+        Box::new(DepthResolved {
+            inner,
+            saturation: config.saturation(),
+        })
+    };
     match config {
         MethodConfig::Fpga(p) => {
-            Tracker::with_sequence(Box::new(FpgaReference::new(p.clone())?), params)
+            Tracker::with_sequence(seq(Box::new(FpgaReference::new(p.clone())?)), params)
         }
         MethodConfig::FpgaFixed(p) => {
-            Tracker::with_sequence(Box::new(FpgaFixed::new(p.clone())?), params)
+            Tracker::with_sequence(seq(Box::new(FpgaFixed::new(p.clone())?)), params)
         }
         other => Tracker::new(build(other)?, params),
     }
@@ -247,7 +343,7 @@ pub fn build_tracker(config: &MethodConfig, params: TrackerParams) -> Result<Tra
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::image::{FrameView, Image};
+    use crate::image::{DepthSource, Image};
 
     #[test]
     fn every_method_builds_from_defaults_and_paper_presets() {
@@ -299,6 +395,111 @@ mod tests {
         let g = MethodConfig::default_for(MethodKind::Gauss);
         let bad = g.with_overrides(&[("max_iterations".into(), serde_json::json!("many"))]);
         assert!(matches!(bad, Err(Error::InvalidParameter { .. })));
+    }
+
+    /// Twelve soft discs (radius 3 px, 1400 DN above a 200 DN background,
+    /// noise σ = 8 DN) on a 240×180 frame, at sub-pixel positions; `gain`
+    /// scales the whole scene (1 = 12-bit data in 16-bit words, 16 = the same
+    /// scene at full 16-bit scale). Returns the frame and the true centres.
+    fn disc_scene(gain: f64) -> (Image<u16>, Vec<(f64, f64)>) {
+        let mut st = 0x2545_F491_4F6C_DD1Du64;
+        let mut uniform = move || {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let truth: Vec<(f64, f64)> = (0..12)
+            .map(|i| {
+                let (gx, gy) = ((i % 4) as f64, (i / 4) as f64);
+                (40.0 + 50.0 * gx + uniform(), 40.0 + 50.0 * gy + uniform())
+            })
+            .collect();
+        let mut noise = Vec::with_capacity(240 * 180);
+        for _ in 0..240 * 180 {
+            // Box–Muller.
+            let (u, v) = (uniform().max(1e-12), uniform());
+            noise.push((-2.0 * u.ln()).sqrt() * (2.0 * std::f64::consts::PI * v).cos());
+        }
+        let img = Image::from_fn(240, 180, |x, y| {
+            let mut v = 200.0 + 8.0 * noise[y * 240 + x];
+            for &(cx, cy) in &truth {
+                let d = ((x as f64 - cx).powi(2) + (y as f64 - cy).powi(2)).sqrt();
+                v += 1400.0 / (1.0 + ((d - 3.0) / 0.5).exp());
+            }
+            (v * gain).round().clamp(0.0, 65535.0) as u16
+        });
+        (img, truth)
+    }
+
+    fn recall(found: &Detections, truth: &[(f64, f64)]) -> f64 {
+        let hit = |&(tx, ty): &(f64, f64)| {
+            found
+                .spots
+                .iter()
+                .any(|s| (s.x - tx).hypot(s.y - ty) <= 1.0)
+        };
+        truth.iter().filter(|t| hit(t)).count() as f64 / truth.len() as f64
+    }
+
+    #[test]
+    fn every_method_finds_12_bit_data_in_16_bit_words_by_default() {
+        let (twelve, truth) = disc_scene(1.0);
+        let (full, _) = disc_scene(16.0);
+        assert!(twelve.view().max_value() <= 4095);
+        for kind in MethodKind::ALL {
+            let mut locator = build(&MethodConfig::default_for(kind)).unwrap();
+            let d12 = locator
+                .locate(FrameView::from(twelve.view()), None)
+                .unwrap();
+            let d16 = locator.locate(FrameView::from(full.view()), None).unwrap();
+            let depth = d12.depth.expect("registry locators report the depth");
+            assert_eq!((depth.bits, depth.saturation), (12, 4095), "{kind}");
+            assert_eq!(d16.depth.map(|d| d.bits), Some(16), "{kind}");
+            let (r12, r16) = (recall(&d12, &truth), recall(&d16, &truth));
+            assert!(r16 >= 0.9, "{kind}: the scene at full scale, recall {r16}");
+            assert!(
+                r12 >= r16,
+                "{kind}: 12-bit recall {r12} < 16-bit recall {r16}"
+            );
+        }
+    }
+
+    #[test]
+    fn the_configured_saturation_is_validated_once_and_reported() {
+        for kind in MethodKind::ALL {
+            for bad in [0, 70000] {
+                let mut c = MethodConfig::default_for(kind);
+                c.set_saturation(Some(bad));
+                let e = build(&c).err().expect("refused");
+                assert!(e.to_string().contains("saturation"), "{kind} {bad}: {e}");
+            }
+            // On an 8-bit frame a level above 255 is clamped: 255 flags SATURATED.
+            let mut c = MethodConfig::default_for(kind);
+            c.set_saturation(Some(4095));
+            let img = Image::<u8>::from_fn(64, 64, |x, y| {
+                let d = ((x as f64 - 30.2).powi(2) + (y as f64 - 31.7).powi(2)).sqrt();
+                (10.0 + 300.0 / (1.0 + ((d - 4.0) / 0.5).exp())).min(255.0) as u8
+            });
+            let d = build(&c)
+                .unwrap()
+                .locate(FrameView::from(img.view()), None)
+                .unwrap();
+            let depth = d.depth.unwrap();
+            assert_eq!(
+                (depth.saturation, depth.source),
+                (255, DepthSource::User),
+                "{kind}"
+            );
+            assert!(!d.spots.is_empty(), "{kind}");
+            assert!(
+                d.spots
+                    .iter()
+                    .all(|s| s.flags.contains(crate::spot::Flags::SATURATED)),
+                "{kind}: {:?}",
+                d.spots
+            );
+        }
     }
 
     #[test]

@@ -201,6 +201,11 @@ pub struct Detections {
     pub background: Option<f64>,
     /// Robust per-pixel noise estimate, in grey values.
     pub noise: Option<f64>,
+    /// The bit depth and saturation level the method used (set by the
+    /// [`crate::registry`] locators; in JSON the fields `bit_depth`,
+    /// `bit_shift`, `saturation`, `storage_bits`, `depth_source`).
+    #[cfg_attr(feature = "serde", serde(flatten, default))]
+    pub depth: Option<crate::image::SignalDepth>,
 }
 
 impl Detections {

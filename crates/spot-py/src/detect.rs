@@ -117,7 +117,8 @@ pub fn spot_columns<'py>(
     Ok(cols)
 }
 
-/// Frame-level facts of a result: size, searched ROI, background and noise.
+/// Frame-level facts of a result: size, searched ROI, background, noise and
+/// signal depth.
 pub fn frame_info<'py>(py: Python<'py>, d: &Detections) -> PyResult<Bound<'py, PyDict>> {
     let info = PyDict::new(py);
     info.set_item("width", d.width)?;
@@ -126,6 +127,12 @@ pub fn frame_info<'py>(py: Python<'py>, d: &Detections) -> PyResult<Bound<'py, P
     info.set_item("reacquired", d.reacquired)?;
     info.set_item("background", d.background)?;
     info.set_item("noise", d.noise)?;
+    // The signal depth the method used (declared by the file, else inferred
+    // from the data, or the configured saturation): the same rule as the CLI.
+    info.set_item("bit_depth", d.depth.map(|x| x.bits))?;
+    info.set_item("bit_shift", d.depth.map(|x| x.shift))?;
+    info.set_item("saturation", d.depth.map(|x| x.saturation))?;
+    info.set_item("depth_source", d.depth.map(|x| x.source.name()))?;
     Ok(info)
 }
 
@@ -278,6 +285,24 @@ fn detect_frames<'py>(
     })
 }
 
+/// The signal depth the methods infer for one 2-D array (the data-only rule
+/// of `spot_core::image::SignalDepth::infer`): a dict of `bit_depth`,
+/// `bit_shift`, `saturation`, `storage_bits`, `depth_source`.
+#[pyfunction]
+fn signal_depth<'py>(py: Python<'py>, image: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    guard(py, || {
+        let input = InputFrame::extract(image)?;
+        let d = input.view().py_err(py)?.signal_depth();
+        let out = PyDict::new(py);
+        out.set_item("bit_depth", d.bits)?;
+        out.set_item("bit_shift", d.shift)?;
+        out.set_item("saturation", d.saturation)?;
+        out.set_item("storage_bits", d.storage_bits)?;
+        out.set_item("depth_source", d.source.name())?;
+        Ok(out)
+    })
+}
+
 /// Adds the frame index to an error (attribute `frame` and a message prefix).
 pub fn with_frame(py: Python<'_>, e: PyErr, index: usize) -> PyErr {
     let value = e.value(py);
@@ -292,6 +317,7 @@ pub fn with_frame(py: Python<'_>, e: PyErr, index: usize) -> PyErr {
 pub(crate) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(detect_frame, m)?)?;
     m.add_function(wrap_pyfunction!(detect_frames, m)?)?;
+    m.add_function(wrap_pyfunction!(signal_depth, m)?)?;
     crate::frames::register(m)?;
     Ok(())
 }

@@ -142,8 +142,9 @@ pub enum ShapeFit {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default))]
 pub struct AdaptiveParams {
-    /// Saturation level in grey values; `None` = the storage maximum (255 / 65535).
-    /// Paper: 8-bit data, 255.
+    /// Saturation level in grey values, 1..=65535 (clamped to an 8-bit frame's
+    /// 255); `None` = the frame's own level ([`crate::image::SignalDepth`]:
+    /// declared by the file, else inferred). Paper: 8-bit data, 255.
     pub saturation: Option<u32>,
     /// The ROI model's expansion Δ (eq. 18), used to record the measured ROI
     /// `[min P_j − Δ, max P_j + Δ]` of each frame in the trace.
@@ -270,9 +271,7 @@ impl AdaptiveParams {
 
     /// Checks every stage's parameters.
     pub fn validate(&self) -> Result<(), Error> {
-        if let Some(s) = self.saturation {
-            check::int_in_range("saturation", s as usize, 1, u16::MAX as usize)?;
-        }
+        crate::image::check_saturation("saturation", self.saturation)?;
         self.roi.validate()?;
         self.prescreen.validate()?;
         self.otsu.validate()?;
@@ -626,11 +625,11 @@ impl AdaptivePipeline {
         };
         let mut det = Detections::empty(view.width(), view.height());
         det.roi = roi.map(|_| bounds);
-        let saturation = self
-            .params
-            .saturation
-            .unwrap_or(P::MAX_VALUE)
-            .min(P::MAX_VALUE);
+        // The frame's level (declared or inferred on the whole view, not the
+        // ROI), or the parameter clamped to the storage maximum.
+        let depth = view.depth_with(self.params.saturation);
+        let saturation = depth.saturation;
+        det.depth = Some(depth);
         // The ROI given by the caller is the prediction (eq. 17).
         if let Some(r) = roi {
             record(&mut trace, |t| t.rois_predicted.push(r));

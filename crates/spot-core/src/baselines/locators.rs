@@ -28,27 +28,11 @@ use crate::detect::cutout::Candidate;
 use crate::detect::detector::{DetectionStats, Detector, DetectorParams};
 use crate::error::Error;
 use crate::geom::Transform;
-use crate::image::{FrameView, ImageView, Pixel};
+use crate::image::{FrameView, ImageView, Pixel, check_saturation};
 use crate::locator::Locator;
 use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
 use crate::trace::Trace;
-
-fn check_saturation(saturation: Option<u32>) -> Result<(), Error> {
-    match saturation {
-        Some(0) => Err(Error::invalid(
-            "saturation",
-            0,
-            "a level >= 1 DN, or none for the storage maximum",
-        )),
-        _ => Ok(()),
-    }
-}
-
-/// The saturation level for pixel type `P`: the parameter, or the storage maximum.
-fn saturation_for<P: Pixel>(saturation: Option<u32>) -> u32 {
-    saturation.unwrap_or(P::MAX_VALUE)
-}
 
 /// Parameters of [`CentroidLocator`].
 #[derive(Clone, Debug, PartialEq, Default)]
@@ -57,8 +41,9 @@ fn saturation_for<P: Pixel>(saturation: Option<u32>) -> u32 {
 pub struct CentroidParams {
     /// The full-frame detector.
     pub detector: DetectorParams,
-    /// Saturation level in DN (pixels `>=` it are saturated); `None` = the
-    /// storage maximum (255 or 65535).
+    /// Saturation level in DN (pixels `>=` it are saturated), 1..=65535,
+    /// clamped to an 8-bit frame's 255; `None` = the frame's own level
+    /// ([`crate::image::SignalDepth`]: declared by the file, else inferred).
     pub saturation: Option<u32>,
     /// The centroid estimator (background handling, threshold).
     pub centroid: WeightedCentroidParams,
@@ -68,7 +53,7 @@ impl CentroidParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
         self.detector.validate()?;
-        check_saturation(self.saturation)?;
+        check_saturation("saturation", self.saturation)?;
         self.centroid.validate()
     }
 }
@@ -82,8 +67,9 @@ pub struct GaussParams {
     pub detector: DetectorParams,
     /// Circular `(x, y, A, b, σ)` or elliptical model. Default circular.
     pub model: GaussModel,
-    /// Saturation level in DN; `None` = the storage maximum. Saturated pixels
-    /// are censored from the fit.
+    /// Saturation level in DN, 1..=65535 (clamped to an 8-bit frame's 255);
+    /// `None` = the frame's own level ([`crate::image::SignalDepth`]).
+    /// Saturated pixels are censored from the fit.
     pub saturation: Option<u32>,
     /// Largest number of Levenberg–Marquardt iterations per fit. Default 100.
     pub max_iterations: usize,
@@ -129,7 +115,7 @@ impl GaussParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
         self.detector.validate()?;
-        check_saturation(self.saturation)?;
+        check_saturation("saturation", self.saturation)?;
         self.fit_params().validate()?;
         self.fallback.validate()
     }
@@ -165,10 +151,12 @@ impl CentroidLocator {
         view: ImageView<'_, P>,
         mut trace: Option<&mut Trace>,
     ) -> Detections {
-        let sat = saturation_for::<P>(self.params.saturation);
+        let depth = view.depth_with(self.params.saturation);
+        let sat = depth.saturation;
         self.detector.detect(view, sat, trace.as_deref_mut());
         let stats = self.detector.stats();
         let mut out = frame_detections(view.width(), view.height(), &stats);
+        out.depth = Some(depth);
         for cand in self.detector.candidates() {
             let Ok(sub) = view.sub_view(cand.cutout) else {
                 continue;
@@ -252,10 +240,12 @@ impl GaussLocator {
         view: ImageView<'_, P>,
         mut trace: Option<&mut Trace>,
     ) -> Detections {
-        let sat = saturation_for::<P>(self.params.saturation);
+        let depth = view.depth_with(self.params.saturation);
+        let sat = depth.saturation;
         self.detector.detect(view, sat, trace.as_deref_mut());
         let stats = self.detector.stats();
         let mut out = frame_detections(view.width(), view.height(), &stats);
+        out.depth = Some(depth);
         let want_notes = trace.is_some();
         let cands = self.detector.candidates();
         #[cfg(feature = "rayon")]

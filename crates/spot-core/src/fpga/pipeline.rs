@@ -26,7 +26,7 @@ use crate::fpga::scale::StreamScale;
 use crate::fpga::stream::{ScanScratch, scan_candidates};
 use crate::geom::Point;
 use crate::geom::Rect;
-use crate::image::{FrameView, ImageView, Pixel};
+use crate::image::{FrameView, ImageView, Pixel, SignalDepth};
 use crate::locator::{Locator, SequenceLocator, TrackState};
 use crate::spot::MethodKind;
 use crate::spot::{Detections, Flags, Spot};
@@ -222,15 +222,19 @@ impl<B: Backend> Fpga<B> {
         sequence: bool,
     ) -> Result<Detections, Error> {
         let mut rec = Records { trace, vectors };
-        match frame {
-            FrameView::U8(v) => self.process(&v, &mut rec, sequence),
-            FrameView::U16(v) => self.process(&v, &mut rec, sequence),
-        }
+        // The input width and saturation follow the frame's signal depth.
+        let depth = frame.depth_with(self.params.stream.saturation);
+        let mut det = match frame {
+            FrameView::U8(v) => self.process(&v, &depth, &mut rec, sequence),
+            FrameView::U16(v) => self.process(&v, &depth, &mut rec, sequence),
+        }?;
+        det.depth = Some(depth);
+        Ok(det)
     }
 
-    fn format<P: Pixel>(&self) -> Result<FrameFormat, Error> {
-        let scale = self.params.stream.scale(P::BITS)?;
-        let saturation = self.params.stream.stream_saturation(scale);
+    fn format(&self, depth: &SignalDepth) -> Result<FrameFormat, Error> {
+        let scale = self.params.stream.scale_for(depth)?;
+        let saturation = self.params.stream.stream_saturation(scale, depth);
         let to_input = (scale.input_bits as f64 - scale.stream_bits as f64).exp2();
         Ok(FrameFormat {
             scale,
@@ -352,10 +356,11 @@ impl<B: Backend> Fpga<B> {
     fn process<P: Pixel>(
         &mut self,
         view: &ImageView<'_, P>,
+        depth: &SignalDepth,
         rec: &mut Records<'_, '_>,
         sequence: bool,
     ) -> Result<Detections, Error> {
-        let fmt = self.format::<P>()?;
+        let fmt = self.format(depth)?;
         let overflow_mark = self.audit.total_overflows();
         self.stats = PipelineStats::default();
         let setup = self.frame_setup(view, fmt, sequence);

@@ -43,7 +43,7 @@
 use crate::error::{Error, check};
 use crate::fpga::candidate::{CandidateTest, WindowHit};
 use crate::fpga::scale::StreamScale;
-use crate::image::{ImageView, Pixel};
+use crate::image::{ImageView, Pixel, SignalDepth, check_saturation};
 
 /// Parameters of the stream stage.
 #[derive(Clone, Debug, PartialEq)]
@@ -52,13 +52,17 @@ use crate::image::{ImageView, Pixel};
 pub struct StreamParams {
     /// Pixels per clock N (paper §2.1: 8). 1..=64.
     pub lanes: usize,
-    /// Significant bits of the input samples; `None` = the storage type's bits
-    /// (8 for `u8`, 16 for `u16`). A 12-bit camera delivering `u16` says 12.
+    /// Significant bits of the input samples; `None` = the frame's
+    /// [`SignalDepth::input_bits`] (declared by the file, else inferred from
+    /// the data: 12 for a 12-bit camera delivering unshifted `u16`, 16 when it
+    /// shifts its samples left by 4; follows `saturation` when that is set).
     pub input_bits: Option<u32>,
     /// Stream pixel width B (1..=16); `None` = the input bits. Input is shifted to
     /// it (right: LSBs dropped; left: zeros appended).
     pub stream_bits: Option<u32>,
-    /// Saturation level in input grey values; `None` = `2^input_bits − 1`.
+    /// Saturation level in input grey values, 1..=65535 (clamped to an 8-bit
+    /// frame's 255); `None` = the frame's own level ([`SignalDepth`]), at most
+    /// `2^input_bits − 1`.
     pub saturation: Option<u32>,
 }
 
@@ -89,18 +93,31 @@ impl StreamParams {
         if let Some(b) = self.stream_bits {
             check::int_in_range("stream.stream_bits", b as usize, 1, 16)?;
         }
-        Ok(())
+        check_saturation("stream.saturation", self.saturation)
     }
 
-    /// The scale for input stored in `storage_bits`-bit pixels.
+    /// The scale for input stored in `storage_bits`-bit pixels of the storage
+    /// type's full range (no depth declared or inferred).
     pub fn scale(&self, storage_bits: u32) -> Result<StreamScale, Error> {
-        let input = self.input_bits.unwrap_or(storage_bits).min(storage_bits);
+        self.scale_for(&SignalDepth::storage(storage_bits))
+    }
+
+    /// The scale for a frame of signal depth `depth` (the frame's
+    /// [`crate::image::FrameView::depth_with`] this stage's `saturation`):
+    /// `input_bits` or the depth's input width, never wider than the storage.
+    /// With `stream_bits` unset a stream value is the input grey value.
+    pub fn scale_for(&self, depth: &SignalDepth) -> Result<StreamScale, Error> {
+        let input = self
+            .input_bits
+            .unwrap_or(depth.input_bits())
+            .min(depth.storage_bits);
         StreamScale::new(input, self.stream_bits.unwrap_or(input))
     }
 
-    /// The saturation level in stream units.
-    pub fn stream_saturation(&self, scale: StreamScale) -> u32 {
-        scale.to_stream(self.saturation.unwrap_or(scale.input_max()))
+    /// The saturation level in stream units: the depth's level (which holds
+    /// this stage's `saturation` when set), clamped to the input range.
+    pub fn stream_saturation(&self, scale: StreamScale, depth: &SignalDepth) -> u32 {
+        scale.to_stream(depth.saturation)
     }
 }
 

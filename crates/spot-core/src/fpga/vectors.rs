@@ -107,7 +107,9 @@ pub fn record(
         } else {
             model.locate_recorded(*frame, &mut v)?
         };
-        let scale = params.stream.scale(frame.storage_bits())?;
+        let scale = params
+            .stream
+            .scale_for(&frame.depth_with(params.stream.saturation))?;
         let test = CandidateTest {
             threshold: v.threshold,
             min_count: params.candidate.min_count,

@@ -47,6 +47,7 @@ from ._api import (
     load_image,
     read_truth,
     save_image,
+    signal_depth,
     simulate,
 )
 from ._track import TRACK_DTYPE, TrackedFrame, Tracker, TrackerParams, track
@@ -84,6 +85,7 @@ FpgaFixedParams = PARAMS["fpga-fixed"]
 __all__ = [
     "__version__",
     "detect",
+    "signal_depth",
     "METHODS",
     "SCENARIOS",
     "SPOT_DTYPE",

@@ -86,7 +86,9 @@ def detect(
         points, sub-pixel edge points kept and rejected, fitted circles, FPGA
         candidate windows, NMS survivors, 6×6 ROIs, Kalman predictions, notes)
         as a dict of arrays, plus ``"frame"``: the frame-level facts
-        (background, noise, searched ROI).
+        (background, noise, searched ROI, and the signal depth used:
+        ``bit_depth``, ``bit_shift``, ``saturation``, ``depth_source``; see
+        :func:`spot.signal_depth`).
     **overrides
         Parameters set on top of ``params``, e.g. ``saturation=4095`` (for
         every method, like the CLI's ``--saturation``: set wherever the method
@@ -482,6 +484,18 @@ def load_image(path: Union[str, os.PathLike], colour: str = "mean") -> np.ndarra
     ``spot detect`` reads it (colour images become grey by ``colour``: ``mean``,
     ``luma``, ``red``, ``green``, ``blue`` or ``refuse``)."""
     return _native.load_image(os.fspath(path), colour)
+
+
+def signal_depth(image: np.ndarray) -> dict:
+    """The bit depth and saturation level every method infers for a 2-D
+    ``uint8``/``uint16`` array when nothing is declared: ``{"bit_depth",
+    "bit_shift", "saturation", "storage_bits", "depth_source"}``. 12-bit data in
+    16-bit words (maximum <= 4095) gives 12 bits, saturation 4095; shifted left
+    by 4 (every value a multiple of 16) 12 bits, shift 4, saturation 65520; a
+    frame that uses the full 16 bits stays 16-bit. ``detect`` applies the same
+    rule (``saturation=`` overrides it) and reports it, per frame, in the
+    ``"frame"`` entry of its trace."""
+    return _native.signal_depth(as_image(image))
 
 
 def save_image(image: np.ndarray, path: Union[str, os.PathLike]) -> None:

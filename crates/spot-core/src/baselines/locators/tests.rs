@@ -287,7 +287,7 @@ proptest! {
 
     #[test]
     fn arbitrary_small_images_never_panic(
-        w in 1usize..21, h in 1usize..21, seed in any::<u64>(), sat in 1u32..70000, wide in any::<bool>(), sparse in any::<bool>()
+        w in 1usize..21, h in 1usize..21, seed in any::<u64>(), sat in 1u32..=65535, wide in any::<bool>(), sparse in any::<bool>()
     ) {
         let mut rng = TestRng::new(seed);
         let mut val = |max: u64| if sparse && rng.uniform() < 0.8 { 3 } else { rng.next_u64() % max };

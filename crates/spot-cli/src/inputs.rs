@@ -34,7 +34,8 @@ pub struct Expanded {
 ///   png, tif, tiff, pgm, pnm, bmp);
 /// * something that exists but is neither (`/dev/null`, a FIFO, a socket) is
 ///   refused: frames are read from regular files only;
-/// * anything else is treated as a glob pattern (`frames/*.png`).
+/// * anything else is treated as a glob pattern (`frames/*.png`);
+/// * a multi-page TIFF becomes one frame per page, `stack.tif#0`, `stack.tif#1`, ….
 ///
 /// Two paths are the same frame when they resolve to the same file
 /// (`std::fs::canonicalize`: `./a.png` and `a.png`, symbolic links); the later
@@ -89,7 +90,9 @@ pub fn expand(args: &[String]) -> Result<Expanded, InputError> {
         }
     }
     out.sort_by(|a, b| natural_cmp(&a.to_string_lossy(), &b.to_string_lossy()));
-    Ok(drop_duplicates(out))
+    let mut expanded = drop_duplicates(out);
+    expanded.paths = expanded.paths.into_iter().flat_map(pages).collect();
+    Ok(expanded)
 }
 
 /// Keeps the first path of each file (by canonical path).
@@ -137,6 +140,23 @@ fn file_kind(meta: &std::fs::Metadata) -> &'static str {
     "not a file or directory"
 }
 
+/// A multi-page TIFF as one frame per page, `file#0`, `file#1`, … (what
+/// [`spot_core::io::load_frame`] reads and the `file` column shows); any other
+/// file as itself. A TIFF whose page chain cannot be read stays one path, and
+/// its decoding error is reported for that frame.
+fn pages(path: PathBuf) -> Vec<PathBuf> {
+    let tiff = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("tif") || e.eq_ignore_ascii_case("tiff"));
+    match tiff.then(|| spot_core::io::tiff_pages(&path)) {
+        Some(Ok(n)) if n > 1 => (0..n)
+            .map(|k| PathBuf::from(format!("{}#{k}", path.display())))
+            .collect(),
+        _ => vec![path],
+    }
+}
+
 /// Compares strings with digit runs compared numerically.
 pub fn natural_cmp(a: &str, b: &str) -> std::cmp::Ordering {
     use std::cmp::Ordering;
@@ -182,6 +202,67 @@ fn trim_zeros(d: &[u8]) -> &[u8] {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A little-endian TIFF of `pages` 2×2 8-bit grey pages, page `k` filled
+    /// with `10·k` (uncompressed, one strip each), written by hand.
+    fn multi_page_tiff(pages: u8) -> Vec<u8> {
+        let mut b = b"II*\0".to_vec();
+        b.extend(8u32.to_le_bytes());
+        let entry = |b: &mut Vec<u8>, tag: u16, kind: u16, value: u32| {
+            b.extend(tag.to_le_bytes());
+            b.extend(kind.to_le_bytes());
+            b.extend(1u32.to_le_bytes());
+            b.extend(value.to_le_bytes());
+        };
+        let ifd_len = 2 + 9 * 12 + 4;
+        for k in 0..pages {
+            let start = b.len() as u32;
+            let data = start + ifd_len;
+            b.extend(9u16.to_le_bytes());
+            entry(&mut b, 256, 4, 2); // ImageWidth
+            entry(&mut b, 257, 4, 2); // ImageLength
+            entry(&mut b, 258, 3, 8); // BitsPerSample
+            entry(&mut b, 259, 3, 1); // Compression: none
+            entry(&mut b, 262, 3, 1); // Photometric: black is zero
+            entry(&mut b, 273, 4, data); // StripOffsets
+            entry(&mut b, 277, 3, 1); // SamplesPerPixel
+            entry(&mut b, 278, 4, 2); // RowsPerStrip
+            entry(&mut b, 279, 4, 4); // StripByteCounts
+            let next = if k + 1 < pages { data + 4 } else { 0 };
+            b.extend(next.to_le_bytes());
+            b.extend([10 * k; 4]);
+        }
+        b
+    }
+
+    #[test]
+    fn every_page_of_a_multi_page_tiff_is_a_frame() {
+        let dir = std::env::temp_dir().join(format!("spot-inputs-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let stack = dir.join("stack.tif");
+        std::fs::write(&stack, multi_page_tiff(3)).unwrap();
+        let one = dir.join("one.tif");
+        std::fs::write(&one, multi_page_tiff(1)).unwrap();
+        let args = [stack.display().to_string(), one.display().to_string()];
+        let got = expand(&args).unwrap();
+        let want: Vec<PathBuf> = [
+            one.clone(),
+            PathBuf::from(format!("{}#0", stack.display())),
+            PathBuf::from(format!("{}#1", stack.display())),
+            PathBuf::from(format!("{}#2", stack.display())),
+        ]
+        .into();
+        assert_eq!(got, want);
+        for (k, p) in got[1..].iter().enumerate() {
+            let f = spot_core::io::load_frame(p).unwrap();
+            assert_eq!(
+                f.view().get_checked(1, 1),
+                Some(10 * k as u32),
+                "{}",
+                p.display()
+            );
+        }
+    }
 
     #[test]
     fn the_same_file_under_two_names_is_kept_once() {

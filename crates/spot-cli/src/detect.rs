@@ -1,7 +1,7 @@
 //! `spot detect`, `spot methods`, `spot params`.
 
 use std::collections::BTreeMap;
-use std::io::{ErrorKind, Write};
+use std::io::ErrorKind;
 use std::sync::{Arc, Mutex};
 
 use spot_core::io::ColourPolicy;

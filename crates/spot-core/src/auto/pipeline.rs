@@ -47,7 +47,7 @@ use crate::detect::detector::{Detector, DetectorParams};
 use crate::detect::outliers::{OutlierParams, mark_outliers};
 use crate::error::{Error, check};
 use crate::geom::Rect;
-use crate::image::{FrameView, Image, ImageView, Pixel};
+use crate::image::{FrameView, Image, ImageView, Pixel, SignalDepth};
 use crate::locator::Locator;
 use crate::math::gauss_pixel_fraction;
 use crate::spot::{Detections, Flags, MethodKind, Spot, SpotModel};
@@ -213,17 +213,15 @@ impl AutoLocator {
         view: ImageView<'_, P>,
         mut trace: Option<&mut Trace>,
     ) -> Detections {
-        let sat = self
-            .params
-            .saturation
-            .unwrap_or(P::MAX_VALUE)
-            .min(P::MAX_VALUE);
+        let depth = view.depth_with(self.params.saturation);
+        let sat = depth.saturation;
         let candidates = self
             .detector
             .detect(view, sat, trace.as_deref_mut())
             .to_vec();
         let stats = self.detector.stats();
         let mut out = Detections::empty(view.width(), view.height());
+        out.depth = Some(depth);
         out.background = Some(stats.background);
         out.noise = Some(stats.noise);
         let sd = if stats.noise.is_finite() && stats.noise > 0.0 {
@@ -240,7 +238,7 @@ impl AutoLocator {
             let disc = self.params.disc.min_saturated > 0
                 && cand.saturated >= self.params.disc.min_saturated;
             if disc {
-                let found = self.disc_spots(view, cand, sat, sd);
+                let found = self.disc_spots(view, cand, depth, sd);
                 if !found.is_empty() {
                     out.spots.extend(found);
                     continue;
@@ -278,7 +276,7 @@ impl AutoLocator {
         &mut self,
         view: ImageView<'_, P>,
         cand: &Candidate,
-        sat: u32,
+        depth: SignalDepth,
         sd: f64,
     ) -> Vec<Spot> {
         let pad = (cand.bbox.width.max(cand.bbox.height) / 2).max(8);
@@ -301,7 +299,8 @@ impl AutoLocator {
                     j,
                 ))
             }
-        });
+        })
+        .with_depth(depth);
         let Ok(found) = self.adaptive.process(patched.view(), None, None) else {
             return Vec::new();
         };
@@ -319,8 +318,7 @@ impl AutoLocator {
                     Flags::SATURATED,
                     cand.saturated > 0 || s.flags.contains(Flags::SATURATED),
                 );
-                let _ = sat;
-                s
+                        s
             })
             .filter(|s| own.contains_point(s.x, s.y))
             .collect()
@@ -389,6 +387,12 @@ impl AutoLocator {
         smoothed_excess(&window, &values, |i, j| plane.at(i, j), &mut self.smoothed);
         window.values = values;
         let level = p.deblend.seed_sigma * sd * SMOOTHED_NOISE_3X3;
+        if cand.saturated == 0
+            && p.outliers.enabled
+            && sharp_edged(&window, own_box, &plane, p.outliers.max_step)
+        {
+            return None;
+        }
         let mut own = seeds(
             &self.smoothed,
             rect.width,

@@ -237,14 +237,14 @@ mod tests {
 
     #[test]
     fn every_page_of_a_multi_page_tiff_is_a_frame() {
-        let dir = std::env::temp_dir().join(format!("spot-inputs-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("spot-inputs-pages-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let stack = dir.join("stack.tif");
         std::fs::write(&stack, multi_page_tiff(3)).unwrap();
         let one = dir.join("one.tif");
         std::fs::write(&one, multi_page_tiff(1)).unwrap();
         let args = [stack.display().to_string(), one.display().to_string()];
-        let got = expand(&args).unwrap();
+        let got = expand(&args).unwrap().paths;
         let want: Vec<PathBuf> = [
             one.clone(),
             PathBuf::from(format!("{}#0", stack.display())),
@@ -266,7 +266,7 @@ mod tests {
 
     #[test]
     fn the_same_file_under_two_names_is_kept_once() {
-        let dir = std::env::temp_dir().join(format!("spot-inputs-{}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!("spot-inputs-dups-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let a = dir.join("a.pgm");
         std::fs::write(&a, b"P5 1 1 255 x").unwrap();

@@ -745,6 +745,8 @@ fn simulate_depth12_writes_sbit_when_asked() {
         println!("depth12 {name}: gauss matched {found} of 32");
         assert!(found > 0, "{name}: nothing found");
     }
+}
+
 /// `--set` with an object value merges key by key, as `--params` does: a typo
 /// inside it is an error naming the key (it was dropped, and the rest of the
 /// subtree reset to defaults), and `--paper-exact --set 'canny={}'` keeps the

@@ -42,7 +42,7 @@ def test_detect_returns_the_documented_structured_array():
     img = gaussian_frame()
     s = spot.detect(img, "gauss")
     assert s.dtype == spot.SPOT_DTYPE
-    assert s.dtype.names[:11] == ("frame", "id", "x", "y", "radius", "peak", "flux", "sigma_x", "sigma_y", "flags", "method")
+    assert s.dtype.names[:13] == ("frame", "id", "x", "y", "radius", "peak", "flux", "flux_err", "sigma_x", "sigma_y", "flags", "method", "model")
     assert len(s) == 1
     assert abs(s["x"][0] - 20.3) < 0.01 and abs(s["y"][0] - 30.7) < 0.01
     assert s["method"][0] == "gauss" and s["frame"][0] == 0 and s["id"][0] == 0

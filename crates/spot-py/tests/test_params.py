@@ -13,6 +13,7 @@ import spot
 from spot import _native
 
 CLASSES = {
+    "auto": spot.AutoParams,
     "adaptive": spot.AdaptiveParams,
     "zernike": spot.ZernikeParams,
     "gauss": spot.GaussParams,

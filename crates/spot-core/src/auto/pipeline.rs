@@ -48,7 +48,7 @@ use crate::detect::outliers::{OutlierParams, mark_outliers};
 use crate::error::{Error, check};
 use crate::geom::Rect;
 use crate::image::{FrameView, Image, ImageView, Pixel, SignalDepth};
-use crate::locator::Locator;
+use crate::locator::{Locator, apply_border_contract};
 use crate::math::gauss_pixel_fraction;
 use crate::spot::{Detections, Flags, MethodKind, Spot, SpotModel};
 use crate::trace::Trace;
@@ -318,7 +318,7 @@ impl AutoLocator {
                     Flags::SATURATED,
                     cand.saturated > 0 || s.flags.contains(Flags::SATURATED),
                 );
-                        s
+                s
             })
             .filter(|s| own.contains_point(s.x, s.y))
             .collect()
@@ -801,12 +801,14 @@ impl Locator for AutoLocator {
     fn locate(
         &mut self,
         frame: FrameView<'_>,
-        trace: Option<&mut Trace>,
+        mut trace: Option<&mut Trace>,
     ) -> Result<Detections, Error> {
-        Ok(match frame {
-            FrameView::U8(v) => self.run(v, trace),
-            FrameView::U16(v) => self.run(v, trace),
-        })
+        let mut found = match frame {
+            FrameView::U8(v) => self.run(v, trace.as_deref_mut()),
+            FrameView::U16(v) => self.run(v, trace.as_deref_mut()),
+        };
+        apply_border_contract(&mut found, Rect::full(frame.width(), frame.height()), trace);
+        Ok(found)
     }
 }
 

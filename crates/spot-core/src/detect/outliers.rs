@@ -5,11 +5,12 @@
 //!
 //! The test is the one a point-spread function cannot pass: a spot is wider
 //! than one pixel at its detection scale. Even a spot of σ = 0.6 px centred on
-//! a pixel puts 33 % of its peak pixel's excess into each 4-neighbour (more
-//! when it is not centred), so its peak rises above the mean of its four
-//! neighbours by at most 2× their excess over the background. A pixel that
-//! rises more than [`OutlierParams::laplacian_ratio`] (default 2.5) times
-//! above them — on the background or on a spot's wing — is hot. A dead pixel
+//! a pixel puts 33 % of its peak pixel's excess into each 4-neighbour and 11 %
+//! into each diagonal one (more when it is not centred), so its peak rises
+//! above the mean of its eight neighbours by at most 3.5× their excess over
+//! the background. A pixel that rises more than
+//! [`OutlierParams::laplacian_ratio`] (default 4) times above them — on the
+//! background or on a spot's wing — is hot. A dead pixel
 //! is the mirror image: far below every 4-neighbour, by more than half their
 //! height above the background.
 
@@ -25,9 +26,9 @@ pub struct OutlierParams {
     /// A pixel is tested only when it deviates from the background (hot) or
     /// from its neighbours (dead) by more than this many noise σ. Default 5.
     pub sigma: f64,
-    /// A hot pixel rises above the mean of its 4-neighbours by more than this
+    /// A hot pixel rises above the mean of its 8-neighbours by more than this
     /// many times their excess over the background (floored at one noise σ).
-    /// A Gaussian spot of σ ≥ 0.6 px stays below 2. Default 2.5.
+    /// A Gaussian spot of σ ≥ 0.6 px stays below 3.5. Default 4.
     pub laplacian_ratio: f64,
     /// An unsaturated candidate whose profile falls by more than this share of
     /// its peak between two adjacent pixels is not an optical spot (a cosmic-ray
@@ -41,7 +42,7 @@ impl Default for OutlierParams {
         OutlierParams {
             enabled: true,
             sigma: 5.0,
-            laplacian_ratio: 2.5,
+            laplacian_ratio: 4.0,
             max_step: 0.8,
         }
     }
@@ -59,7 +60,7 @@ impl OutlierParams {
 /// Marks the outliers of a `w × h` window of `values` (row-major, DN) by
 /// clearing their entry of `used`; `background(i, j)` is the background at
 /// window pixel `(i, j)`, `noise` the per-pixel noise σ. Pixels already unused
-/// are not tested but still serve as neighbours. Returns how many were marked.
+/// are neither tested nor used as neighbours. Returns how many were marked.
 pub fn mark_outliers(
     values: &[f64],
     w: usize,
@@ -73,42 +74,83 @@ pub fn mark_outliers(
         return 0;
     }
     let level = params.sigma * noise.max(f64::MIN_POSITIVE);
+    // Dead pixels first, so that a hot test does not see a dead neighbour
+    // (a spot's core next to a dead pixel would otherwise look like a peak).
     let mut marked = 0;
-    for j in 0..h {
-        for i in 0..w {
-            let idx = j * w + i;
-            if !used[idx] {
-                continue;
-            }
-            let bg = background(i, j);
-            let excess = values[idx] - bg;
-            let (mut sum, mut count) = (0.0f64, 0.0f64);
-            let mut lo = f64::INFINITY;
-            let mut lo_excess = f64::INFINITY;
-            for (di, dj) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                let (ni, nj) = (i as i64 + di, j as i64 + dj);
-                if ni < 0 || nj < 0 || ni >= w as i64 || nj >= h as i64 {
+    for dead_pass in [true, false] {
+        for j in 0..h {
+            for i in 0..w {
+                let idx = j * w + i;
+                if !used[idx] {
                     continue;
                 }
-                let n = values[nj as usize * w + ni as usize];
-                (sum, count) = (sum + n, count + 1.0);
-                lo = lo.min(n);
-                lo_excess = lo_excess.min(n - bg);
-            }
-            let mean = sum / count.max(1.0);
-            let rise = values[idx] - mean;
-            let hot = rise > level && rise > params.laplacian_ratio * (mean - bg).max(noise);
-            let dip = lo - values[idx];
-            let dead = dip > level
-                && dip > 0.5 * lo_excess.max(0.0) + 0.5 * excess.max(0.0)
-                && excess < 0.5 * lo_excess;
-            if hot || dead {
-                used[idx] = false;
-                marked += 1;
+                let n = Neighbours::of(values, used, w, h, i, j, background(i, j));
+                let outlier = if dead_pass {
+                    n.is_dead(values[idx], level)
+                } else {
+                    n.is_hot(values[idx], level, noise, params.laplacian_ratio)
+                };
+                if outlier {
+                    used[idx] = false;
+                    marked += 1;
+                }
             }
         }
     }
     marked
+}
+
+/// What the 8-neighbours of one pixel (those still used) say about it: their
+/// mean, and the lowest of the 4-neighbours.
+struct Neighbours {
+    bg: f64,
+    mean: f64,
+    lowest: f64,
+    count: usize,
+}
+
+impl Neighbours {
+    fn of(values: &[f64], used: &[bool], w: usize, h: usize, i: usize, j: usize, bg: f64) -> Self {
+        let (mut sum, mut count, mut lowest) = (0.0, 0, f64::INFINITY);
+        for dj in -1i64..=1 {
+            for di in -1i64..=1 {
+                let (ni, nj) = (i as i64 + di, j as i64 + dj);
+                if (di, dj) == (0, 0) || ni < 0 || nj < 0 || ni >= w as i64 || nj >= h as i64 {
+                    continue;
+                }
+                let k = nj as usize * w + ni as usize;
+                if !used[k] {
+                    continue;
+                }
+                (sum, count) = (sum + values[k], count + 1);
+                if di == 0 || dj == 0 {
+                    lowest = lowest.min(values[k]);
+                }
+            }
+        }
+        Neighbours {
+            bg,
+            mean: sum / count.max(1) as f64,
+            lowest,
+            count,
+        }
+    }
+
+    /// Rises above the neighbours' mean by more than `ratio` times their excess.
+    fn is_hot(&self, v: f64, level: f64, noise: f64, ratio: f64) -> bool {
+        let rise = v - self.mean;
+        self.count > 0 && rise > level && rise > ratio * (self.mean - self.bg).max(noise)
+    }
+
+    /// Far below every neighbour, by more than half their height above the background.
+    fn is_dead(&self, v: f64, level: f64) -> bool {
+        let (excess, lo_excess) = (v - self.bg, self.lowest - self.bg);
+        let dip = self.lowest - v;
+        self.count > 0
+            && dip > level
+            && dip > 0.5 * lo_excess.max(0.0) + 0.5 * excess.max(0.0)
+            && excess < 0.5 * lo_excess
+    }
 }
 
 #[cfg(test)]
@@ -135,7 +177,7 @@ mod tests {
         }
         v[3 * w + 20] = 255.0; // hot, on the background
         v[8 * w + 7] = 0.0; // dead, in the first spot's wing
-        v[6 * w + 16] = 255.0; // hot, on the second spot's wing
+        v[5 * w + 16] = 255.0; // hot, 2.6 px from the second spot (on its faint wing)
         let mut used = vec![true; w * h];
         let n = mark_outliers(
             &v,
@@ -146,8 +188,12 @@ mod tests {
             &OutlierParams::default(),
             &mut used,
         );
-        assert!(!used[3 * w + 20] && !used[8 * w + 7] && !used[6 * w + 16]);
-        assert_eq!(n, 3, "only the three planted outliers: {n}");
+        assert!(!used[3 * w + 20] && !used[8 * w + 7] && !used[5 * w + 16]);
+        let marked: Vec<(usize, usize)> = (0..w * h)
+            .filter(|&k| !used[k])
+            .map(|k| (k % w, k / w))
+            .collect();
+        assert_eq!(n, 3, "only the three planted outliers: {marked:?}");
     }
 
     #[test]

@@ -53,6 +53,19 @@ __version__: str
 _Group = Union[Mapping[str, Any], ParamGroup]
 
 
+class AutoParams(Params):
+    """Parameters of method ``'auto'`` (fields and defaults from the Rust core)."""
+    saturation: Optional[Any]
+    gain: Optional[Any]
+    detector: ParamGroup
+    outliers: ParamGroup
+    fit: ParamGroup
+    deblend: ParamGroup
+    disc: ParamGroup
+    def __init__(self, *, saturation: Optional[Any] = ..., gain: Optional[Any] = ..., detector: _Group = ..., outliers: _Group = ..., fit: _Group = ..., deblend: _Group = ..., disc: _Group = ..., **overrides: Any) -> None: ...
+    @classmethod
+    def paper_exact(cls) -> AutoParams: ...
+
 class AdaptiveParams(Params):
     """Parameters of method ``'adaptive'`` (fields and defaults from the Rust core)."""
     saturation: Optional[Any]

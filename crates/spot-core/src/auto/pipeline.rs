@@ -62,8 +62,9 @@ pub struct PsfFitParams {
     pub max_iterations: usize,
     /// Convergence tolerance on centres and width, px. Default 1e-4.
     pub tolerance: f64,
-    /// Narrowest Gaussian, px: a spot is wider than one pixel; a fit that ends
-    /// at this bound is dropped as a hot pixel or track. Default 0.4.
+    /// Narrowest Gaussian, px; a fit that ends at this bound is dropped as a
+    /// hot pixel. Default 0.3: undersampled stars (the 1–4 px stars of a
+    /// short-focal-length star tracker) fit at σ ≈ 0.35–0.45 px.
     pub min_sigma: f64,
     /// Widest Gaussian, px. Default 12.
     pub max_sigma: f64,
@@ -76,7 +77,7 @@ impl Default for PsfFitParams {
         PsfFitParams {
             max_iterations: 60,
             tolerance: 1e-4,
-            min_sigma: 0.4,
+            min_sigma: 0.3,
             max_sigma: 12.0,
             margin: 3.5,
         }
@@ -348,6 +349,21 @@ impl AutoLocator {
             &self.params.outliers,
             &mut used,
         );
+        // The candidate's peak (of the 3×3-smoothed pixels, which a lone hot
+        // pixel does not dominate) and its 8 neighbours stay: a star about
+        // one pixel wide (undersampled optics) looks like a hot pixel there.
+        let own = Rect::new(
+            cand.bbox.x - rect.x,
+            cand.bbox.y - rect.y,
+            cand.bbox.width,
+            cand.bbox.height,
+        );
+        let (px, py) = smoothed_peak(&values, w, h, own);
+        for j in py.saturating_sub(1)..=(py + 1).min(h - 1) {
+            for i in px.saturating_sub(1)..=(px + 1).min(w - 1) {
+                used[j * w + i] = true;
+            }
+        }
         (values, used)
     }
 
@@ -567,11 +583,11 @@ fn plane_in(cand: &Candidate, rect: Rect) -> Plane {
     }
 }
 
-/// Whether the unsaturated candidate in `own` (window coordinates) has an edge
-/// no optical spot has: somewhere its profile falls by more than `max_step` of
-/// its peak excess between two 4-adjacent pixels. A Gaussian of σ ≥ 0.6 px
-/// falls by at most 0.67 of its peak from one pixel to the next; a cosmic-ray
-/// track, a block of hot pixels or a dead column falls by all of it.
+/// Whether the unsaturated candidate in `own` (window coordinates) is a flat
+/// block with an edge no optical spot has: at least [`FLAT_TOP_PIXELS`]
+/// pixels within 10 % of its peak, and somewhere a fall by more than
+/// `max_step` of the peak between two 4-adjacent pixels. A spot that wide has
+/// a soft edge; a cosmic-ray track or a block of hot pixels falls by all of it.
 fn sharp_edged(win: &Window, own: Rect, plane: &Plane, max_step: f64) -> bool {
     let w = win.width;
     let at = |i: usize, j: usize| win.values[j * w + i] - plane.at(i, j);
@@ -581,6 +597,16 @@ fn sharp_edged(win: &Window, own: Rect, plane: &Plane, max_step: f64) -> bool {
         .map(|(i, j)| at(i, j))
         .fold(0.0f64, f64::max);
     if !(peak > 0.0) {
+        return false;
+    }
+    // A flat top first: an optical spot with five pixels within 10 % of its
+    // peak is wide (σ ≳ 1.5 px) and its edges are soft, while a small star
+    // (one or four peak pixels) may fall steeply and must not be tested.
+    let flat = (own.y..own.bottom())
+        .flat_map(|j| (own.x..own.right()).map(move |i| (i, j)))
+        .filter(|&(i, j)| win.used[j * w + i] && at(i, j) >= 0.9 * peak)
+        .count();
+    if flat < FLAT_TOP_PIXELS {
         return false;
     }
     for j in own.y..own.bottom() {
@@ -609,6 +635,33 @@ fn sharp_edged(win: &Window, own: Rect, plane: &Plane, max_step: f64) -> bool {
     }
     false
 }
+
+/// The pixel of `own` (window coordinates) where the 3×3 binomial sum of
+/// `values` peaks.
+fn smoothed_peak(values: &[f64], w: usize, h: usize, own: Rect) -> (usize, usize) {
+    let mut best = (f64::NEG_INFINITY, own.x, own.y);
+    for j in own.y..own.bottom().min(h) {
+        for i in own.x..own.right().min(w) {
+            let mut sum = 0.0;
+            for (dj, kj) in [(-1i64, 1.0), (0, 2.0), (1, 1.0)] {
+                for (di, ki) in [(-1i64, 1.0), (0, 2.0), (1, 1.0)] {
+                    let (ni, nj) = (
+                        (i as i64 + di).clamp(0, w as i64 - 1),
+                        (j as i64 + dj).clamp(0, h as i64 - 1),
+                    );
+                    sum += ki * kj * values[nj as usize * w + ni as usize];
+                }
+            }
+            if sum > best.0 {
+                best = (sum, i, j);
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+/// Pixels within 10 % of the peak that make a flat top (see [`sharp_edged`]).
+const FLAT_TOP_PIXELS: usize = 5;
 
 /// A start width from the candidate's foreground area (a Gaussian's area
 /// above `k·σ` grows with its width; the box is a coarse but safe guide).

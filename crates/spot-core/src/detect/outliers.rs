@@ -30,10 +30,11 @@ pub struct OutlierParams {
     /// many times their excess over the background (floored at one noise σ).
     /// A Gaussian spot of σ ≥ 0.6 px stays below 3.5. Default 4.
     pub laplacian_ratio: f64,
-    /// An unsaturated candidate whose profile falls by more than this share of
-    /// its peak between two adjacent pixels is not an optical spot (a cosmic-ray
-    /// track, a block of hot pixels) and is dropped; a Gaussian of σ ≥ 0.6 px
-    /// falls by at most 0.67. 0..=1, 1 = never. Default 0.8.
+    /// An unsaturated candidate with a flat top (five pixels within 10 % of its
+    /// peak) whose profile falls by more than this share of its peak between
+    /// two adjacent pixels is not an optical spot (a cosmic-ray track, a block
+    /// of hot pixels) and is dropped; a spot with so flat a top has a soft
+    /// edge. 0..=1, 1 = never. Default 0.8.
     pub max_step: f64,
 }
 

@@ -14,7 +14,8 @@
 //!    [`DeblendParams::min_flux_fraction`] of the group's flux, lies at least
 //!    [`DeblendParams::min_separation`] widths from every other component, and
 //!    the fall explains at least [`DeblendParams::min_explained`] of the `K`
-//!    fit's excess cost over its degrees of freedom. No fixed distance decides:
+//!    fit's excess cost over its degrees of freedom, and the `K + 1` model
+//!    describes the data ([`DeblendParams::max_reduced_chi2`]). No fixed distance decides:
 //!    two equal spots 1 FWHM apart are split when the photons show two.
 
 use crate::auto::psf_fit::{GroupFit, MAX_COMPONENTS, Window};
@@ -43,6 +44,11 @@ pub struct DeblendParams {
     /// Smallest share of the excess cost (cost − degrees of freedom) the new
     /// component explains. Default 0.3.
     pub min_explained: f64,
+    /// A split must leave a model that describes the data: reduced χ² of the
+    /// `K + 1` fit at most this. A bright spot that is simply not Gaussian (a
+    /// laser beam, an aberrated star) is improved by a second component but
+    /// stays far from χ²/dof ≈ 1; two real spots fit to it. Default 3.
+    pub max_reduced_chi2: f64,
 }
 
 impl Default for DeblendParams {
@@ -56,6 +62,7 @@ impl Default for DeblendParams {
             min_flux_fraction: 0.03,
             min_separation: 0.8,
             min_explained: 0.3,
+            max_reduced_chi2: 3.0,
         }
     }
 }
@@ -79,7 +86,15 @@ impl DeblendParams {
             1.0,
         )?;
         check::in_range("deblend.min_separation", self.min_separation, 0.0, 100.0)?;
-        check::in_range("deblend.min_explained", self.min_explained, 0.0, 1.0)
+        check::in_range("deblend.min_explained", self.min_explained, 0.0, 1.0)?;
+        check::in_range("deblend.max_reduced_chi2", self.max_reduced_chi2, 1.0, 1e12)
+    }
+
+    /// Whether the `K + 1` fit `split` describes the data (see
+    /// [`DeblendParams::max_reduced_chi2`]); asked of a split, not of a prune.
+    pub(crate) fn adequate(&self, split: &GroupFit) -> bool {
+        let dof = split.pixels.saturating_sub(split.parameters()).max(1) as f64;
+        split.cost / dof <= self.max_reduced_chi2
     }
 
     /// Whether the `K + 1` fit `split` replaces the `K` fit `base`.
@@ -144,10 +159,16 @@ pub(crate) fn smoothed_excess(
     }
 }
 
+/// A lower maximum is a separate seed when the path to a higher one dips
+/// below it by this share of its height (the detector's blend test uses the
+/// same 0.25); ripples on a bright beam dip by a few per cent.
+const SEED_DIP: f64 = 0.25;
+
 /// Local maxima of `smoothed` above `level` inside `inside` (window
 /// coordinates), highest first, merged closer than `merge`; a lower maximum
 /// is kept only when the straight path to every higher one dips below it by
-/// more than `level` (a separate spot, not a bump on a wing).
+/// more than `level` and [`SEED_DIP`] of its height (a separate spot, not a
+/// bump on a wing or a ripple on a beam).
 pub(crate) fn seeds(
     smoothed: &[f64],
     w: usize,
@@ -191,7 +212,8 @@ pub(crate) fn seeds(
     let mut kept: Vec<Seed> = Vec::with_capacity(found.len());
     for s in found {
         let separate = |k: &Seed| {
-            (k.x - s.x).hypot(k.y - s.y) >= merge && path_min(smoothed, w, k, &s) < s.height - level
+            let dip = level.max(SEED_DIP * s.height);
+            (k.x - s.x).hypot(k.y - s.y) >= merge && path_min(smoothed, w, k, &s) < s.height - dip
         };
         if kept.iter().all(separate) {
             kept.push(s);

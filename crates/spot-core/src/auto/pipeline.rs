@@ -66,7 +66,7 @@ pub struct PsfFitParams {
     /// hot pixel. Default 0.3: undersampled stars (the 1–4 px stars of a
     /// short-focal-length star tracker) fit at σ ≈ 0.35–0.45 px.
     pub min_sigma: f64,
-    /// Widest Gaussian, px. Default 12.
+    /// Widest Gaussian, px (a laser beam on the sensor may have σ ≈ 20–50 px). Default 100.
     pub max_sigma: f64,
     /// The window reaches this many start widths beyond the candidate's box. Default 3.5.
     pub margin: f64,
@@ -78,7 +78,7 @@ impl Default for PsfFitParams {
             max_iterations: 60,
             tolerance: 1e-4,
             min_sigma: 0.3,
-            max_sigma: 12.0,
+            max_sigma: 100.0,
             margin: 3.5,
         }
     }
@@ -504,7 +504,7 @@ impl AutoLocator {
                 .components
                 .insert(job.own, (seed.x, seed.y, f.max(1.0)));
             match psf_fit::fit(&job.window, &start, noise, &limits) {
-                Some(more) if d.accepts(&current, &more) => {
+                Some(more) if d.accepts(&current, &more) && d.adequate(&more) => {
                     current = more;
                     job.own += 1;
                 }

@@ -32,10 +32,10 @@ mod tests {
         push_rows(&mut out, 3, "a,b.png", &[s]);
         let lines: Vec<&str> = out.lines().collect();
         assert_eq!(lines.len(), 2);
-        assert_eq!(lines[0].split(',').count(), 16);
+        assert_eq!(lines[0].split(',').count(), 18);
         assert!(
             lines[1].starts_with(
-                "3,\"a,b.png\",0,12.345678901234567,0.1,,,,0.01,,saturated|border,gauss,"
+                "3,\"a,b.png\",0,12.345678901234567,0.1,,,,,0.01,,saturated|border,gauss,gaussian,"
             ),
             "{}",
             lines[1]

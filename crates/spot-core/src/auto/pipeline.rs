@@ -482,7 +482,7 @@ impl AutoLocator {
                         .total_cmp(&current.components[b].flux)
                 })
                 .unwrap_or(0);
-            let mut start = start_from(&current, &job.window);
+            let mut start = start_from(&current);
             start.components.remove(weakest);
             match psf_fit::fit(&job.window, &start, noise, &limits) {
                 Some(fewer) if !d.accepts(&fewer, &current) => {
@@ -497,7 +497,7 @@ impl AutoLocator {
             let Some(seed) = self.residual_peak(job, &current, sd) else {
                 break;
             };
-            let mut start = start_from(&current, &job.window);
+            let mut start = start_from(&current);
             let f =
                 seed.height * 2.0 * std::f64::consts::PI * (current.sigma * current.sigma + 0.5);
             start
@@ -687,7 +687,7 @@ fn neighbour_median(values: &[f64], used: &[bool], w: usize, h: usize, i: usize,
     crate::math::median_in_place(&mut n).unwrap_or(values[j * w + i])
 }
 
-fn start_from(fit: &GroupFit, _window: &Window) -> Start {
+fn start_from(fit: &GroupFit) -> Start {
     Start {
         plane: (fit.p[0], fit.p[1], fit.p[2]),
         sigma: fit.sigma,
@@ -696,7 +696,7 @@ fn start_from(fit: &GroupFit, _window: &Window) -> Start {
 }
 
 fn refit(job: &Job, fit: &GroupFit, noise: NoiseModel, limits: &FitLimits) -> Option<GroupFit> {
-    psf_fit::fit(&job.window, &start_from(fit, &job.window), noise, limits)
+    psf_fit::fit(&job.window, &start_from(fit), noise, limits)
 }
 
 /// `κ = Σ (r²/(1 − h) − v₀) / Σ s` over every fit of the frame, at least 0;

@@ -47,7 +47,7 @@ fn run_report(a: FpgaReportArgs) -> Result<Status, String> {
     let method = preset(a.paper_exact);
     let n = method.roi.size as u64;
     let passes = u64::from(method.fit.passes);
-    let r = report(&params, a.width, a.height, a.spots, n, passes);
+    let r = report(&params, a.width, a.height, a.spots, n, passes).map_err(|e| e.to_string())?;
     if a.json {
         println!(
             "{}",

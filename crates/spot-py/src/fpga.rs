@@ -258,7 +258,7 @@ pub fn cycle_report(
     if !(1..=64).contains(&passes) {
         return Err(Error::invalid("passes", passes, "1 ..= 64 fit passes"));
     }
-    Ok(report(&params, width, height, spots, n, passes))
+    report(&params, width, height, spots, n, passes)
 }
 
 #[pyfunction]

@@ -13,13 +13,17 @@
 //! survives one dead pixel at the price of slightly more candidates on noise.
 //!
 //! `T` is global as printed ([`Threshold::Global`], `paper_exact`). The default is
-//! [`Threshold::Adaptive`]: `T = b + max(⌈k·1.4826·MAD⌉, min_contrast)` from a
-//! per-frame histogram of a lane-0 subsample of the stream (median `b`, median
-//! absolute deviation MAD). Everything is integer arithmetic on stream values,
-//! so it behaves identically for 8-bit input and for 16-bit input scaled to the
-//! stream width, and the f64 reference and the fixed-point model share it.
+//! still [`Threshold::Adaptive`] (below); [`Threshold::Local`] (opt-in) is a threshold per pixel, `k·σ` above the local background
+//! of a mesh of tiles ([`crate::fpga::mesh`]) with a floor in input grey values.
+//! [`Threshold::Adaptive`] is the frame-global rule
+//! `T = b + max(⌈k·1.4826·MAD⌉, min_contrast)` from a per-frame histogram of a
+//! lane-0 subsample of the stream (median `b`, median absolute deviation MAD),
+//! whose floor is a fraction of the stream full scale. Everything is integer
+//! arithmetic on stream values, so the f64 reference and the fixed-point model
+//! share it.
 
 use crate::error::{Error, check};
+use crate::fpga::mesh::{Mesh, MeshParams};
 use crate::fpga::scale::StreamScale;
 use crate::image::{ImageView, Pixel};
 
@@ -36,13 +40,70 @@ pub struct WindowHit {
     pub weight: u32,
 }
 
-/// The resolved per-frame test: threshold in stream units and the pass count.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Where the per-pixel `T` of a frame comes from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ThresholdMap {
+    /// One `T` for the whole frame, stream units.
+    Flat(u32),
+    /// A `T` per pixel, interpolated from the mesh.
+    Mesh(Mesh),
+}
+
+/// The resolved per-frame test: threshold(s) in stream units and the pass count.
+/// A pixel is "hot" when it is `>=` its own `T`; a window passes when at least
+/// `min_count` of its nine pixels are hot.
+#[derive(Clone, Debug, PartialEq)]
 pub struct CandidateTest {
-    /// `T` in stream units (eq. 1).
-    pub threshold: u32,
+    /// `T` in stream units (eq. 1), per frame or per pixel.
+    pub map: ThresholdMap,
     /// How many of the nine pixels must be `>= T` (9 = eq. 1 as printed).
     pub min_count: u8,
+}
+
+impl CandidateTest {
+    /// One threshold for every pixel.
+    pub fn flat(threshold: u32, min_count: u8) -> Self {
+        CandidateTest {
+            map: ThresholdMap::Flat(threshold),
+            min_count,
+        }
+    }
+
+    /// The flat threshold, if the map is flat.
+    pub fn flat_threshold(&self) -> Option<u32> {
+        match &self.map {
+            ThresholdMap::Flat(t) => Some(*t),
+            ThresholdMap::Mesh(_) => None,
+        }
+    }
+
+    /// `T` of pixel `(x, y)`.
+    pub fn threshold_at(&self, x: usize, y: usize) -> u32 {
+        match &self.map {
+            ThresholdMap::Flat(t) => *t,
+            ThresholdMap::Mesh(m) => m.threshold_at(x, y),
+        }
+    }
+
+    /// `T` of every pixel of row `y` (`width` values) into `out`.
+    pub fn fill_row(&self, y: usize, width: usize, out: &mut Vec<u32>) {
+        match &self.map {
+            ThresholdMap::Flat(t) => {
+                out.clear();
+                out.resize(width, *t);
+            }
+            ThresholdMap::Mesh(m) => m.fill_row(y, out),
+        }
+    }
+
+    /// The frame-level figure of the threshold: the flat `T`, or the lowest
+    /// tile threshold of the mesh (stats, trace, vectors).
+    pub fn summary(&self) -> u32 {
+        match &self.map {
+            ThresholdMap::Flat(t) => *t,
+            ThresholdMap::Mesh(m) => m.min_threshold(),
+        }
+    }
 }
 
 /// How `T` is chosen.
@@ -63,14 +124,36 @@ pub enum Threshold {
         /// scale (guards noise-free frames where the MAD is 0).
         min_contrast: f64,
     },
+    /// A threshold per pixel: `k·σ` above the local background of the mesh
+    /// ([`crate::fpga::mesh`], tiles of [`CandidateParams::mesh`]), at least
+    /// `floor` above it.
+    Local {
+        /// Multiple of the tile's noise `σ` (84.13 % quantile − median).
+        /// Quantised to 1/256 when the pipeline is built (`k_q8 = round(256·k)`).
+        k: f64,
+        /// Lowest contrast above the local background, in **input grey values**
+        /// (not a fraction of the storage maximum; guards noise-free tiles).
+        floor: f64,
+    },
 }
 
 impl Default for Threshold {
+    /// Still the frame-global rule: the local one ([`Threshold::local`]) does
+    /// not yet pass every scene-level test of the path (see the report of
+    /// `fpga::threshold_tests`), so it is opt-in.
     fn default() -> Self {
         Threshold::Adaptive {
             k: 2.0,
             min_contrast: 0.03,
         }
+    }
+}
+
+impl Threshold {
+    /// The local threshold with its tested settings: `k = 3` σ above the mesh
+    /// background, at least 2 input grey values.
+    pub fn local() -> Self {
+        Threshold::Local { k: 3.0, floor: 2.0 }
     }
 }
 
@@ -122,6 +205,8 @@ pub struct CandidateParams {
     pub min_count: u8,
     /// The background / noise estimate (adaptive threshold, log fit).
     pub background: BackgroundParams,
+    /// The tiles of the local threshold ([`Threshold::Local`]).
+    pub mesh: MeshParams,
 }
 
 impl Default for CandidateParams {
@@ -130,6 +215,7 @@ impl Default for CandidateParams {
             threshold: Threshold::default(),
             min_count: 8,
             background: BackgroundParams::default(),
+            mesh: MeshParams::default(),
         }
     }
 }
@@ -142,6 +228,7 @@ impl CandidateParams {
             threshold: Threshold::Global(128),
             min_count: 9,
             background: BackgroundParams::default(),
+            mesh: MeshParams::default(),
         }
     }
 
@@ -168,7 +255,12 @@ impl CandidateParams {
                 check::in_range("candidate.threshold.k", *k, 0.0, 100.0)?;
                 check::in_range("candidate.threshold.min_contrast", *min_contrast, 0.0, 1.0)?;
             }
+            Threshold::Local { k, floor } => {
+                check::in_range("candidate.threshold.k", *k, 0.0, 100.0)?;
+                check::in_range("candidate.threshold.floor", *floor, 0.0, 65535.0)?;
+            }
         }
+        self.mesh.validate()?;
         self.background.validate()
     }
 }
@@ -277,7 +369,10 @@ pub fn k_q8(k: f64) -> u32 {
     (k * 1.4826 * 256.0).round().clamp(0.0, u32::MAX as f64) as u32
 }
 
-/// Resolves the threshold of one frame: integer logic shared by both pipelines.
+/// Resolves the threshold of one frame (the frame-global rules; the local one
+/// is resolved on its mesh): integer logic shared by both pipelines. For
+/// [`Threshold::Local`] this is the frame-level equivalent (frame median +
+/// floor), used only where no mesh exists.
 pub fn resolve_threshold(
     threshold: &Threshold,
     bg: &BackgroundEstimate,
@@ -290,7 +385,21 @@ pub fn resolve_threshold(
             let floor = (min_contrast * scale.full_scale() as f64).ceil() as u64;
             (u64::from(bg.level) + excess.max(floor).max(1)).min(u64::from(u32::MAX)) as u32
         }
+        Threshold::Local { floor, .. } => bg.level + stream_floor(*floor, scale),
     }
+}
+
+/// `k` as the mesh's Q.8 register, `round(256·k)` (no 1.4826: the mesh's
+/// noise is already σ).
+pub fn k_sigma_q8(k: f64) -> u32 {
+    (k * 256.0).round().clamp(0.0, u32::MAX as f64) as u32
+}
+
+/// A floor in input grey values as stream units, at least 1:
+/// `max(1, ⌈floor · 2^(B − input_bits)⌉)`.
+pub fn stream_floor(floor: f64, scale: StreamScale) -> u32 {
+    let f = floor * (scale.stream_bits as f64 - scale.input_bits as f64).exp2();
+    (f.ceil().clamp(1.0, 65535.0)) as u32
 }
 
 #[cfg(test)]
@@ -323,7 +432,11 @@ mod tests {
         assert_eq!(bg.mad, 1);
         assert_eq!(bg.samples, 4096, "small frame: every pixel");
         // T = 40 + max(ceil(2·1.4826·1), ceil(0.03·255)) = 40 + max(3, 8) = 48.
-        let t = resolve_threshold(&Threshold::default(), &bg, scale);
+        let adaptive = Threshold::Adaptive {
+            k: 2.0,
+            min_contrast: 0.03,
+        };
+        let t = resolve_threshold(&adaptive, &bg, scale);
         assert_eq!(t, 48);
     }
 

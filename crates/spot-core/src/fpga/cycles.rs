@@ -23,6 +23,15 @@
 
 use crate::error::{Error, check};
 
+/// Largest frame side the model accepts, px: the datapath's coordinates
+/// (`pos` s(24,10), `kal_p`) hold ±8192 px.
+pub const MAX_SIDE: usize = 8192;
+
+/// Largest blanking (clocks per row, rows per frame), fit load (spots per
+/// frame) and pipeline constant the model accepts: beyond any real sensor, and
+/// small enough that every product below fits a u64 with room to spare.
+pub const MAX_COUNT: u64 = 1 << 20;
+
 /// Multiply-accumulates of the 6×6 LDLᵀ solve (E columns, L, forward and back
 /// substitution, scaling) plus the six of the eq. (15) centre.
 pub const SOLVE_MACS: u64 = 50 + 15 + 6 + 15 + 6;
@@ -84,6 +93,23 @@ impl CycleParams {
             1,
             1024,
         )?;
+        for (name, v) in [
+            ("cycles.h_blank", self.h_blank),
+            ("cycles.v_blank", self.v_blank),
+        ] {
+            if v > MAX_COUNT {
+                return Err(Error::invalid(name, v, "at most 1048576 (2^20)"));
+            }
+        }
+        for (name, v) in [
+            ("cycles.compare_stages", self.compare_stages),
+            ("cycles.pipeline_fill", self.pipeline_fill),
+            ("cycles.cdc_latency", self.cdc_latency),
+        ] {
+            if v > 1024 {
+                return Err(Error::invalid(name, v, "at most 1024 clocks"));
+            }
+        }
         Ok(())
     }
 }
@@ -170,6 +196,19 @@ pub struct CycleReport {
 
 /// The cycle report for a `width × height` frame, `spots` fits per frame of an
 /// `n × n` ROI with `passes` passes.
+///
+/// Every size is bounded (sides `1 ..= MAX_SIDE`, `spots ≤ MAX_COUNT`, ROI
+/// side `2 ..= 64`, `1 ..= 64` passes, the [`CycleParams::validate`] limits) and
+/// the clock counts are computed with checked arithmetic: out-of-range input is
+/// an [`Error::InvalidParameter`], never a wrapped count.
+///
+/// ```
+/// use spot_core::fpga::cycles::{CycleParams, report};
+/// let r = report(&CycleParams::default(), 2432, 2048, 12, 6, 3).unwrap();
+/// assert_eq!(r.clocks_per_frame, 304 * 2048);
+/// let huge = CycleParams { h_blank: u64::MAX, ..CycleParams::default() };
+/// assert!(report(&huge, 2432, 2048, 12, 6, 3).is_err());
+/// ```
 pub fn report(
     params: &CycleParams,
     width: usize,
@@ -177,11 +216,22 @@ pub fn report(
     spots: u64,
     n: u64,
     passes: u64,
-) -> CycleReport {
+) -> Result<CycleReport, Error> {
+    params.validate()?;
+    check::int_in_range("width", width, 1, MAX_SIDE)?;
+    check::int_in_range("height", height, 1, MAX_SIDE)?;
+    if spots > MAX_COUNT {
+        return Err(Error::invalid("spots", spots, "at most 1048576 (2^20)"));
+    }
+    check::int_in_range("roi", n as usize, 2, 64)?;
+    check::int_in_range("passes", passes as usize, 1, 64)?;
+    let overflow = || Error::invalid("cycle model", "clock count", "a count that fits 64 bits");
     let lanes = params.lanes.max(1) as u64;
     let (w, h) = (width as u64, height as u64);
     let stream_bound_s = (w * h) as f64 / (params.clock_hz * lanes as f64);
-    let clocks_per_frame = (w.div_ceil(lanes) + params.h_blank) * (h + params.v_blank);
+    let clocks_per_frame = (w.div_ceil(lanes) + params.h_blank)
+        .checked_mul(h + params.v_blank)
+        .ok_or_else(overflow)?;
     let frame_time_s = clocks_per_frame as f64 / params.clock_hz;
     let fit = fit_cycles(params, n, passes);
     let fit_time_s = fit.total_clocks as f64 / params.fit_clock_hz;
@@ -190,7 +240,7 @@ pub fn report(
     let fit_frame_s = spots.div_ceil(params.fit_engines) as f64 * fit_time_s;
     let fit_limited = fit_frame_s > frame_time_s;
     let roi_to_result_s = (params.cdc_latency + fit.total_clocks) as f64 / params.fit_clock_hz;
-    CycleReport {
+    Ok(CycleReport {
         width,
         height,
         clock_hz: params.clock_hz,
@@ -209,7 +259,7 @@ pub fn report(
         spots,
         fps: 1.0 / frame_time_s.max(fit_frame_s),
         fit_limited,
-    }
+    })
 }
 
 impl std::fmt::Display for CycleReport {
@@ -264,7 +314,7 @@ mod tests {
 
     #[test]
     fn eq20_paper_numbers() {
-        let r = report(&CycleParams::default(), 2432, 2048, 12, 6, 3);
+        let r = report(&CycleParams::default(), 2432, 2048, 12, 6, 3).unwrap();
         assert!(
             (r.stream_bound_ms - 6.23).abs() < 0.005,
             "{}",
@@ -283,7 +333,7 @@ mod tests {
             v_blank: 20,
             ..CycleParams::default()
         };
-        let r = report(&p, 2432, 2048, 12, 6, 3);
+        let r = report(&p, 2432, 2048, 12, 6, 3).unwrap();
         assert_eq!(r.clocks_per_frame, (304 + 16) * 2068);
         let f = fit_cycles(&p, 6, 3);
         assert_eq!(
@@ -291,12 +341,50 @@ mod tests {
             f.samples_clocks + f.sigma_clocks + 3 * f.per_pass_clocks
         );
         // Enough spots make the fit the bottleneck.
-        let heavy = report(&p, 2432, 2048, 10 * r.fits_per_frame, 6, 3);
+        let heavy = report(&p, 2432, 2048, 10 * r.fits_per_frame, 6, 3).unwrap();
         assert!(heavy.fit_limited && heavy.fps < 1e3 / heavy.frame_time_ms);
         // Partial last group: ⌈W/N⌉.
         assert_eq!(
-            report(&CycleParams::default(), 21, 3, 0, 6, 1).clocks_per_frame,
+            report(&CycleParams::default(), 21, 3, 0, 6, 1)
+                .unwrap()
+                .clocks_per_frame,
             9
+        );
+    }
+
+    /// Issue 13 item 5: a blanking of u64::MAX reported fewer clocks than no
+    /// blanking, a width of u64::MAX 0 clocks per frame (wrapped products).
+    #[test]
+    fn huge_sizes_are_errors_not_wrapped_counts() {
+        let d = CycleParams::default();
+        let blank = CycleParams {
+            h_blank: u64::MAX,
+            ..CycleParams::default()
+        };
+        let e = report(&blank, 2432, 2048, 12, 6, 3)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("h_blank"), "{e}");
+        let e = report(&d, usize::MAX, 2048, 12, 6, 3)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("width"), "{e}");
+        assert!(report(&d, 2432, 0, 12, 6, 3).is_err());
+        assert!(report(&d, 2432, 2048, u64::MAX, 6, 3).is_err());
+        assert!(report(&d, 2432, 2048, 12, 1 << 40, 3).is_err());
+        // At the limits every count is monotone in its inputs (nothing wraps).
+        let max = CycleParams {
+            h_blank: MAX_COUNT,
+            v_blank: MAX_COUNT,
+            lanes: 1,
+            ..CycleParams::default()
+        };
+        let big = report(&max, MAX_SIDE, MAX_SIDE, MAX_COUNT, 64, 64).unwrap();
+        let base = report(&d, MAX_SIDE, MAX_SIDE, 0, 6, 3).unwrap();
+        assert!(big.clocks_per_frame > base.clocks_per_frame);
+        assert_eq!(
+            big.clocks_per_frame,
+            (MAX_SIDE as u64 + MAX_COUNT) * (MAX_SIDE as u64 + MAX_COUNT)
         );
     }
 }

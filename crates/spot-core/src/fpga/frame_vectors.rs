@@ -93,8 +93,10 @@ pub struct FrameVectors {
     pub beats: Vec<(usize, usize, Vec<u32>)>,
     /// Background used.
     pub background: BackgroundEstimate,
-    /// Threshold used.
+    /// Threshold used (with a mesh: its lowest tile threshold).
     pub threshold: u32,
+    /// The local-threshold mesh used, if any.
+    pub mesh: Option<crate::fpga::mesh::Mesh>,
     /// Candidates.
     pub candidates: Vec<WindowHit>,
     /// Survivors.

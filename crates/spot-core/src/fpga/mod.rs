@@ -10,6 +10,7 @@
 //! | input samples → stream pixels of width B | [`scale`] | §2.1 |
 //! | unpack, 2-line buffer, N 3×3 windows per clock, eq. (2) coordinates | [`stream`] | §2.1, Fig. 3 |
 //! | "all nine ≥ T" test, adaptive T | [`candidate`] | eq. (1) |
+//! | local T: per-tile background and noise, interpolated | [`mesh`] | — (NOTES item 5) |
 //! | 5×5 suppression, brightness-weighted merge | [`nms`] | eqs. (3)–(5) |
 //! | α-β prediction, association, birth/death | [`kalman`] | eqs. (8)–(10), Fig. 4 |
 //! | 6×6 ROI capture, pixel stitching, FIFO | [`roi_fifo`] | §2.3, Fig. 6 |
@@ -38,6 +39,7 @@ pub mod frame_vectors;
 pub mod kalman;
 pub mod local_background;
 pub mod lut;
+pub mod mesh;
 pub mod nms;
 pub mod params;
 pub mod pipeline;
@@ -57,3 +59,5 @@ pub use reference::FpgaReference;
 mod quality_tests;
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod threshold_tests;

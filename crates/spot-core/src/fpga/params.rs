@@ -25,8 +25,12 @@ pub struct FpgaParams {
     pub fit: SurfaceFitParams,
     /// The α-β filter and tracks (eqs. 8–10).
     pub kalman: KalmanParams,
-    /// Fixed-point model: return [`Error::Overflow`] on the first saturated
-    /// signal instead of saturating and flagging the spot.
+    /// Fixed-point model: a frame in which any signal saturated returns
+    /// [`Error::Overflow`] naming the **first value of that frame** that did not
+    /// fit (its signal, the value, the format) instead of saturating and
+    /// flagging the spot. The frame is processed to its end first (the RTL
+    /// raises a sticky per-frame error flag), and the pipeline's tracks are
+    /// updated by it; the audit keeps the cumulative record.
     pub strict_overflow: bool,
 }
 

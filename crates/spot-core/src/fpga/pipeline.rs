@@ -6,19 +6,22 @@
 use crate::error::Error;
 use crate::fpga::backend::{Backend, FitCtx, Measured};
 use crate::fpga::candidate::{
-    BackgroundEstimate, BackgroundScratch, CandidateTest, WindowHit, estimate_background,
-    resolve_threshold,
+    BackgroundEstimate, BackgroundScratch, CandidateTest, Threshold as ThresholdRule, ThresholdMap,
+    WindowHit, estimate_background, k_sigma_q8, resolve_threshold, stream_floor,
 };
 use crate::fpga::datapath::audit::Audit;
 use crate::fpga::datapath::q::Fx;
 use crate::fpga::datapath::signals::BgPix;
-use crate::fpga::datapath::signals::{BgLevel, BgMad, NmsWsum, NmsWxsum, Seed, Threshold};
+use crate::fpga::datapath::signals::{
+    BgLevel, BgMad, MeshLevel, MeshNoise, MeshThr, NmsWsum, NmsWxsum, Seed, ThrAcc, Threshold,
+};
 use crate::fpga::fixed::fit::FitRecord;
 use crate::fpga::frame_vectors::{FitKind, FitVector, FrameVectors, TrackVector};
 use crate::fpga::kalman::{Filter2, FilterTrack, associate};
 use crate::fpga::local_background::{
     RingGeometry, RingSums, RoiBackground, plane_background, ring_rect, ring_sums,
 };
+use crate::fpga::mesh::{Mesh, MeshScratch, estimate_mesh};
 use crate::fpga::nms::{NmsScratch, SEED_FRAC_BITS, Survivor, suppress};
 use crate::fpga::params::FpgaParams;
 use crate::fpga::roi_fifo::{RoiWindow, capture, place};
@@ -55,8 +58,12 @@ pub struct PipelineStats {
     pub candidate_overflow: bool,
     /// The background estimate used.
     pub background: BackgroundEstimate,
-    /// The threshold T used, stream units.
+    /// The threshold T used, stream units (with the local threshold: the
+    /// lowest tile threshold).
     pub threshold: u32,
+    /// Sequence mode: the scene changed, so this frame was detected with its
+    /// own background statistics instead of the previous frame's latched ones.
+    pub scene_change: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -70,11 +77,14 @@ struct FrameFormat {
 
 /// What the stages of one frame share: the format, the background and the
 /// candidate test the fits use.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug)]
 struct FrameSetup {
     fmt: FrameFormat,
     bg: BackgroundEstimate,
     test: CandidateTest,
+    /// The latched background/mesh of the previous frame was replaced by this
+    /// frame's own because the scene changed (sequence mode).
+    scene_change: bool,
 }
 
 /// The optional records of one frame: the viewer's trace and the golden vectors.
@@ -103,8 +113,10 @@ pub struct Fpga<B: Backend> {
     tracks: Vec<FilterTrack<B::Filter>>,
     next_id: u32,
     prev_bg: Option<BackgroundEstimate>,
+    prev_mesh: Option<Mesh>,
     scan: ScanScratch,
     bg: BackgroundScratch,
+    mesh: MeshScratch,
     nms: NmsScratch,
     cands: Vec<WindowHit>,
     survivors: Vec<Survivor>,
@@ -141,14 +153,17 @@ fn seed_point(q: (i64, i64)) -> Point {
     Point::new(q.0 as f64 / s, q.1 as f64 / s)
 }
 
-/// Whether a 3×3 window wholly inside the ROI passes the candidate test.
-fn roi_has_candidate(px: &[u32], n: usize, test: CandidateTest) -> bool {
+/// Whether a 3×3 window wholly inside the ROI `rect` (pixels `px`) passes the
+/// candidate test, each pixel against its own `T`.
+fn roi_has_candidate(px: &[u32], rect: Rect, test: &CandidateTest) -> bool {
+    let n = rect.width;
+    let hot = |x: usize, y: usize| px[y * n + x] >= test.threshold_at(rect.x + x, rect.y + y);
     for cy in 1..n - 1 {
         for cx in 1..n - 1 {
             let mut count = 0u32;
             for y in cy - 1..=cy + 1 {
                 for x in cx - 1..=cx + 1 {
-                    count += u32::from(px[y * n + x] >= test.threshold);
+                    count += u32::from(hot(x, y));
                 }
             }
             if count >= u32::from(test.min_count) {
@@ -175,8 +190,10 @@ impl<B: Backend> Fpga<B> {
             tracks: Vec::new(),
             next_id: 0,
             prev_bg: None,
+            prev_mesh: None,
             scan: ScanScratch::default(),
             bg: BackgroundScratch::default(),
+            mesh: MeshScratch::default(),
             nms: NmsScratch::default(),
             cands: Vec::new(),
             survivors: Vec::new(),
@@ -356,7 +373,7 @@ impl<B: Backend> Fpga<B> {
         sequence: bool,
     ) -> Result<Detections, Error> {
         let fmt = self.format::<P>()?;
-        let overflow_mark = self.audit.total_overflows();
+        self.audit.begin_frame();
         self.stats = PipelineStats::default();
         let setup = self.frame_setup(view, fmt, sequence);
         self.detect(view, &setup, rec);
@@ -367,8 +384,7 @@ impl<B: Backend> Fpga<B> {
             self.fit_survivors(view, &setup, rec, &mut spots);
         }
         if self.params.strict_overflow
-            && self.audit.total_overflows() != overflow_mark
-            && let Some((signal, value, format)) = self.audit.first_overflow()
+            && let Some((signal, value, format)) = self.audit.first_overflow_in_frame()
         {
             return Err(Error::Overflow {
                 signal: signal.to_string(),
@@ -381,6 +397,15 @@ impl<B: Backend> Fpga<B> {
         det.background = Some(bg.level as f64 * fmt.to_input);
         det.noise = Some(bg.noise() * fmt.to_input);
         det.spots = spots;
+        // The frame-level status: re-detected with its own statistics.
+        det.reacquired = setup.scene_change;
+        if setup.scene_change {
+            record(&mut rec.trace, |t| {
+                t.notes.push(
+                    "fpga: scene change (background moved); frame detected with its own statistics, not the latched ones".into(),
+                )
+            });
+        }
         if sequence {
             // Reading order, but keep the stable track ids.
             det.spots.sort_by(|a, b| {
@@ -415,24 +440,62 @@ impl<B: Backend> Fpga<B> {
                 &mut self.bg,
             ),
         };
-        // In a sequence the fits of frame k use frame k−1's histogram (the RTL
-        // latches it at the end of the frame); the first frame uses its own.
-        let bg = if sequence {
-            self.prev_bg.unwrap_or(bg_now)
-        } else {
-            bg_now
+        let rule = self.params.candidate.threshold.clone();
+        let floor = match rule {
+            ThresholdRule::Local { floor, .. } => stream_floor(floor, fmt.scale),
+            _ => 1,
         };
-        if sequence {
+        // In a sequence the fits of frame k use frame k−1's histogram and mesh
+        // (the RTL latches them at the end of the frame); the first frame uses
+        // its own, and so does a frame whose scene changed (a latched black
+        // frame would put every pixel of a lit one above T: the frame is
+        // re-detected with its own statistics and says so).
+        let mesh_now = matches!(rule, ThresholdRule::Local { .. })
+            .then(|| estimate_mesh(view, fmt.scale, &self.params.candidate.mesh, &mut self.mesh));
+        let mut scene_change = false;
+        let (bg, mesh) = if sequence {
+            let changed = match (&self.prev_mesh, &mesh_now) {
+                (Some(prev), Some(now)) => prev.scene_changed(now, floor),
+                _ => self.prev_bg.is_some_and(|p| {
+                    let tol = 4 * p.mad.max(bg_now.mad).max(floor).max(1);
+                    p.level.abs_diff(bg_now.level) > tol
+                }),
+            };
+            scene_change = changed;
+            let bg = match self.prev_bg {
+                Some(p) if !changed => p,
+                _ => bg_now,
+            };
+            let mesh = match (&self.prev_mesh, &mesh_now) {
+                (Some(p), Some(_)) if !changed => Some(p.clone()),
+                _ => mesh_now.clone(),
+            };
             self.prev_bg = Some(bg_now);
-        }
-        let threshold = resolve_threshold(&self.params.candidate.threshold, &bg, fmt.scale);
+            self.prev_mesh = mesh_now;
+            (bg, mesh)
+        } else {
+            (bg_now, mesh_now)
+        };
+        let map = match (&rule, mesh) {
+            (ThresholdRule::Local { k, .. }, Some(mut m)) => {
+                m.resolve(k_sigma_q8(*k), floor);
+                ThresholdMap::Mesh(m)
+            }
+            _ => ThresholdMap::Flat(resolve_threshold(&rule, &bg, fmt.scale)),
+        };
         let test = CandidateTest {
-            threshold,
+            map,
             min_count: self.params.candidate.min_count,
         };
         self.stats.background = bg;
-        self.stats.threshold = threshold;
-        FrameSetup { fmt, bg, test }
+        self.stats.threshold = test.summary();
+        self.stats.scene_change = scene_change;
+        FrameSetup {
+            fmt,
+            bg,
+            test,
+            scene_change,
+        }
     }
 
     /// The detector: candidate scan and NMS into `self.survivors`, with their
@@ -443,12 +506,26 @@ impl<B: Backend> Fpga<B> {
         setup: &FrameSetup,
         rec: &mut Records<'_, '_>,
     ) {
-        let (fmt, bg, test) = (setup.fmt, setup.bg, setup.test);
-        let threshold = test.threshold;
+        let (fmt, bg, test) = (setup.fmt, setup.bg, &setup.test);
+        let threshold = test.summary();
         // The integer stages' signals, audited like the fit's.
         Fx::<BgLevel>::exact(i128::from(bg.level), &mut self.audit);
         Fx::<BgMad>::exact(i128::from(bg.mad), &mut self.audit);
-        Fx::<Threshold>::exact(i128::from(threshold), &mut self.audit);
+        match &test.map {
+            ThresholdMap::Flat(t) => {
+                Fx::<Threshold>::exact(i128::from(*t), &mut self.audit);
+            }
+            ThresholdMap::Mesh(m) => {
+                for t in &m.tiles {
+                    Fx::<MeshLevel>::exact(i128::from(t.level), &mut self.audit);
+                    Fx::<MeshNoise>::exact(i128::from(t.noise), &mut self.audit);
+                    Fx::<MeshThr>::exact(i128::from(t.threshold), &mut self.audit);
+                }
+                for (x, y) in m.extreme_points() {
+                    Fx::<ThrAcc>::exact(i128::from(m.acc_at(x, y)), &mut self.audit);
+                }
+            }
+        }
         scan_candidates(view, fmt.scale, test, &mut self.scan, &mut self.cands);
         let fifo_ok = suppress(
             &self.cands,
@@ -490,6 +567,10 @@ impl<B: Backend> Fpga<B> {
         if let Some(v) = rec.vectors.as_deref_mut() {
             v.background = bg;
             v.threshold = threshold;
+            v.mesh = match &test.map {
+                ThresholdMap::Mesh(m) => Some(m.clone()),
+                ThresholdMap::Flat(_) => None,
+            };
             v.candidates = self.cands.clone();
             v.survivors = self.survivors.clone();
         }
@@ -607,6 +688,7 @@ impl<B: Backend> Fpga<B> {
                 Fx::<Seed>::exact(i128::from(pred_q.1), &mut self.audit).raw(),
             );
             let mut got = None;
+            let mut blind = false;
             if let Some(w) = place(
                 pred_q.0,
                 pred_q.1,
@@ -621,7 +703,7 @@ impl<B: Backend> Fpga<B> {
                     w.rect,
                     &mut self.roi,
                 );
-                if roi_has_candidate(&self.roi, w.rect.width, setup.test) {
+                if roi_has_candidate(&self.roi, w.rect, &setup.test) {
                     got = self.measure(
                         view,
                         setup,
@@ -631,6 +713,9 @@ impl<B: Backend> Fpga<B> {
                         Some(t.id),
                         rec,
                     );
+                    // A window wholly on a saturated plateau carries no position:
+                    // its fallback would echo the prediction back.
+                    blind = self.roi.iter().all(|&p| p >= setup.fmt.saturation);
                 }
             }
             // Re-acquire from the detector when the ROI at the prediction held no
@@ -658,7 +743,18 @@ impl<B: Backend> Fpga<B> {
                     self.stats.reacquired += 1;
                 }
             }
-            if let Some((m, _)) = got {
+            // A prediction that landed on a saturated plateau (a disc larger than
+            // the window, the prediction off by more than the gate, so no
+            // survivor to re-acquire) is no measurement: the track coasts and the
+            // detector's survivor there gives birth to a track at the spot,
+            // instead of a spurious spot at the prediction.
+            let echo = blind
+                && got.as_ref().is_some_and(|(m, _)| {
+                    m.fallback.is_some() && !m.flags.contains(Flags::REACQUIRED)
+                });
+            if let Some((m, _)) = got
+                && !echo
+            {
                 measured.push((i, m));
             }
         }
@@ -839,6 +935,7 @@ impl<B: Backend> SequenceLocator for Fpga<B> {
         self.tracks.clear();
         self.next_id = 0;
         self.prev_bg = None;
+        self.prev_mesh = None;
     }
 
     /// The live tracks: the filtered position and velocity; the radius of the
@@ -877,17 +974,11 @@ mod tests {
                 px[y * 6 + x] = 100;
             }
         }
-        let t = CandidateTest {
-            threshold: 50,
-            min_count: 9,
-        };
-        assert!(roi_has_candidate(&px, 6, t));
+        let r = Rect::new(10, 20, 6, 6);
+        let t = CandidateTest::flat(50, 9);
+        assert!(roi_has_candidate(&px, r, &t));
         px[6 + 4] = 0;
-        assert!(!roi_has_candidate(&px, 6, t));
-        assert!(roi_has_candidate(
-            &px,
-            6,
-            CandidateTest { min_count: 8, ..t }
-        ));
+        assert!(!roi_has_candidate(&px, r, &t));
+        assert!(roi_has_candidate(&px, r, &CandidateTest::flat(50, 8)));
     }
 }

@@ -325,11 +325,8 @@ mod tests {
             }
         };
         let mut sink = Vec::new();
-        let test = CandidateTest {
-            threshold: u32::MAX,
-            min_count: 9,
-        };
-        clocked_candidates(&img.view(), scale, 8, test, &mut sink, Some(&mut hook));
+        let test = CandidateTest::flat(u32::MAX, 9);
+        clocked_candidates(&img.view(), scale, 8, &test, &mut sink, Some(&mut hook));
         assert_eq!(completed, rects.len());
         for u in &units {
             assert_eq!(u.pixels(), crop(&img, u.rect()).as_slice());

@@ -165,7 +165,7 @@ pub fn clocked_candidates<P: Pixel>(
     view: &ImageView<'_, P>,
     scale: StreamScale,
     lanes: usize,
-    test: CandidateTest,
+    test: &CandidateTest,
     out: &mut Vec<WindowHit>,
     mut on_beat: Option<&mut dyn FnMut(&GroupBeat<'_>)>,
 ) -> StreamStats {
@@ -178,13 +178,17 @@ pub fn clocked_candidates<P: Pixel>(
     let w = geom.width;
     let groups = geom.groups_per_row();
     let mut stats = StreamStats::default();
-    // The two line-buffer FIFOs (rows M−2, M−1) and the row being written (M).
+    // The two line-buffer FIFOs (rows M−2, M−1) and the row being written (M),
+    // each with the hot flag `pix ≥ T(x, M)` computed as the pixel enters.
     let mut older = vec![0u32; w];
     let mut newer = vec![0u32; w];
     let mut current = vec![0u32; w];
+    let mut hot = [vec![false; w], vec![false; w], vec![false; w]];
+    let mut thr = Vec::with_capacity(w);
     let mut beat_buf = vec![0u32; geom.lanes];
     for m in 0..geom.height {
         let row = view.row(m);
+        test.fill_row(m, w, &mut thr);
         for g in 0..=groups {
             if g < groups {
                 // A pixel clock: unpack the group into lanes and write the line buffer.
@@ -194,6 +198,9 @@ pub fn clocked_candidates<P: Pixel>(
                     *slot = scale.to_stream(row[x0 + l].to_u32());
                 }
                 current[x0..x0 + n].copy_from_slice(&beat_buf[..n]);
+                for l in 0..n {
+                    hot[2][x0 + l] = beat_buf[l] >= thr[x0 + l];
+                }
                 stats.pixel_clocks += 1;
                 if let Some(f) = on_beat.as_deref_mut() {
                     f(&GroupBeat {
@@ -217,11 +224,10 @@ pub fn clocked_candidates<P: Pixel>(
                 if x == 0 || x + 1 >= w {
                     continue;
                 }
-                let rows = [&older, &newer, &current];
                 let mut count = 0u32;
-                for r in rows {
+                for r in &hot {
                     for v in &r[x - 1..=x + 1] {
-                        count += u32::from(*v >= test.threshold);
+                        count += u32::from(*v);
                     }
                 }
                 if count >= u32::from(test.min_count) {
@@ -236,7 +242,9 @@ pub fn clocked_candidates<P: Pixel>(
         // Row m moves into the line buffer.
         std::mem::swap(&mut older, &mut newer);
         std::mem::swap(&mut newer, &mut current);
+        hot.rotate_left(1);
     }
+    let _ = older;
     stats
 }
 
@@ -247,6 +255,28 @@ pub struct ScanScratch {
     sums: [Vec<u8>; 3],
     count: Vec<u8>,
     top: [u8; 3],
+    thr: Vec<u32>,
+    thr_in: Vec<u32>,
+}
+
+/// [`horizontal_sums`] with a threshold per pixel (input units; `u32::MAX`
+/// where no input value reaches the stream threshold).
+fn horizontal_sums_map<P: Pixel>(row: &[P], t: &[u32], sum: &mut [u8]) -> u8 {
+    let w = row.len();
+    sum[0] = 0;
+    sum[w - 1] = 0;
+    let mut top = 0u8;
+    let mut prev = u8::from(row[0].to_u32() >= t[0]);
+    let mut cur = u8::from(row[1].to_u32() >= t[1]);
+    for x in 1..w - 1 {
+        let next = u8::from(row[x + 1].to_u32() >= t[x + 1]);
+        let s = prev.wrapping_add(cur).wrapping_add(next);
+        sum[x] = s;
+        top = top.max(s);
+        prev = cur;
+        cur = next;
+    }
+    top
 }
 
 /// `sum[x] = [I(x−1) ≥ T] + [I(x) ≥ T] + [I(x+1) ≥ T]` for the interior (0 at both
@@ -288,7 +318,7 @@ const BLOCK: usize = 64;
 pub fn scan_candidates<P: Pixel>(
     view: &ImageView<'_, P>,
     scale: StreamScale,
-    test: CandidateTest,
+    test: &CandidateTest,
     scratch: &mut ScanScratch,
     out: &mut Vec<WindowHit>,
 ) {
@@ -297,13 +327,14 @@ pub fn scan_candidates<P: Pixel>(
     if w < 3 || h < 3 {
         return;
     }
-    let Some(t_in) = scale.input_threshold(test.threshold) else {
-        return;
+    // A flat threshold compares with one input value; a map with one per pixel.
+    let flat = match test.flat_threshold() {
+        Some(t) => match scale.input_threshold(t) {
+            Some(t_in) if t_in <= P::MAX_VALUE => Some(P::from_u32_saturating(t_in)),
+            _ => return,
+        },
+        None => None,
     };
-    if t_in > P::MAX_VALUE {
-        return;
-    }
-    let t = P::from_u32_saturating(t_in);
     let min = test.min_count;
     for s in scratch.sums.iter_mut() {
         s.clear();
@@ -314,7 +345,20 @@ pub fn scan_candidates<P: Pixel>(
     scratch.count.resize(w, 0);
     for y in 0..h {
         let slot = y % 3;
-        scratch.top[slot] = horizontal_sums(view.row(y), t, &mut scratch.sums[slot]);
+        scratch.top[slot] = match flat {
+            Some(t) => horizontal_sums(view.row(y), t, &mut scratch.sums[slot]),
+            None => {
+                test.fill_row(y, w, &mut scratch.thr);
+                scratch.thr_in.clear();
+                scratch.thr_in.extend(
+                    scratch
+                        .thr
+                        .iter()
+                        .map(|&t| scale.input_threshold(t).unwrap_or(u32::MAX)),
+                );
+                horizontal_sums_map(view.row(y), &scratch.thr_in, &mut scratch.sums[slot])
+            }
+        };
         let need = min.saturating_sub(6).max(1);
         if y < 2 || scratch.top.iter().any(|&m| m < need) {
             continue;
@@ -365,10 +409,7 @@ mod tests {
     use proptest::prelude::*;
 
     fn test9(t: u32) -> CandidateTest {
-        CandidateTest {
-            threshold: t,
-            min_count: 9,
-        }
+        CandidateTest::flat(t, 9)
     }
 
     #[test]
@@ -399,7 +440,7 @@ mod tests {
             &img.view(),
             StreamScale::new(8, 8).unwrap(),
             8,
-            test9(100),
+            &test9(100),
             &mut out,
             Some(&mut hook),
         );
@@ -425,7 +466,7 @@ mod tests {
             &img.view(),
             StreamScale::new(8, 8).unwrap(),
             8,
-            test9(1),
+            &test9(1),
             &mut out,
             None,
         );
@@ -438,7 +479,7 @@ mod tests {
         scan_candidates(
             &img.view(),
             StreamScale::new(8, 8).unwrap(),
-            test9(1),
+            &test9(1),
             &mut ScanScratch::default(),
             &mut fast,
         );
@@ -474,18 +515,15 @@ mod tests {
                 let img = random_image(seed, w, h, density);
                 let scale = StreamScale::new(12, 12).unwrap();
                 for min_count in [7u8, 8, 9] {
-                    let test = CandidateTest {
-                        threshold: 2500,
-                        min_count,
-                    };
+                    let test = CandidateTest::flat(2500, min_count);
                     let mut slow = Vec::new();
                     for lanes in [1usize, 3, 8] {
-                        clocked_candidates(&img.view(), scale, lanes, test, &mut slow, None);
+                        clocked_candidates(&img.view(), scale, lanes, &test, &mut slow, None);
                         let mut fast = Vec::new();
                         scan_candidates(
                             &img.view(),
                             scale,
-                            test,
+                            &test,
                             &mut ScanScratch::default(),
                             &mut fast,
                         );
@@ -508,11 +546,11 @@ mod tests {
         ) {
             let img = Image::from_fn(w, h, |x, y| px[(y * w + x) % px.len()]);
             let scale = StreamScale::new(8, 8).unwrap();
-            let test = CandidateTest { threshold: t, min_count };
+            let test = CandidateTest::flat(t, min_count);
             let mut slow = Vec::new();
-            clocked_candidates(&img.view(), scale, lanes, test, &mut slow, None);
+            clocked_candidates(&img.view(), scale, lanes, &test, &mut slow, None);
             let mut fast = Vec::new();
-            scan_candidates(&img.view(), scale, test, &mut ScanScratch::default(), &mut fast);
+            scan_candidates(&img.view(), scale, &test, &mut ScanScratch::default(), &mut fast);
             prop_assert_eq!(fast, slow);
         }
     }

@@ -1402,3 +1402,31 @@ fn strict_overflow_turns_a_saturated_signal_into_an_error() {
         other => panic!("expected an overflow error, got {other:?}"),
     }
 }
+
+/// Issue 13 item 8: the error names the first overflow of *this* frame, not a
+/// signal that overflowed in an earlier one (the audit is cumulative).
+#[test]
+fn strict_overflow_names_this_frames_signal() {
+    let ramp = Image::<u8>::from_fn(40, 40, |x, y| match y {
+        18 | 20 => 130 + 3 * x as u8,
+        19 => 131 + 3 * x as u8,
+        _ => 0,
+    });
+    // A spot at x ≈ 8250 px: past the ±8192 px of `pos` s(24,10).
+    let wide = Image::<u8>::from_fn(8300, 16, |x, y| {
+        let d2 = (x as f64 - 8250.3).powi(2) + (y as f64 - 8.4).powi(2);
+        (20.0 + 200.0 * (-d2 / 8.0).exp()) as u8
+    });
+    let mut p = FpgaParams::paper_exact();
+    p.strict_overflow = true;
+    let mut m = FpgaFixed::new(p).unwrap();
+    let signal_of = |r: Result<Detections, crate::error::Error>| match r {
+        Err(crate::error::Error::Overflow { signal, .. }) => signal,
+        other => panic!("expected an overflow error, got {other:?}"),
+    };
+    assert_eq!(signal_of(m.locate(ramp.view().into(), None)), "centre_uv");
+    assert_eq!(signal_of(m.locate(wide.view().into(), None)), "pos");
+    // A clean frame after both: no error.
+    let clean = Image::<u8>::filled(40, 40, 10);
+    assert!(m.locate(clean.view().into(), None).is_ok());
+}

@@ -1,19 +1,21 @@
 //! Golden vectors: every event of the fixed-point model for a few small frames,
 //! in a line-oriented text format an RTL test bench can read.
 //!
-//! # Format (version 2)
+//! # Format (version 3)
 //!
 //! One event per line, fields separated by single spaces, integers in decimal,
 //! fixed-point values as their **raw** integers (formats in
 //! `docs/fpga-datapath.md`). Lines starting with `#` are comments.
 //!
 //! ```text
-//! spot-fpga-vectors 2
+//! spot-fpga-vectors 3
 //! preset <name> storage <8|16> lanes <N>      parameters: a named preset (FpgaParams)
 //! frame <index> <width> <height> <single|sequence>
 //! pix <row> <group> <v0> … <vk>               one input clock: the valid lanes (stream values)
 //! bg <level> <mad> <samples>                  background estimate used by this frame
-//! thr <T>                                     threshold of eq. (1)
+//! thr <T>                                     threshold of eq. (1) (with a mesh: the lowest tile threshold)
+//! mesh <tile> <l> <s> <t> …                   local-threshold mesh: per tile, row-major, raw `mesh_level`,
+//!                                             `mesh_noise`, `mesh_thr` (absent for a flat threshold)
 //! cand <x> <y> <weight>                       a candidate window centre (eq. 2), raster order
 //! nms <x_q> <y_q> <Σω> <Σωx> <Σωy> <members> a survivor (seed format, 8 fraction bits)
 //! roi <k> <kind> <track|-> <x0> <y0> <n> <ref2x> <ref2y> <clamped> <seed_x_q> <seed_y_q>
@@ -36,11 +38,12 @@
 //! written as nothing between its tag and the next tag.
 
 use crate::error::Error;
-use crate::fpga::candidate::{BackgroundEstimate, CandidateTest, WindowHit};
+use crate::fpga::candidate::{BackgroundEstimate, CandidateTest, ThresholdMap, WindowHit};
 use crate::fpga::fixed::FpgaFixed;
 use crate::fpga::fixed::fit::{FitRecord, PassRecord};
 use crate::fpga::frame_vectors::{FitKind, FitVector, FrameVectors, TrackVector};
 use crate::fpga::local_background::RingSums;
+use crate::fpga::mesh::{Mesh, MeshTile};
 use crate::fpga::nms::Survivor;
 use crate::fpga::params::FpgaParams;
 use crate::fpga::roi_fifo::RoiWindow;
@@ -109,7 +112,10 @@ pub fn record(
         };
         let scale = params.stream.scale(frame.storage_bits())?;
         let test = CandidateTest {
-            threshold: v.threshold,
+            map: match &v.mesh {
+                Some(m) => ThresholdMap::Mesh(m.clone()),
+                None => ThresholdMap::Flat(v.threshold),
+            },
             min_count: params.candidate.min_count,
         };
         let mut beats = Vec::new();
@@ -117,10 +123,10 @@ pub fn record(
         let mut hook = |b: &GroupBeat<'_>| beats.push((b.row, b.group, b.lanes.to_vec()));
         match frame {
             FrameView::U8(view) => {
-                clocked_candidates(view, scale, lanes, test, &mut clocked, Some(&mut hook))
+                clocked_candidates(view, scale, lanes, &test, &mut clocked, Some(&mut hook))
             }
             FrameView::U16(view) => {
-                clocked_candidates(view, scale, lanes, test, &mut clocked, Some(&mut hook))
+                clocked_candidates(view, scale, lanes, &test, &mut clocked, Some(&mut hook))
             }
         };
         if clocked != v.candidates {
@@ -190,7 +196,7 @@ fn join<T: std::fmt::Display>(out: &mut String, items: impl IntoIterator<Item = 
 /// Writes the set in the text format.
 pub fn write(set: &VectorSet) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "spot-fpga-vectors 2");
+    let _ = writeln!(o, "spot-fpga-vectors 3");
     let _ = writeln!(
         o,
         "preset {} storage {} lanes {}",
@@ -216,6 +222,14 @@ pub fn write(set: &VectorSet) -> String {
             f.background.level, f.background.mad, f.background.samples
         );
         let _ = writeln!(o, "thr {}", f.threshold);
+        if let Some(m) = &f.mesh {
+            let _ = write!(o, "mesh {}", m.tile);
+            join(
+                &mut o,
+                m.tiles.iter().flat_map(|t| [t.level, t.noise, t.threshold]),
+            );
+            o.push('\n');
+        }
         for c in &f.candidates {
             let _ = writeln!(o, "cand {} {} {}", c.x, c.y, c.weight);
         }
@@ -492,6 +506,25 @@ fn parse_frame_line(tag: &str, f: &mut Fields<'_>, fr: &mut FrameVectors) -> Res
             }
         }
         "thr" => fr.threshold = f.num()?,
+        "mesh" => {
+            let tile: usize = f.num()?;
+            let v = f.list_until(None)?;
+            if v.len() % 3 != 0 {
+                return Err(f.err("mesh values come in threes (level, noise, threshold)"));
+            }
+            let tiles = v
+                .chunks(3)
+                .map(|c| MeshTile {
+                    level: c[0] as u32,
+                    noise: c[1] as u32,
+                    threshold: c[2] as u32,
+                })
+                .collect();
+            fr.mesh = Some(
+                Mesh::from_tiles(tile, fr.width, fr.height, tiles)
+                    .map_err(|e| f.err(e.to_string()))?,
+            );
+        }
         "track" => fr.tracks.push(TrackVector {
             id: f.num()?,
             state: [f.num()?, f.num()?, f.num()?, f.num()?],
@@ -539,8 +572,8 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
         };
         let tag = f.word()?;
         if !header {
-            if tag != "spot-fpga-vectors" || f.word()? != "2" {
-                return Err(f.err("not a version-2 golden vector file"));
+            if tag != "spot-fpga-vectors" || f.word()? != "3" {
+                return Err(f.err("not a version-3 golden vector file"));
             }
             header = true;
             continue;

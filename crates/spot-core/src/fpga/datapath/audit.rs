@@ -12,6 +12,9 @@ pub struct Audit {
     max: [i128; SIGNAL_COUNT],
     overflows: [u64; SIGNAL_COUNT],
     total_overflows: u64,
+    /// The first value that did not fit since [`Audit::begin_frame`]: signal
+    /// index and value.
+    frame_first: Option<(usize, i128)>,
 }
 
 impl Default for Audit {
@@ -22,6 +25,7 @@ impl Default for Audit {
             max: [i128::MIN; SIGNAL_COUNT],
             overflows: [0; SIGNAL_COUNT],
             total_overflows: 0,
+            frame_first: None,
         }
     }
 }
@@ -42,7 +46,20 @@ impl Audit {
         if clipped {
             self.overflows[index] += 1;
             self.total_overflows += 1;
+            self.frame_first.get_or_insert((index, value));
         }
+    }
+
+    /// Starts a frame: [`Audit::first_overflow_in_frame`] forgets earlier frames.
+    pub fn begin_frame(&mut self) {
+        self.frame_first = None;
+    }
+
+    /// The first value of this frame (since [`Audit::begin_frame`]) that did not
+    /// fit its signal: the signal, that value and the format.
+    pub fn first_overflow_in_frame(&self) -> Option<(&'static str, i128, QFormat)> {
+        self.frame_first
+            .map(|(i, v)| (SIGNALS[i].name, v, SIGNALS[i].format))
     }
 
     /// Overflows so far, all signals together (compare before/after a spot to flag it).

@@ -36,7 +36,11 @@ signals! {
     Pix = "pix": u(16, 0), Exact, "stream", "stream pixel (input clamped and shifted to the stream width B ≤ 16)";
     BgLevel = "bg_level": u(16, 0), Exact, "stream", "frame background: median of the lane-0 histogram";
     BgMad = "bg_mad": u(16, 0), Exact, "stream", "median absolute deviation of the histogram";
-    Threshold = "threshold": u(17, 0), Exact, "stream", "T of eq. (1) (b + max(⌈k·1.4826·MAD⌉, min contrast), saturating)";
+    Threshold = "threshold": u(17, 0), Exact, "stream", "T of eq. (1): global, frame-adaptive (b + max(⌈k·1.4826·MAD⌉, min contrast)) or per pixel from the mesh (clamped to [1, 2^17 − 1])";
+    MeshLevel = "mesh_level": u(16, 0), Exact, "stream.mesh", "tile background: the median of the tile's sub-grid samples";
+    MeshNoise = "mesh_noise": u(20, 4), Exact, "stream.mesh", "tile noise σ: √(π/2)·mean(mesh_level − x) below the median (clipped black: 84.13 % quantile − mesh_level)";
+    MeshThr = "mesh_thr": u(17, 0), Exact, "stream.mesh", "tile-centre threshold mesh_level + max(⌈k_q8·mesh_noise/4096⌉, floor), saturating";
+    ThrAcc = "thr_acc": s(36, 16), Exact, "stream.mesh", "bilinear sum Σ f_x·f_y·mesh_thr of a pixel's threshold (weights Q.8, |·| < 2^19)";
     NmsWsum = "nms_wsum": u(40, 0), Exact, "nms", "Σω of a cluster (eq. 5 denominator)";
     NmsWxsum = "nms_wxsum": u(56, 0), Exact, "nms", "Σω·x (or Σω·y) of a cluster";
     Seed = "seed": s(26, 8), HalfUp, "nms", "seed / predicted position, x or y (NMS output, ROI placement input)";

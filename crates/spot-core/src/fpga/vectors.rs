@@ -1,14 +1,14 @@
 //! Golden vectors: every event of the fixed-point model for a few small frames,
 //! in a line-oriented text format an RTL test bench can read.
 //!
-//! # Format (version 3)
+//! # Format (version 2; the `mesh` line appears only with the local threshold)
 //!
 //! One event per line, fields separated by single spaces, integers in decimal,
 //! fixed-point values as their **raw** integers (formats in
 //! `docs/fpga-datapath.md`). Lines starting with `#` are comments.
 //!
 //! ```text
-//! spot-fpga-vectors 3
+//! spot-fpga-vectors 2
 //! preset <name> storage <8|16> lanes <N>      parameters: a named preset (FpgaParams)
 //! frame <index> <width> <height> <single|sequence>
 //! pix <row> <group> <v0> … <vk>               one input clock: the valid lanes (stream values)
@@ -196,7 +196,7 @@ fn join<T: std::fmt::Display>(out: &mut String, items: impl IntoIterator<Item = 
 /// Writes the set in the text format.
 pub fn write(set: &VectorSet) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "spot-fpga-vectors 3");
+    let _ = writeln!(o, "spot-fpga-vectors 2");
     let _ = writeln!(
         o,
         "preset {} storage {} lanes {}",
@@ -572,8 +572,8 @@ pub fn parse(text: &str) -> Result<VectorSet, Error> {
         };
         let tag = f.word()?;
         if !header {
-            if tag != "spot-fpga-vectors" || f.word()? != "3" {
-                return Err(f.err("not a version-3 golden vector file"));
+            if tag != "spot-fpga-vectors" || f.word()? != "2" {
+                return Err(f.err("not a version-2 golden vector file"));
             }
             header = true;
             continue;

@@ -55,6 +55,9 @@ use crate::track::{Tracker, TrackerParams};
     serde(tag = "method", content = "params", rename_all = "kebab-case")
 )]
 #[non_exhaustive]
+// One config per run or per locator: its size does not matter, and boxed
+// variants would make every match and constructor noisier.
+#[allow(clippy::large_enum_variant)]
 pub enum MethodConfig {
     /// [`MethodKind::Auto`], the default.
     Auto(AutoParams),

@@ -102,7 +102,10 @@ impl DeblendParams {
         let n = base.pixels.max(2) as f64;
         let fall = base.cost - split.cost;
         let excess = base.cost - (base.pixels.saturating_sub(base.parameters())) as f64;
-        if !(fall > self.penalty * 3.0 * n.ln()) || fall < self.min_explained * excess {
+        // `fall` may be NaN for a failed fit: a split is accepted only when every
+        // comparison holds.
+        let significant = fall > self.penalty * 3.0 * n.ln() && fall >= self.min_explained * excess;
+        if !significant {
             return false;
         }
         let total: f64 = split.components.iter().map(|c| c.flux).sum();
@@ -181,7 +184,7 @@ pub(crate) fn seeds(
     for j in inside.y..inside.bottom().min(h) {
         for i in inside.x..inside.right().min(w) {
             let v = smoothed[j * w + i];
-            if !(v > level) {
+            if v.is_nan() || v <= level {
                 continue;
             }
             let mut is_max = true;

@@ -596,7 +596,7 @@ fn sharp_edged(win: &Window, own: Rect, plane: &Plane, max_step: f64) -> bool {
         .filter(|&(i, j)| win.used[j * w + i])
         .map(|(i, j)| at(i, j))
         .fold(0.0f64, f64::max);
-    if !(peak > 0.0) {
+    if peak.is_nan() || peak <= 0.0 {
         return false;
     }
     // A flat top first: an optical spot with five pixels within 10 % of its

@@ -62,6 +62,11 @@ pub struct DetectArgs {
     /// Output file: .csv, .json or .jsonl (default: CSV on stdout).
     #[arg(short, long, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Also write a CSV table with one row per frame (failed frames and frames
+    /// without spots included): frame, file, status (ok, reacquired, error),
+    /// spots, size, background, noise, bit depth, saturation, error message.
+    #[arg(long, value_name = "FILE")]
+    pub frames: Option<PathBuf>,
     /// Worker threads across frames (default: all cores).
     #[arg(short = 'j', long, value_name = "N")]
     pub threads: Option<usize>,

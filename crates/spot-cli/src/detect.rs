@@ -12,7 +12,7 @@ use spot_core::track::TrackerParams;
 use spot_core::{Detections, FrameView};
 
 use crate::args::{DetectArgs, MethodArgs, ParamsArgs, parse_sets};
-use crate::output::{Format, Sink};
+use crate::output::{Format, FrameTable, Sink};
 use crate::run::{Batch, Ended, FrameProcessor, Outcome, run_parallel, run_sequential};
 use crate::signals::Interrupt;
 use crate::status::Status;
@@ -87,6 +87,7 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
     } else {
         None
     };
+    let table = frame_table(&a)?;
     let sink = match &a.out {
         None => Sink::to_stdout(Format::Csv),
         Some(p) if p.as_os_str() == "-" => Sink::to_stdout(Format::Csv),
@@ -97,6 +98,10 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
             Sink::to_file(file, format)
         }
     };
+    let sink = sink.map(|sink| match table {
+        None => sink,
+        Some(t) => sink.with_table(t),
+    });
     let mut sink = match sink {
         Ok(sink) => sink,
         // `spot detect … | head -c0`: the reader left before the header.
@@ -124,6 +129,24 @@ pub fn run(a: DetectArgs) -> Result<Status, String> {
     };
     depths.report(config.saturation());
     conclude(outcome, sink, batch.paths.len())
+}
+
+/// The `--frames` table, created now so that a bad path is refused before any
+/// frame is read.
+fn frame_table(a: &DetectArgs) -> Result<Option<FrameTable>, String> {
+    let Some(p) = &a.frames else {
+        return Ok(None);
+    };
+    if a.out.as_deref() == Some(p.as_path()) {
+        return Err(format!(
+            "--frames and --out are the same file ({}): give the table its own name",
+            p.display()
+        ));
+    }
+    let table = std::fs::File::create(p).and_then(FrameTable::to_file);
+    table
+        .map(Some)
+        .map_err(|e| format!("cannot create {}: {e}", p.display()))
 }
 
 /// Closes the output as the run's ending requires, prints the summary and

@@ -133,6 +133,7 @@ impl<'a> Writer<'a> {
                     self.outcome.spots += d.spots.len();
                 }
                 Err(msg) => {
+                    self.sink.failed(self.next, &path.to_string_lossy(), &msg)?;
                     self.bar.suspend(|| {
                         eprintln!(
                             "spot: skipped frame {} ({}): {msg}",

@@ -57,6 +57,8 @@ struct Run {
     status: ExitStatus,
     stderr: String,
     out_file: Option<PathBuf>,
+    /// Where `{table}` (a `--frames` table) points.
+    table_file: PathBuf,
 }
 
 fn wait_or_kill(child: &mut Child) -> Result<ExitStatus, String> {
@@ -74,12 +76,13 @@ fn wait_or_kill(child: &mut Child) -> Result<ExitStatus, String> {
     }
 }
 
-fn expand(args: &Value, dir: &Path, out: Option<&Path>) -> Vec<String> {
+fn expand(args: &Value, dir: &Path, out: Option<&Path>, table: &Path) -> Vec<String> {
     args.as_array()
         .unwrap()
         .iter()
         .map(|a| {
             let a = a.as_str().unwrap().replace("{dir}", dir.to_str().unwrap());
+            let a = a.replace("{table}", table.to_str().unwrap());
             match out {
                 Some(o) => a.replace("{out}", o.to_str().unwrap()),
                 None => a,
@@ -91,7 +94,8 @@ fn expand(args: &Value, dir: &Path, out: Option<&Path>) -> Vec<String> {
 /// Runs the CLI as the case's `cli` entry says.
 fn run_cli(cli: &Value, dir: &Path, scratch: &Path) -> Result<Run, String> {
     let out_file = cli["out"].as_str().map(|name| scratch.join(name));
-    let args = expand(&cli["args"], dir, out_file.as_deref());
+    let table_file = scratch.join("frames.csv");
+    let args = expand(&cli["args"], dir, out_file.as_deref(), &table_file);
     let bin = env!("CARGO_BIN_EXE_spot");
     let mut cmd = if let Some(blocks) = cli["ulimit_f"].as_u64() {
         let mut c = Command::new("sh");
@@ -175,6 +179,7 @@ fn run_cli(cli: &Value, dir: &Path, scratch: &Path) -> Result<Run, String> {
         status,
         stderr: text(&err_reader.join().unwrap()),
         out_file,
+        table_file,
     })
 }
 
@@ -218,6 +223,45 @@ fn check(expect: &Value, run: &Run) -> Result<(), String> {
         let want: Vec<u64> = frames.iter().map(|f| f.as_u64().unwrap()).collect();
         if got != want {
             return Err(format!("frames written {got:?}, want {want:?}"));
+        }
+    }
+    if let Some(want) = expect["statuses"].as_array() {
+        let records = jsonl(out.unwrap())?;
+        let got: Vec<&str> = records
+            .iter()
+            .map(|r| r["status"].as_str().unwrap_or("-"))
+            .collect();
+        let want: Vec<&str> = want.iter().map(|s| s.as_str().unwrap()).collect();
+        if got != want {
+            return Err(format!("frame statuses {got:?}, want {want:?}"));
+        }
+    }
+    if let Some(want) = expect["table"].as_array() {
+        let text =
+            std::fs::read_to_string(&run.table_file).map_err(|e| format!("no table: {e}"))?;
+        let mut lines = text.lines();
+        let header = lines.next().unwrap_or_default();
+        if !header.starts_with("frame,file,status,spots,") {
+            return Err(format!("frame table header {header:?}"));
+        }
+        let got: Vec<(String, String)> = lines
+            .map(|l| {
+                let f: Vec<&str> = l.split(',').collect();
+                (
+                    f[0].to_string(),
+                    f.get(2).copied().unwrap_or("-").to_string(),
+                )
+            })
+            .collect();
+        let want: Vec<(String, String)> = want
+            .iter()
+            .enumerate()
+            .map(|(i, s)| (i.to_string(), s.as_str().unwrap().to_string()))
+            .collect();
+        if got != want {
+            return Err(format!(
+                "frame table (frame, status) {got:?}, want {want:?}"
+            ));
         }
     }
     if let Some(mins) = expect["spots_min"].as_object() {
@@ -327,7 +371,12 @@ fn every_input_the_manifest_names_is_written_by_the_script() {
     let dir = corpus("names");
     let manifest = manifest();
     for case in manifest["cases"].as_array().unwrap() {
-        for a in expand(&case["cli"]["args"], &dir, None) {
+        for a in expand(
+            &case["cli"]["args"],
+            &dir,
+            None,
+            Path::new("/nonexistent/frames.csv"),
+        ) {
             let p = Path::new(&a);
             if p.starts_with(&dir) && !case["name"].as_str().unwrap().starts_with("missing") {
                 assert!(

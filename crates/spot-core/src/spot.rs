@@ -526,7 +526,9 @@ pub mod csv {
         out.write_char('\n')
     }
 
-    fn write_num(out: &mut impl Write, v: Option<f64>) -> fmt::Result {
+    /// Writes a number as the rows do: shortest round-trip form, an absent or
+    /// non-finite value as an empty field.
+    pub fn write_num(out: &mut impl Write, v: Option<f64>) -> fmt::Result {
         match v {
             Some(v) if v.is_finite() => write!(out, "{v}"),
             _ => Ok(()),

@@ -19,17 +19,21 @@
 //! of the spot:
 //!
 //! ```text
-//! m(x, y) = min(S, b + H·Φ((R − ‖(x, y) − c‖) / σ))
+//! m(x, y) = min(S, b + gx·(x − x₀) + gy·(y − y₀) + H·Φ((R − ‖(x, y) − c‖) / σ))
 //! ```
 //!
 //! with centre `c`, radius `R`, edge width `σ` (the optical blur and the pixel
-//! integration together, `σ² ≈ σ_b² + 1/12`), background `b`, plateau `H` and the
-//! saturation level `S`. Only pixels owned by the spot and within an annulus
+//! integration together, `σ² ≈ σ_b² + 1/12`), a background plane of level `b`
+//! at the starting centre `(x₀, y₀)` and slopes `gx`, `gy` (a gradient or
+//! vignetting under a spot would otherwise pull the centre up the slope),
+//! plateau `H` and the saturation level `S`. Only pixels owned by the spot and within an annulus
 //! `|r − R| ≤ k·σ + 1` px carry information about the centre and are used.
 //! This is the maximum-likelihood estimate under white Gaussian noise, so it
 //! reaches the bound; a profile that is not exactly `Φ` but still radially
 //! symmetric (diffraction rings, a different blur kernel) changes `R` and `σ`,
-//! not the centre. The centre uncertainty is the fit covariance `s²(JᵀJ)⁻¹`.
+//! not the centre. The centre uncertainty is the sandwich (HC3) covariance of
+//! the fit, which stays calibrated under the non-uniform shot noise of a
+//! bright edge (see `DiscFitter::sandwich`).
 //!
 //! If the fit fails, moves the centre by more than `max_shift` px from the
 //! circle, or changes the radius by more than 50 %, the circle is kept and the
@@ -137,6 +141,8 @@ pub struct DiscFitter {
     /// `(Φ(z), φ(z))` on the grid: one cache line per look-up.
     table: Vec<[f64; 2]>,
     pix: Vec<(f64, f64, f64)>,
+    /// The reference point of the background plane: the starting centre.
+    origin: Point,
 }
 
 impl Default for DiscFitter {
@@ -145,8 +151,11 @@ impl Default for DiscFitter {
     }
 }
 
-type Vec6 = SVector<f64, 6>;
-type Mat6 = SMatrix<f64, 6, 6>;
+/// Parameters of the model: centre, radius, edge width, background, plateau
+/// and the background's slopes.
+const P: usize = 8;
+type Vec8 = SVector<f64, P>;
+type Mat8 = SMatrix<f64, P, P>;
 
 impl DiscFitter {
     /// A fitter with Φ and φ tabulated on [−8, 8] in steps of 1/256 (linear
@@ -159,6 +168,7 @@ impl DiscFitter {
                 .map(|i| [crate::math::norm_cdf(z(i)), crate::math::norm_pdf(z(i))])
                 .collect(),
             pix: Vec::new(),
+            origin: Point::new(0.0, 0.0),
         }
     }
 
@@ -172,49 +182,94 @@ impl DiscFitter {
         (c0 + f * (c1 - c0), p0 + f * (p1 - p0))
     }
 
-    /// Cost, `JᵀJ`, `Jᵀr` at `q = [cx, cy, R, σ, b, H]`.
-    fn normal(&self, q: &Vec6, sat: f64) -> (f64, Mat6, Vec6) {
-        // The 21 distinct entries of the symmetric JᵀJ, accumulated by hand.
-        let mut acc = [0.0f64; 21];
-        let mut jr = [0.0f64; 6];
-        let mut cost = 0.0;
+    /// The model at pixel `(x, y)` for `q = [cx, cy, R, σ, b, H, gx, gy]` and
+    /// its gradient in `q`, `None` where the model is clipped at `sat` (flat,
+    /// no derivative). The background is the plane `b + gx·(x − x₀) + gy·(y − y₀)`
+    /// about the starting centre `(x₀, y₀)`, so `b` is the level under the spot.
+    /// Without `plane` the slopes are held at their values (zero gradient).
+    #[inline]
+    fn model(&self, q: &Vec8, x: f64, y: f64, sat: f64, plane: bool) -> (f64, Option<Vec8>) {
         let inv_s = 1.0 / q[3];
+        let (dx, dy) = (x - q[0], y - q[1]);
+        let r = (dx * dx + dy * dy).sqrt().max(1e-9);
+        let z = (q[2] - r) * inv_s;
+        let (cdf, pdf) = self.phi(z);
+        let (px, py) = (x - self.origin.x, y - self.origin.y);
+        let mu = q[4] + q[6] * px + q[7] * py + q[5] * cdf;
+        if mu >= sat {
+            return (sat, None);
+        }
+        let g = q[5] * pdf * inv_s;
+        let g_r = g / r;
+        let (jx, jy) = if plane { (px, py) } else { (0.0, 0.0) };
+        let j = Vec8::from([g_r * dx, g_r * dy, g, -g * z, 1.0, cdf, jx, jy]);
+        (mu, Some(j))
+    }
+
+    /// Cost, `JᵀJ`, `Jᵀr` at `q` (without `plane`, the slopes' rows are the
+    /// identity's: they never move and the covariance block of the other six
+    /// is theirs alone).
+    fn normal(&self, q: &Vec8, sat: f64, plane: bool) -> (f64, Mat8, Vec8) {
+        // The distinct entries of the symmetric JᵀJ, accumulated by hand.
+        let mut acc = [0.0f64; P * (P + 1) / 2];
+        let mut jr = Vec8::zeros();
+        let mut cost = 0.0;
         for &(x, y, v) in &self.pix {
-            let (dx, dy) = (x - q[0], y - q[1]);
-            let r = (dx * dx + dy * dy).sqrt().max(1e-9);
-            let z = (q[2] - r) * inv_s;
-            let (cdf, pdf) = self.phi(z);
-            let mu = q[4] + q[5] * cdf;
-            if mu >= sat {
-                // Clipped: the model is flat at S, no derivative.
-                let e = v - sat;
-                cost += e * e;
-                continue;
-            }
+            let (mu, j) = self.model(q, x, y, sat, plane);
             let e = v - mu;
             cost += e * e;
-            let g = q[5] * pdf * inv_s;
-            let g_r = g / r;
-            let j = [g_r * dx, g_r * dy, g, -g * z, 1.0, cdf];
+            let Some(j) = j else { continue };
+            jr += j * e;
             let mut k = 0;
-            for a in 0..6 {
-                jr[a] += j[a] * e;
-                for b in a..6 {
+            for a in 0..P {
+                for b in a..P {
                     acc[k] += j[a] * j[b];
                     k += 1;
                 }
             }
         }
-        let mut jtj = Mat6::zeros();
+        let mut jtj = Mat8::zeros();
         let mut k = 0;
-        for a in 0..6 {
-            for b in a..6 {
+        for a in 0..P {
+            for b in a..P {
                 jtj[(a, b)] = acc[k];
                 jtj[(b, a)] = acc[k];
                 k += 1;
             }
         }
-        (cost, jtj, Vec6::from_column_slice(&jr))
+        if !plane {
+            jtj[(6, 6)] = 1.0;
+            jtj[(7, 7)] = 1.0;
+        }
+        (cost, jtj, jr)
+    }
+
+    /// The heteroscedasticity-consistent ("sandwich", HC3) covariance of the
+    /// least-squares estimate at `q`: `A⁻¹ (Σ (eᵢ/(1 − hᵢ))² jᵢ jᵢᵀ) A⁻¹` with
+    /// `A = JᵀJ` and `hᵢ = jᵢᵀA⁻¹jᵢ` the pixel's leverage (MacKinnon & White
+    /// 1985; HC3 is the variant that stays calibrated when a few pixels — here
+    /// the edge ring — carry most of the information).
+    ///
+    /// Why not `s²·A⁻¹`: the fit is unweighted, but the noise is not uniform —
+    /// shot noise is largest on the bright edge ring that carries the position,
+    /// and clipped or dark pixels carry almost none — so the pooled residual
+    /// variance `s²` understates the noise where it matters (the reported σ
+    /// was 1.8× too small on paper 1's discs). The sandwich uses each pixel's
+    /// own residual and needs no noise model. Clipped pixels have no
+    /// derivative and add nothing.
+    fn sandwich(&self, q: &Vec8, sat: f64, plane: bool, a_inv: &Mat8) -> Mat8 {
+        let mut meat = Mat8::zeros();
+        for &(x, y, v) in &self.pix {
+            let (mu, Some(j)) = self.model(q, x, y, sat, plane) else {
+                continue;
+            };
+            // HC3: a pixel's residual, shrunk by its own pull on the fit
+            // (leverage h = jᵀA⁻¹j), is scaled back up.
+            let h = (j.transpose() * a_inv * j)[(0, 0)].clamp(0.0, 0.99);
+            let e = (v - mu) / (1.0 - h);
+            meat += (e * e) * j * j.transpose();
+        }
+        a_inv * meat * a_inv
     }
 
     /// Refines `init` on the pixels of `rect` (frame coordinates) for which
@@ -266,25 +321,40 @@ impl DiscFitter {
         } else {
             ((peak - background).max(1.0), init.radius)
         };
-        let q = Vec6::new(
+        self.origin = init.center;
+        let q = Vec8::from([
             init.center.x,
             init.center.y,
             r0.max(0.5),
             s0,
             background,
             h0,
-        );
-        let mut model = DiscModel {
-            fitter: self,
-            sat,
-            tolerance: params.tolerance,
+            0.0,
+            0.0,
+        ]);
+        let solve = |q: Vec8, plane: bool| {
+            let mut model = DiscModel {
+                fitter: self,
+                sat,
+                plane,
+                tolerance: params.tolerance,
+            };
+            minimize(&mut model, q, &SCHEDULE, params.max_iterations)
         };
-        let fit = minimize(&mut model, q, &SCHEDULE, params.max_iterations)?;
+        // A flat background first; the plane only when the data ask for it
+        // (BIC: n·ln(RSS_flat / RSS_plane) > 2·ln n for the two slopes), since
+        // two more free parameters cost ≈ 7 % in the centre's RMSE on a flat
+        // background (paper 1's discs: 1.06 → 1.13× CRLB with the plane always).
+        let flat = solve(q, false)?;
+        let n = self.pix.len();
+        let ln_n = (n as f64).ln();
+        let (fit, plane) = match solve(flat.p, true) {
+            Some(t) if n as f64 * (flat.cost / t.cost).ln() > 2.0 * ln_n => (t, true),
+            _ => (flat, false),
+        };
         let (q, cost, jtj) = (fit.p, fit.cost, fit.normals.jtj);
         let (iterations, converged) = (fit.iterations, fit.converged);
-        let n = self.pix.len();
-        let s2 = cost / (n as f64 - 6.0).max(1.0);
-        let cov = jtj.try_inverse()?;
+        let cov = self.sandwich(&q, sat, plane, &jtj.try_inverse()?);
         let center = Point::new(q[0], q[1]);
         if center.distance(init.center) > params.max_shift
             || !(q[2] > 0.5 * r0 && q[2] < 1.5 * init.radius + 1.0)
@@ -297,8 +367,8 @@ impl DiscFitter {
             edge_sigma: q[3],
             background: q[4],
             amplitude: q[5],
-            sigma_x: (cov[(0, 0)] * s2).max(0.0).sqrt(),
-            sigma_y: (cov[(1, 1)] * s2).max(0.0).sqrt(),
+            sigma_x: cov[(0, 0)].max(0.0).sqrt(),
+            sigma_y: cov[(1, 1)].max(0.0).sqrt(),
             rms: (cost / n as f64).sqrt(),
             pixels: n,
             iterations,
@@ -342,28 +412,30 @@ const SCHEDULE: Schedule = Schedule {
     small_rejected_step: None,
 };
 
-/// The clipped-disc model `q = [cx, cy, R, σ, b, H]` over the fitter's pixels.
+/// The clipped-disc model `q = [cx, cy, R, σ, b, H, gx, gy]` over the fitter's pixels.
 struct DiscModel<'a> {
     fitter: &'a DiscFitter,
     sat: f64,
+    /// Whether the background's slopes are free.
+    plane: bool,
     /// Convergence: centre step below this, px.
     tolerance: f64,
 }
 
-impl LeastSquares<6> for DiscModel<'_> {
-    fn evaluate(&mut self, q: &Vec6) -> Option<Evaluated<6>> {
-        let (cost, jtj, jtr) = self.fitter.normal(q, self.sat);
+impl LeastSquares<P> for DiscModel<'_> {
+    fn evaluate(&mut self, q: &Vec8) -> Option<Evaluated<P>> {
+        let (cost, jtj, jtr) = self.fitter.normal(q, self.sat, self.plane);
         Some(Evaluated {
             cost,
             normals: Some(NormalEquations { jtj, jtr }),
         })
     }
 
-    fn feasible(&self, t: &Vec6) -> bool {
+    fn feasible(&self, t: &Vec8) -> bool {
         t[3] > 0.05 && t[3] < 20.0 && t[5] > 0.0 && t[2] > 0.0 && t.iter().all(|v| v.is_finite())
     }
 
-    fn converged(&self, step: &Step<'_, 6>) -> bool {
+    fn converged(&self, step: &Step<'_, P>) -> bool {
         step.delta[0].hypot(step.delta[1]) < self.tolerance
     }
 }
@@ -415,5 +487,60 @@ mod tests {
                 "{fit:?}"
             );
         }
+    }
+
+    /// A disc on a steep background plane (2 DN/px, 8-bit-like levels): the
+    /// BIC admits the plane and the centre is not pulled up the slope; with
+    /// noise, the sandwich σ matches the scatter of the centres.
+    #[test]
+    fn a_background_slope_is_fitted_and_the_reported_sigma_is_the_scatter() {
+        let truth = Point::new(20.3, 19.7);
+        let disc = Disc {
+            x: truth.x,
+            y: truth.y,
+            diameter: 12.0,
+            edge_sigma: 0.7,
+            plateau: 400.0,
+        };
+        let (mut errors, mut sigmas) = (Vec::new(), Vec::new());
+        for seed in 0..40u64 {
+            let mut rng = DiscRng::new(seed + 1);
+            let noise = if seed == 0 { 0.0 } else { 3.0 };
+            let flat: Image<u16> = render(40, 40, &[disc], 20.0, noise, 255, &mut rng);
+            let img = Image::<u16>::from_fn(40, 40, |x, y| {
+                let v = flat.view().get(x, y) as f64 + 2.0 * (x as f64 - 20.0) + 40.0;
+                v.round().clamp(0.0, 255.0) as u16
+            });
+            let init = Circle {
+                center: Point::new(truth.x + 0.2, truth.y - 0.1),
+                radius: 6.3,
+            };
+            let fit = DiscFitter::new()
+                .fit(
+                    &img.view(),
+                    img.view().rect(),
+                    |_, _| true,
+                    init,
+                    60.0,
+                    255,
+                    &DiscFitParams::default(),
+                )
+                .unwrap();
+            if seed == 0 {
+                let e = fit.center.distance(truth);
+                assert!(e < 0.01, "noise-free disc on a slope: error {e}, {fit:?}");
+                continue;
+            }
+            errors.push(fit.center.x - truth.x);
+            sigmas.push(fit.sigma_x);
+        }
+        let n = errors.len() as f64;
+        let rmse = (errors.iter().map(|e| e * e).sum::<f64>() / n).sqrt();
+        let sigma = (sigmas.iter().map(|s| s * s).sum::<f64>() / n).sqrt();
+        // 39 samples: the ratio's own scatter is about 1/√(2·39) ≈ 0.11.
+        assert!(
+            (0.7..1.4).contains(&(rmse / sigma)),
+            "RMSE {rmse}, reported σ {sigma}"
+        );
     }
 }

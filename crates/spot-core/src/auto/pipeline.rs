@@ -403,9 +403,10 @@ impl AutoLocator {
         smoothed_excess(&window, &values, |i, j| plane.at(i, j), &mut self.smoothed);
         window.values = values;
         let level = p.deblend.seed_sigma * sd * SMOOTHED_NOISE_3X3;
-        if cand.saturated == 0
-            && p.outliers.enabled
-            && sharp_edged(&window, own_box, &plane, p.outliers.max_step)
+        if p.outliers.enabled
+            && (binary_block(&window, own_box, &plane)
+                || cand.saturated == 0
+                    && sharp_edged(&window, own_box, &plane, p.outliers.max_step))
         {
             return None;
         }
@@ -634,6 +635,41 @@ fn sharp_edged(win: &Window, own: Rect, plane: &Plane, max_step: f64) -> bool {
         }
     }
     false
+}
+
+/// Whether the candidate in `own` (window coordinates) is a binary block: at
+/// least two pixels at its top (saturated, or within 10 % of its peak excess)
+/// and every other pixel within 10 % of the background — not one on a ramp
+/// between. No optical spot looks like that: a point-spread function of
+/// σ ≥ 0.5 px puts more than 10 % of a pixel's excess into its neighbours, and
+/// the edge of an over-exposed disc is sampled at every phase around its rim.
+/// A cosmic-ray track or a cluster of hot pixels is binary (saturated or not).
+/// Pixels masked as outliers (hot, dead) are left out: a hot pixel beside a
+/// real spot must not make it look binary. On a faint candidate the
+/// background's noise fills the ramp, so the test only ever fires on bright,
+/// sharp structures.
+fn binary_block(win: &Window, own: Rect, plane: &Plane) -> bool {
+    let w = win.width;
+    let cells = || {
+        (own.y..own.bottom().min(win.height))
+            .flat_map(move |j| (own.x..own.right().min(w)).map(move |i| (i, j)))
+            .filter(|&(i, j)| win.used[j * w + i])
+    };
+    let excess = |i: usize, j: usize| win.values[j * w + i] - plane.at(i, j);
+    let peak = cells().map(|(i, j)| excess(i, j)).fold(0.0f64, f64::max);
+    if peak.is_nan() || peak <= 0.0 {
+        return false;
+    }
+    let (mut top, mut ramp) = (0usize, 0usize);
+    for (i, j) in cells() {
+        let v = excess(i, j);
+        if win.values[j * w + i] >= win.saturation || v >= 0.9 * peak {
+            top += 1;
+        } else if v > 0.1 * peak {
+            ramp += 1;
+        }
+    }
+    top >= 2 && ramp == 0
 }
 
 /// The pixel of `own` (window coordinates) where the 3×3 binomial sum of

@@ -153,3 +153,34 @@ fn a_saturated_disc_gets_the_disc_model() {
         "{s:?}"
     );
 }
+
+/// A sharp-edged block (a cosmic-ray track: saturated and near-saturated
+/// pixels, none on a ramp) is not a spot; saturated and undersampled small
+/// stars in the same frame are.
+#[test]
+fn binary_blocks_are_not_spots_and_small_saturated_stars_are() {
+    let mut rng = TestRng::new(8);
+    let stars = [
+        (14.3, 12.6, 40000.0, 0.8), // saturated core
+        (44.7, 30.2, 3000.0, 0.7),  // undersampled, unsaturated
+    ];
+    let mut img = frame_u16(64, 48, &stars, 100.0, 0.0, 1.0, 3.0, 4095, &mut rng);
+    // A cosmic-ray track as a hit deposits it: a diagonal band, 2–3 px wide,
+    // of saturated pixels and pixels at 92 % of full scale, nothing between.
+    let mut set = |x: usize, y: usize, v: u16| img.row_mut(y)[x] = v;
+    for k in 0..5 {
+        set(30 + k, 20 - k, 4095);
+        set(31 + k, 20 - k, if k % 2 == 0 { 3770 } else { 4095 });
+        set(30 + k, 21 - k, if k % 2 == 1 { 3770 } else { 4095 });
+    }
+    let found = locate(
+        &img,
+        AutoParams {
+            saturation: Some(4095),
+            ..AutoParams::default()
+        },
+    );
+    let near = |x: f64, y: f64| found.spots.iter().any(|s| (s.x - x).hypot(s.y - y) < 0.5);
+    assert!(near(14.3, 12.6) && near(44.7, 30.2), "{:?}", found.spots);
+    assert_eq!(found.spots.len(), 2, "blocks reported: {:?}", found.spots);
+}

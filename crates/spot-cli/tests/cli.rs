@@ -194,10 +194,22 @@ fn corrupt_frame_is_reported_skipped_and_the_rest_is_on_disk() {
         .lines()
         .map(|l| serde_json::from_str(l).unwrap())
         .collect();
-    assert_eq!(lines.len(), 2, "frames 0 and 2 are written");
-    assert_eq!(lines[0]["frame"], 0);
-    assert_eq!(lines[1]["frame"], 2);
-    assert_eq!(lines[1]["spots"].as_array().unwrap().len(), 9);
+    // Every frame has a record: the corrupt one with its status and error.
+    assert_eq!(lines.len(), 3, "frames 0, 1 and 2 are written");
+    let frames: Vec<_> = lines.iter().map(|l| l["frame"].as_u64().unwrap()).collect();
+    assert_eq!(frames, [0, 1, 2]);
+    let statuses: Vec<_> = lines
+        .iter()
+        .map(|l| l["status"].as_str().unwrap())
+        .collect();
+    assert_eq!(statuses, ["ok", "error", "ok"]);
+    let error = lines[1]["error"].as_str().unwrap();
+    assert!(
+        error.contains("cannot decode") && error.contains("frame_00001.png"),
+        "{error}"
+    );
+    assert!(lines[1]["spots"].as_array().unwrap().is_empty());
+    assert_eq!(lines[2]["spots"].as_array().unwrap().len(), 9);
 }
 
 #[test]

@@ -9,13 +9,16 @@
 //! * a single dead (dark) pixel inside the core vetoes every window that contains
 //!   it — up to nine windows, i.e. the whole core of a small spot.
 //!
-//! [`CandidateParams::min_count`] = 8 offers the relaxed "≥ 8 of 9" test, which
-//! survives one dead pixel at the price of slightly more candidates on noise.
+//! [`CandidateParams::min_count`] relaxes it to "≥ n of 9" (default 5): an
+//! undersampled star (σ ≈ 0.5 px) never has nine pixels above `T`, and a dead
+//! pixel does not defeat the test.
 //!
-//! `T` is global as printed ([`Threshold::Global`], `paper_exact`). The default is
-//! still [`Threshold::Adaptive`] (below); [`Threshold::Local`] (opt-in) is a threshold per pixel, `k·σ` above the local background
-//! of a mesh of tiles ([`crate::fpga::mesh`]) with a floor in input grey values.
-//! [`Threshold::Adaptive`] is the frame-global rule
+//! `T` is global as printed ([`Threshold::Global`], `paper_exact`). The default
+//! is [`Threshold::Local`], a threshold per pixel, `k·σ` above the local
+//! background of a mesh of tiles ([`crate::fpga::mesh`]) with a floor in input
+//! grey values: a global `T` reports false spots on the bright side of a
+//! gradient, and its floor, a fraction of the storage maximum, misses the faint
+//! stars of 16-bit frames. [`Threshold::Adaptive`] is the frame-global rule
 //! `T = b + max(⌈k·1.4826·MAD⌉, min_contrast)` from a per-frame histogram of a
 //! lane-0 subsample of the stream (median `b`, median absolute deviation MAD),
 //! whose floor is a fraction of the stream full scale. Everything is integer
@@ -138,22 +141,23 @@ pub enum Threshold {
 }
 
 impl Default for Threshold {
-    /// Still the frame-global rule: the local one ([`Threshold::local`]) does
-    /// not yet pass every scene-level test of the path (see the report of
-    /// `fpga::threshold_tests`), so it is opt-in.
+    /// The local threshold ([`Threshold::local`]): a global `T` reports false
+    /// spots on the bright side of gradients and under vignetting, and its
+    /// floor (a fraction of the storage maximum) misses faint spots of 16-bit
+    /// frames.
     fn default() -> Self {
-        Threshold::Adaptive {
-            k: 2.0,
-            min_contrast: 0.03,
-        }
+        Threshold::local()
     }
 }
 
 impl Threshold {
-    /// The local threshold with its tested settings: `k = 3` σ above the mesh
-    /// background, at least 2 input grey values.
+    /// The local threshold with its tested settings: `k = 2.75` σ above the
+    /// mesh background, at least 2 input grey values.
     pub fn local() -> Self {
-        Threshold::Local { k: 3.0, floor: 2.0 }
+        Threshold::Local {
+            k: 2.75,
+            floor: 2.0,
+        }
     }
 }
 
@@ -197,11 +201,13 @@ impl BackgroundParams {
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default))]
 pub struct CandidateParams {
-    /// The threshold rule (eq. 1's `T`). Default adaptive; `paper_exact` global.
+    /// The threshold rule (eq. 1's `T`). Default local (the mesh);
+    /// `paper_exact` global.
     pub threshold: Threshold,
     /// Pixels of the 3×3 window that must be `>= T`: 9 as printed (eq. 1); the
-    /// default 8 is the relaxed test that tolerates one dead pixel (and finds
-    /// faint spots whose 3×3 core dips below T in noise). Range 7..=9.
+    /// default 5 finds undersampled stars (σ ≈ 0.5 px: the four corners of the
+    /// core are at a tenth of the peak) and faint spots whose core dips below
+    /// T in noise, and tolerates dead pixels. Range 1..=9.
     pub min_count: u8,
     /// The background / noise estimate (adaptive threshold, log fit).
     pub background: BackgroundParams,
@@ -213,7 +219,7 @@ impl Default for CandidateParams {
     fn default() -> Self {
         CandidateParams {
             threshold: Threshold::default(),
-            min_count: 8,
+            min_count: 5,
             background: BackgroundParams::default(),
             mesh: MeshParams::default(),
         }
@@ -234,11 +240,11 @@ impl CandidateParams {
 
     /// Checks every field.
     pub fn validate(&self) -> Result<(), Error> {
-        if !(7..=9).contains(&self.min_count) {
+        if !(1..=9).contains(&self.min_count) {
             return Err(Error::invalid(
                 "candidate.min_count",
                 self.min_count,
-                "an integer in [7, 9]",
+                "an integer in [1, 9]",
             ));
         }
         match &self.threshold {
@@ -463,7 +469,7 @@ mod tests {
         assert!(CandidateParams::default().validate().is_ok());
         assert!(CandidateParams::paper_exact().validate().is_ok());
         let bad = CandidateParams {
-            min_count: 6,
+            min_count: 0,
             ..CandidateParams::default()
         };
         assert!(bad.validate().is_err());

@@ -153,16 +153,25 @@ fn rank(v: &mut [u32], r: usize) -> u32 {
     *x
 }
 
-/// The 3×3 median of the tile levels and noises, the mesh extended past its
-/// edges by odd reflection (`v(−1) = 2v(0) − v(1)`), so that a plane is kept
-/// exactly; a bright object covering fewer than half of a 3×3 block of tiles
-/// (a large beam, a saturated blob) does not raise the background under it.
+/// The 3×3 median of the tile levels and noises. The levels are extended past
+/// the mesh edges by odd reflection (`v(−1) = 2v(0) − v(1)`), so that a plane
+/// is kept exactly; the noises by replication (`v(−1) = v(0)`): a noise is no
+/// plane, and a reflected one can fall far below every tile's own at a corner
+/// (a false spot in the corner of a 100 × 80 frame of pure noise). The median
+/// is kept within the range of the real tiles of its window: next to a
+/// saturated blob the reflection of a 20-DN tile is −215, and a level of 0
+/// would put the whole background of the corner above `T`. A bright
+/// object covering fewer than half of a 3×3 block of tiles (a large beam, a
+/// saturated blob) does not raise the background under it.
 fn median_filter(tiles: &mut [MeshTile], nx: usize, ny: usize) {
-    let get = |f: &dyn Fn(&MeshTile) -> u32, i: i64, j: i64| -> i64 {
+    let get = |f: &dyn Fn(&MeshTile) -> u32, reflect: bool, i: i64, j: i64| -> i64 {
         let v = |i: i64, j: i64| {
             let (i, j) = (i.clamp(0, nx as i64 - 1), j.clamp(0, ny as i64 - 1));
             i64::from(f(&tiles[j as usize * nx + i as usize]))
         };
+        if !reflect {
+            return v(i, j);
+        }
         let refl = |c: i64, n: usize| -> (i64, i64) {
             if c < 0 {
                 (0, -c)
@@ -202,14 +211,21 @@ fn median_filter(tiles: &mut [MeshTile], nx: usize, ny: usize) {
                 (&(|t: &MeshTile| t.noise) as &dyn Fn(&MeshTile) -> u32, 1),
             ] {
                 let mut k = 0;
+                // The range of the real (not reflected) tiles of the window.
+                let (mut lo, mut hi) = (i64::MAX, i64::MIN);
                 for dj in -1..=1 {
                     for di in -1..=1 {
-                        win[k] = get(field, i + di, j + dj);
+                        let (ii, jj) = (i + di, j + dj);
+                        win[k] = get(field, set == 0, ii, jj);
+                        if (0..nx as i64).contains(&ii) && (0..ny as i64).contains(&jj) {
+                            lo = lo.min(win[k]);
+                            hi = hi.max(win[k]);
+                        }
                         k += 1;
                     }
                 }
                 win.sort_unstable();
-                let m = win[4].clamp(0, (1 << 20) - 1) as u32;
+                let m = win[4].clamp(lo, hi).clamp(0, (1 << 20) - 1) as u32;
                 let t = &mut out[j as usize * nx + i as usize];
                 if set == 0 {
                     t.level = m;
@@ -227,18 +243,26 @@ fn median_filter(tiles: &mut [MeshTile], nx: usize, ny: usize) {
 /// in Q.4: `(Σ(level − x)·20053 + 500·n_below) / (1000·n_below)` (1.2533·16 = 20.053) —
 /// continuous in the data (a rank difference is an integer and quantises σ of a
 /// low-noise 8-bit frame to 1 DN) and blind to spots, which lie above the
-/// median. A clipped black level (fewer than a sixth of the samples below the
-/// median) leaves only the upper half: the rank-⌈0.8413 n⌉ sample minus the
-/// median.
+/// median. A clipped black level leaves only the upper half: the
+/// rank-⌈0.8413 n⌉ sample minus the median. The black level is clipped when
+/// fewer than a sixth of the samples lie below the median, or when at least an
+/// eighth of them share the lowest value (a pile-up at the clip: Gaussian noise
+/// of σ ≥ 1 value puts one or two of 64 samples there; the real 8-bit frames of
+/// `openstartracker-sky` put 38 % at 0, and the lower half then reads σ ≈ 1.2
+/// where the upper tail is ≈ 3).
 fn half_width_q4(samples: &[u32], level: u32) -> u32 {
     let (mut sum, mut below) = (0u64, 0u64);
+    let lowest = samples.iter().copied().min().unwrap_or(0);
+    let mut at_lowest = 0u64;
     for &x in samples {
         if x < level {
             sum += u64::from(level - x);
             below += 1;
         }
+        at_lowest += u64::from(x == lowest);
     }
-    if 6 * below >= samples.len() as u64 && below > 0 {
+    let n = samples.len() as u64;
+    if 6 * below >= n && below > 0 && 8 * at_lowest < n {
         // 20 = round(16·√(π/2)) would lose 0.3 %; 1.2533·16 = 20.053 as 20053/1000.
         ((sum * 20053 + below * 500) / (below * 1000)).min((1 << 20) - 1) as u32
     } else {
@@ -336,12 +360,18 @@ impl Mesh {
         })
     }
 
-    /// Fills every tile's threshold: `level + max(⌈k_q8·noise/256⌉, floor)`.
-    pub fn resolve(&mut self, k_q8: u32, floor: u32) {
+    /// Fills every tile's threshold:
+    /// `min(level + max(⌈k_q8·noise/256⌉, floor), ceiling)`. `ceiling` is the
+    /// stream saturation level: a saturated pixel is above any background, so
+    /// a saturated region is hot as a whole (and dropped as not compact by the
+    /// NMS when it is large) instead of only along the rim where its own tiles
+    /// do not yet raise the threshold past the saturation level.
+    pub fn resolve(&mut self, k_q8: u32, floor: u32, ceiling: u32) {
+        let ceiling = u64::from(ceiling.clamp(1, THRESHOLD_MAX));
         for t in &mut self.tiles {
             let excess = (u64::from(k_q8) * u64::from(t.noise)).div_ceil(256 << 4);
             let thr = u64::from(t.level) + excess.max(u64::from(floor));
-            t.threshold = thr.min(u64::from(THRESHOLD_MAX)) as u32;
+            t.threshold = thr.min(ceiling) as u32;
         }
     }
 
@@ -356,17 +386,37 @@ impl Mesh {
         let (j0, fy) = (j0 as usize, i64::from(fy));
         // The vertically interpolated mesh_thr of each tile column (Q.8).
         let col = |i: usize| (256 - fy) * self.thr(i, j0) + fy * self.thr(i, j0 + 1);
-        let mut cache = (usize::MAX, 0i64, 0i64);
+        let mut cache = (usize::MAX, 0i64, 0i64, 0i64);
         for &(i0, fx) in &self.cols {
             let i0 = i0 as usize;
             if cache.0 != i0 {
-                cache = (i0, col(i0), col(i0 + 1));
+                cache = (i0, col(i0), col(i0 + 1), self.cell_floor(i0, j0));
             }
             let fx = i64::from(fx);
             let acc = (256 - fx) * cache.1 + fx * cache.2;
             let v = (acc + (1 << 15)) >> 16;
-            out.push(v.clamp(1, i64::from(THRESHOLD_MAX)) as u32);
+            out.push(v.max(cache.3).clamp(1, i64::from(THRESHOLD_MAX)) as u32);
         }
+    }
+
+    /// The lowest threshold of the cell whose left-top tile is `(i0, j0)`:
+    /// `min mesh_thr` over its four tiles. Inside the mesh the bilinear value
+    /// never falls below it; in the outer half tiles it stops the linear
+    /// extrapolation from going down (up it may). Downward extrapolation
+    /// follows no data: two edge tiles that differ by the mesh's own scatter
+    /// (a grey value of an 8-bit level) would put a flat corner's `T` into its
+    /// noise (false spots in the corners of pure-noise frames), and beside a
+    /// saturated blob, whose tiles' thresholds are at the saturation level, a
+    /// 20-DN corner would extrapolate to `T` = 1. On a real gradient the cost
+    /// is sensitivity: `T` at a dim corner stays at its edge tile's value.
+    fn cell_floor(&self, i0: usize, j0: usize) -> i64 {
+        let thr = |i: usize, j: usize| {
+            i64::from(self.tiles[j.min(self.ny - 1) * self.nx + i.min(self.nx - 1)].threshold)
+        };
+        thr(i0, j0)
+            .min(thr(i0 + 1, j0))
+            .min(thr(i0, j0 + 1))
+            .min(thr(i0 + 1, j0 + 1))
     }
 
     /// `thr_acc` of pixel `(x, y)`: the bilinear sum in Q.16.
@@ -380,7 +430,11 @@ impl Mesh {
 
     /// The stream threshold of pixel `(x, y)` (the value [`Mesh::fill_row`] gives).
     pub fn threshold_at(&self, x: usize, y: usize) -> u32 {
-        ((self.acc_at(x, y) + (1 << 15)) >> 16).clamp(1, i64::from(THRESHOLD_MAX)) as u32
+        let (i0, _) = axis_weight(x, self.tile, self.nx, self.width);
+        let (j0, _) = axis_weight(y, self.tile, self.ny, self.height);
+        ((self.acc_at(x, y) + (1 << 15)) >> 16)
+            .max(self.cell_floor(i0 as usize, j0 as usize))
+            .clamp(1, i64::from(THRESHOLD_MAX)) as u32
     }
 
     /// The pixels where `thr_acc` takes its extremes: a bilinear function is
@@ -408,7 +462,8 @@ impl Mesh {
 
     /// Whether `now` (this frame's own mesh) shows a different scene from
     /// `self` (the latched one): another size, or a quarter of the tiles whose
-    /// level moved by more than `4·max(σ, floor)`. A latched mesh of a
+    /// level moved by more than `4·max(σ, floor)` or whose noise grew by more
+    /// than half (and more than `floor`). A latched mesh of a
     /// black frame would put every pixel of the next lit frame above `T`.
     pub fn scene_changed(&self, now: &Mesh, floor: u32) -> bool {
         if (self.width, self.height, self.tile) != (now.width, now.height, now.tile) {
@@ -420,7 +475,10 @@ impl Mesh {
             .zip(&now.tiles)
             .filter(|(a, b)| {
                 let tol = 4 * a.noise.max(b.noise).div_ceil(16).max(floor).max(1);
-                a.level.abs_diff(b.level) > tol
+                // A noise that grew by half (and by more than the floor) puts
+                // the latched `T` into the noise: a flood of candidates.
+                let noisier = 2 * b.noise > 3 * a.noise && b.noise > a.noise + 16 * floor;
+                a.level.abs_diff(b.level) > tol || noisier
             })
             .count();
         4 * moved >= self.tiles.len().max(1)
@@ -467,7 +525,7 @@ mod tests {
             &MeshParams::default(),
             &mut Default::default(),
         );
-        m.resolve(512, 10);
+        m.resolve(512, 10, THRESHOLD_MAX);
         // (noise-free: noise 0, the floor decides)
         let mut row = Vec::new();
         m.fill_row(30, &mut row);

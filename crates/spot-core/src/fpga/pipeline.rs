@@ -483,7 +483,7 @@ impl<B: Backend> Fpga<B> {
         };
         let map = match (&rule, mesh) {
             (ThresholdRule::Local { k, .. }, Some(mut m)) => {
-                m.resolve(k_sigma_q8(*k), floor);
+                m.resolve(k_sigma_q8(*k), floor, fmt.saturation);
                 ThresholdMap::Mesh(m)
             }
             _ => ThresholdMap::Flat(resolve_threshold(&rule, &bg, fmt.scale)),

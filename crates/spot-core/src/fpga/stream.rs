@@ -300,7 +300,8 @@ fn horizontal_sums_map<P: Pixel>(row: &[P], t: &[u32], sum: &mut [u8]) -> u8 {
 /// ends); returns the largest sum. One pass of compares over the row slice that
 /// the compiler vectorises — and the cheapest rejection: a window needs at least
 /// `min_count − 6` hot pixels in each of its rows, so a row whose largest sum is
-/// lower excludes the three windows rows around it.
+/// lower excludes the three windows rows around it (no exclusion when
+/// `min_count ≤ 6`: a window can then have a cold row).
 #[inline]
 fn horizontal_sums<P: Pixel>(row: &[P], t: P, sum: &mut [u8]) -> u8 {
     let w = row.len();
@@ -376,7 +377,7 @@ pub fn scan_candidates<P: Pixel>(
                 horizontal_sums_map(view.row(y), &scratch.thr_in, &mut scratch.sums[slot])
             }
         };
-        let need = min.saturating_sub(6).max(1);
+        let need = min.saturating_sub(6);
         if y < 2 || scratch.top.iter().any(|&m| m < need) {
             continue;
         }

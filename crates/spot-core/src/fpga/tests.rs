@@ -607,7 +607,10 @@ fn flicker_scene_centre_grey_180_to_230() {
 /// Runs the reference over frames of 16 small spots (σ, peak `a` on `b`, noise
 /// `s`; 12-bit data in u16 storage when `bits == 12`).
 fn small_spot_tally(bits: u32, sigma: f64, seed: u64) -> Tally {
-    let mut params = FpgaParams::default();
+    small_spot_tally_with(FpgaParams::default(), bits, sigma, seed)
+}
+
+fn small_spot_tally_with(mut params: FpgaParams, bits: u32, sigma: f64, seed: u64) -> Tally {
     params.stream.input_bits = Some(bits);
     let mut r = FpgaReference::new(params).unwrap();
     let (a, b, s, max) = if bits == 8 {
@@ -688,13 +691,25 @@ fn small_spots_4_to_7_px_at_8_and_12_bit() {
             }
         }
     }
-    // NOTES item 5: the 3×3 test misses spots under ~3 px. σ = 0.5 (Ø 3 px at 6σ):
-    // the corner pixels of the core are at 0.1 of the peak — most windows fail.
+    // NOTES item 5: eq. (1)'s all-nine test misses spots under ~3 px. σ = 0.5
+    // (Ø 3 px at 6σ): the corner pixels of the core are at 0.1 of the peak, so
+    // no window has nine (or eight) pixels above T; the default's five of nine
+    // finds most of them (and the real undersampled stars of tetra3-starfield).
     let t = small_spot_tally(8, 0.5, 599);
-    println!("{}", t.row("8-bit σ 0.50 (detector limit)"));
+    println!("{}", t.row("8-bit σ 0.50 (former detector limit)"));
+    assert!(
+        t.found * 10 >= t.truths * 8,
+        "σ 0.5 spots with five of nine pixels above T: {}/{}",
+        t.found,
+        t.truths
+    );
+    let mut strict = FpgaParams::default();
+    strict.candidate.min_count = 9;
+    let t = small_spot_tally_with(strict, 8, 0.5, 599);
+    println!("{}", t.row("8-bit σ 0.50, all nine (eq. 1)"));
     assert!(
         t.found * 2 < t.truths,
-        "the documented detector limit: {}/{}",
+        "eq. (1)'s limit stays visible with min_count = 9: {}/{}",
         t.found,
         t.truths
     );

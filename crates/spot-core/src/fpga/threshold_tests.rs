@@ -189,7 +189,7 @@ fn fast_scan_equals_clocked_model_with_a_mesh() {
             &MeshParams { tile, step: 4 },
             &mut Default::default(),
         );
-        m.resolve(640, 2);
+        m.resolve(640, 2, 255);
         let test = CandidateTest {
             map: ThresholdMap::Mesh(m),
             min_count: 8,

@@ -12,3 +12,4 @@ mod paper1_fig8;
 mod paper1_rail;
 mod paper1_repeatability;
 mod paper2_tables;
+mod real_frames;

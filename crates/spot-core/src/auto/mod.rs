@@ -20,7 +20,5 @@
 pub mod deblend;
 pub mod pipeline;
 pub mod psf_fit;
-#[cfg(all(test, feature = "io"))]
-mod real_frames;
 
 pub use pipeline::{AutoLocator, AutoParams};

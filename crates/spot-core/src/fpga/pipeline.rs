@@ -299,7 +299,11 @@ impl<B: Backend> Fpga<B> {
         // edge) has its support cut by the frame, even if the ROI was not clamped.
         let n = window.rect.width as f64;
         let lo = n / 2.0 - 1.0;
-        let inside = |c: f64, len: usize| c >= lo && c < len as f64 - n / 2.0;
+        // A fallback position (a weighted centroid of what the frame kept) is
+        // pulled inward by the cut — a spot at x = 1.5 comes out at 2.5 — so
+        // it gets a pixel more of margin.
+        let margin = if m.fallback.is_some() { 1.0 } else { 0.0 };
+        let inside = |c: f64, len: usize| c >= lo + margin && c < len as f64 - n / 2.0 - margin;
         m.flags.set_if(
             Flags::BORDER,
             !(inside(m.x, view.width()) && inside(m.y, view.height())),

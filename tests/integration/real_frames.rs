@@ -7,11 +7,13 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::registry::{self, MethodConfig};
-use crate::spot::{MethodKind, Spot};
+use spot_core::registry::{self, MethodConfig};
+use spot_core::spot::{MethodKind, Spot};
+
+use crate::common::data_dir;
 
 fn locate(method: MethodKind, path: &Path) -> Vec<Spot> {
-    let frame = crate::io::load_frame(path).unwrap();
+    let frame = spot_core::io::load_frame(path).unwrap();
     let mut locator = registry::build(&MethodConfig::default_for(method)).unwrap();
     locator.locate(frame.view(), None).unwrap().spots
 }
@@ -23,7 +25,7 @@ fn matches(spots: &[Spot], truth: &[(f64, f64)], gate: f64) -> Vec<(f64, f64)> {
         .filter_map(|&(tx, ty)| {
             let d = |s: &Spot| (s.x - tx).hypot(s.y - ty);
             let best = spots.iter().min_by(|a, b| d(a).total_cmp(&d(b)))?;
-            (d(best) <= gate).then(|| (best.x - tx, best.y - ty))
+            (d(best) <= gate).then_some((best.x - tx, best.y - ty))
         })
         .collect()
 }
@@ -127,7 +129,7 @@ fn openstartracker(method: MethodKind, dir: &Path) -> (usize, usize) {
 /// here at today's value); the hot pixel is no star.
 #[test]
 fn tetra3_catalogue_stars_are_found() {
-    let Some(dir) = crate::testutil::real_data("tetra3-starfield") else {
+    let Some(dir) = data_dir("tetra3-starfield") else {
         return;
     };
     let r = Tetra3::run(MethodKind::Auto, &dir);
@@ -162,7 +164,7 @@ fn tetra3_catalogue_stars_are_found() {
 /// fixed position across pointings gives it away (a dark frame's job).
 #[test]
 fn openstartracker_matched_stars_are_found() {
-    let Some(dir) = crate::testutil::real_data("openstartracker-sky") else {
+    let Some(dir) = data_dir("openstartracker-sky") else {
         return;
     };
     let (stars, found) = openstartracker(MethodKind::Auto, &dir);
@@ -180,8 +182,8 @@ fn openstartracker_matched_stars_are_found() {
 #[test]
 fn streaming_path_on_real_frames() {
     let (Some(t3), Some(ost)) = (
-        crate::testutil::real_data("tetra3-starfield"),
-        crate::testutil::real_data("openstartracker-sky"),
+        data_dir("tetra3-starfield"),
+        data_dir("openstartracker-sky"),
     ) else {
         return;
     };

@@ -173,12 +173,13 @@ fn openstartracker_matched_stars_are_found() {
 }
 
 /// The streaming path, f64 reference and fixed-point model, with their
-/// defaults (local mesh threshold, five of nine pixels): tetra3 159 of 163
-/// (target ≥ 155); openstartracker 27 of 44 — the target of 40 is missed and
-/// today's figure guarded. Its clipped-black 8-bit noise puts a third of the
-/// pixels at 0; the misses are the faintest stars (peaks of 10–22 DN), which a
-/// 3×3 test at 2.75σ does not separate from that noise (k = 2.5 finds 33 and
-/// triples the detections, 1552 on four frames).
+/// defaults (local mesh threshold, six of nine pixels or five at a peak):
+/// tetra3 158 of 163 (target ≥ 155); openstartracker 25 of 44 — the target
+/// of 40 is missed and today's figure guarded. Its clipped-black 8-bit noise
+/// puts a third of the pixels at 0; the misses are the faintest stars (peaks
+/// of 10–22 DN), which a 3×3 test at 2.75σ does not separate from that noise
+/// (k = 2.5 with five of nine everywhere finds 33 and makes 1552 detections
+/// on the four frames, against 273 today).
 #[test]
 fn streaming_path_on_real_frames() {
     let (Some(t3), Some(ost)) = (

@@ -9,9 +9,10 @@
 //! * a single dead (dark) pixel inside the core vetoes every window that contains
 //!   it — up to nine windows, i.e. the whole core of a small spot.
 //!
-//! [`CandidateParams::min_count`] relaxes it to "≥ n of 9" (default 5): an
-//! undersampled star (σ ≈ 0.5 px) never has nine pixels above `T`, and a dead
-//! pixel does not defeat the test.
+//! [`CandidateParams::min_count`] relaxes it to "≥ n of 9" (default 6: dead
+//! pixels do not defeat the test), and [`CandidateParams::peak_count`] to
+//! "≥ 5 of 9" at a window whose centre is the largest of its nine: an
+//! undersampled star (σ ≈ 0.5 px) never has six pixels above `T`.
 //!
 //! `T` is global as printed ([`Threshold::Global`], `paper_exact`). The default
 //! is [`Threshold::Local`], a threshold per pixel, `k·σ` above the local
@@ -61,6 +62,9 @@ pub struct CandidateTest {
     pub map: ThresholdMap,
     /// How many of the nine pixels must be `>= T` (9 = eq. 1 as printed).
     pub min_count: u8,
+    /// How many suffice when the centre is the largest of the nine
+    /// ([`CandidateParams::peak_count`]).
+    pub peak_count: u8,
 }
 
 impl CandidateTest {
@@ -69,7 +73,20 @@ impl CandidateTest {
         CandidateTest {
             map: ThresholdMap::Flat(threshold),
             min_count,
+            peak_count: min_count,
         }
+    }
+
+    /// Whether a window with `count` hot pixels passes; `is_peak` (whether its
+    /// centre is `>=` each of its eight neighbours, in stream units) is asked
+    /// only when the count alone does not decide.
+    pub fn passes(&self, count: u32, is_peak: impl FnOnce() -> bool) -> bool {
+        count >= u32::from(self.min_count) || (count >= u32::from(self.peak_count) && is_peak())
+    }
+
+    /// The fewest hot pixels with which any window can pass.
+    pub fn least_count(&self) -> u8 {
+        self.min_count.min(self.peak_count)
     }
 
     /// The flat threshold, if the map is flat.
@@ -205,10 +222,20 @@ pub struct CandidateParams {
     /// `paper_exact` global.
     pub threshold: Threshold,
     /// Pixels of the 3×3 window that must be `>= T`: 9 as printed (eq. 1); the
-    /// default 5 finds undersampled stars (σ ≈ 0.5 px: the four corners of the
-    /// core are at a tenth of the peak) and faint spots whose core dips below
-    /// T in noise, and tolerates dead pixels. Range 1..=9.
+    /// default 6 tolerates dead pixels and finds faint spots whose 3×3 core
+    /// dips below T in noise. Fewer lets thin bridges of hot pixels between
+    /// neighbours pass (two spots 3 FWHM apart: recall 44 % with 5, 87 % with
+    /// 6, 100 % with 7 or 8); more breaks faint streaks and diffraction
+    /// structure into compact false spots (precision on `structured` 96 % with
+    /// 6, 73 % with 7). Range 1..=9.
     pub min_count: u8,
+    /// Pixels that suffice when the window's centre is the largest of its nine
+    /// (a peak): default 5, so that an undersampled star (σ ≈ 0.5 px, its
+    /// four corner pixels at a tenth of the peak) passes. Only at a peak: with
+    /// five of nine everywhere, the thin bridge of hot pixels between two
+    /// spots 3 FWHM apart passes too and the NMS merges them. 9 = off.
+    /// Range 1..=9.
+    pub peak_count: u8,
     /// The background / noise estimate (adaptive threshold, log fit).
     pub background: BackgroundParams,
     /// The tiles of the local threshold ([`Threshold::Local`]).
@@ -219,7 +246,8 @@ impl Default for CandidateParams {
     fn default() -> Self {
         CandidateParams {
             threshold: Threshold::default(),
-            min_count: 5,
+            min_count: 6,
+            peak_count: 5,
             background: BackgroundParams::default(),
             mesh: MeshParams::default(),
         }
@@ -233,6 +261,7 @@ impl CandidateParams {
         CandidateParams {
             threshold: Threshold::Global(128),
             min_count: 9,
+            peak_count: 9,
             background: BackgroundParams::default(),
             mesh: MeshParams::default(),
         }
@@ -244,6 +273,13 @@ impl CandidateParams {
             return Err(Error::invalid(
                 "candidate.min_count",
                 self.min_count,
+                "an integer in [1, 9]",
+            ));
+        }
+        if !(1..=9).contains(&self.peak_count) {
+            return Err(Error::invalid(
+                "candidate.peak_count",
+                self.peak_count,
                 "an integer in [1, 9]",
             ));
         }

@@ -166,7 +166,11 @@ fn roi_has_candidate(px: &[u32], rect: Rect, test: &CandidateTest) -> bool {
                     count += u32::from(hot(x, y));
                 }
             }
-            if count >= u32::from(test.min_count) {
+            let peak = || {
+                let c = px[cy * n + cx];
+                (cy - 1..=cy + 1).all(|y| (cx - 1..=cx + 1).all(|x| px[y * n + x] <= c))
+            };
+            if test.passes(count, peak) {
                 return true;
             }
         }
@@ -495,6 +499,7 @@ impl<B: Backend> Fpga<B> {
         let test = CandidateTest {
             map,
             min_count: self.params.candidate.min_count,
+            peak_count: self.params.candidate.peak_count,
         };
         self.stats.background = bg;
         self.stats.threshold = test.summary();

@@ -247,7 +247,13 @@ pub fn clocked_candidates<P: Pixel>(
                         count += u32::from(*v);
                     }
                 }
-                if count >= u32::from(test.min_count) {
+                let peak = || {
+                    let c = newer[x];
+                    [&older, &newer, &current]
+                        .iter()
+                        .all(|r| r[x - 1..=x + 1].iter().all(|&v| v <= c))
+                };
+                if test.passes(count, peak) {
                     out.push(WindowHit {
                         x: x as u32,
                         y: y as u32,
@@ -353,7 +359,7 @@ pub fn scan_candidates<P: Pixel>(
         },
         None => None,
     };
-    let min = test.min_count;
+    let min = test.least_count();
     for s in scratch.sums.iter_mut() {
         s.clear();
         s.resize(w, 0);
@@ -407,8 +413,19 @@ pub fn scan_candidates<P: Pixel>(
                 continue;
             }
             for (k, &cnt) in blk.iter().enumerate() {
-                if cnt >= min {
-                    let x = bi * BLOCK + k;
+                let x = bi * BLOCK + k;
+                // Whether the centre is the largest of the nine, in stream
+                // units (a shift can make two input values equal), asked
+                // only of the rare windows the count alone does not decide.
+                let peak = || {
+                    let c = scale.to_stream(centre[x].to_u32());
+                    (yc - 1..=yc + 1).all(|r| {
+                        view.row(r)[x - 1..=x + 1]
+                            .iter()
+                            .all(|v| scale.to_stream(v.to_u32()) <= c)
+                    })
+                };
+                if cnt >= min && test.passes(u32::from(cnt), peak) {
                     out.push(WindowHit {
                         x: x as u32,
                         y: yc as u32,
@@ -532,8 +549,11 @@ mod tests {
             for density in [0.02, 0.3, 0.9] {
                 let img = random_image(seed, w, h, density);
                 let scale = StreamScale::new(12, 12).unwrap();
-                for min_count in [7u8, 8, 9] {
-                    let test = CandidateTest::flat(2500, min_count);
+                for (min_count, peak_count) in [(7u8, 7u8), (8, 8), (9, 9), (6, 5), (8, 3)] {
+                    let test = CandidateTest {
+                        peak_count,
+                        ..CandidateTest::flat(2500, min_count)
+                    };
                     let mut slow = Vec::new();
                     for lanes in [1usize, 3, 8] {
                         clocked_candidates(&img.view(), scale, lanes, &test, &mut slow, None);
@@ -560,16 +580,49 @@ mod tests {
         #[test]
         fn fast_and_clocked_agree_on_any_small_image(
             w in 1usize..40, h in 1usize..12, t in 0u32..300, lanes in 1usize..10,
-            min_count in 7u8..=9, px in proptest::collection::vec(0u8..=255, 480)
+            min_count in 1u8..=9, peak_count in 1u8..=9,
+            px in proptest::collection::vec(0u8..=255, 480)
         ) {
             let img = Image::from_fn(w, h, |x, y| px[(y * w + x) % px.len()]);
             let scale = StreamScale::new(8, 8).unwrap();
-            let test = CandidateTest::flat(t, min_count);
+            let test = CandidateTest { peak_count, ..CandidateTest::flat(t, min_count) };
             let mut slow = Vec::new();
             clocked_candidates(&img.view(), scale, lanes, &test, &mut slow, None);
             let mut fast = Vec::new();
             scan_candidates(&img.view(), scale, &test, &mut ScanScratch::default(), &mut fast);
             prop_assert_eq!(fast, slow);
+        }
+    }
+
+    /// Five hot pixels pass at a peak and nowhere else: a plus whose centre is
+    /// the largest is a candidate, the same plus with a brighter arm is not
+    /// (with `min_count` 6), in the clocked model and the fast scan alike.
+    #[test]
+    fn five_of_nine_pass_only_at_a_peak() {
+        for (centre, arm, expect) in [(200u8, 150u8, true), (150, 200, false)] {
+            let img = Image::from_fn(9, 9, |x, y| match (x, y) {
+                (4, 4) => centre,
+                (3, 4) | (5, 4) | (4, 3) | (4, 5) => arm,
+                _ => 10,
+            });
+            let scale = StreamScale::new(8, 8).unwrap();
+            let test = CandidateTest {
+                peak_count: 5,
+                ..CandidateTest::flat(100, 6)
+            };
+            let mut slow = Vec::new();
+            clocked_candidates(&img.view(), scale, 8, &test, &mut slow, None);
+            let mut fast = Vec::new();
+            scan_candidates(
+                &img.view(),
+                scale,
+                &test,
+                &mut ScanScratch::default(),
+                &mut fast,
+            );
+            assert_eq!(fast, slow);
+            let at_centre = slow.iter().any(|h| (h.x, h.y) == (4, 4));
+            assert_eq!(at_centre, expect, "centre {centre}, arms {arm}: {slow:?}");
         }
     }
 }

@@ -193,6 +193,7 @@ fn fast_scan_equals_clocked_model_with_a_mesh() {
         let test = CandidateTest {
             map: ThresholdMap::Mesh(m),
             min_count: 8,
+            peak_count: 5,
         };
         let (mut slow, mut fast) = (Vec::new(), Vec::new());
         clocked_candidates(&img.view(), scale, 8, &test, &mut slow, None);

@@ -119,6 +119,7 @@ pub fn record(
                 None => ThresholdMap::Flat(v.threshold),
             },
             min_count: params.candidate.min_count,
+            peak_count: params.candidate.peak_count,
         };
         let mut beats = Vec::new();
         let mut clocked = Vec::new();

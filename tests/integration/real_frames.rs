@@ -173,13 +173,14 @@ fn openstartracker_matched_stars_are_found() {
 }
 
 /// The streaming path, f64 reference and fixed-point model, with their
-/// defaults (local mesh threshold, six of nine pixels or five at a peak):
-/// tetra3 158 of 163 (target ≥ 155); openstartracker 25 of 44 — the target
+/// defaults (local mesh threshold, six of nine pixels or four at a peak):
+/// tetra3 161 of 163 (target ≥ 155); openstartracker 34 of 44 — the target
 /// of 40 is missed and today's figure guarded. Its clipped-black 8-bit noise
 /// puts a third of the pixels at 0; the misses are the faintest stars (peaks
-/// of 10–22 DN), which a 3×3 test at 2.75σ does not separate from that noise
-/// (k = 2.5 with five of nine everywhere finds 33 and makes 1552 detections
-/// on the four frames, against 273 today).
+/// of 10–22 DN), and the path makes 1294 detections on the four frames
+/// (`auto`: 81), most of them noise peaks: its 3×3 test cannot separate
+/// those stars from that noise (with five at a peak: 25 found, 273
+/// detections, and paper 2's 15 dB scene loses 8 of 6400 spots).
 #[test]
 fn streaming_path_on_real_frames() {
     let (Some(t3), Some(ost)) = (
@@ -202,7 +203,7 @@ fn streaming_path_on_real_frames() {
             "{method:?}: the hot pixel at (540, 256) is reported"
         );
         assert!(
-            found >= 27,
+            found >= 34,
             "{method:?}: openstartracker {found} of {stars}"
         );
     }

@@ -11,7 +11,7 @@
 //!
 //! [`CandidateParams::min_count`] relaxes it to "≥ n of 9" (default 6: dead
 //! pixels do not defeat the test), and [`CandidateParams::peak_count`] to
-//! "≥ 5 of 9" at a window whose centre is the largest of its nine: an
+//! "≥ 4 of 9" at a window whose centre is the largest of its nine: an
 //! undersampled star (σ ≈ 0.5 px) never has six pixels above `T`.
 //!
 //! `T` is global as printed ([`Threshold::Global`], `paper_exact`). The default
@@ -230,10 +230,11 @@ pub struct CandidateParams {
     /// 6, 73 % with 7). Range 1..=9.
     pub min_count: u8,
     /// Pixels that suffice when the window's centre is the largest of its nine
-    /// (a peak): default 5, so that an undersampled star (σ ≈ 0.5 px, its
-    /// four corner pixels at a tenth of the peak) passes. Only at a peak: with
-    /// five of nine everywhere, the thin bridge of hot pixels between two
-    /// spots 3 FWHM apart passes too and the NMS merges them. 9 = off.
+    /// (a peak): default 4, so that an undersampled star (σ ≈ 0.5 px, its
+    /// four corner pixels at a tenth of the peak) passes, and the faintest
+    /// spots of paper 2's 15 dB scene (5 lost 8 of 6400 of them). Only at a
+    /// peak: with so few everywhere, the thin bridge of hot pixels between
+    /// two spots 3 FWHM apart passes too and the NMS merges them. 9 = off.
     /// Range 1..=9.
     pub peak_count: u8,
     /// The background / noise estimate (adaptive threshold, log fit).
@@ -247,7 +248,7 @@ impl Default for CandidateParams {
         CandidateParams {
             threshold: Threshold::default(),
             min_count: 6,
-            peak_count: 5,
+            peak_count: 4,
             background: BackgroundParams::default(),
             mesh: MeshParams::default(),
         }

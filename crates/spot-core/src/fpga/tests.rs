@@ -693,14 +693,14 @@ fn small_spots_4_to_7_px_at_8_and_12_bit() {
     }
     // NOTES item 5: eq. (1)'s all-nine test misses spots under ~3 px. σ = 0.5
     // (Ø 3 px at 6σ): the corner pixels of the core are at 0.1 of the peak, so
-    // no window has nine (or six) pixels above T; the default's five of nine at
+    // no window has nine (or six) pixels above T; the default's four of nine at
     // a peak finds most of them (and the real undersampled stars of
     // tetra3-starfield).
     let t = small_spot_tally(8, 0.5, 599);
     println!("{}", t.row("8-bit σ 0.50 (former detector limit)"));
     assert!(
         t.found * 10 >= t.truths * 8,
-        "σ 0.5 spots with five of nine pixels above T at a peak: {}/{}",
+        "σ 0.5 spots with four of nine pixels above T at a peak: {}/{}",
         t.found,
         t.truths
     );

@@ -438,7 +438,7 @@ pub fn scan_candidates<P: Pixel>(
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::image::Image;
     use proptest::prelude::*;
@@ -536,6 +536,20 @@ mod tests {
         })
     }
 
+    /// The candidates of the fast scan and of the clocked model (`lanes` per
+    /// clock) of one image: `(fast, slow)`.
+    pub(crate) fn both_scans<P: Pixel>(
+        view: &ImageView<'_, P>,
+        scale: StreamScale,
+        lanes: usize,
+        test: &CandidateTest,
+    ) -> (Vec<WindowHit>, Vec<WindowHit>) {
+        let (mut fast, mut slow) = (Vec::new(), Vec::new());
+        clocked_candidates(view, scale, lanes, test, &mut slow, None);
+        scan_candidates(view, scale, test, &mut ScanScratch::default(), &mut fast);
+        (fast, slow)
+    }
+
     #[test]
     fn fast_scan_equals_clocked_model() {
         for (seed, w, h) in [
@@ -554,17 +568,8 @@ mod tests {
                         peak_count,
                         ..CandidateTest::flat(2500, min_count)
                     };
-                    let mut slow = Vec::new();
                     for lanes in [1usize, 3, 8] {
-                        clocked_candidates(&img.view(), scale, lanes, &test, &mut slow, None);
-                        let mut fast = Vec::new();
-                        scan_candidates(
-                            &img.view(),
-                            scale,
-                            &test,
-                            &mut ScanScratch::default(),
-                            &mut fast,
-                        );
+                        let (fast, slow) = both_scans(&img.view(), scale, lanes, &test);
                         assert_eq!(
                             fast, slow,
                             "seed {seed} {w}x{h} density {density} min {min_count} lanes {lanes}"
@@ -586,10 +591,7 @@ mod tests {
             let img = Image::from_fn(w, h, |x, y| px[(y * w + x) % px.len()]);
             let scale = StreamScale::new(8, 8).unwrap();
             let test = CandidateTest { peak_count, ..CandidateTest::flat(t, min_count) };
-            let mut slow = Vec::new();
-            clocked_candidates(&img.view(), scale, lanes, &test, &mut slow, None);
-            let mut fast = Vec::new();
-            scan_candidates(&img.view(), scale, &test, &mut ScanScratch::default(), &mut fast);
+            let (fast, slow) = both_scans(&img.view(), scale, lanes, &test);
             prop_assert_eq!(fast, slow);
         }
     }
@@ -610,16 +612,7 @@ mod tests {
                 peak_count: 5,
                 ..CandidateTest::flat(100, 6)
             };
-            let mut slow = Vec::new();
-            clocked_candidates(&img.view(), scale, 8, &test, &mut slow, None);
-            let mut fast = Vec::new();
-            scan_candidates(
-                &img.view(),
-                scale,
-                &test,
-                &mut ScanScratch::default(),
-                &mut fast,
-            );
+            let (fast, slow) = both_scans(&img.view(), scale, 8, &test);
             assert_eq!(fast, slow);
             let at_centre = slow.iter().any(|h| (h.x, h.y) == (4, 4));
             assert_eq!(at_centre, expect, "centre {centre}, arms {arm}: {slow:?}");

@@ -6,7 +6,7 @@ use super::*;
 use crate::fpga::candidate::{CandidateTest, ThresholdMap};
 use crate::fpga::mesh::{MeshParams, estimate_mesh};
 use crate::fpga::scale::StreamScale;
-use crate::fpga::stream::{ScanScratch, clocked_candidates, scan_candidates};
+use crate::fpga::stream::tests::both_scans;
 use crate::fpga::surface_fit::tests::SplitMixRng;
 use crate::fpga::tests::GaussScene;
 use crate::geom::Point;
@@ -195,15 +195,7 @@ fn fast_scan_equals_clocked_model_with_a_mesh() {
             min_count: 8,
             peak_count: 5,
         };
-        let (mut slow, mut fast) = (Vec::new(), Vec::new());
-        clocked_candidates(&img.view(), scale, 8, &test, &mut slow, None);
-        scan_candidates(
-            &img.view(),
-            scale,
-            &test,
-            &mut ScanScratch::default(),
-            &mut fast,
-        );
+        let (fast, slow) = both_scans(&img.view(), scale, 8, &test);
         assert!(!slow.is_empty());
         assert_eq!(fast, slow, "tile {tile}");
     }

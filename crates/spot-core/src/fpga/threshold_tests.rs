@@ -21,6 +21,17 @@ fn local() -> FpgaParams {
     p
 }
 
+/// One frame through the fixed-point model or the f64 reference, with
+/// [`local`] parameters.
+fn locate_local(fixed: bool, view: crate::image::FrameView<'_>) -> crate::spot::Detections {
+    if fixed {
+        FpgaFixed::new(local()).unwrap().locate(view, None)
+    } else {
+        FpgaReference::new(local()).unwrap().locate(view, None)
+    }
+    .unwrap()
+}
+
 /// (found within 1.5 px, spots reported that match no truth).
 fn score(d: &Detections, truth: &[(f64, f64, f64)]) -> (usize, usize) {
     let near = |p: Point| truth.iter().any(|t| p.distance(Point::new(t.0, t.1)) < 1.5);
@@ -86,16 +97,7 @@ fn no_false_spots_on_gradients_or_vignetting() {
     for (k, (name, bg)) in cases.iter().enumerate() {
         let (img, truth) = scene8(40 + k as u64, 320, 60.0, 3.0, bg);
         for fixed in [false, true] {
-            let d = if fixed {
-                FpgaFixed::new(local())
-                    .unwrap()
-                    .locate(img.view().into(), None)
-            } else {
-                FpgaReference::new(local())
-                    .unwrap()
-                    .locate(img.view().into(), None)
-            }
-            .unwrap();
+            let d = locate_local(fixed, img.view().into());
             let (found, false_spots) = score(&d, &truth);
             println!(
                 "{name} (fixed {fixed}): {found}/{} found, {false_spots} false",
@@ -164,16 +166,7 @@ fn all_four_spots_of_a_plain_16_bit_frame() {
     };
     let img = s.render_u16(&mut rng, 65535.0);
     for fixed in [false, true] {
-        let d = if fixed {
-            FpgaFixed::new(local())
-                .unwrap()
-                .locate(img.view().into(), None)
-        } else {
-            FpgaReference::new(local())
-                .unwrap()
-                .locate(img.view().into(), None)
-        }
-        .unwrap();
+        let d = locate_local(fixed, img.view().into());
         assert_eq!(score(&d, &spots), (4, 0), "fixed {fixed}: {:?}", d.spots);
     }
 }

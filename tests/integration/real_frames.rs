@@ -124,9 +124,9 @@ fn openstartracker(method: MethodKind, dir: &Path) -> (usize, usize) {
     (stars, found)
 }
 
-/// `auto` on tetra3: 162 of 163 within 1.5 px, RMS 0.193 px (issue target
-/// ≥ 160 and ≤ 0.188 px — the RMS target is missed by 0.005 px and guarded
-/// here at today's value); the hot pixel is no star.
+/// `auto` on tetra3: 163 of 163 within 1.5 px, RMS 0.194 px (issue target
+/// ≥ 160 and ≤ 0.188 px — the RMS target is missed by 0.006 px and guarded
+/// here); the hot pixel is no star.
 #[test]
 fn tetra3_catalogue_stars_are_found() {
     let Some(dir) = data_dir("tetra3-starfield") else {

@@ -27,7 +27,9 @@ use crate::geom::Rect;
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
 #[cfg_attr(feature = "serde", serde(default))]
 pub struct DeblendParams {
-    /// Most components in one joint fit, 1..=4. Default 4.
+    /// Most components in one joint fit (the candidate's own and its
+    /// neighbours'), 1..=8. Default 8: a star tracker's groups hold up to five
+    /// stars, and each neighbour left out of the model pulls the fit.
     pub max_components: usize,
     /// A seed rises this many σ of the smoothed noise above the background. Default 5.
     pub seed_sigma: f64,
@@ -90,32 +92,39 @@ impl DeblendParams {
         check::in_range("deblend.max_reduced_chi2", self.max_reduced_chi2, 1.0, 1e12)
     }
 
-    /// Whether the `K + 1` fit `split` describes the data (see
-    /// [`DeblendParams::max_reduced_chi2`]); asked of a split, not of a prune.
-    pub(crate) fn adequate(&self, split: &GroupFit) -> bool {
-        let dof = split.pixels.saturating_sub(split.parameters()).max(1) as f64;
-        split.cost / dof <= self.max_reduced_chi2
+    /// Whether the fit `grown` (after one or more splits) describes the data
+    /// (see [`DeblendParams::max_reduced_chi2`]); asked of a split, not of a prune.
+    pub(crate) fn adequate(&self, grown: &GroupFit) -> bool {
+        let dof = grown.pixels.saturating_sub(grown.parameters()).max(1) as f64;
+        grown.cost / dof <= self.max_reduced_chi2
     }
 
-    /// Whether the `K + 1` fit `split` replaces the `K` fit `base`.
-    pub(crate) fn accepts(&self, base: &GroupFit, split: &GroupFit) -> bool {
+    /// Whether the fit `more`, one component more than `base`, describes the
+    /// data significantly better: its cost is lower by the information
+    /// criterion's penalty and by [`DeblendParams::min_explained`] of `base`'s
+    /// excess cost.
+    pub(crate) fn significant(&self, base: &GroupFit, more: &GroupFit) -> bool {
         let n = base.pixels.max(2) as f64;
-        let fall = base.cost - split.cost;
+        let fall = base.cost - more.cost;
         let excess = base.cost - (base.pixels.saturating_sub(base.parameters())) as f64;
-        // `fall` may be NaN for a failed fit: a split is accepted only when every
-        // comparison holds.
-        let significant = fall > self.penalty * 3.0 * n.ln() && fall >= self.min_explained * excess;
-        if !significant {
-            return false;
-        }
-        let total: f64 = split.components.iter().map(|c| c.flux).sum();
-        let min_d = self.min_separation * split.sigma;
-        split.components.iter().enumerate().all(|(a, ca)| {
-            ca.flux >= self.min_flux_fraction * total
-                && split.components[a + 1..]
-                    .iter()
-                    .all(|cb| (ca.x - cb.x).hypot(ca.y - cb.y) >= min_d)
-        })
+        // `fall` is NaN for a failed fit: significant only when both comparisons hold.
+        fall > self.penalty * 3.0 * n.ln() && fall >= self.min_explained * excess
+    }
+
+    /// Whether component `a` of `fit` is a spot of its own, not a patch on a
+    /// neighbour: at least [`DeblendParams::min_flux_fraction`] of the group's
+    /// flux and [`DeblendParams::min_separation`] widths from every other
+    /// component.
+    pub(crate) fn distinct(&self, fit: &GroupFit, a: usize) -> bool {
+        let total: f64 = fit.components.iter().map(|c| c.flux).sum();
+        let min_d = self.min_separation * fit.sigma;
+        let ca = &fit.components[a];
+        ca.flux >= self.min_flux_fraction * total
+            && fit
+                .components
+                .iter()
+                .enumerate()
+                .all(|(b, cb)| b == a || (ca.x - cb.x).hypot(ca.y - cb.y) >= min_d)
     }
 }
 

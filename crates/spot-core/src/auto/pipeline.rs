@@ -245,7 +245,7 @@ impl AutoLocator {
                     continue;
                 }
             }
-            if let Some(job) = self.job(view, cand, &candidates, sat, sd) {
+            if let Some(job) = self.job(view, cand, sat, sd) {
                 jobs.push(job);
             }
         }
@@ -258,6 +258,27 @@ impl AutoLocator {
         }
         for job in &mut jobs {
             self.settle(job, noise, sd);
+        }
+        if self.params.gain.is_none() {
+            // Settling adds the components the first fits lacked (a crowded
+            // group's fifth star): when the κ of the settled groups is lower,
+            // the first one was inflated by those misfits, and every group is
+            // refitted under the settled κ for its uncertainties. When it is
+            // higher (on real point-spread functions κ also absorbs the
+            // profile's mismatch, and its median over a few bright stars
+            // scatters by 2–3×), the first estimate stands.
+            let settled = pooled_kappa(&jobs, noise.background_var);
+            if settled < 0.9 * noise.kappa {
+                noise.kappa = settled;
+                let limits = self.params.fit.limits();
+                for job in &mut jobs {
+                    if let Some(f) = job.fit.take() {
+                        job.fit = refit(job, &f, noise, &limits).or(Some(f));
+                    }
+                }
+            }
+        }
+        for job in &jobs {
             out.spots.extend(job_spots(job));
         }
         if let Some(t) = trace {
@@ -368,12 +389,11 @@ impl AutoLocator {
     }
 
     /// The fit window of a candidate, its seeds and the start of its joint fit.
-    /// The neighbours are the other candidates whose peak lies in the window.
+    /// The neighbours are the window's other seeds (nuisance components).
     fn job<P: Pixel>(
         &mut self,
         view: ImageView<'_, P>,
         cand: &Candidate,
-        all: &[Candidate],
         sat: u32,
         sd: f64,
     ) -> Option<Job> {
@@ -418,21 +438,21 @@ impl AutoLocator {
             level,
             p.deblend.merge_distance,
         );
-        let mut others: Vec<Seed> = all
-            .iter()
-            .filter(|o| {
-                o.bbox != cand.bbox && rect.contains_point(o.peak_x as f64, o.peak_y as f64)
-            })
-            .map(|o| {
-                let (x, y) = (o.peak_x - rect.x, o.peak_y - rect.y);
-                Seed {
-                    x: x as f64,
-                    y: y as f64,
-                    height: self.smoothed[y * rect.width + x],
-                }
-            })
-            .collect();
-        others.sort_by(|a, b| b.height.total_cmp(&a.height));
+        // The neighbours: every other seed of the window (the light of other
+        // candidates, each star of a neighbouring group, not only its peak),
+        // fitted as nuisance components so their wings neither pull the
+        // candidate's centre nor inflate its residuals.
+        let others: Vec<Seed> = seeds(
+            &self.smoothed,
+            rect.width,
+            rect.height,
+            Rect::new(0, 0, rect.width, rect.height),
+            level,
+            p.deblend.merge_distance,
+        )
+        .into_iter()
+        .filter(|s| !own_box.contains_point(s.x, s.y))
+        .collect();
         if own.is_empty() {
             let peak = Seed {
                 x: (cand.peak_x - rect.x) as f64,
@@ -446,11 +466,16 @@ impl AutoLocator {
         let n_own = own.len();
         let room = cap - n_own;
         own.extend(others.into_iter().take(room));
+        // The candidate's area holds all its seeds' light: each spot of a
+        // group of k is about 1/√k as wide. A start as wide as the group
+        // gives every component the whole group's flux, and the first steps
+        // throw the brightest one out of the window.
+        let width = (sigma0 / (n_own as f64).sqrt()).max(p.fit.min_sigma);
         let flux =
-            |s: &Seed| (s.height * 2.0 * std::f64::consts::PI * (sigma0 * sigma0 + 0.5)).max(1.0);
+            |s: &Seed| (s.height * 2.0 * std::f64::consts::PI * (width * width + 0.5)).max(1.0);
         let start = Start {
             plane: (plane.b0, plane.gx, plane.gy),
-            sigma: sigma0,
+            sigma: width,
             components: own.iter().map(|s| (s.x, s.y, flux(s))).collect(),
         };
         Some(Job {
@@ -474,7 +499,8 @@ impl AutoLocator {
         };
         let mut current = refit(job, &first, noise, &limits).unwrap_or(first);
         let d = self.params.deblend.clone();
-        // Prune: an own component the data do not need goes.
+        // Prune: an own component the data do not need, or one that is no
+        // spot of its own (a sliver of a neighbour's flux), goes.
         while job.own > 1 {
             let weakest = (0..job.own)
                 .min_by(|&a, &b| {
@@ -486,14 +512,21 @@ impl AutoLocator {
             let mut start = start_from(&current);
             start.components.remove(weakest);
             match psf_fit::fit(&job.window, &start, noise, &limits) {
-                Some(fewer) if !d.accepts(&fewer, &current) => {
+                Some(fewer)
+                    if !d.significant(&fewer, &current) || !d.distinct(&current, weakest) =>
+                {
                     current = fewer;
                     job.own -= 1;
                 }
                 _ => break,
             }
         }
-        // Split: one more component where the residual asks for it.
+        // Split: one more component where the residual asks for it, while
+        // each one lowers the cost significantly and is a spot of its own. A
+        // group of five needs four splits before its model fits, so only the
+        // end of the sequence must describe the data; when it does not (a
+        // beam that is simply not Gaussian), every split is undone.
+        let (before, own_before) = (current.clone(), job.own);
         while d.split && current.components.len() < d.max_components {
             let Some(seed) = self.residual_peak(job, &current, sd) else {
                 break;
@@ -505,12 +538,19 @@ impl AutoLocator {
                 .components
                 .insert(job.own, (seed.x, seed.y, f.max(1.0)));
             match psf_fit::fit(&job.window, &start, noise, &limits) {
-                Some(more) if d.accepts(&current, &more) && d.adequate(&more) => {
+                Some(more)
+                    if d.significant(&current, &more)
+                        && more.converged
+                        && (0..=job.own).all(|a| d.distinct(&more, a)) =>
+                {
                     current = more;
                     job.own += 1;
                 }
                 _ => break,
             }
+        }
+        if job.own > own_before && !d.adequate(&current) {
+            (current, job.own) = (before, own_before);
         }
         job.fit = Some(current);
     }
@@ -735,19 +775,36 @@ fn refit(job: &Job, fit: &GroupFit, noise: NoiseModel, limits: &FitLimits) -> Op
     psf_fit::fit(&job.window, &start_from(fit), noise, limits)
 }
 
-/// `κ = Σ (r²/(1 − h) − v₀) / Σ s` over every fit of the frame, at least 0;
-/// 0 when the frame's spots carry too little signal to tell.
+/// The shot-noise term `κ` of the frame: the signal-weighted median over its
+/// fits of each fit's `Σ (r²/(1 − h) − v₀) / Σ s`, at least 0; 0 when the
+/// frame's spots carry too little signal to tell. A median, not the ratio of
+/// the sums: a group the model does not describe (a missed neighbour, a
+/// non-Gaussian beam) has residuals far above its noise, and in a ratio of
+/// sums one such bright group would inflate every spot's variance, weaken
+/// every split test and make every reported σ too large.
 fn pooled_kappa(jobs: &[Job], background_var: f64) -> f64 {
-    let (mut excess, mut signal) = (0.0, 0.0);
-    for f in jobs.iter().filter_map(|j| j.fit.as_ref()) {
-        excess += f.excess.0;
-        signal += f.excess.1;
+    let mut per_fit: Vec<(f64, f64)> = jobs
+        .iter()
+        .filter_map(|j| j.fit.as_ref().map(|f| (j, f)))
+        // A fit pressed against the narrowest width is a hot pixel or a
+        // track, not a spot: its residuals say nothing about the camera.
+        .filter(|(j, f)| f.excess.1 > 0.0 && f.sigma > NARROWEST * j.min_sigma)
+        .map(|(_, f)| f)
+        .map(|f| (f.excess.0 / f.excess.1, f.excess.1))
+        .collect();
+    let signal: f64 = per_fit.iter().map(|&(_, s)| s).sum();
+    if signal <= 100.0 * background_var.sqrt() {
+        return 0.0;
     }
-    if signal > 100.0 * background_var.sqrt() {
-        (excess / signal).max(0.0)
-    } else {
-        0.0
+    per_fit.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut seen = 0.0;
+    for &(kappa, s) in &per_fit {
+        seen += s;
+        if seen >= 0.5 * signal {
+            return kappa.max(0.0);
+        }
     }
+    0.0
 }
 
 /// The candidate's own components of a settled job, as spots.
@@ -761,7 +818,15 @@ fn job_spots(job: &Job) -> Vec<Spot> {
         return Vec::new();
     }
     let mut spots = Vec::with_capacity(job.own);
-    for (a, c) in fit.components.iter().enumerate().take(job.own) {
+    for (a, c) in fit.components.iter().enumerate() {
+        // The candidate's own components, and any neighbour's that the fit
+        // moved into the candidate's box (the star a seed of this box lost to
+        // a neighbour's seed is reported by no other job); a component the
+        // fit emptied has no light and is no spot.
+        let own = a < job.own || job.own_box.contains_point(c.x, c.y);
+        if !own || c.flux <= 0.0 {
+            continue;
+        }
         let mut s = Spot::new(
             c.x + job.rect.x as f64,
             c.y + job.rect.y as f64,
@@ -861,8 +926,10 @@ fn centroid_fallback(job: &Job) -> Option<Spot> {
     })
 }
 
-/// Drops the fainter of two spots closer than half a pixel (two candidates'
-/// fits that converged on one spot).
+/// Of two spots closer than half a pixel (two candidates' fits that
+/// converged on one spot), keeps the better determined one: the smaller
+/// position uncertainty (a neighbour's fit that shares one width with a wide
+/// beam describes the spot worse than the spot's own fit), else the brighter.
 fn dedupe(spots: &mut Vec<Spot>) {
     spots.sort_by(|a, b| a.y.total_cmp(&b.y));
     let mut keep = vec![true; spots.len()];
@@ -873,13 +940,27 @@ fn dedupe(spots: &mut Vec<Spot>) {
             }
             if keep[a] && keep[b] && (spots[a].x - spots[b].x).hypot(spots[a].y - spots[b].y) < 0.5
             {
-                let weaker = if spots[a].flux >= spots[b].flux { b } else { a };
+                let weaker = if better(&spots[a], &spots[b]) { b } else { a };
                 keep[weaker] = false;
             }
         }
     }
     let mut it = keep.iter();
     spots.retain(|_| *it.next().unwrap_or(&true));
+}
+
+/// Whether `a` is at least as well determined as `b` (see [`dedupe`]).
+fn better(a: &Spot, b: &Spot) -> bool {
+    let spread = |s: &Spot| match (s.sigma_x, s.sigma_y) {
+        (Some(x), Some(y)) if x.is_finite() && y.is_finite() => Some(x.hypot(y)),
+        _ => None,
+    };
+    match (spread(a), spread(b)) {
+        (Some(sa), Some(sb)) if sa != sb => sa < sb,
+        (Some(_), None) => true,
+        (None, Some(_)) => false,
+        _ => a.flux >= b.flux,
+    }
 }
 
 impl Locator for AutoLocator {

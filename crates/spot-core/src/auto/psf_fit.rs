@@ -38,7 +38,7 @@ use nalgebra::{SMatrix, SVector};
 use std::f64::consts::FRAC_1_SQRT_2;
 
 /// Most components fitted jointly in one window.
-pub const MAX_COMPONENTS: usize = 4;
+pub const MAX_COMPONENTS: usize = 8;
 
 /// Parameters before the components: `b₀, b_x, b_y, s`.
 const HEAD: usize = 4;
@@ -188,6 +188,10 @@ pub fn fit(
         2 => fit_n::<10>(window, start, noise, limits),
         3 => fit_n::<13>(window, start, noise, limits),
         4 => fit_n::<16>(window, start, noise, limits),
+        5 => fit_n::<19>(window, start, noise, limits),
+        6 => fit_n::<22>(window, start, noise, limits),
+        7 => fit_n::<25>(window, start, noise, limits),
+        8 => fit_n::<28>(window, start, noise, limits),
         _ => None,
     }
 }
@@ -224,12 +228,18 @@ fn fit_n<const N: usize>(
     let pixels = window.used.iter().filter(|&&u| u).count();
     let dof = pixels.saturating_sub(N).max(1) as f64;
     let scale = (s.cost / dof).max(1.0);
-    let cov = s.normals.jtj.try_inverse()?;
+    let cov = covariance(&s.normals.jtj, &p)?;
     let excess = model.excess_variance(&p, &cov);
     let mut components = Vec::with_capacity(k);
     for c in 0..k {
         let b = HEAD + 3 * c;
-        let sd = |i: usize| (cov[(i, i)] * scale).max(0.0).sqrt();
+        let sd = |i: usize| {
+            if idle(&p, i) {
+                f64::INFINITY
+            } else {
+                (cov[(i, i)] * scale).max(0.0).sqrt()
+            }
+        };
         components.push(Component {
             x: p[b],
             y: p[b + 1],
@@ -252,6 +262,35 @@ fn fit_n<const N: usize>(
         excess,
         p: p.iter().copied().collect(),
     })
+}
+
+/// Whether parameter `i` is the centre of a component that ended at zero
+/// flux: the data say nothing about where a spot of no light is.
+fn idle<const N: usize>(p: &SVector<f64, N>, i: usize) -> bool {
+    i >= HEAD && (i - HEAD) % 3 != 2 && p[HEAD + 3 * ((i - HEAD) / 3) + 2] <= 0.0
+}
+
+/// `(JᵀWJ)⁻¹` at `p`. The centres of components at zero flux have no
+/// information (their rows of `JᵀWJ` are zero), so they are left out of the
+/// inverse and get zero rows: the rest of the group keeps its covariance
+/// instead of the whole fit failing on a singular matrix.
+fn covariance<const N: usize>(
+    jtj: &SMatrix<f64, N, N>,
+    p: &SVector<f64, N>,
+) -> Option<SMatrix<f64, N, N>> {
+    if !(0..N).any(|i| idle(p, i)) {
+        return jtj.try_inverse();
+    }
+    let active: Vec<usize> = (0..N).filter(|&i| !idle(p, i)).collect();
+    let n = active.len();
+    let inv = nalgebra::DMatrix::from_fn(n, n, |a, b| jtj[(active[a], active[b])]).try_inverse()?;
+    let mut cov = SMatrix::<f64, N, N>::zeros();
+    for (a, &i) in active.iter().enumerate() {
+        for (b, &j) in active.iter().enumerate() {
+            cov[(i, j)] = inv[(a, b)];
+        }
+    }
+    Some(cov)
 }
 
 /// `ΔΦ` of one axis for every component, with its derivatives by the centre and the width.
@@ -613,5 +652,38 @@ mod tests {
         let mean = pulls.iter().sum::<f64>() / n;
         let sd = (pulls.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
         assert!((0.9..1.1).contains(&sd), "pull std {sd}");
+    }
+
+    #[test]
+    fn a_component_at_zero_flux_leaves_the_rest_of_the_group() {
+        // One real spot and a seed on empty background: the fit empties the
+        // seed, whose centre then has no information. The group keeps its
+        // covariance instead of failing on a singular matrix.
+        let values = render(25, 21, &[(9.3, 10.2, 4000.0)], 1.3, 20.0);
+        let win = Window {
+            width: 25,
+            height: 21,
+            used: vec![true; values.len()],
+            values,
+            saturation: f64::INFINITY,
+        };
+        let start = Start {
+            plane: (20.0, 0.0, 0.0),
+            sigma: 1.5,
+            components: vec![(9.0, 10.0, 3000.0), (20.0, 10.0, 500.0)],
+        };
+        let noise = NoiseModel {
+            background_var: 1.0,
+            kappa: 0.0,
+        };
+        let f = fit(&win, &start, noise, &limits()).expect("the group survives");
+        let (spot, empty) = (f.components[0], f.components[1]);
+        assert!(
+            (spot.x - 9.3).abs() < 1e-4 && (spot.y - 10.2).abs() < 1e-4,
+            "{spot:?}"
+        );
+        assert!(spot.std_x.is_finite() && spot.std_x > 0.0, "{spot:?}");
+        assert_eq!(empty.flux, 0.0, "{empty:?}");
+        assert!(empty.std_x.is_infinite() && empty.std_y.is_infinite());
     }
 }

@@ -184,3 +184,95 @@ fn binary_blocks_are_not_spots_and_small_saturated_stars_are() {
     assert!(near(14.3, 12.6) && near(44.7, 30.2), "{:?}", found.spots);
     assert_eq!(found.spots.len(), 2, "blocks reported: {:?}", found.spots);
 }
+
+#[test]
+fn a_group_of_five_is_fitted_whole_and_its_sigma_is_calibrated() {
+    // Five σ = 1.5 px stars 7–8 px apart (≈ 2 FWHM; a star tracker's crowded group,
+    // more than the old cap of four components) among isolated stars, shot
+    // noise known (gain 0.5 e⁻/DN, so κ = 2): every star within a tenth of a
+    // pixel, and the frame's κ, measured from the fits, close to 2 — a group
+    // the model fits badly must not inflate every spot's variance.
+    let mut rng = TestRng::new(5);
+    let group = [
+        (30.0, 30.0, 60000.0, 1.5),
+        (37.0, 31.5, 40000.0, 1.5),
+        (31.0, 37.5, 30000.0, 1.5),
+        (23.4, 33.5, 50000.0, 1.5),
+        (35.5, 24.0, 25000.0, 1.5),
+    ];
+    let lone = [(70.2, 20.6, 50000.0, 1.5), (72.7, 50.1, 30000.0, 1.5)];
+    let spots: Vec<_> = group.iter().chain(&lone).copied().collect();
+    let img = frame_u16(96, 64, &spots, 200.0, 0.0, 0.5, 4.0, 65535, &mut rng);
+    let mut trace = Trace::default();
+    let mut auto = AutoLocator::new(AutoParams::default()).unwrap();
+    let found = auto
+        .locate(FrameView::from(img.view()), Some(&mut trace))
+        .unwrap();
+    assert_eq!(found.spots.len(), spots.len(), "{:?}", found.spots);
+    for t in &spots {
+        let d = found
+            .spots
+            .iter()
+            .map(|s| (s.x - t.0).hypot(s.y - t.1))
+            .fold(f64::INFINITY, f64::min);
+        assert!(d < 0.1, "{t:?} missed by {d:.3} px: {:?}", found.spots);
+    }
+    let kappa: f64 = trace
+        .notes
+        .iter()
+        .find_map(|n| n.split("κ = ").nth(1))
+        .and_then(|r| r.split(' ').next())
+        .and_then(|v| v.parse().ok())
+        .expect("κ in the trace");
+    assert!((1.5..2.7).contains(&kappa), "κ = {kappa}");
+}
+
+#[test]
+fn the_frame_kappa_is_the_median_fit_not_the_worst() {
+    // Three fits agree on κ ≈ 1; one misfit group has a hundred times the
+    // excess per DN of signal. The ratio of sums would be ≈ 34.
+    let fit = |excess: f64, signal: f64| GroupFit {
+        components: Vec::new(),
+        sigma: 1.5,
+        background: 0.0,
+        cost: 0.0,
+        pixels: 100,
+        converged: true,
+        excess: (excess, signal),
+        p: Vec::new(),
+    };
+    let jobs: Vec<Job> = [(1000.0, 1000.0), (1100.0, 1000.0), (900.0, 1000.0)]
+        .into_iter()
+        .chain([(100_000.0, 1000.0)])
+        .map(|(e, s)| Job {
+            window: Window::default(),
+            rect: Rect::new(0, 0, 1, 1),
+            own_box: Rect::new(0, 0, 1, 1),
+            own: 1,
+            start: Start {
+                plane: (0.0, 0.0, 0.0),
+                sigma: 1.5,
+                components: Vec::new(),
+            },
+            fit: Some(fit(e, s)),
+            candidate: Candidate {
+                bbox: Rect::new(0, 0, 1, 1),
+                cutout: Rect::new(0, 0, 1, 1),
+                area: 1,
+                peak: 1,
+                peak_x: 0,
+                peak_y: 0,
+                flux: 1.0,
+                background: 0.0,
+                gradient_x: 0.0,
+                gradient_y: 0.0,
+                saturated: 0,
+                maxima: 1,
+                flags: Flags::default(),
+            },
+            min_sigma: 0.3,
+        })
+        .collect();
+    let kappa = pooled_kappa(&jobs, 1.0);
+    assert!((0.9..=1.1).contains(&kappa), "κ = {kappa}");
+}

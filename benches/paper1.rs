@@ -21,8 +21,9 @@ use spot_core::track::TrackerParams;
 
 use common::{check, led_frames, median_ms, memory_read};
 
-const METHODS: [(MethodKind, f64); 4] = [
+const METHODS: [(MethodKind, f64); 5] = [
     // Accuracy each method must reach on the frame before it is timed, px.
+    (MethodKind::Auto, 0.05),
     (MethodKind::Adaptive, 0.05),
     (MethodKind::Zernike, 0.2),
     (MethodKind::Gauss, 0.2),
@@ -93,6 +94,7 @@ fn paper1(c: &mut Criterion) {
         "{:<34} {:>9.3} {:>12.1}",
         "memory read (sum of all pixels)", mem, 1.0
     );
+    let mut full_ms = Vec::new();
     for (k, _, l) in locs.iter_mut() {
         let full = median_ms(n, || {
             std::hint::black_box(l.locate(view, None).unwrap());
@@ -100,6 +102,7 @@ fn paper1(c: &mut Criterion) {
         let in_roi = median_ms(n, || {
             std::hint::black_box(l.locate_in(view, roi, None).unwrap());
         });
+        full_ms.push((*k, full));
         println!(
             "{:<34} {:>9.3} {:>12.1}",
             format!("{k} full frame"),
@@ -111,6 +114,16 @@ fn paper1(c: &mut Criterion) {
             format!("{k} tracked ROI (locate_in)"),
             in_roi,
             in_roi / mem
+        );
+    }
+    // Issue 12's speed target: the default within 1.2× the adaptive path on
+    // paper 1's frame (it hands each disc to that path).
+    let time_of = |m: MethodKind| full_ms.iter().find(|(k, _)| *k == m).map(|&(_, t)| t);
+    if let (Some(auto), Some(adaptive)) = (time_of(MethodKind::Auto), time_of(MethodKind::Adaptive))
+    {
+        println!(
+            "auto ÷ adaptive, full frame: {:.2} (target ≤ 1.2)",
+            auto / adaptive
         );
     }
     // Repeated updates with the same frame: a target at rest, the steady state

@@ -124,8 +124,8 @@ fn openstartracker(method: MethodKind, dir: &Path) -> (usize, usize) {
     (stars, found)
 }
 
-/// `auto` on tetra3: 163 of 163 within 1.5 px, RMS 0.194 px (issue target
-/// ≥ 160 and ≤ 0.188 px — the RMS target is missed by 0.006 px and guarded
+/// `auto` on tetra3: 163 of 163 within 1.5 px, RMS 0.1915 px (issue target
+/// ≥ 160 and ≤ 0.188 px — the RMS target is missed by 0.004 px and guarded
 /// here); the hot pixel is no star.
 #[test]
 fn tetra3_catalogue_stars_are_found() {

@@ -102,10 +102,27 @@ impl DeblendParams {
     /// Whether the fit `more`, one component more than `base`, describes the
     /// data significantly better: its cost is lower by the information
     /// criterion's penalty and by [`DeblendParams::min_explained`] of `base`'s
-    /// excess cost.
+    /// excess cost. Asked of a split.
     pub(crate) fn significant(&self, base: &GroupFit, more: &GroupFit) -> bool {
+        self.significant_in(base, more, 1.0)
+    }
+
+    /// Whether the data need the component that `current` has and `fewer`
+    /// lacks: [`Self::significant`], with the fall measured in units of
+    /// `current`'s reduced χ² when that exceeds 1 (an F-test). On a spot the
+    /// model does not describe (a laser beam with fringes, a cosmic-ray
+    /// track, the rings of a structured background) every extra component
+    /// lowers the cost, but by little against the misfit that is left.
+    /// Asked of a prune; a split is not held to it, because a crowded group
+    /// fits badly until its last member is in.
+    pub(crate) fn needed(&self, fewer: &GroupFit, current: &GroupFit) -> bool {
+        let dof = current.pixels.saturating_sub(current.parameters()).max(1) as f64;
+        self.significant_in(fewer, current, (current.cost / dof).max(1.0))
+    }
+
+    fn significant_in(&self, base: &GroupFit, more: &GroupFit, unit: f64) -> bool {
         let n = base.pixels.max(2) as f64;
-        let fall = base.cost - more.cost;
+        let fall = (base.cost - more.cost) / unit;
         let excess = base.cost - (base.pixels.saturating_sub(base.parameters())) as f64;
         // `fall` is NaN for a failed fit: significant only when both comparisons hold.
         fall > self.penalty * 3.0 * n.ln() && fall >= self.min_explained * excess

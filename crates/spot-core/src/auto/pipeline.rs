@@ -7,8 +7,12 @@
 //!        ├ ≥ disc.min_saturated saturated pixels → clipped-disc model     adaptive/ (paper 1)
 //!        └ otherwise → window: hot/dead pixels masked                      detect::outliers
 //!                      seeds → joint Gaussian fit on a plane              psf_fit, deblend
-//!  └ shot-noise term κ pooled over the frame's fits, every group refitted
-//!    with it, then the split/prune tests                                   deblend
+//!                      (the candidate's seeds and, as nuisance components,
+//!                      every other seed of the window; up to 8 in all)
+//!  └ shot-noise term κ: signal-weighted median over the frame's fits,
+//!    at most saturation / 1000 e⁻; every group refitted with it, then the
+//!    prune (F-test) and split tests                                        deblend
+//!  └ κ re-measured on the settled groups; when lower, every group refitted
 //! ```
 //!
 //! Every spot says which model gave its position (`model`: `clipped-disc`,
@@ -134,7 +138,8 @@ pub struct AutoParams {
     /// Saturation level, DN; `None` = the storage maximum.
     pub saturation: Option<u32>,
     /// Camera gain, e⁻/DN, when known; `None` = the shot-noise term is
-    /// measured from each frame's fit residuals.
+    /// measured from each frame's fit residuals (bounded by a full well of at
+    /// least 1000 e⁻ at the saturation level).
     pub gain: Option<f64>,
     /// The candidate detector.
     pub detector: DetectorParams,
@@ -254,7 +259,7 @@ impl AutoLocator {
             job.fit = psf_fit::fit(&job.window, &job.start, noise, &limits);
         }
         if self.params.gain.is_none() {
-            noise.kappa = pooled_kappa(&jobs, noise.background_var);
+            noise.kappa = pooled_kappa(&jobs, noise.background_var).min(kappa_ceiling(sat));
         }
         for job in &mut jobs {
             self.settle(job, noise, sd);
@@ -267,7 +272,7 @@ impl AutoLocator {
             // higher (on real point-spread functions κ also absorbs the
             // profile's mismatch, and its median over a few bright stars
             // scatters by 2–3×), the first estimate stands.
-            let settled = pooled_kappa(&jobs, noise.background_var);
+            let settled = pooled_kappa(&jobs, noise.background_var).min(kappa_ceiling(sat));
             if settled < 0.9 * noise.kappa {
                 noise.kappa = settled;
                 let limits = self.params.fit.limits();
@@ -512,9 +517,7 @@ impl AutoLocator {
             let mut start = start_from(&current);
             start.components.remove(weakest);
             match psf_fit::fit(&job.window, &start, noise, &limits) {
-                Some(fewer)
-                    if !d.significant(&fewer, &current) || !d.distinct(&current, weakest) =>
-                {
+                Some(fewer) if !d.needed(&fewer, &current) || !d.distinct(&current, weakest) => {
                     current = fewer;
                     job.own -= 1;
                 }
@@ -773,6 +776,21 @@ fn start_from(fit: &GroupFit) -> Start {
 
 fn refit(job: &Job, fit: &GroupFit, noise: NoiseModel, limits: &FitLimits) -> Option<GroupFit> {
     psf_fit::fit(&job.window, &start_from(fit), noise, limits)
+}
+
+/// The fewest photo-electrons a pixel holds at saturation on any camera this
+/// is for ([`kappa_ceiling`]).
+const MIN_FULL_WELL_E: f64 = 1000.0;
+
+/// The largest shot-noise term a camera can have: `κ` is DN per electron, and
+/// a pixel that saturates at `S` DN holds at least [`MIN_FULL_WELL_E`]
+/// electrons there, so `κ ≤ S / 1000`. Residuals beyond that are the model's
+/// mismatch (a beam that is not quite Gaussian, a cosmic-ray track fitted as a
+/// spot), not photon noise: measured from the frame's own fits, `κ` would
+/// absorb them, every fit would look adequate and a single beam would be split
+/// into a group. Set `gain` when the camera is known.
+fn kappa_ceiling(saturation: u32) -> f64 {
+    saturation as f64 / MIN_FULL_WELL_E
 }
 
 /// The shot-noise term `κ` of the frame: the signal-weighted median over its

@@ -276,3 +276,28 @@ fn the_frame_kappa_is_the_median_fit_not_the_worst() {
     let kappa = pooled_kappa(&jobs, 1.0);
     assert!((0.9..=1.1).contains(&kappa), "κ = {kappa}");
 }
+
+#[test]
+fn a_large_beam_with_fringes_is_one_spot() {
+    // A σ = 20 px laser beam on a 16-bit camera, its profile modulated by
+    // ±16 % etalon fringes: not Gaussian, yet one spot. (With ±20 % fringes,
+    // or an elliptical beam, `auto` still reports a group: the model has one
+    // circular width.)
+    let mut rng = TestRng::new(9);
+    let (w, h, cx, cy, s) = (200usize, 180usize, 101.3, 88.6, 20.0);
+    let data: Vec<u16> = (0..w * h)
+        .map(|k| {
+            let (x, y) = ((k % w) as f64, (k / w) as f64);
+            let r2 = (x - cx).powi(2) + (y - cy).powi(2);
+            let fringe = 1.0 + 0.16 * (0.45 * (x + 0.6 * y)).sin();
+            let mean = 3000.0 + 40000.0 * (-0.5 * r2 / (s * s)).exp() * fringe;
+            let e = rng.poisson(mean * 0.2);
+            (e / 0.2 + 20.0 * rng.normal()).round().clamp(0.0, 65535.0) as u16
+        })
+        .collect();
+    let img = Image::from_vec(w, h, data).unwrap();
+    let found = locate(&img, AutoParams::default());
+    assert_eq!(found.spots.len(), 1, "{:?}", found.spots);
+    let b = &found.spots[0];
+    assert!((b.x - cx).hypot(b.y - cy) < 0.5, "{b:?}");
+}

@@ -837,11 +837,13 @@ fn job_spots(job: &Job) -> Vec<Spot> {
     }
     let mut spots = Vec::with_capacity(job.own);
     for (a, c) in fit.components.iter().enumerate() {
-        // The candidate's own components, and any neighbour's that the fit
-        // moved into the candidate's box (the star a seed of this box lost to
-        // a neighbour's seed is reported by no other job); a component the
-        // fit emptied has no light and is no spot.
-        let own = a < job.own || job.own_box.contains_point(c.x, c.y);
+        // The candidate's own components, and any neighbour's that a
+        // converged fit moved into the candidate's box (the star a seed of
+        // this box lost to a neighbour's seed is reported by no other job; an
+        // unconverged group of eight on a Shack–Hartmann grid drifts its
+        // nuisance components onto side lobes); a component the fit emptied
+        // has no light and is no spot.
+        let own = a < job.own || (fit.converged && job.own_box.contains_point(c.x, c.y));
         if !own || c.flux <= 0.0 {
             continue;
         }

@@ -1,22 +1,37 @@
-//! How many spots a window holds: the seeds of a joint fit, and the test that
-//! adds a component where the data support one more.
+//! How many spots a window holds: the seeds of a joint fit, and the tests
+//! that remove a component the data do not need and add one where they
+//! support one more.
 //!
 //! 1. **Seeds**: local maxima of the 3×3-binomial-smoothed window above the
 //!    background, higher than [`DeblendParams::seed_sigma`] times the smoothed
-//!    noise, merged when closer than [`DeblendParams::merge_distance`].
-//! 2. **Split test**: after a fit with `K` components, the largest peak of the
+//!    noise, merged when closer than [`DeblendParams::merge_distance`]. The
+//!    candidate's seeds are its components; every other seed of the window is
+//!    a nuisance component (a neighbour's light, fitted so that it neither
+//!    pulls the candidate nor inflates its residuals).
+//! 2. **Prune**: the weakest of the candidate's components goes when the fit
+//!    without it is not significantly worse — the cost falls, from the fit
+//!    without to the fit with, by less than the information criterion below,
+//!    measured in units of the fuller fit's reduced χ² when that exceeds 1
+//!    (an F-test: on a spot the model does not describe, every component
+//!    lowers the cost, but by little against the misfit left) — or when it is
+//!    no spot of its own (see below).
+//! 3. **Split test**: after a fit with `K` components, the largest peak of the
 //!    smoothed residual inside the candidate is a new component's start. The
 //!    `K + 1` fit replaces the `K` fit when the likelihood says so — the cost
 //!    (−2 ln L up to a constant) falls by more than the Bayesian information
 //!    criterion's `3·ln n` for three more parameters times
-//!    [`DeblendParams::penalty`] — and the new component is a spot, not a
-//!    patch on a model that does not fit: it carries at least
-//!    [`DeblendParams::min_flux_fraction`] of the group's flux, lies at least
-//!    [`DeblendParams::min_separation`] widths from every other component, and
-//!    the fall explains at least [`DeblendParams::min_explained`] of the `K`
-//!    fit's excess cost over its degrees of freedom, and the `K + 1` model
-//!    describes the data ([`DeblendParams::max_reduced_chi2`]). No fixed distance decides:
-//!    two equal spots 1 FWHM apart are split when the photons show two.
+//!    [`DeblendParams::penalty`] and by at least
+//!    [`DeblendParams::min_explained`] of the `K` fit's excess cost over its
+//!    degrees of freedom —, the fit converged, and every component of the
+//!    candidate is a spot of its own, not a patch on a model that does not
+//!    fit: it carries at least [`DeblendParams::min_flux_fraction`] of the
+//!    group's flux and lies at least [`DeblendParams::min_separation`] widths
+//!    from every other component. Splits repeat while they pass; the last fit
+//!    must describe the data ([`DeblendParams::max_reduced_chi2`]), else every
+//!    split is undone (a crowded group fits badly until its last member is
+//!    in, a beam that is simply not Gaussian never does). No fixed distance
+//!    decides: two equal spots 1 FWHM apart are split when the photons show
+//!    two.
 
 use crate::auto::psf_fit::{GroupFit, MAX_COMPONENTS, Window};
 use crate::error::{Error, check};

@@ -259,7 +259,7 @@ impl AutoLocator {
             job.fit = psf_fit::fit(&job.window, &job.start, noise, &limits);
         }
         if self.params.gain.is_none() {
-            noise.kappa = pooled_kappa(&jobs, noise.background_var).min(kappa_ceiling(sat));
+            noise.kappa = pooled_kappa(&jobs, noise.background_var, sat);
         }
         for job in &mut jobs {
             self.settle(job, noise, sd);
@@ -272,10 +272,9 @@ impl AutoLocator {
             // higher (on real point-spread functions κ also absorbs the
             // profile's mismatch, and its median over a few bright stars
             // scatters by 2–3×), the first estimate stands.
-            let settled = pooled_kappa(&jobs, noise.background_var).min(kappa_ceiling(sat));
+            let settled = pooled_kappa(&jobs, noise.background_var, sat);
             if settled < 0.9 * noise.kappa {
                 noise.kappa = settled;
-                let limits = self.params.fit.limits();
                 for job in &mut jobs {
                     if let Some(f) = job.fit.take() {
                         job.fit = refit(job, &f, noise, &limits).or(Some(f));
@@ -795,20 +794,20 @@ fn kappa_ceiling(saturation: u32) -> f64 {
 
 /// The shot-noise term `κ` of the frame: the signal-weighted median over its
 /// fits of each fit's `Σ (r²/(1 − h) − v₀) / Σ s`, at least 0; 0 when the
-/// frame's spots carry too little signal to tell. A median, not the ratio of
+/// frame's spots carry too little signal to tell; at most the camera's
+/// [`kappa_ceiling`]. A median, not the ratio of
 /// the sums: a group the model does not describe (a missed neighbour, a
 /// non-Gaussian beam) has residuals far above its noise, and in a ratio of
 /// sums one such bright group would inflate every spot's variance, weaken
 /// every split test and make every reported σ too large.
-fn pooled_kappa(jobs: &[Job], background_var: f64) -> f64 {
+fn pooled_kappa(jobs: &[Job], background_var: f64, saturation: u32) -> f64 {
     let mut per_fit: Vec<(f64, f64)> = jobs
         .iter()
         .filter_map(|j| j.fit.as_ref().map(|f| (j, f)))
         // A fit pressed against the narrowest width is a hot pixel or a
         // track, not a spot: its residuals say nothing about the camera.
         .filter(|(j, f)| f.excess.1 > 0.0 && f.sigma > NARROWEST * j.min_sigma)
-        .map(|(_, f)| f)
-        .map(|f| (f.excess.0 / f.excess.1, f.excess.1))
+        .map(|(_, f)| (f.excess.0 / f.excess.1, f.excess.1))
         .collect();
     let signal: f64 = per_fit.iter().map(|&(_, s)| s).sum();
     if signal <= 100.0 * background_var.sqrt() {
@@ -819,7 +818,7 @@ fn pooled_kappa(jobs: &[Job], background_var: f64) -> f64 {
     for &(kappa, s) in &per_fit {
         seen += s;
         if seen >= 0.5 * signal {
-            return kappa.max(0.0);
+            return kappa.clamp(0.0, kappa_ceiling(saturation));
         }
     }
     0.0

@@ -273,7 +273,7 @@ fn the_frame_kappa_is_the_median_fit_not_the_worst() {
             min_sigma: 0.3,
         })
         .collect();
-    let kappa = pooled_kappa(&jobs, 1.0);
+    let kappa = pooled_kappa(&jobs, 1.0, 65535);
     assert!((0.9..=1.1).contains(&kappa), "κ = {kappa}");
 }
 

@@ -66,6 +66,13 @@ pub struct DiscFitParams {
     pub annulus_sigmas: f64,
     /// Largest accepted move of the centre from the circle fit, pixels.
     pub max_shift: f64,
+    /// Outlier rejection: after the fit, a pixel whose residual exceeds this
+    /// share of the disc's visible contrast (`min(H, S − b)`) and six robust
+    /// σ of the residuals (1.4826 × their median absolute value) is left out
+    /// and the disc refitted once — a hot pixel or a cosmic-ray track on the
+    /// edge ramp, which the single-pixel test cannot tell from the ramp, pulls
+    /// the centre by tens of its σ. 0 = no rejection. Default 0.2.
+    pub reject_share: f64,
 }
 
 impl Default for DiscFitParams {
@@ -77,6 +84,7 @@ impl Default for DiscFitParams {
             initial_edge_sigma: 0.8,
             annulus_sigmas: 3.0,
             max_shift: 1.0,
+            reject_share: 0.2,
         }
     }
 }
@@ -101,7 +109,8 @@ impl DiscFitParams {
             10.0,
         )?;
         check::in_range("disc_fit.annulus_sigmas", self.annulus_sigmas, 1.0, 20.0)?;
-        check::positive("disc_fit.max_shift", self.max_shift)
+        check::positive("disc_fit.max_shift", self.max_shift)?;
+        check::in_range("disc_fit.reject_share", self.reject_share, 0.0, 1.0)
     }
 }
 
@@ -131,6 +140,9 @@ pub struct DiscFit {
     /// Whether the centre step fell below the tolerance.
     pub converged: bool,
 }
+
+/// The largest share of its pixels the refinement's outlier rejection drops.
+const REJECT_MOST: f64 = 0.1;
 
 const Z_MAX: f64 = 8.0;
 const TABLE_STEPS: f64 = 256.0;
@@ -272,6 +284,37 @@ impl DiscFitter {
         a_inv * meat * a_inv
     }
 
+    /// Drops the pixels whose residual under `q` exceeds `share` of the
+    /// visible contrast and six robust σ (see [`DiscFitParams::reject_share`]);
+    /// returns how many. Nothing is dropped when more than [`REJECT_MOST`] of
+    /// the pixels or all but 12 would go.
+    fn reject_outliers(&mut self, q: &Vec8, sat: f64, plane: bool, share: f64) -> usize {
+        if share <= 0.0 {
+            return 0;
+        }
+        let residual = |&(x, y, v): &(f64, f64, f64)| v - self.model(q, x, y, sat, plane).0;
+        let mut abs: Vec<f64> = self.pix.iter().map(|p| residual(p).abs()).collect();
+        let robust = 1.4826 * crate::math::median_in_place(&mut abs).unwrap_or(0.0);
+        let contrast = q[5].min(sat - q[4]).max(0.0);
+        let limit = (share * contrast).max(6.0 * robust);
+        let keep: Vec<bool> = self
+            .pix
+            .iter()
+            .map(|p| residual(p).abs() <= limit)
+            .collect();
+        let dropped = keep.iter().filter(|k| !**k).count();
+        // Many such pixels mean the model is wrong (two spots fitted as one
+        // disc), not a few outliers: the fit stands as it is and fails or
+        // falls back on its own terms.
+        let most = (REJECT_MOST * self.pix.len() as f64).max(1.0) as usize;
+        if dropped == 0 || dropped > most || self.pix.len() - dropped < 12 {
+            return 0;
+        }
+        let mut k = keep.iter();
+        self.pix.retain(|_| *k.next().unwrap_or(&true));
+        dropped
+    }
+
     /// Refines `init` on the pixels of `rect` (frame coordinates) for which
     /// `include(x, y)` holds. `None` when too few pixels or the fit diverges.
     #[allow(clippy::too_many_arguments)]
@@ -352,6 +395,18 @@ impl DiscFitter {
             Some(t) if n as f64 * (flat.cost / t.cost).ln() > 2.0 * ln_n => (t, true),
             _ => (flat, false),
         };
+        let fit = if self.reject_outliers(&fit.p, sat, plane, params.reject_share) > 0 {
+            let mut model = DiscModel {
+                fitter: self,
+                sat,
+                plane,
+                tolerance: params.tolerance,
+            };
+            minimize(&mut model, fit.p, &SCHEDULE, params.max_iterations)?
+        } else {
+            fit
+        };
+        let n = self.pix.len();
         let (q, cost, jtj) = (fit.p, fit.cost, fit.normals.jtj);
         let (iterations, converged) = (fit.iterations, fit.converged);
         let cov = self.sandwich(&q, sat, plane, &jtj.try_inverse()?);
@@ -541,6 +596,56 @@ mod tests {
         assert!(
             (0.7..1.4).contains(&(rmse / sigma)),
             "RMSE {rmse}, reported σ {sigma}"
+        );
+    }
+
+    /// Hot pixels on the edge ramp of a clipped disc (the single-pixel test
+    /// cannot tell them from the ramp): with the residual rejection the
+    /// centre stays within a few hundredths of the clean fit; without it, they
+    /// pull it several times further.
+    #[test]
+    fn hot_pixels_on_the_edge_are_rejected() {
+        let truth = Point::new(20.3, 19.7);
+        let disc = Disc {
+            x: truth.x,
+            y: truth.y,
+            diameter: 12.0,
+            edge_sigma: 0.7,
+            plateau: 500.0,
+        };
+        let mut rng = DiscRng::new(7);
+        let mut img: Image<u16> = render(40, 40, &[disc], 10.0, 2.0, 255, &mut rng);
+        // Three full-scale pixels on the ramp's outer half, all on the right.
+        for (x, y) in [(27, 19), (26, 23), (26, 16)] {
+            img.row_mut(y)[x] = 255;
+        }
+        let init = Circle {
+            center: Point::new(truth.x + 0.1, truth.y),
+            radius: 6.2,
+        };
+        let error = |share: f64| {
+            let params = DiscFitParams {
+                reject_share: share,
+                ..DiscFitParams::default()
+            };
+            let fit = DiscFitter::new()
+                .fit(
+                    &img.view(),
+                    img.view().rect(),
+                    |_, _| true,
+                    init,
+                    10.0,
+                    255,
+                    &params,
+                )
+                .unwrap();
+            fit.center.distance(truth)
+        };
+        let (robust, plain) = (error(0.2), error(0.0));
+        assert!(robust < 0.02, "with rejection: error {robust:.4} px");
+        assert!(
+            plain > 3.0 * robust,
+            "without rejection {plain:.4} px, with {robust:.4} px"
         );
     }
 }

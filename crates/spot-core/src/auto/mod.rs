@@ -11,9 +11,11 @@
 //! * otherwise a **joint fit of pixel-integrated Gaussians** on a plane
 //!   background ([`psf_fit`]): every spot that shares the window is a
 //!   component, the number of components decided by the likelihood
-//!   ([`deblend`]), saturated pixels censored, hot and dead pixels masked
-//!   ([`crate::detect::outliers`]), weights from a shot + read noise model whose
-//!   shot term is measured from the frame's own residuals.
+//!   ([`deblend`]), saturated pixels censored, hot and dead pixels and
+//!   cosmic-ray tracks masked — in the data and again in the first fit's
+//!   residual, where a track on a spot's wing stands alone
+//!   ([`crate::detect::outliers`]) — weights from a shot + read noise model
+//!   whose shot term is measured from the frame's own residuals.
 //!
 //! The `model` column says which.
 

@@ -3,12 +3,15 @@
 //! ```text
 //! frame
 //!  └ detector (background mesh, noise, matched filter, k·σ, components)   detect/
-//!     └ per candidate:
-//!        ├ ≥ disc.min_saturated saturated pixels → clipped-disc model     adaptive/ (paper 1)
-//!        └ otherwise → window: hot/dead pixels masked                      detect::outliers
-//!                      seeds → joint Gaussian fit on a plane              psf_fit, deblend
+//!     └ per candidate: binary structures (cosmic-ray tracks, hot-pixel
+//!       clusters), then hot/dead pixels masked                            detect::outliers
+//!        ├ ≥ disc.min_saturated saturated pixels → clipped-disc model on
+//!        │  the patched window (its edge fit drops outlying pixels)        adaptive/ (paper 1)
+//!        └ otherwise → seeds → joint Gaussian fit on a plane              psf_fit, deblend
 //!                      (the candidate's seeds and, as nuisance components,
-//!                      every other seed of the window; up to 8 in all)
+//!                      every other seed of the window; up to 8 in all);
+//!                      what the fit leaves as a binary structure or a lone
+//!                      pixel off by half its peak is masked, the fit rerun
 //!  └ shot-noise term κ: signal-weighted median over the frame's fits,
 //!    at most saturation / 1000 e⁻; every group refitted with it, then the
 //!    prune (F-test) and split tests                                        deblend
@@ -48,7 +51,7 @@ use crate::auto::deblend::{DeblendParams, Seed, seeds, smoothed_excess};
 use crate::auto::psf_fit::{self, FitLimits, GroupFit, NoiseModel, Start, Window};
 use crate::detect::cutout::Candidate;
 use crate::detect::detector::{Detector, DetectorParams};
-use crate::detect::outliers::{OutlierParams, mark_outliers};
+use crate::detect::outliers::{Grid, OutlierParams, mark_binary_structures, mark_outliers};
 use crate::error::{Error, check};
 use crate::geom::Rect;
 use crate::image::{FrameView, Image, ImageView, Pixel, SignalDepth};
@@ -257,6 +260,12 @@ impl AutoLocator {
         let limits = self.params.fit.limits();
         for job in &mut jobs {
             job.fit = psf_fit::fit(&job.window, &job.start, noise, &limits);
+            if self.mask_sharp_residuals(job, sd) {
+                job.fit = match job.fit.take() {
+                    Some(f) => refit(job, &f, noise, &limits).or(Some(f)),
+                    None => psf_fit::fit(&job.window, &job.start, noise, &limits),
+                };
+            }
         }
         if self.params.gain.is_none() {
             noise.kappa = pooled_kappa(&jobs, noise.background_var, sat);
@@ -310,20 +319,16 @@ impl AutoLocator {
         let Ok(sub) = view.sub_view(rect) else {
             return Vec::new();
         };
-        let (values, used) = self.masked(sub, cand, rect, sd);
+        let (values, used) = self.masked(sub, cand, rect, sd, depth.saturation as f64);
+        let plane = plane_in(cand, rect);
         let patched = Image::<P>::from_fn(rect.width, rect.height, |i, j| {
             let idx = j * rect.width + i;
             if used[idx] {
                 sub.get(i, j)
             } else {
-                P::from_f64_clamped(neighbour_median(
-                    &values,
-                    &used,
-                    rect.width,
-                    rect.height,
-                    i,
-                    j,
-                ))
+                P::from_f64_clamped(
+                    neighbour_median(&values, &used, rect.width, i, j).unwrap_or(plane.at(i, j)),
+                )
             }
         })
         .with_depth(depth);
@@ -350,13 +355,16 @@ impl AutoLocator {
             .collect()
     }
 
-    /// The candidate's pixels as `f64` and the mask of its outliers.
+    /// The candidate's pixels as `f64` and the mask of its outliers: binary
+    /// structures (cosmic-ray tracks, clusters of hot pixels), then single hot
+    /// and dead pixels.
     fn masked<P: Pixel>(
         &self,
         sub: ImageView<'_, P>,
         cand: &Candidate,
         rect: Rect,
         sd: f64,
+        saturation: f64,
     ) -> (Vec<f64>, Vec<bool>) {
         let (w, h) = (rect.width, rect.height);
         let values: Vec<f64> = (0..h)
@@ -365,31 +373,98 @@ impl AutoLocator {
             .collect();
         let mut used = vec![true; w * h];
         let plane = plane_in(cand, rect);
-        mark_outliers(
-            &values,
-            w,
-            h,
-            |i, j| plane.at(i, j),
-            sd,
-            &self.params.outliers,
-            &mut used,
-        );
+        let bg = |i: usize, j: usize| plane.at(i, j);
+        let outliers = &self.params.outliers;
+        let grid = Grid {
+            values: &values,
+            width: w,
+            height: h,
+        };
+        mark_binary_structures(grid, bg, sd, saturation, outliers, &mut used);
+        let structure = used.clone();
+        mark_outliers(grid, bg, sd, outliers, &mut used);
         // The candidate's peak (of the 3×3-smoothed pixels, which a lone hot
-        // pixel does not dominate) and its 8 neighbours stay: a star about
-        // one pixel wide (undersampled optics) looks like a hot pixel there.
+        // pixel does not dominate, binary structures replaced by the
+        // background) and its 8 neighbours stay: a star about one pixel wide
+        // (undersampled optics) looks like a hot pixel there.
         let own = Rect::new(
             cand.bbox.x - rect.x,
             cand.bbox.y - rect.y,
             cand.bbox.width,
             cand.bbox.height,
         );
-        let (px, py) = smoothed_peak(&values, w, h, own);
+        let clean: Vec<f64> = (0..w * h)
+            .map(|k| {
+                if structure[k] {
+                    values[k]
+                } else {
+                    bg(k % w, k / w)
+                }
+            })
+            .collect();
+        let (px, py) = smoothed_peak(&clean, w, h, own);
         for j in py.saturating_sub(1)..=(py + 1).min(h - 1) {
             for i in px.saturating_sub(1)..=(px + 1).min(w - 1) {
-                used[j * w + i] = true;
+                used[j * w + i] = structure[j * w + i];
             }
         }
         (values, used)
+    }
+
+    /// Masks what the first fit leaves as a binary structure in its residual
+    /// (a cosmic-ray track or hot pixels on a spot's wing, which share its
+    /// light and so passed the tests on the data); returns whether anything
+    /// was masked. A second spot or a misfit profile leaves a residual with a
+    /// wing and stays: the split test adds it later.
+    fn mask_sharp_residuals(&self, job: &mut Job, sd: f64) -> bool {
+        let Some(fit) = &job.fit else {
+            return false;
+        };
+        let win = &job.window;
+        let (w, h) = (win.width, win.height);
+        let residual: Vec<f64> = (0..w * h)
+            .map(|k| {
+                let (i, j) = (k % w, k / w);
+                let mu = fit.model_at(win, i, j);
+                let plane = fit.plane_at(win, i, j);
+                if win.values[k] >= win.saturation && mu >= win.saturation {
+                    plane
+                } else {
+                    win.values[k] - mu + plane
+                }
+            })
+            .collect();
+        let grid = Grid {
+            values: &residual,
+            width: w,
+            height: h,
+        };
+        let bg = |i: usize, j: usize| fit.plane_at(win, i, j);
+        let outliers = &self.params.outliers;
+        let mut used = win.used.clone();
+        let mut n = mark_binary_structures(grid, bg, sd, f64::INFINITY, outliers, &mut used);
+        // Single pixels: the data's test spares a hot pixel beside a spot's
+        // peak (it cannot tell it from an undersampled star's core); in the
+        // residual it stands alone. Only a pixel off by half the model's peak
+        // and by RESIDUAL_OUTLIER_SIGMA noise σ goes: a real point-spread
+        // function that is not Gaussian leaves isolated residuals at its core
+        // too, but far smaller, and on a faint star the noise alone moves a
+        // pixel by half the peak.
+        let peak = (0..w * h)
+            .map(|k| fit.model_at(win, k % w, k / w) - bg(k % w, k / w))
+            .fold(0.0, f64::max);
+        let mut single = used.clone();
+        mark_outliers(grid, bg, sd, outliers, &mut single);
+        let limit = (RESIDUAL_OUTLIER_SHARE * peak).max(RESIDUAL_OUTLIER_SIGMA * sd);
+        for k in 0..w * h {
+            let off = (residual[k] - bg(k % w, k / w)).abs();
+            if used[k] && !single[k] && off > limit {
+                used[k] = false;
+                n += 1;
+            }
+        }
+        job.window.used = used;
+        n > 0
     }
 
     /// The fit window of a candidate, its seeds and the start of its joint fit.
@@ -408,7 +483,7 @@ impl AutoLocator {
             .bbox
             .expand_clamped(margin, view.width(), view.height());
         let sub = view.sub_view(rect).ok()?;
-        let (values, used) = self.masked(sub, cand, rect, sd);
+        let (values, used) = self.masked(sub, cand, rect, sd, sat as f64);
         let mut window = Window {
             width: rect.width,
             height: rect.height,
@@ -457,11 +532,21 @@ impl AutoLocator {
         .into_iter()
         .filter(|s| !own_box.contains_point(s.x, s.y))
         .collect();
+        let (pi, pj) = (cand.peak_x - rect.x, cand.peak_y - rect.y);
+        if !window.used[pj * rect.width + pi] {
+            // The candidate's peak was a masked structure (a cosmic-ray track,
+            // hot pixels): it holds a spot only where one stands clear of the
+            // noise beside the mask, whose rim smooths over fewer pixels.
+            own.retain(|s| s.height >= MASKED_PEAK_SEED * level);
+            if own.is_empty() {
+                return None;
+            }
+        }
         if own.is_empty() {
             let peak = Seed {
-                x: (cand.peak_x - rect.x) as f64,
-                y: (cand.peak_y - rect.y) as f64,
-                height: cand.peak as f64 - plane.at(cand.peak_x - rect.x, cand.peak_y - rect.y),
+                x: pi as f64,
+                y: pj as f64,
+                height: cand.peak as f64 - plane.at(pi, pj),
             };
             own.push(peak);
         }
@@ -586,6 +671,10 @@ impl AutoLocator {
         .next()
     }
 }
+
+/// A candidate whose peak pixel is masked keeps only seeds this many times
+/// the seed level high (see `job`).
+const MASKED_PEAK_SEED: f64 = 2.0;
 
 /// The noise σ of a 3×3-binomial mean relative to one pixel's: `√Σk²/Σk = 6/16`.
 const SMOOTHED_NOISE_3X3: f64 = 0.375;
@@ -738,6 +827,13 @@ fn smoothed_peak(values: &[f64], w: usize, h: usize, own: Rect) -> (usize, usize
     (best.1, best.2)
 }
 
+/// A single pixel of a fit's residual is an outlier only when it is off by
+/// this share of the model's peak excess (see `mask_sharp_residuals`).
+const RESIDUAL_OUTLIER_SHARE: f64 = 0.5;
+
+/// … and by this many background noise σ.
+const RESIDUAL_OUTLIER_SIGMA: f64 = 10.0;
+
 /// Pixels within 10 % of the peak that make a flat top (see [`sharp_edged`]).
 const FLAT_TOP_PIXELS: usize = 5;
 
@@ -748,7 +844,10 @@ fn start_sigma(cand: &Candidate) -> f64 {
     (0.5 * r).max(0.8)
 }
 
-fn neighbour_median(values: &[f64], used: &[bool], w: usize, h: usize, i: usize, j: usize) -> f64 {
+/// The median of the used 8-neighbours of pixel `(i, j)`; `None` inside a
+/// masked block.
+fn neighbour_median(values: &[f64], used: &[bool], w: usize, i: usize, j: usize) -> Option<f64> {
+    let h = values.len() / w;
     let mut n: Vec<f64> = Vec::with_capacity(8);
     for dj in -1i64..=1 {
         for di in -1i64..=1 {
@@ -762,7 +861,7 @@ fn neighbour_median(values: &[f64], used: &[bool], w: usize, h: usize, i: usize,
             }
         }
     }
-    crate::math::median_in_place(&mut n).unwrap_or(values[j * w + i])
+    crate::math::median_in_place(&mut n)
 }
 
 fn start_from(fit: &GroupFit) -> Start {

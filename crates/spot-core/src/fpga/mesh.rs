@@ -80,7 +80,7 @@ impl MeshParams {
 pub struct MeshTile {
     /// Median of the samples (`mesh_level`).
     pub level: u32,
-    /// The noise σ in Q.4 (`mesh_noise`, see [`half_width_q4`]).
+    /// The noise σ in Q.4 (`mesh_noise`, see `half_width_q4`).
     pub noise: u32,
     /// The tile-centre threshold (`mesh_thr`).
     pub threshold: u32,

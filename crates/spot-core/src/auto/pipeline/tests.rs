@@ -301,3 +301,29 @@ fn a_large_beam_with_fringes_is_one_spot() {
     let b = &found.spots[0];
     assert!((b.x - cx).hypot(b.y - cy) < 0.5, "{b:?}");
 }
+
+#[test]
+fn a_track_beside_a_spot_and_a_hot_pixel_at_its_peak_neither_hide_nor_split_it() {
+    // The hot-pixels family's two failures: a cosmic-ray block 5 px from a
+    // star merged into its candidate (the fit ran onto the block and the star
+    // was dropped with it), and a full-scale pixel beside a star's peak,
+    // which the data's test spares (an undersampled core looks like that)
+    // and the fit split into narrow components.
+    let mut rng = TestRng::new(11);
+    let stars = [(20.4, 20.1, 1700.0, 1.35), (50.6, 21.3, 1700.0, 1.3)];
+    let mut img = frame_u16(72, 40, &stars, 10.0, 0.0, 4.0, 2.0, 255, &mut rng);
+    for (x, y) in [(22, 25), (23, 25), (24, 25), (23, 26), (24, 26), (25, 26)] {
+        img.row_mut(y)[x] = 255;
+    }
+    img.row_mut(20)[51] = 255;
+    let found = locate(&img, AutoParams::default());
+    assert_eq!(found.spots.len(), 2, "{:?}", found.spots);
+    for t in &stars {
+        let d = found
+            .spots
+            .iter()
+            .map(|s| (s.x - t.0).hypot(s.y - t.1))
+            .fold(f64::INFINITY, f64::min);
+        assert!(d < 0.1, "{t:?} missed by {d:.3} px: {:?}", found.spots);
+    }
+}

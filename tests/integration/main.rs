@@ -2,6 +2,7 @@
 //! scenarios, FPGA golden vectors, real-data checks. One test binary; each
 //! module is one subject.
 
+mod auto_outliers;
 mod common;
 mod foundation;
 mod fpga_led_target;

@@ -258,15 +258,24 @@ impl AutoLocator {
             }
         }
         let limits = self.params.fit.limits();
-        for job in &mut jobs {
+        let mut fitted = Vec::with_capacity(jobs.len());
+        for mut job in jobs {
             job.fit = psf_fit::fit(&job.window, &job.start, noise, &limits);
-            if self.mask_sharp_residuals(job, sd) {
+            let reference = unsaturated_fit(&job, noise, &limits).or_else(|| job.fit.clone());
+            let masked = reference.is_some_and(|r| self.mask_sharp_residuals(&mut job, &r, sd));
+            if masked {
+                if !self.has_seed(&job, sd) {
+                    // The candidate was the outlier the residual showed.
+                    continue;
+                }
                 job.fit = match job.fit.take() {
-                    Some(f) => refit(job, &f, noise, &limits).or(Some(f)),
+                    Some(f) => refit(&job, &f, noise, &limits).or(Some(f)),
                     None => psf_fit::fit(&job.window, &job.start, noise, &limits),
                 };
             }
+            fitted.push(job);
         }
+        let mut jobs = fitted;
         if self.params.gain.is_none() {
             noise.kappa = pooled_kappa(&jobs, noise.background_var, sat);
         }
@@ -320,6 +329,14 @@ impl AutoLocator {
             return Vec::new();
         };
         let (values, used) = self.masked(sub, cand, rect, sd, depth.saturation as f64);
+        // A track across a small spot saturates pixels too: the core counted
+        // is what is left once it is masked.
+        let clipped = (0..values.len())
+            .filter(|&k| used[k] && values[k] >= depth.saturation as f64)
+            .count();
+        if clipped < self.params.disc.min_saturated {
+            return Vec::new();
+        }
         let plane = plane_in(cand, rect);
         let patched = Image::<P>::from_fn(rect.width, rect.height, |i, j| {
             let idx = j * rect.width + i;
@@ -403,6 +420,10 @@ impl AutoLocator {
             })
             .collect();
         let (px, py) = smoothed_peak(&clean, w, h, own);
+        if !has_wing(&clean, w, h, (px, py), bg, sd) {
+            // Nothing around the peak: a hot pixel, not a star.
+            return (values, used);
+        }
         for j in py.saturating_sub(1)..=(py + 1).min(h - 1) {
             for i in px.saturating_sub(1)..=(px + 1).min(w - 1) {
                 used[j * w + i] = structure[j * w + i];
@@ -416,10 +437,7 @@ impl AutoLocator {
     /// light and so passed the tests on the data); returns whether anything
     /// was masked. A second spot or a misfit profile leaves a residual with a
     /// wing and stays: the split test adds it later.
-    fn mask_sharp_residuals(&self, job: &mut Job, sd: f64) -> bool {
-        let Some(fit) = &job.fit else {
-            return false;
-        };
+    fn mask_sharp_residuals(&self, job: &mut Job, fit: &GroupFit, sd: f64) -> bool {
         let win = &job.window;
         let (w, h) = (win.width, win.height);
         let residual: Vec<f64> = (0..w * h)
@@ -457,8 +475,13 @@ impl AutoLocator {
         mark_outliers(grid, bg, sd, outliers, &mut single);
         let limit = (RESIDUAL_OUTLIER_SHARE * peak).max(RESIDUAL_OUTLIER_SIGMA * sd);
         for k in 0..w * h {
-            let off = (residual[k] - bg(k % w, k / w)).abs();
-            if used[k] && !single[k] && off > limit {
+            let (i, j) = (k % w, k / w);
+            let off = (residual[k] - bg(i, j)).abs();
+            // A saturated pixel where the spot reaches less than half the
+            // saturation level is a track or a hot pixel, whatever surrounds it.
+            let clipped = win.values[k] >= win.saturation
+                && fit.model_at(win, i, j) - bg(i, j) < 0.5 * (win.saturation - bg(i, j));
+            if used[k] && (!single[k] && off > limit || clipped) {
                 used[k] = false;
                 n += 1;
             }
@@ -642,6 +665,35 @@ impl AutoLocator {
         job.fit = Some(current);
     }
 
+    /// Whether the candidate's box still holds a seed: a local maximum of
+    /// the smoothed used pixels above the seeds' level.
+    fn has_seed(&mut self, job: &Job, sd: f64) -> bool {
+        let win = &job.window;
+        let (cx, cy) = (
+            0.5 * (win.width as f64 - 1.0),
+            0.5 * (win.height as f64 - 1.0),
+        );
+        let (b0, gx, gy) = job.start.plane;
+        let plane = |i: usize, j: usize| b0 + gx * (i as f64 - cx) + gy * (j as f64 - cy);
+        smoothed_excess(win, &win.values, plane, &mut self.smoothed);
+        !self.smoothed_seeds(job, sd).is_empty()
+    }
+
+    /// The seeds of the last smoothed window inside the candidate's box,
+    /// highest first.
+    fn smoothed_seeds(&self, job: &Job, sd: f64) -> Vec<Seed> {
+        let level = self.params.deblend.seed_sigma * sd * SMOOTHED_NOISE_3X3;
+        let win = &job.window;
+        seeds(
+            &self.smoothed,
+            win.width,
+            win.height,
+            job.own_box,
+            level,
+            0.0,
+        )
+    }
+
     /// The highest peak of the smoothed residual inside the candidate's box,
     /// when it rises above the seed level.
     fn residual_peak(&mut self, job: &Job, fit: &GroupFit, sd: f64) -> Option<Seed> {
@@ -658,17 +710,7 @@ impl AutoLocator {
             })
             .collect();
         smoothed_excess(win, &resid, |_, _| 0.0, &mut self.smoothed);
-        let level = self.params.deblend.seed_sigma * sd * SMOOTHED_NOISE_3X3;
-        seeds(
-            &self.smoothed,
-            win.width,
-            win.height,
-            job.own_box,
-            level,
-            0.0,
-        )
-        .into_iter()
-        .next()
+        self.smoothed_seeds(job, sd).into_iter().next()
     }
 }
 
@@ -834,6 +876,41 @@ const RESIDUAL_OUTLIER_SHARE: f64 = 0.5;
 /// … and by this many background noise σ.
 const RESIDUAL_OUTLIER_SIGMA: f64 = 10.0;
 
+/// Whether the brightest pixel of the 3×3 block about `(px, py)` has a
+/// wing: its 4-neighbours hold at least [`CORE_WING_SHARE`] of its excess on
+/// average, and 1.5 noise σ (three σ of a mean of four). A star as narrow as
+/// σ = 0.3 px puts 5 % of its peak into each 4-neighbour; a hot pixel puts
+/// nothing.
+fn has_wing(
+    values: &[f64],
+    w: usize,
+    h: usize,
+    (px, py): (usize, usize),
+    bg: impl Fn(usize, usize) -> f64,
+    sd: f64,
+) -> bool {
+    let excess = |i: usize, j: usize| values[j * w + i] - bg(i, j);
+    let block = (py.saturating_sub(1)..=(py + 1).min(h - 1))
+        .flat_map(|j| (px.saturating_sub(1)..=(px + 1).min(w - 1)).map(move |i| (i, j)));
+    let Some((ci, cj)) = block.max_by(|a, b| excess(a.0, a.1).total_cmp(&excess(b.0, b.1))) else {
+        return true;
+    };
+    let ring: Vec<f64> = [(0i64, -1i64), (-1, 0), (1, 0), (0, 1)]
+        .iter()
+        .map(|&(di, dj)| (ci as i64 + di, cj as i64 + dj))
+        .filter(|&(i, j)| i >= 0 && j >= 0 && i < w as i64 && j < h as i64)
+        .map(|(i, j)| excess(i as usize, j as usize))
+        .collect();
+    if ring.is_empty() {
+        return true;
+    }
+    let wing = ring.iter().sum::<f64>() / ring.len() as f64;
+    wing >= CORE_WING_SHARE * excess(ci, cj) && wing >= 1.5 * sd
+}
+
+/// See [`has_wing`].
+const CORE_WING_SHARE: f64 = 0.03;
+
 /// Pixels within 10 % of the peak that make a flat top (see [`sharp_edged`]).
 const FLAT_TOP_PIXELS: usize = 5;
 
@@ -862,6 +939,26 @@ fn neighbour_median(values: &[f64], used: &[bool], w: usize, i: usize, j: usize)
         }
     }
     crate::math::median_in_place(&mut n)
+}
+
+/// The first fit again without the window's saturated pixels, when it has
+/// some: the reference `mask_sharp_residuals` judges them by. A cosmic-ray
+/// track saturates pixels on a spot that does not; the censored likelihood
+/// then lifts the whole model to meet them, while the spot's unsaturated
+/// pixels alone say where it really peaks.
+fn unsaturated_fit(job: &Job, noise: NoiseModel, limits: &FitLimits) -> Option<GroupFit> {
+    let win = &job.window;
+    let clipped = |k: usize| win.used[k] && win.values[k] >= win.saturation;
+    if !(0..win.values.len()).any(clipped) {
+        return None;
+    }
+    let mut unclipped = win.clone();
+    for k in 0..win.values.len() {
+        if clipped(k) {
+            unclipped.used[k] = false;
+        }
+    }
+    psf_fit::fit(&unclipped, &job.start, noise, limits)
 }
 
 fn start_from(fit: &GroupFit) -> Start {

@@ -128,14 +128,17 @@ pub fn mark_outliers(
 /// `background`. It is binary when its peak excess `P` is at least
 /// [`BINARY_MIN_PEAK_SIGMA`] noise σ (so that a wing would stand out of the
 /// noise), at least [`BINARY_MIN_TOP`] of its pixels reach half of `P` or the
-/// `saturation` level, and at most one pixel of it or of its 1-pixel rim lies
-/// between 5 % and 50 % of `P`, and its top does not fit in a 2 × 2 box. No
-/// optical spot looks like that: for a Gaussian the ring between two contour
-/// levels has the area `2πσ² ln(ratio)` whatever its amplitude (≈ 14σ²
-/// between 5 % and 50 %), so a saturated star keeps a wing, and a star
-/// narrower than a pixel (σ ≤ 0.5 px), which may light a 2 × 2 block and
-/// nothing around it, is too compact; a track deposited into whole pixels
-/// falls from its top straight to the background. Pixels already unused are left out. The rim of
+/// `saturation` level, at most one pixel of it or of its 1-pixel rim lies
+/// between 5 % and 50 % of `P`, and a top of three or four pixels does not fit
+/// in a 2 × 2 box. No optical spot looks like that: for a Gaussian the ring
+/// between two contour levels has the area `2πσ² ln(ratio)` whatever its
+/// amplitude (≈ 14σ² between 5 % and 50 %), so a saturated star keeps a wing;
+/// a star narrower than a pixel (σ ≤ 0.5 px) centred near a pixel corner
+/// lights a 2 × 2 block and nothing around it, and is spared; centred on an
+/// edge between two pixels it still puts ≥ 5 % of their light into the pixels
+/// beside them for σ ≥ 0.3 px (narrower optics are outside the envelope). A
+/// track deposited into whole pixels falls from its top straight to the
+/// background. Pixels already unused are left out. The rim of
 /// a marked structure is marked too (a track's end pixels carry part of a
 /// deposit).
 pub fn mark_binary_structures(
@@ -175,7 +178,7 @@ pub fn mark_binary_structures(
             .copied()
             .filter(|&k| excess[k] >= 0.5 * peak || values[k] >= saturation)
             .collect();
-        if top.len() < BINARY_MIN_TOP || fits_in_2x2(&top, w) {
+        if top.len() < BINARY_MIN_TOP || top.len() > 2 && fits_in_2x2(&top, w) {
             continue;
         }
         let rim = rim_of(&members, w, h, &lit);
@@ -204,10 +207,9 @@ pub fn mark_binary_structures(
 /// background: below it a wing at 5 % of the peak would drown in the noise.
 pub const BINARY_MIN_PEAK_SIGMA: f64 = 60.0;
 
-/// A binary structure has at least this many pixels at its top, and does not
-/// fit in a 2 × 2 box: fewer, or so compact, may be a star narrower than a
-/// pixel (single pixels are the single-pixel test's).
-pub const BINARY_MIN_TOP: usize = 3;
+/// A binary structure has at least this many pixels at its top (a single
+/// pixel is the single-pixel test's).
+pub const BINARY_MIN_TOP: usize = 2;
 
 /// Whether the pixels `members` lie within a 2 × 2 box: a star narrower
 /// than a pixel (σ ≤ 0.5 px) centred on a pixel corner lights four pixels and

@@ -308,7 +308,9 @@ fn a_track_beside_a_spot_and_a_hot_pixel_at_its_peak_neither_hide_nor_split_it()
     // star merged into its candidate (the fit ran onto the block and the star
     // was dropped with it), and a full-scale pixel beside a star's peak,
     // which the data's test spares (an undersampled core looks like that)
-    // and the fit split into narrow components.
+    // and the fit split into narrow components. Hot pixels alone, whose
+    // lack of a wing the 3×3 protection of a candidate's peak once ignored,
+    // are no spots.
     let mut rng = TestRng::new(11);
     let stars = [(20.4, 20.1, 1700.0, 1.35), (50.6, 21.3, 1700.0, 1.3)];
     let mut img = frame_u16(72, 40, &stars, 10.0, 0.0, 4.0, 2.0, 255, &mut rng);
@@ -316,7 +318,16 @@ fn a_track_beside_a_spot_and_a_hot_pixel_at_its_peak_neither_hide_nor_split_it()
         img.row_mut(y)[x] = 255;
     }
     img.row_mut(20)[51] = 255;
-    let found = locate(&img, AutoParams::default());
+    // Lone hot pixels and a vertical pair of them, far from both: no spots.
+    for (x, y) in [(36, 32), (40, 8), (64, 30)] {
+        img.row_mut(y)[x] = 255;
+    }
+    img.row_mut(30)[8] = 255;
+    img.row_mut(31)[8] = 255;
+    // As the 8-bit frames of the hot-pixels family store it.
+    let img8 = Image::<u8>::from_fn(72, 40, |x, y| img.view().get(x, y) as u8);
+    let mut auto = AutoLocator::new(AutoParams::default()).unwrap();
+    let found = auto.locate(FrameView::from(img8.view()), None).unwrap();
     assert_eq!(found.spots.len(), 2, "{:?}", found.spots);
     for t in &stars {
         let d = found

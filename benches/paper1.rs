@@ -122,8 +122,32 @@ fn paper1(c: &mut Criterion) {
     if let (Some(auto), Some(adaptive)) = (time_of(MethodKind::Auto), time_of(MethodKind::Adaptive))
     {
         println!(
-            "auto ÷ adaptive, full frame: {:.2} (target ≤ 1.2)",
+            "auto ÷ adaptive, full frame: {:.2} from the medians above (target ≤ 1.2)",
             auto / adaptive
+        );
+    }
+    // The same ratio from interleaved calls (auto, adaptive, auto, …): on a
+    // shared machine the load drifts between the two blocks above, not
+    // between two calls a few milliseconds apart.
+    let at = |m: MethodKind| locs.iter().position(|(k, _, _)| *k == m);
+    if let (Some(a), Some(b)) = (at(MethodKind::Auto), at(MethodKind::Adaptive)) {
+        let mut ratios: Vec<f64> = (0..n)
+            .map(|_| {
+                let mut time = |i: usize| {
+                    let s = std::time::Instant::now();
+                    std::hint::black_box(locs[i].2.locate(view, None).unwrap());
+                    s.elapsed().as_secs_f64()
+                };
+                let ta = time(a);
+                ta / time(b)
+            })
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        println!(
+            "auto ÷ adaptive, full frame, interleaved: median {:.2}, quartiles {:.2}–{:.2} (target ≤ 1.2)",
+            ratios[n / 2],
+            ratios[n / 4],
+            ratios[3 * n / 4]
         );
     }
     // Repeated updates with the same frame: a target at rest, the steady state

@@ -121,14 +121,20 @@ pub struct DiscParams {
     /// Gaussians fitted with the censored likelihood). 0 = never. Default 20.
     pub min_saturated: usize,
     /// Paper 1's pipeline for the disc (its saturation is set from `auto`'s).
+    /// Its defaults, except that the prescreen is off: it runs on the
+    /// surroundings of one detector candidate, which a second detection pass
+    /// would only find again (on paper 1's frame of 12 discs it made `auto`
+    /// 1.30× the adaptive path's time instead of 1.19×).
     pub adaptive: AdaptiveParams,
 }
 
 impl Default for DiscParams {
     fn default() -> Self {
+        let mut adaptive = AdaptiveParams::default();
+        adaptive.prescreen.enabled = false;
         DiscParams {
             min_saturated: 20,
-            adaptive: AdaptiveParams::default(),
+            adaptive,
         }
     }
 }

@@ -1045,7 +1045,7 @@ fn job_spots(job: &Job) -> Vec<Spot> {
         // nuisance components onto side lobes); a component the fit emptied
         // has no light and is no spot.
         let own = a < job.own || (fit.converged && job.own_box.contains_point(c.x, c.y));
-        if !own || c.flux <= 0.0 {
+        if !own || c.flux <= 0.0 || pinned(c, &job.window) {
             continue;
         }
         let mut s = Spot::new(
@@ -1082,6 +1082,15 @@ fn job_spots(job: &Job) -> Vec<Spot> {
         spots.push(s);
     }
     spots
+}
+
+/// Whether component `c` ended on the bound of its window that the fit holds
+/// centres to (half a pixel beyond the outer pixels): the light it fits comes
+/// from beyond the window — the wing of a source outside the frame, or a
+/// neighbour's — and its centre is not determined.
+fn pinned(c: &psf_fit::Component, win: &Window) -> bool {
+    let at = |v: f64, hi: f64| v <= -0.5 + 1e-9 || v >= hi - 0.5 - 1e-9;
+    at(c.x, win.width as f64) || at(c.y, win.height as f64)
 }
 
 /// Whether a used pixel within 3σ of component `c` reached the saturation level.

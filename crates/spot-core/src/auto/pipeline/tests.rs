@@ -338,3 +338,19 @@ fn a_track_beside_a_spot_and_a_hot_pixel_at_its_peak_neither_hide_nor_split_it()
         assert!(d < 0.1, "{t:?} missed by {d:.3} px: {:?}", found.spots);
     }
 }
+
+#[test]
+fn the_wing_of_a_source_outside_the_frame_is_no_spot() {
+    // A wide beam centred beyond the frame's corner lights the corner with a
+    // smooth slope; the fit's centre runs to the window's bound, where no
+    // centre is determined. Only the star is a spot.
+    let mut rng = TestRng::new(13);
+    let sources = [(-12.0, -10.0, 3.0e5, 10.0), (40.3, 33.6, 3000.0, 1.3)];
+    let img = frame_u16(64, 56, &sources, 10.0, 0.0, 4.0, 1.0, 255, &mut rng);
+    let img8 = Image::<u8>::from_fn(64, 56, |x, y| img.view().get(x, y) as u8);
+    let mut auto = AutoLocator::new(AutoParams::default()).unwrap();
+    let found = auto.locate(FrameView::from(img8.view()), None).unwrap();
+    assert_eq!(found.spots.len(), 1, "{:?}", found.spots);
+    let s = &found.spots[0];
+    assert!((s.x - 40.3).hypot(s.y - 33.6) < 0.1, "{s:?}");
+}

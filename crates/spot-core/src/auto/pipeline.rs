@@ -994,14 +994,18 @@ fn kappa_ceiling(saturation: u32) -> f64 {
     saturation as f64 / MIN_FULL_WELL_E
 }
 
-/// The shot-noise term `κ` of the frame: the signal-weighted median over its
-/// fits of each fit's `Σ (r²/(1 − h) − v₀) / Σ s`, at least 0; 0 when the
-/// frame's spots carry too little signal to tell; at most the camera's
-/// [`kappa_ceiling`]. A median, not the ratio of
-/// the sums: a group the model does not describe (a missed neighbour, a
-/// non-Gaussian beam) has residuals far above its noise, and in a ratio of
-/// sums one such bright group would inflate every spot's variance, weaken
-/// every split test and make every reported σ too large.
+/// The shot-noise term `κ` of the frame: the weighted median over its fits of
+/// each fit's `Σ (r²/(1 − h) − v₀) / Σ s`, at least 0; 0 when the frame's
+/// spots carry too little signal to tell; at most the camera's
+/// [`kappa_ceiling`]. A median, not the ratio of the sums: a group the model
+/// does not describe (a missed neighbour, a non-Gaussian beam, the wing of a
+/// source beyond the frame) has residuals far above its noise, and in a ratio
+/// of sums one such bright group would inflate every spot's variance, weaken
+/// every split test and make every reported σ too large. A fit weighs its
+/// signal, the precision of its own estimate, but no more than the median
+/// fit's signal: the misfits are the bright ones (a mismatch grows with the
+/// amplitude, photon noise with its root), and one beam wing holding more
+/// light than eight stars together must not be the median.
 fn pooled_kappa(jobs: &[Job], background_var: f64, saturation: u32) -> f64 {
     let mut per_fit: Vec<(f64, f64)> = jobs
         .iter()
@@ -1015,11 +1019,15 @@ fn pooled_kappa(jobs: &[Job], background_var: f64, saturation: u32) -> f64 {
     if signal <= 100.0 * background_var.sqrt() {
         return 0.0;
     }
+    let mut weights: Vec<f64> = per_fit.iter().map(|&(_, s)| s).collect();
+    weights.sort_by(f64::total_cmp);
+    let cap = weights[weights.len() / 2];
+    let total: f64 = weights.iter().map(|&s| s.min(cap)).sum();
     per_fit.sort_by(|a, b| a.0.total_cmp(&b.0));
     let mut seen = 0.0;
     for &(kappa, s) in &per_fit {
-        seen += s;
-        if seen >= 0.5 * signal {
+        seen += s.min(cap);
+        if seen >= 0.5 * total {
             return kappa.clamp(0.0, kappa_ceiling(saturation));
         }
     }

@@ -124,9 +124,10 @@ fn openstartracker(method: MethodKind, dir: &Path) -> (usize, usize) {
     (stars, found)
 }
 
-/// `auto` on tetra3: 163 of 163 within 1.5 px, RMS 0.1915 px (issue target
-/// ≥ 160 and ≤ 0.188 px — the RMS target is missed by 0.004 px and guarded
-/// here); the hot pixel is no star.
+/// `auto` on tetra3: 163 of 163 within 1.5 px, RMS 0.1939 px (issue target
+/// ≥ 160 and ≤ 0.188 px — the RMS target is missed by 0.006 px and guarded
+/// here; it was 0.1915 while the frame's shot-noise term sat at its ceiling,
+/// set by the brightest, least Gaussian stars); the hot pixel is no star.
 #[test]
 fn tetra3_catalogue_stars_are_found() {
     let Some(dir) = data_dir("tetra3-starfield") else {

@@ -242,7 +242,10 @@ pub(crate) fn is_hot<P: Pixel>(
 /// A spot in a component whose peak is a hot pixel (a hot pixel on a spot's
 /// wing or next to it): the brightest pixel of the component's box that is
 /// not itself hot, stands more than 4 noise σ above `bg` and has at least two
-/// 4-neighbours above 1σ (a spot is wider than a pixel; lone noise is not).
+/// 4-neighbours above 2σ (a spot is wider than a pixel: the neighbours of a
+/// 4σ peak of width σ ≥ 1 px hold ≥ 2.4σ; lone noise is not, and on the
+/// one-sided noise of a clipped black level, where 4σ excursions are a hundred
+/// times as common as for Gaussian noise, neighbours above 1σ are a coin toss).
 /// Returns its `(value, x, y)`; `None` when the component is the hot pixel alone.
 pub(crate) fn spot_beside_hot_peak<P: Pixel>(
     view: ImageView<'_, P>,
@@ -262,7 +265,7 @@ pub(crate) fn spot_beside_hot_peak<P: Pixel>(
             let lit = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)]
                 .iter()
                 .filter_map(|&(dx, dy)| view.get_checked(x as i64 + dx, y as i64 + dy))
-                .filter(|&n| n.to_f64() - b > noise)
+                .filter(|&n| n.to_f64() - b > 2.0 * noise)
                 .count();
             if lit >= 2 && !pixel_is_hot(view, x, y, b, ratio, noise) {
                 best = Some((v, x, y));

@@ -185,10 +185,8 @@ impl Detector {
         if !self.candidates.is_empty() {
             // Re-measured without the spots' cut-outs.
             let cutouts = self.candidates.iter().map(|c| c.cutout);
-            let (quantum, smoothed) = (self.stats.quantum, self.stats.smoothed_noise);
-            self.stats.noise = self
-                .noise
-                .raw_sigma(cutouts, quantum, smoothed, self.stats.noise);
+            let quantum = self.stats.quantum;
+            self.stats.noise = self.noise.raw_sigma(cutouts, quantum, self.stats.noise);
         }
         &self.candidates
     }
@@ -205,9 +203,9 @@ impl Detector {
             .sample(view, &self.mesh, &mut self.smoother, taps);
         self.stats.smoothed_noise = smoothed;
         self.stats.smoothed_offset = offset;
-        self.stats.noise =
-            self.noise
-                .raw_sigma(std::iter::empty(), quantum, smoothed, self.stats.noise);
+        self.stats.noise = self
+            .noise
+            .raw_sigma(std::iter::empty(), quantum, self.stats.noise);
         self.stats.threshold = self.params.threshold.level(smoothed, quantum);
     }
 

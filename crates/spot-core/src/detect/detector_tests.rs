@@ -531,3 +531,34 @@ fn false_spot_density_is_uniform_up_to_the_border() {
         "border density {db:.2e}/px vs interior {di:.2e}/px"
     );
 }
+
+/// The raw noise handed to the estimators is the pixels' own, not the mesh's
+/// misfit: under vignetting the bilinear mesh is off by about 1 DN, three
+/// times the smoothed noise of a σ ≈ 1 DN frame, and the σ derived from the
+/// smoothed frame's spread about the mesh came out 2.6× too large (every
+/// reported uncertainty with it). Noise 0.6–1.5 DN (the integer-lattice case)
+/// on a background falling from 40 to 16 DN towards the corners.
+#[test]
+fn vignetting_does_not_pass_for_noise() {
+    let (w, h) = (256usize, 256usize);
+    let mut rng = TestRng::new(31);
+    for s in [0.6, 1.0, 1.5] {
+        let mut data = render_f64(w, h, 0.0, &[], s, &mut rng);
+        let rc2 = (128.0f64 * 128.0) * 2.0;
+        for (i, v) in data.iter_mut().enumerate() {
+            let (x, y) = ((i % w) as f64 - 127.5, (i / w) as f64 - 127.5);
+            *v += 40.0 * (1.0 - 0.6 * (x * x + y * y) / rc2);
+        }
+        let img = quantize::<u8>(w, h, &data, 255);
+        let mut det = Detector::new(DetectorParams::default()).unwrap();
+        det.detect(img.view(), 255, None);
+        // Rounding adds 1/12 DN² to what a fit's residuals show.
+        let truth = (s * s + 1.0 / 12.0f64).sqrt();
+        let est = det.stats().noise;
+        println!("vignetting, σ {s}: noise {est:.3} (true {truth:.3})");
+        assert!(
+            (est / truth - 1.0).abs() < 0.1,
+            "σ {s}: {est:.3} vs {truth:.3}"
+        );
+    }
+}

@@ -7,7 +7,11 @@
 //! assuming white noise. The raw σ reported (and handed to the estimators) is
 //! re-measured after detection without the samples inside the cut-outs; where
 //! the raw MAD is stuck on the integer lattice (σ < 2 quantisation steps) it is
-//! derived from the smoothed σ and the kernel's white-noise gain.
+//! derived from the smoothed σ and the kernel's white-noise gain — the smoothed
+//! σ measured then from second differences along the rows (blind to the
+//! background: the mesh's interpolation error under vignetting, ~1 DN, is three
+//! times the smoothed noise of a 1 DN frame, and about the mesh it would pass
+//! for noise).
 
 use crate::detect::background::BackgroundMesh;
 use crate::detect::smooth::{Smoother, binomial};
@@ -21,6 +25,10 @@ pub(crate) struct NoiseSampler {
     raw: Vec<f32>,
     /// Background-subtracted smoothed pixels on the grid, DN.
     smoothed: Vec<f32>,
+    /// Per grid point: the second difference `s(x) − 2s(x + L) + s(x + 2L)`
+    /// of the smoothed frame along its row, `L` the first multiple of the grid
+    /// step no shorter than the kernel (NaN where `x + 2L` is off the grid).
+    curvature: Vec<f32>,
     /// The raw samples left after excluding the cut-outs.
     kept: Vec<f32>,
     scratch: SelectScratch,
@@ -41,6 +49,7 @@ impl Default for NoiseSampler {
         NoiseSampler {
             raw: Vec::new(),
             smoothed: Vec::new(),
+            curvature: Vec::new(),
             kept: Vec::new(),
             scratch: SelectScratch::default(),
             excluded: Vec::new(),
@@ -95,6 +104,7 @@ impl NoiseSampler {
         }
         self.xloc = xloc;
         self.cols = w.saturating_sub(step / 2).div_ceil(step);
+        self.fill_curvature(taps.div_ceil(step));
         // For symmetric noise the smoothed frame's median sits on the mesh
         // background (offset ≈ 0). For skewed noise — a black level clipped
         // at 0, where half the pixels read 0 — the median of the raw pixels
@@ -107,18 +117,34 @@ impl NoiseSampler {
         (offset, smoothed_noise)
     }
 
+    /// [`Self::curvature`] from the smoothed samples, `lag` grid points apart
+    /// (before their statistics reorder them).
+    fn fill_curvature(&mut self, lag: usize) {
+        let cols = self.cols.max(1);
+        self.curvature.clear();
+        for row in self.smoothed.chunks(cols) {
+            self.curvature
+                .extend((0..row.len()).map(|i| match row.get(i + 2 * lag) {
+                    Some(&far) => row[i] - 2.0 * row[i + lag] + far,
+                    None => f32::NAN,
+                }));
+        }
+    }
+
     /// σ of the background-subtracted frame from the raw samples, leaving out
     /// samples inside the `exclude` rectangles (the spots' cut-outs once they
     /// are known), σ-clipped at 3σ. When that σ is below two quantisation steps
     /// (`quantum`) the MAD is stuck on the integer lattice (it jumps between
-    /// multiples of ½ DN for σ ≈ 1 DN); then `smoothed_noise` divided by the
-    /// kernel's white-noise gain is used instead (it is fine-grained, and it is
-    /// 0 for a noise-free frame). `fallback` when fewer than 16 samples are left.
+    /// multiples of ½ DN for σ ≈ 1 DN); then the smoothed frame's σ from its
+    /// second differences (`σ_s = σ(Δ²)/√6`: three samples a kernel apart are
+    /// independent) divided by the kernel's white-noise gain is used instead
+    /// (it is fine-grained, 0 for a noise-free frame, and on correlated noise it
+    /// is the white noise that spreads a spot-sized sum as much, the σ a fit
+    /// over a spot's pixels needs). `fallback` when fewer than 16 samples are left.
     pub(crate) fn raw_sigma(
         &mut self,
         exclude: impl IntoIterator<Item = Rect>,
         quantum: u32,
-        smoothed_noise: f64,
         fallback: f64,
     ) -> f64 {
         let step = self.step.max(1);
@@ -157,10 +183,18 @@ impl NoiseSampler {
         let q = quantum.max(1) as f64;
         let s = mad_sigma(&mut self.kept, 3.0, &mut self.scratch);
         if s >= 2.0 * q {
-            s
-        } else {
-            smoothed_noise / self.white_gain
+            return s;
         }
+        self.kept.clear();
+        for (d, &m) in self.curvature.iter().zip(&self.excluded) {
+            if !m && d.is_finite() {
+                self.kept.push(*d);
+            }
+        }
+        if self.kept.len() < 16 {
+            return s;
+        }
+        mad_sigma(&mut self.kept, 3.0, &mut self.scratch) / 6f64.sqrt() / self.white_gain
     }
 }
 

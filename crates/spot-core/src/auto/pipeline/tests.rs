@@ -354,3 +354,45 @@ fn the_wing_of_a_source_outside_the_frame_is_no_spot() {
     let s = &found.spots[0];
     assert!((s.x - 40.3).hypot(s.y - 33.6) < 0.1, "{s:?}");
 }
+
+#[test]
+fn a_bright_misfit_does_not_set_every_spots_uncertainty() {
+    // Eight stars and the wing of a beam centred beyond the corner, which
+    // holds more light than the stars together and fits no Gaussian in the
+    // frame: the frame's shot-noise term, and with it every star's σ, is the
+    // stars' own (it was the beam's, 10× the camera's, σ 2.4× too large).
+    let stars: Vec<(f64, f64, f64, f64)> = (0..8)
+        .map(|k| {
+            let (i, j) = ((k % 4) as f64, (k / 4) as f64);
+            (30.3 + 33.0 * i, 60.6 + 50.0 * j, 1500.0, 1.5)
+        })
+        .collect();
+    let beam = (-30.0, -30.0, 1.5e6, 25.0);
+    let sigmas = |with_beam: bool| {
+        let mut rng = TestRng::new(17);
+        let mut sources = stars.clone();
+        if with_beam {
+            sources.push(beam);
+        }
+        let img = frame_u16(160, 160, &sources, 10.0, 0.0, 40.0, 0.5, 255, &mut rng);
+        let found = locate(&img, AutoParams::default());
+        stars
+            .iter()
+            .map(|&(x, y, _, _)| {
+                let s = found
+                    .spots
+                    .iter()
+                    .find(|s| (s.x - x).hypot(s.y - y) < 0.5)
+                    .unwrap_or_else(|| panic!("star at ({x}, {y}) missed: {:?}", found.spots));
+                s.sigma_x.unwrap()
+            })
+            .collect::<Vec<_>>()
+    };
+    let (alone, beside) = (sigmas(false), sigmas(true));
+    for (a, b) in alone.iter().zip(&beside) {
+        assert!(
+            (b / a - 1.0).abs() < 0.15,
+            "σ_x {b:.4} beside the beam, {a:.4} without"
+        );
+    }
+}

@@ -536,13 +536,14 @@ fn false_spot_density_is_uniform_up_to_the_border() {
 /// misfit: under vignetting the bilinear mesh is off by about 1 DN, three
 /// times the smoothed noise of a σ ≈ 1 DN frame, and the σ derived from the
 /// smoothed frame's spread about the mesh came out 2.6× too large (every
-/// reported uncertainty with it). Noise 0.6–1.5 DN (the integer-lattice case)
-/// on a background falling from 40 to 16 DN towards the corners.
+/// reported uncertainty with it). Noise 0.6–4 DN (where the MAD is lumpy on
+/// the integer lattice) on a background falling from 40 to 16 DN towards the
+/// corners.
 #[test]
 fn vignetting_does_not_pass_for_noise() {
     let (w, h) = (256usize, 256usize);
     let mut rng = TestRng::new(31);
-    for s in [0.6, 1.0, 1.5] {
+    for s in [0.6, 1.0, 1.5, 2.3, 4.0] {
         let mut data = render_f64(w, h, 0.0, &[], s, &mut rng);
         let rc2 = (128.0f64 * 128.0) * 2.0;
         for (i, v) in data.iter_mut().enumerate() {

@@ -6,7 +6,7 @@
 //! correlated noise (binned, demosaiced or compressed frames) is handled without
 //! assuming white noise. The raw σ reported (and handed to the estimators) is
 //! re-measured after detection without the samples inside the cut-outs; where
-//! the raw MAD is stuck on the integer lattice (σ < 2 quantisation steps) it is
+//! the raw MAD is lumpy on the integer lattice (σ < 6 quantisation steps) it is
 //! derived from the smoothed σ and the kernel's white-noise gain — the smoothed
 //! σ measured then from second differences along the rows (blind to the
 //! background: the mesh's interpolation error under vignetting, ~1 DN, is three
@@ -133,9 +133,10 @@ impl NoiseSampler {
 
     /// σ of the background-subtracted frame from the raw samples, leaving out
     /// samples inside the `exclude` rectangles (the spots' cut-outs once they
-    /// are known), σ-clipped at 3σ. When that σ is below two quantisation steps
-    /// (`quantum`) the MAD is stuck on the integer lattice (it jumps between
-    /// multiples of ½ DN for σ ≈ 1 DN); then the smoothed frame's σ from its
+    /// are known), σ-clipped at 3σ. When that σ is below six quantisation steps
+    /// (`quantum`) the MAD is lumpy on the integer lattice (it jumps between
+    /// multiples of ½ DN for σ ≈ 1 DN, and read 2.69 DN for a 2.35 DN frame);
+    /// then the smoothed frame's σ from its
     /// second differences (`σ_s = σ(Δ²)/√6`: three samples a kernel apart are
     /// independent) divided by the kernel's white-noise gain is used instead
     /// (it is fine-grained, 0 for a noise-free frame, and on correlated noise it
@@ -182,7 +183,7 @@ impl NoiseSampler {
         }
         let q = quantum.max(1) as f64;
         let s = mad_sigma(&mut self.kept, 3.0, &mut self.scratch);
-        if s >= 2.0 * q {
+        if s >= 6.0 * q {
             return s;
         }
         self.kept.clear();

@@ -12,9 +12,9 @@
 //!                      every other seed of the window; up to 8 in all);
 //!                      what the fit leaves as a binary structure or a lone
 //!                      pixel off by half its peak is masked, the fit rerun
-//!  └ shot-noise term κ: signal-weighted median over the frame's fits,
-//!    at most saturation / 1000 e⁻; every group refitted with it, then the
-//!    prune (F-test) and split tests                                        deblend
+//!  └ shot-noise term κ: median over the frame's fits, each weighing its
+//!    signal up to the median fit's, at most saturation / 1000 e⁻; every
+//!    group refitted with it, then the prune (F-test) and split tests       deblend
 //!  └ κ re-measured on the settled groups; when lower, every group refitted
 //! ```
 //!

@@ -123,8 +123,8 @@ impl DeblendParams {
     }
 
     /// Whether the data need the component that `current` has and `fewer`
-    /// lacks: [`Self::significant`], with the fall measured in units of
-    /// `current`'s reduced χ² when that exceeds 1 (an F-test). On a spot the
+    /// lacks: [`Self::significant`], with the fall held to the penalty in
+    /// units of `current`'s reduced χ² when that exceeds 1 (an F-test). On a spot the
     /// model does not describe (a laser beam with fringes, a cosmic-ray
     /// track, the rings of a structured background) every extra component
     /// lowers the cost, but by little against the misfit that is left.
@@ -135,12 +135,17 @@ impl DeblendParams {
         self.significant_in(fewer, current, (current.cost / dof).max(1.0))
     }
 
+    /// The penalty is met by the fall in units of `unit`; the share of the
+    /// excess it explains is a ratio of costs, whatever their unit (dividing
+    /// only the fall by the misfit's χ² asked a 70σ star 10 px from its
+    /// neighbour, whose loss raised the cost sixfold, to explain four times
+    /// its share).
     fn significant_in(&self, base: &GroupFit, more: &GroupFit, unit: f64) -> bool {
         let n = base.pixels.max(2) as f64;
-        let fall = (base.cost - more.cost) / unit;
+        let fall = base.cost - more.cost;
         let excess = base.cost - (base.pixels.saturating_sub(base.parameters())) as f64;
         // `fall` is NaN for a failed fit: significant only when both comparisons hold.
-        fall > self.penalty * 3.0 * n.ln() && fall >= self.min_explained * excess
+        fall / unit > self.penalty * 3.0 * n.ln() && fall >= self.min_explained * excess
     }
 
     /// Whether component `a` of `fit` is a spot of its own, not a patch on a

@@ -396,3 +396,37 @@ fn a_bright_misfit_does_not_set_every_spots_uncertainty() {
         );
     }
 }
+
+#[test]
+fn a_bright_star_beside_a_crowded_group_is_kept() {
+    // Frame 0 of `star-field` (seed 12, as in docs/accuracy.md), 60 × 60 px
+    // about (147, 150): star A (146.3, 144.9) at 70σ lies 10 px from C
+    // (150.2, 155.3), whose faint neighbour B (1:5.6, 6 px) is unresolved, so
+    // C's group fits badly (χ²/dof ≈ 4) with or without A. The prune measured
+    // the fall A explains in units of that misfit but the excess it must
+    // explain a share of in raw units, and dropped A.
+    use crate::image::Frame;
+    use crate::sim::scenarios::{Scenario, ScenarioParams};
+    let params = ScenarioParams {
+        seed: 12,
+        ..ScenarioParams::default()
+    };
+    let (frame, _) = Scenario::by_name("star-field", params)
+        .unwrap()
+        .frame(0)
+        .unwrap();
+    let Frame::U16(full) = frame else {
+        panic!("star-field is 16-bit");
+    };
+    let (x0, y0) = (117, 120);
+    let crop = Image::<u16>::from_fn(60, 60, |x, y| full.get(x0 + x, y0 + y));
+    let found = locate(&crop, AutoParams::default());
+    for (x, y) in [(146.27, 144.88), (150.19, 155.33)] {
+        let (cx, cy) = (x - x0 as f64, y - y0 as f64);
+        assert!(
+            found.spots.iter().any(|s| (s.x - cx).hypot(s.y - cy) < 0.5),
+            "star at ({x}, {y}) missed: {:?}",
+            found.spots
+        );
+    }
+}

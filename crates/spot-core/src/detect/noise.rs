@@ -135,13 +135,15 @@ impl NoiseSampler {
     /// samples inside the `exclude` rectangles (the spots' cut-outs once they
     /// are known), σ-clipped at 3σ. When that σ is below six quantisation steps
     /// (`quantum`) the MAD is lumpy on the integer lattice (it jumps between
-    /// multiples of ½ DN for σ ≈ 1 DN, and read 2.69 DN for a 2.35 DN frame);
-    /// then the smoothed frame's σ from its
+    /// multiples of ½ DN for σ ≈ 1 DN; on a vignetted 2.32 DN frame it reads
+    /// 2.50, the second differences 2.31); then the smoothed frame's σ from its
     /// second differences (`σ_s = σ(Δ²)/√6`: three samples a kernel apart are
     /// independent) divided by the kernel's white-noise gain is used instead
     /// (it is fine-grained, 0 for a noise-free frame, and on correlated noise it
     /// is the white noise that spreads a spot-sized sum as much, the σ a fit
-    /// over a spot's pixels needs). `fallback` when fewer than 16 samples are left.
+    /// over a spot's pixels needs). Hot pixels lift it: the kernel spreads each
+    /// over 49 samples (300 per 256² frame: +20 %). `fallback` when fewer than
+    /// 16 samples are left.
     pub(crate) fn raw_sigma(
         &mut self,
         exclude: impl IntoIterator<Item = Rect>,
